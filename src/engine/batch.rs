@@ -1,0 +1,128 @@
+//! Tracing many rays in parallel (rayon, one mailbox per worker) and summarising
+//! their counters with 95% confidence intervals.
+
+use crate::engine::geom::Ray;
+use crate::engine::scene::Scene;
+use crate::engine::schemes::Accel;
+use crate::engine::trace::{Mailbox, TraceError, TraceOutcome};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// Mean and half-width of the normal 95% confidence interval (1.96 σ/√n).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeanCi {
+    /// Sample mean.
+    pub mean: f64,
+    /// Half-width of the 95% interval.
+    pub ci95: f64,
+}
+
+impl MeanCi {
+    /// From samples.
+    pub fn of(xs: impl Iterator<Item = f64> + Clone) -> Self {
+        let (n, sum) = xs.clone().fold((0usize, 0.0), |(n, s), x| (n + 1, s + x));
+        if n == 0 {
+            return Self::default();
+        }
+        let mean = sum / n as f64;
+        if n < 2 {
+            return Self { mean, ci95: 0.0 };
+        }
+        let var = xs.map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64;
+        Self {
+            mean,
+            ci95: 1.96 * (var / n as f64).sqrt(),
+        }
+    }
+}
+
+/// Summary of a batch of rays (the `rays` object of `accelscope stats`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RaySummary {
+    /// Number of rays.
+    pub count: usize,
+    /// Rays that hit an object.
+    pub hits: usize,
+    /// Ray–object tests per ray.
+    pub n_i: MeanCi,
+    /// Leaves visited per ray.
+    pub n_s: MeanCi,
+    /// Empty leaves visited per ray.
+    pub n_empty: MeanCi,
+    /// Interior nodes visited per ray.
+    pub n_inner: MeanCi,
+}
+
+impl RaySummary {
+    /// Summarises outcomes.
+    pub fn of(out: &[TraceOutcome]) -> Self {
+        let f = |g: fn(&TraceOutcome) -> u32| MeanCi::of(out.iter().map(move |o| g(o) as f64));
+        Self {
+            count: out.len(),
+            hits: out.iter().filter(|o| o.hit.is_some()).count(),
+            n_i: f(|o| o.counters.n_i),
+            n_s: f(|o| o.counters.n_s),
+            n_empty: f(|o| o.counters.n_empty),
+            n_inner: f(|o| o.counters.n_inner),
+        }
+    }
+}
+
+/// Progress and cancellation shared with a caller on another thread.
+#[derive(Debug, Default)]
+pub struct Progress {
+    /// Rays done.
+    pub done: AtomicUsize,
+    /// Set to stop early; the batch then returns `None`.
+    pub cancel: AtomicBool,
+}
+
+/// Traces all rays in parallel; results are in ray order whatever the thread count.
+pub fn trace_all(
+    scene: &Scene,
+    accel: &Accel,
+    rays: &[Ray],
+    mailbox: bool,
+    progress: Option<&Progress>,
+) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
+    let n = scene.objects.len();
+    let res: Result<Vec<TraceOutcome>, TraceError> = rays
+        .par_chunks(1024)
+        .map_init(
+            || mailbox.then(|| Mailbox::new(n)),
+            |mb, chunk| {
+                if progress.is_some_and(|p| p.cancel.load(Ordering::Relaxed)) {
+                    return Ok(Vec::new());
+                }
+                let v = chunk
+                    .iter()
+                    .map(|r| accel.trace(&scene.objects, r, mb.as_mut()))
+                    .collect::<Result<Vec<_>, _>>()?;
+                if let Some(p) = progress {
+                    p.done.fetch_add(chunk.len(), Ordering::Relaxed);
+                }
+                Ok(v)
+            },
+        )
+        .collect::<Result<Vec<Vec<_>>, _>>()
+        .map(|v| v.into_iter().flatten().collect());
+    let out = res?;
+    if progress.is_some_and(|p| p.cancel.load(Ordering::Relaxed)) || out.len() != rays.len() {
+        return Ok(None);
+    }
+    Ok(Some(out))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_ci_by_hand() {
+        // Samples 1, 2, 3, 4: mean 2.5, sample variance 5/3, ci = 1.96·sqrt(5/12).
+        let m = MeanCi::of([1.0, 2.0, 3.0, 4.0].into_iter());
+        assert_eq!(m.mean, 2.5);
+        assert!((m.ci95 - 1.96 * (5.0f64 / 12.0).sqrt()).abs() < 1e-12);
+    }
+}

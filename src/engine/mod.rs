@@ -1,0 +1,13 @@
+//! The traversal engine: scenes, schemes, counters and the paper's theory.
+//! It knows nothing of pixels: no GPU or UI crate is used here.
+
+pub mod batch;
+pub mod geom;
+pub mod object;
+pub mod rays;
+pub mod rng;
+pub mod scene;
+pub mod schemes;
+pub mod theory;
+pub mod trace;
+pub mod verify;

@@ -1,0 +1,457 @@
+//! Scene objects and their exact tests: ray intersection, bounding box, and box overlap.
+
+use crate::engine::geom::{Aabb, Ray};
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+
+/// One object of a scene. An NFF polygon is one object, however many vertices it has.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Object {
+    /// A sphere.
+    Sphere {
+        /// Centre.
+        center: Vec3,
+        /// Radius (≥ 0).
+        radius: f32,
+    },
+    /// A triangle, tested watertight.
+    Triangle([Vec3; 3]),
+    /// A planar polygon with any number of vertices, convex or not.
+    Polygon(Polygon),
+}
+
+/// A planar polygon, convex or concave, with its plane precomputed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Polygon {
+    /// Vertices in order.
+    pub verts: Vec<Vec3>,
+    /// Unit normal (Newell's method).
+    pub normal: Vec3,
+    /// Plane offset: `normal · x = d` on the plane.
+    pub d: f32,
+    /// The axis dropped when projecting to 2D (largest |normal| component).
+    pub drop_axis: usize,
+}
+
+/// Why an object is unusable.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ObjectError {
+    /// A polygon needs three vertices.
+    #[error("a polygon needs at least 3 vertices, got {0}")]
+    TooFewVertices(usize),
+    /// A polygon whose vertices are collinear or coincident has no plane.
+    #[error("the polygon is degenerate (its vertices span no plane)")]
+    Degenerate,
+}
+
+impl Polygon {
+    /// A polygon from its vertices; the plane is fitted with Newell's method.
+    pub fn new(verts: Vec<Vec3>) -> Result<Self, ObjectError> {
+        if verts.len() < 3 {
+            return Err(ObjectError::TooFewVertices(verts.len()));
+        }
+        let mut n = Vec3::ZERO;
+        let c = verts.iter().copied().sum::<Vec3>() / verts.len() as f32;
+        for (i, a) in verts.iter().enumerate() {
+            let b = verts[(i + 1) % verts.len()];
+            let (a, b) = (*a - c, b - c);
+            n += Vec3::new(
+                (a.y - b.y) * (a.z + b.z),
+                (a.z - b.z) * (a.x + b.x),
+                (a.x - b.x) * (a.y + b.y),
+            );
+        }
+        let len = n.length();
+        if !(len > 0.0) || !len.is_finite() {
+            return Err(ObjectError::Degenerate);
+        }
+        let normal = n / len;
+        Ok(Self {
+            d: normal.dot(c),
+            drop_axis: normal.abs().max_position(),
+            normal,
+            verts,
+        })
+    }
+
+    fn project(&self, p: Vec3) -> Vec2 {
+        match self.drop_axis {
+            0 => Vec2::new(p.y, p.z),
+            1 => Vec2::new(p.z, p.x),
+            _ => Vec2::new(p.x, p.y),
+        }
+    }
+
+    /// Crossing-number point-in-polygon test in the projection plane: exact for
+    /// concave polygons too.
+    fn contains_projected(&self, q: Vec2) -> bool {
+        let mut inside = false;
+        let n = self.verts.len();
+        let mut j = n - 1;
+        for i in 0..n {
+            let a = self.project(self.verts[i]);
+            let b = self.project(self.verts[j]);
+            if (a.y > q.y) != (b.y > q.y) {
+                let x = a.x + (q.y - a.y) * (b.x - a.x) / (b.y - a.y);
+                if q.x < x {
+                    inside = !inside;
+                }
+            }
+            j = i;
+        }
+        inside
+    }
+
+    /// Splits the polygon into triangles by ear clipping in the projection plane;
+    /// works for simple concave polygons. Used by the exact box test.
+    pub fn triangulate(&self) -> Vec<[Vec3; 3]> {
+        let pts: Vec<Vec2> = self.verts.iter().map(|v| self.project(*v)).collect();
+        let area: f32 = (0..pts.len())
+            .map(|i| pts[i].perp_dot(pts[(i + 1) % pts.len()]))
+            .sum();
+        let sign = if area >= 0.0 { 1.0 } else { -1.0 };
+        let mut idx: Vec<usize> = (0..pts.len()).collect();
+        let mut tris = Vec::with_capacity(pts.len().saturating_sub(2));
+        // Each pass removes one ear; the bound stops a degenerate input from looping.
+        let mut guard = pts.len() * pts.len() + 3;
+        while idx.len() > 3 && guard > 0 {
+            guard -= 1;
+            let m = idx.len();
+            let mut clipped = false;
+            for k in 0..m {
+                let (ia, ib, ic) = (idx[(k + m - 1) % m], idx[k], idx[(k + 1) % m]);
+                let (a, b, c) = (pts[ia], pts[ib], pts[ic]);
+                if sign * (b - a).perp_dot(c - b) <= 0.0 {
+                    continue; // reflex or flat corner: not an ear
+                }
+                let blocked = idx.iter().any(|&o| {
+                    o != ia && o != ib && o != ic && point_in_triangle_2d(pts[o], a, b, c)
+                });
+                if !blocked {
+                    tris.push([self.verts[ia], self.verts[ib], self.verts[ic]]);
+                    idx.remove(k);
+                    clipped = true;
+                    break;
+                }
+            }
+            if !clipped {
+                break;
+            }
+        }
+        // Whatever is left (a triangle, or a degenerate remainder) becomes a fan.
+        for k in 1..idx.len().saturating_sub(1) {
+            tris.push([
+                self.verts[idx[0]],
+                self.verts[idx[k]],
+                self.verts[idx[k + 1]],
+            ]);
+        }
+        tris
+    }
+}
+
+fn point_in_triangle_2d(p: Vec2, a: Vec2, b: Vec2, c: Vec2) -> bool {
+    let d1 = (b - a).perp_dot(p - a);
+    let d2 = (c - b).perp_dot(p - b);
+    let d3 = (a - c).perp_dot(p - c);
+    let neg = d1 < 0.0 || d2 < 0.0 || d3 < 0.0;
+    let pos = d1 > 0.0 || d2 > 0.0 || d3 > 0.0;
+    !(neg && pos)
+}
+
+impl Object {
+    /// The kind's name as used in `objects.csv`.
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            Object::Sphere { .. } => "sphere",
+            Object::Triangle(_) => "triangle",
+            Object::Polygon(_) => "polygon",
+        }
+    }
+
+    /// The numbers of `objects.csv`: `cx cy cz r`, or `x y z` per vertex.
+    pub fn data(&self) -> Vec<f32> {
+        match self {
+            Object::Sphere { center, radius } => vec![center.x, center.y, center.z, *radius],
+            Object::Triangle(v) => v.iter().flat_map(|p| p.to_array()).collect(),
+            Object::Polygon(p) => p.verts.iter().flat_map(|p| p.to_array()).collect(),
+        }
+    }
+
+    /// The tight axis-aligned bounding box.
+    pub fn bounds(&self) -> Aabb {
+        match self {
+            Object::Sphere { center, radius } => Aabb::new(
+                *center - Vec3::splat(*radius),
+                *center + Vec3::splat(*radius),
+            ),
+            Object::Triangle(v) => Aabb::from_points(v.iter()),
+            Object::Polygon(p) => Aabb::from_points(p.verts.iter()),
+        }
+    }
+
+    /// The nearest hit distance in `[ray.t_min, t_max]`, if any.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<f32> {
+        match self {
+            Object::Sphere { center, radius } => intersect_sphere(*center, *radius, ray, t_max),
+            Object::Triangle(v) => intersect_triangle(v, ray, t_max),
+            Object::Polygon(p) => {
+                let denom = p.normal.dot(ray.dir);
+                if denom == 0.0 {
+                    return None;
+                }
+                let t = (p.d - p.normal.dot(ray.origin)) / denom;
+                if !(t >= ray.t_min && t <= t_max) {
+                    return None;
+                }
+                p.contains_projected(p.project(ray.at(t))).then_some(t)
+            }
+        }
+    }
+
+    /// The exact overlap test with a closed box: sphere–box distance,
+    /// triangle–box separating axes, or the polygon's triangles.
+    pub fn overlaps_box_exact(&self, b: &Aabb) -> bool {
+        match self {
+            Object::Sphere { center, radius } => b.distance_squared(*center) <= radius * radius,
+            Object::Triangle(v) => triangle_overlaps_box(v, b),
+            Object::Polygon(p) => {
+                b.overlaps(&self.bounds())
+                    && p.triangulate().iter().any(|t| triangle_overlaps_box(t, b))
+            }
+        }
+    }
+
+    /// The outward unit normal at a surface point `p` (for secondary rays).
+    pub fn normal_at(&self, p: Vec3) -> Vec3 {
+        match self {
+            Object::Sphere { center, .. } => (p - *center).normalize_or(Vec3::Z),
+            Object::Triangle(v) => (v[1] - v[0]).cross(v[2] - v[0]).normalize_or(Vec3::Z),
+            Object::Polygon(p) => p.normal,
+        }
+    }
+}
+
+/// Ray–sphere test in the numerically careful form of Haines et al.,
+/// "Precision Improvements for Ray/Sphere Intersection" (Ray Tracing Gems, ch. 7).
+#[inline]
+fn intersect_sphere(center: Vec3, radius: f32, ray: &Ray, t_max: f32) -> Option<f32> {
+    let f = ray.origin - center;
+    let b = -f.dot(ray.dir);
+    let l = f + ray.dir * b;
+    let r2 = radius * radius;
+    let disc = r2 - l.length_squared();
+    if disc < 0.0 {
+        return None;
+    }
+    let c = f.length_squared() - r2;
+    let q = b + b.signum() * disc.sqrt();
+    let (t0, t1) = if q == 0.0 {
+        (0.0, 0.0)
+    } else {
+        let (a, b) = (c / q, q);
+        (a.min(b), a.max(b))
+    };
+    if t0 >= ray.t_min && t0 <= t_max {
+        Some(t0)
+    } else if t1 >= ray.t_min && t1 <= t_max {
+        Some(t1)
+    } else {
+        None
+    }
+}
+
+/// Watertight ray–triangle test (Woop, Benthin & Wald, JCGT 2013): rays through a
+/// shared edge or vertex hit at least one of the triangles that meet there.
+#[inline]
+fn intersect_triangle(v: &[Vec3; 3], ray: &Ray, t_max: f32) -> Option<f32> {
+    let (kx, ky, kz) = (ray.kx, ray.ky, ray.kz);
+    let s = ray.shear;
+    let a = v[0] - ray.origin;
+    let b = v[1] - ray.origin;
+    let c = v[2] - ray.origin;
+    // Shear and scale the vertices into ray space.
+    let ax = a[kx] - s.x * a[kz];
+    let ay = a[ky] - s.y * a[kz];
+    let bx = b[kx] - s.x * b[kz];
+    let by = b[ky] - s.y * b[kz];
+    let cx = c[kx] - s.x * c[kz];
+    let cy = c[ky] - s.y * c[kz];
+    // Scaled barycentrics; recomputed in f64 when one is exactly zero (on an edge).
+    let mut u = cx * by - cy * bx;
+    let mut vv = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    if u == 0.0 || vv == 0.0 || w == 0.0 {
+        u = ((cx as f64) * (by as f64) - (cy as f64) * (bx as f64)) as f32;
+        vv = ((ax as f64) * (cy as f64) - (ay as f64) * (cx as f64)) as f32;
+        w = ((bx as f64) * (ay as f64) - (by as f64) * (ax as f64)) as f32;
+    }
+    if (u < 0.0 || vv < 0.0 || w < 0.0) && (u > 0.0 || vv > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + vv + w;
+    if det == 0.0 {
+        return None;
+    }
+    let az = s.z * a[kz];
+    let bz = s.z * b[kz];
+    let cz = s.z * c[kz];
+    let t_scaled = u * az + vv * bz + w * cz;
+    let t = t_scaled / det;
+    (t >= ray.t_min && t <= t_max && t.is_finite()).then_some(t)
+}
+
+/// Triangle–box overlap by the separating axis theorem (Akenine-Möller 2001), on a
+/// closed box: touching counts as overlap.
+pub fn triangle_overlaps_box(tri: &[Vec3; 3], b: &Aabb) -> bool {
+    let c = b.center();
+    let h = b.extent() * 0.5;
+    let v = [tri[0] - c, tri[1] - c, tri[2] - c];
+    let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+    let separated = |axis: Vec3| -> bool {
+        if axis.length_squared() < 1e-30 {
+            return false;
+        }
+        let p = [axis.dot(v[0]), axis.dot(v[1]), axis.dot(v[2])];
+        let lo = p[0].min(p[1]).min(p[2]);
+        let hi = p[0].max(p[1]).max(p[2]);
+        let r = h.x * axis.x.abs() + h.y * axis.y.abs() + h.z * axis.z.abs();
+        lo > r || hi < -r
+    };
+    // The box's face normals, then the triangle's normal, then the nine edge crosses.
+    for a in [Vec3::X, Vec3::Y, Vec3::Z] {
+        if separated(a) {
+            return false;
+        }
+    }
+    if separated(e[0].cross(e[1])) {
+        return false;
+    }
+    for a in [Vec3::X, Vec3::Y, Vec3::Z] {
+        for ed in e {
+            if separated(a.cross(ed)) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ray(o: [f32; 3], d: [f32; 3]) -> Ray {
+        Ray::new(Vec3::from(o), Vec3::from(d)).expect("valid ray")
+    }
+
+    #[test]
+    fn sphere_hits_near_side_and_from_inside() {
+        let s = Object::Sphere {
+            center: Vec3::new(0.0, 0.0, 5.0),
+            radius: 1.0,
+        };
+        let t = s.intersect(&ray([0.0; 3], [0.0, 0.0, 1.0]), f32::INFINITY);
+        assert_eq!(t, Some(4.0));
+        let t = s.intersect(&ray([0.0, 0.0, 5.0], [0.0, 0.0, 1.0]), f32::INFINITY);
+        assert_eq!(t, Some(1.0));
+        assert_eq!(
+            s.intersect(&ray([0.0, 2.0, 0.0], [0.0, 0.0, 1.0]), 100.0),
+            None
+        );
+        assert_eq!(s.intersect(&ray([0.0; 3], [0.0, 0.0, 1.0]), 3.0), None);
+        let zero = Object::Sphere {
+            center: Vec3::new(0.0, 0.0, 5.0),
+            radius: 0.0,
+        };
+        assert_eq!(
+            zero.intersect(&ray([0.0; 3], [0.0, 0.0, 1.0]), 10.0),
+            Some(5.0)
+        );
+    }
+
+    #[test]
+    fn triangle_is_watertight_on_shared_edge() {
+        let a = [
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        ];
+        let b = [
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(1.0, 1.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        ];
+        let r = ray([0.5, 0.5, 0.0], [0.0, 0.0, 1.0]);
+        let ta = Object::Triangle(a).intersect(&r, 10.0);
+        let tb = Object::Triangle(b).intersect(&r, 10.0);
+        assert!(ta.is_some() || tb.is_some());
+        assert_eq!(ta.or(tb), Some(1.0));
+        let r = ray([0.2, 0.2, 0.0], [0.0, 0.0, 1.0]);
+        assert_eq!(Object::Triangle(a).intersect(&r, 10.0), Some(1.0));
+        assert_eq!(Object::Triangle(b).intersect(&r, 10.0), None);
+    }
+
+    #[test]
+    fn concave_polygon_hits_only_inside() {
+        // An L shape in the z = 2 plane; (1.5, 1.5) is in its notch.
+        let l = Polygon::new(vec![
+            Vec3::new(0.0, 0.0, 2.0),
+            Vec3::new(2.0, 0.0, 2.0),
+            Vec3::new(2.0, 1.0, 2.0),
+            Vec3::new(1.0, 1.0, 2.0),
+            Vec3::new(1.0, 2.0, 2.0),
+            Vec3::new(0.0, 2.0, 2.0),
+        ])
+        .expect("valid polygon");
+        let obj = Object::Polygon(l.clone());
+        assert_eq!(
+            obj.intersect(&ray([0.5, 1.5, 0.0], [0.0, 0.0, 1.0]), 9.0),
+            Some(2.0)
+        );
+        assert_eq!(
+            obj.intersect(&ray([1.5, 0.5, 0.0], [0.0, 0.0, 1.0]), 9.0),
+            Some(2.0)
+        );
+        assert_eq!(
+            obj.intersect(&ray([1.5, 1.5, 0.0], [0.0, 0.0, 1.0]), 9.0),
+            None
+        );
+        let tris = l.triangulate();
+        assert_eq!(tris.len(), 4);
+        let area: f32 = tris
+            .iter()
+            .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).length() * 0.5)
+            .sum();
+        assert!((area - 3.0).abs() < 1e-5);
+        // The notch's box does not meet the polygon, though the bounding boxes overlap.
+        let notch = Aabb::new(Vec3::new(1.2, 1.2, 1.0), Vec3::new(1.8, 1.8, 3.0));
+        assert!(!obj.overlaps_box_exact(&notch));
+        assert!(obj.bounds().overlaps(&notch));
+    }
+
+    #[test]
+    fn exact_box_tests() {
+        let s = Object::Sphere {
+            center: Vec3::ZERO,
+            radius: 1.0,
+        };
+        // The box corner (0.8,0.8,0.8) is 1.386 away: outside, though the bbox overlaps.
+        let corner = Aabb::new(Vec3::splat(0.8), Vec3::splat(2.0));
+        assert!(!s.overlaps_box_exact(&corner));
+        assert!(s.bounds().overlaps(&corner));
+        let tri = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(4.0, 0.0, 0.0),
+            Vec3::new(0.0, 4.0, 0.0),
+        ];
+        assert!(triangle_overlaps_box(
+            &tri,
+            &Aabb::new(Vec3::splat(-0.5), Vec3::splat(0.5))
+        ));
+        // Beyond the hypotenuse x + y = 4.
+        let b = Aabb::new(Vec3::new(2.5, 2.5, -1.0), Vec3::new(3.0, 3.0, 1.0));
+        assert!(!triangle_overlaps_box(&tri, &b));
+    }
+}

@@ -1,0 +1,242 @@
+//! Ray sets: random, camera (pixel corners of a view), and CSV files. Directions are
+//! unit vectors, so every `t` is a distance.
+
+use crate::engine::geom::{Ray, RayError};
+use crate::engine::rng::Pcg32;
+use crate::engine::scene::{Scene, View};
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which rays to shoot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RayKind {
+    /// Origins uniform in the scene box, directions uniform on the sphere.
+    #[default]
+    Random,
+    /// Rays from the scene's NFF view (or a default view) through pixel corners.
+    Camera,
+}
+
+/// Why rays could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum RaysError {
+    /// A malformed line of a rays file.
+    #[error("{file}:{line}: {msg}")]
+    Line {
+        /// The file.
+        file: String,
+        /// 1-based line.
+        line: usize,
+        /// What was wrong.
+        msg: String,
+    },
+    /// The file could not be read.
+    #[error("{file}: {msg}")]
+    File {
+        /// The file.
+        file: String,
+        /// What was wrong.
+        msg: String,
+    },
+}
+
+/// `n` random rays: origins uniform in the scene box, directions uniform on the sphere.
+pub fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
+    let mut rng = Pcg32::new(seed, 0x5eed);
+    let b = scene.bounds;
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        if let Ok(r) = Ray::new(rng.in_box(b.min, b.max), rng.on_sphere()) {
+            out.push(r);
+        }
+    }
+    out
+}
+
+/// A view that frames the scene box from the +z side, slightly above.
+pub fn default_view(scene: &Scene, resolution: [u32; 2]) -> View {
+    let b = scene.bounds;
+    let c = b.center();
+    let radius = (b.extent().length() * 0.5).max(1e-3);
+    let dir = Vec3::new(0.35, 0.3, 1.0).normalize();
+    let angle_deg = 45.0f32;
+    let dist = radius / (angle_deg.to_radians() * 0.5).sin();
+    View {
+        from: c + dir * dist,
+        at: c,
+        up: Vec3::Y,
+        angle_deg,
+        hither: 0.0,
+        resolution,
+    }
+}
+
+/// Eye rays through the (W+1)×(H+1) pixel corners of `view`, as the SPD testing
+/// procedure shoots them: the corner rays span the full view angle.
+pub fn camera_rays(view: &View) -> Vec<Ray> {
+    let [w, h] = view.resolution;
+    let (w, h) = (w.max(1), h.max(1));
+    let fwd = (view.at - view.from).normalize_or(-Vec3::Z);
+    let right = fwd.cross(view.up).normalize_or(Vec3::X);
+    let up = right.cross(fwd);
+    let half = (view.angle_deg.to_radians() * 0.5).tan();
+    let aspect = w as f32 / h as f32;
+    let mut out = Vec::with_capacity((w as usize + 1) * (h as usize + 1));
+    for j in 0..=h {
+        for i in 0..=w {
+            let u = (2.0 * i as f32 / w as f32 - 1.0) * half * aspect.max(1.0);
+            let v = (1.0 - 2.0 * j as f32 / h as f32) * half / aspect.min(1.0);
+            if let Ok(r) = Ray::new(view.from, fwd + right * u + up * v) {
+                out.push(r);
+            }
+        }
+    }
+    out
+}
+
+/// Camera rays for a scene: its NFF view if it has one, else [`default_view`] with
+/// about `n` rays.
+pub fn scene_camera_rays(scene: &Scene, n: usize) -> Vec<Ray> {
+    let view = scene.view.unwrap_or_else(|| {
+        let side = ((n as f64).sqrt().round() as u32).saturating_sub(1).max(1);
+        default_view(scene, [side, side])
+    });
+    camera_rays(&view)
+}
+
+/// Reads a rays CSV with the header `ox,oy,oz,dx,dy,dz`. A line with a zero or
+/// non-finite direction, or the wrong number of fields, is an error naming the line.
+pub fn read_rays_csv(path: &Path) -> Result<Vec<Ray>, RaysError> {
+    let file = path.display().to_string();
+    if path.is_dir() {
+        return Err(RaysError::File {
+            file,
+            msg: "is a directory, expected a CSV file".into(),
+        });
+    }
+    let bytes = std::fs::read(path).map_err(|e| RaysError::File {
+        file: file.clone(),
+        msg: e.to_string(),
+    })?;
+    let text = String::from_utf8(bytes).map_err(|_| RaysError::File {
+        file: file.clone(),
+        msg: "is not UTF-8 text".into(),
+    })?;
+    parse_rays_csv(&text, &file)
+}
+
+/// Parses the text of a rays CSV (see [`read_rays_csv`]).
+pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
+    let err = |line: usize, msg: String| RaysError::Line {
+        file: file.to_string(),
+        line,
+        msg,
+    };
+    let mut lines = text.lines().enumerate();
+    let header = loop {
+        match lines.next() {
+            Some((_, l)) if l.trim().is_empty() => continue,
+            Some((i, l)) => break (i, l),
+            None => {
+                return Err(RaysError::File {
+                    file: file.into(),
+                    msg: "is empty; expected the header ox,oy,oz,dx,dy,dz".into(),
+                })
+            }
+        }
+    };
+    let cols: Vec<&str> = header.1.split(',').map(str::trim).collect();
+    if cols != ["ox", "oy", "oz", "dx", "dy", "dz"] {
+        return Err(err(
+            header.0 + 1,
+            format!("header '{}': expected ox,oy,oz,dx,dy,dz", header.1.trim()),
+        ));
+    }
+    let mut out = Vec::new();
+    for (i, l) in lines {
+        let l = l.trim();
+        if l.is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        if f.len() != 6 {
+            return Err(err(
+                i + 1,
+                format!("{} fields: expected 6 numbers ox,oy,oz,dx,dy,dz", f.len()),
+            ));
+        }
+        let mut v = [0f32; 6];
+        for (k, s) in f.iter().enumerate() {
+            v[k] = s.parse::<f32>().map_err(|_| {
+                err(
+                    i + 1,
+                    format!("'{s}' in column {}: expected a number", cols[k]),
+                )
+            })?;
+        }
+        let o = Vec3::new(v[0], v[1], v[2]);
+        let d = Vec3::new(v[3], v[4], v[5]);
+        let ray = Ray::new(o, d).map_err(|e| {
+            err(
+                i + 1,
+                match e {
+                    RayError::ZeroDirection(_) => {
+                        "zero direction: expected a non-zero vector".to_string()
+                    }
+                    e => format!("{e}: expected finite numbers"),
+                },
+            )
+        })?;
+        out.push(ray);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_errors_name_the_line() {
+        let e =
+            parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,0,1,0,0\n0,0,0,0,0,0\n", "r.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "r.csv:3: zero direction: expected a non-zero vector"
+        );
+        let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,0,nan,0,1\n", "r.csv").unwrap_err();
+        assert!(e.to_string().starts_with("r.csv:2: ray direction"), "{e}");
+        let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,x,1,0,0\n", "r.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "r.csv:2: 'x' in column oz: expected a number"
+        );
+        let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,1,0\n", "r.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "r.csv:2: 4 fields: expected 6 numbers ox,oy,oz,dx,dy,dz"
+        );
+        assert!(parse_rays_csv("a,b\n", "r.csv").is_err());
+        let ok = parse_rays_csv("ox,oy,oz,dx,dy,dz\n1,2,3,0,0,2\n", "r.csv").expect("valid");
+        assert_eq!(ok[0].dir, Vec3::Z);
+    }
+
+    #[test]
+    fn camera_rays_cover_pixel_corners() {
+        let v = View {
+            from: Vec3::ZERO,
+            at: -Vec3::Z,
+            up: Vec3::Y,
+            angle_deg: 90.0,
+            hither: 0.0,
+            resolution: [4, 4],
+        };
+        let rays = camera_rays(&v);
+        assert_eq!(rays.len(), 25);
+        // The corner ray of a 90° view points at (-1, 1, -1) normalised.
+        let c = Vec3::new(-1.0, 1.0, -1.0).normalize();
+        assert!((rays[0].dir - c).length() < 1e-6);
+        assert!((rays[12].dir - -Vec3::Z).length() < 1e-6);
+    }
+}

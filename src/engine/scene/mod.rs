@@ -1,0 +1,183 @@
+//! Scenes: objects plus what the NFF format carries (view, lights, materials), and the
+//! generators and loaders that make them.
+
+pub mod nff;
+pub mod obj;
+pub mod poisson;
+pub mod spec;
+pub mod triangles;
+
+use crate::engine::geom::Aabb;
+use crate::engine::object::Object;
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+pub use spec::{load_scene, SceneSpec};
+
+/// A camera as NFF describes it (`v` block).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct View {
+    /// Eye position.
+    pub from: Vec3,
+    /// Look-at point.
+    pub at: Vec3,
+    /// Up vector.
+    pub up: Vec3,
+    /// Full vertical field of view in degrees (NFF `angle`).
+    pub angle_deg: f32,
+    /// Near distance (NFF `hither`).
+    pub hither: f32,
+    /// Image size in pixels (NFF `resolution`).
+    pub resolution: [u32; 2],
+}
+
+/// A point light (NFF `l`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Light {
+    /// Position.
+    pub position: Vec3,
+    /// Colour, if given.
+    pub color: Option<Vec3>,
+}
+
+/// A surface material (NFF `f`): `color Kd Ks shine T index_of_refraction`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    /// Base colour.
+    pub color: Vec3,
+    /// Diffuse coefficient.
+    pub kd: f32,
+    /// Specular coefficient; reflection rays are spawned when it is > 0.
+    pub ks: f32,
+    /// Phong exponent.
+    pub shine: f32,
+    /// Transmittance; refraction rays are spawned when it is > 0.
+    pub t: f32,
+    /// Index of refraction.
+    pub ior: f32,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            color: Vec3::splat(0.8),
+            kd: 1.0,
+            ks: 0.0,
+            shine: 0.0,
+            t: 0.0,
+            ior: 1.0,
+        }
+    }
+}
+
+/// The parameters of the paper's model, kept with a scene made from it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PoissonModel {
+    /// Intensity ρ (centres per unit volume).
+    pub rho: f64,
+    /// Sphere radius r.
+    pub radius: f64,
+    /// Number of spheres n.
+    pub n: usize,
+    /// The cube holding the centres, of volume n/ρ.
+    pub centre_box: Aabb,
+}
+
+/// A scene: objects and everything needed to shoot rays at them.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Scene {
+    /// A short name (the spec or file name).
+    pub name: String,
+    /// The objects.
+    pub objects: Vec<Object>,
+    /// The union of the objects' bounding boxes.
+    pub bounds: Aabb,
+    /// The camera, if the file gives one.
+    pub view: Option<View>,
+    /// Point lights.
+    pub lights: Vec<Light>,
+    /// Materials.
+    pub materials: Vec<Material>,
+    /// Material index per object (empty when the scene has no materials).
+    pub object_material: Vec<u32>,
+    /// Background colour, if given.
+    pub background: Option<Vec3>,
+    /// The Poisson model, for scenes made from it.
+    pub model: Option<PoissonModel>,
+    /// Things the loader noticed but did not reject (a missing MTL file, say).
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// A scene of just these objects.
+    pub fn from_objects(name: impl Into<String>, objects: Vec<Object>) -> Self {
+        let mut s = Self {
+            name: name.into(),
+            objects,
+            ..Default::default()
+        };
+        s.recompute_bounds();
+        s
+    }
+
+    /// Recomputes [`Scene::bounds`] from the objects.
+    pub fn recompute_bounds(&mut self) {
+        self.bounds = self
+            .objects
+            .iter()
+            .fold(Aabb::EMPTY, |b, o| b.union(o.bounds()));
+    }
+
+    /// The material of object `i`.
+    pub fn material_of(&self, i: usize) -> Material {
+        self.object_material
+            .get(i)
+            .and_then(|&m| self.materials.get(m as usize))
+            .copied()
+            .unwrap_or_default()
+    }
+
+    /// Bytes used by the objects (for the memory report).
+    pub fn bytes(&self) -> usize {
+        self.objects
+            .iter()
+            .map(|o| {
+                std::mem::size_of::<Object>()
+                    + match o {
+                        Object::Polygon(p) => p.verts.len() * std::mem::size_of::<Vec3>(),
+                        _ => 0,
+                    }
+            })
+            .sum()
+    }
+}
+
+/// Why a scene could not be made. Every message names the file and line, or the
+/// parameter, and what was expected.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// A syntax or value error at a line of a file.
+    #[error("{file}:{line}: {msg}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// 1-based line number.
+        line: usize,
+        /// What was wrong and what was expected.
+        msg: String,
+    },
+    /// A file-level problem (unreadable, a directory, empty, bad encoding).
+    #[error("{file}: {msg}")]
+    File {
+        /// The file.
+        file: String,
+        /// What was wrong.
+        msg: String,
+    },
+    /// A malformed scene spec string or an invalid parameter.
+    #[error("scene spec: {0}")]
+    Spec(String),
+    /// The scene would not fit in the memory limit.
+    #[error("{0}")]
+    TooLarge(String),
+}

@@ -1,0 +1,386 @@
+//! Uniform grid with a 3D-DDA traversal (Amanatides & Woo 1987).
+
+use super::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
+use crate::engine::geom::Aabb;
+use crate::engine::scene::Scene;
+use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use glam::{UVec3, Vec3};
+use serde::{Deserialize, Serialize};
+
+/// How the grid resolution is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum GridResolution {
+    /// Refinement level d = a/r: cubic cells of edge a = d·r, where r is the scene's
+    /// sphere radius (or its characteristic object radius). The grid starts at the
+    /// scene's lower corner and may reach a little past its upper corner.
+    Refinement(f64),
+    /// Explicit (nx, ny, nz) cells over the scene box.
+    Explicit([u32; 3]),
+    /// Woo's method: about D·N roughly cubic voxels over the scene box,
+    /// n_k = ceil(e_k · (D·N / V)^{1/3}).
+    Woo(f64),
+}
+
+/// Grid parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridConfig {
+    /// The resolution rule.
+    pub resolution: GridResolution,
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        Self {
+            resolution: GridResolution::Refinement(2.0),
+        }
+    }
+}
+
+/// The largest resolution accepted on any axis.
+pub const MAX_GRID_AXIS: u32 = 1 << 14;
+
+/// A uniform grid; cell lists are stored flat (CSR) for cache-friendly traversal.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    /// The box the grid covers.
+    pub bounds: Aabb,
+    /// Cells per axis.
+    pub res: UVec3,
+    /// Cell edge lengths.
+    pub cell_size: Vec3,
+    /// `cell_start[c]..cell_start[c+1]` indexes `refs` for cell `c`.
+    cell_start: Vec<u32>,
+    refs: Vec<u32>,
+    /// Build time, set by [`super::Accel::build`].
+    pub build_secs: f64,
+}
+
+/// The characteristic radius r of a scene's objects: the model's r for Poisson
+/// scenes, otherwise the mean over objects of the sphere radius or half the largest
+/// bounding-box edge.
+pub fn characteristic_radius(scene: &Scene) -> f64 {
+    if let Some(m) = scene.model {
+        return m.radius;
+    }
+    if scene.objects.is_empty() {
+        return 1.0;
+    }
+    let sum: f64 = scene
+        .objects
+        .iter()
+        .map(|o| match o {
+            crate::engine::object::Object::Sphere { radius, .. } => *radius as f64,
+            _ => 0.5 * o.bounds().extent().max_element() as f64,
+        })
+        .sum();
+    let r = sum / scene.objects.len() as f64;
+    if r > 0.0 {
+        r
+    } else {
+        1.0
+    }
+}
+
+impl Grid {
+    /// Builds the grid.
+    pub fn build(scene: &Scene, c: &GridConfig, opts: &BuildOptions) -> Result<Self, BuildError> {
+        let sb = if scene.bounds.is_empty() {
+            Aabb::new(Vec3::ZERO, Vec3::ONE)
+        } else {
+            scene.bounds
+        };
+        let ext = sb.extent().max(Vec3::splat(1e-6));
+        let (res, cell_size) = match c.resolution {
+            GridResolution::Refinement(d) => {
+                if !(d.is_finite() && d > 0.0) {
+                    return Err(BuildError::InvalidParameter(format!(
+                        "grid refinement level d = {d}: expected a finite number > 0"
+                    )));
+                }
+                let a = d * characteristic_radius(scene);
+                let n = (ext.as_dvec3() / a).ceil().max(glam::DVec3::ONE);
+                check_axes(n.to_array())?;
+                (n.as_uvec3(), Vec3::splat(a as f32))
+            }
+            GridResolution::Explicit(n) => {
+                check_axes(n.map(|v| v as f64))?;
+                let n = UVec3::from(n);
+                (n, ext / n.as_vec3())
+            }
+            GridResolution::Woo(dens) => {
+                if !(dens.is_finite() && dens > 0.0) {
+                    return Err(BuildError::InvalidParameter(format!(
+                        "Woo voxel density D = {dens}: expected a finite number > 0"
+                    )));
+                }
+                let e = ext.as_dvec3();
+                let k = (dens * scene.objects.len().max(1) as f64 / (e.x * e.y * e.z)).cbrt();
+                let n = (e * k).ceil().max(glam::DVec3::ONE);
+                check_axes(n.to_array())?;
+                (n.as_uvec3(), ext / n.as_uvec3().as_vec3())
+            }
+        };
+        let ncells = res.x as u64 * res.y as u64 * res.z as u64;
+        let bounds = Aabb::new(sb.min, sb.min + cell_size * res.as_vec3());
+        // Memory guard before any allocation: offsets plus at least one reference per object.
+        let needed = (ncells + 1) * 4 + scene.objects.len() as u64 * 4;
+        if needed > opts.memory_limit || ncells >= u32::MAX as u64 {
+            return Err(BuildError::TooLarge {
+                scheme: "grid",
+                needed_mib: needed >> 20,
+                limit_mib: opts.memory_limit >> 20,
+            });
+        }
+        let mut g = Grid {
+            bounds,
+            res,
+            cell_size,
+            cell_start: Vec::new(),
+            refs: Vec::new(),
+            build_secs: 0.0,
+        };
+        // Two passes (count, then fill) keep the build O(N + cells) with one allocation.
+        let mut counts = vec![0u32; ncells as usize + 1];
+        let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
+        let mut total: u64 = 0;
+        for (i, ob) in boxes.iter().enumerate() {
+            g.for_each_cell(ob, |cell, cb| {
+                if opts.inclusion.includes(&scene.objects[i], ob, &cb) {
+                    counts[cell as usize] += 1;
+                    total += 1;
+                }
+            });
+        }
+        let needed = (ncells + 1) * 4 + total * 4;
+        if needed > opts.memory_limit || total >= u32::MAX as u64 {
+            return Err(BuildError::TooLarge {
+                scheme: "grid",
+                needed_mib: needed >> 20,
+                limit_mib: opts.memory_limit >> 20,
+            });
+        }
+        let mut start = vec![0u32; ncells as usize + 1];
+        let mut acc = 0u32;
+        for c in 0..ncells as usize {
+            start[c] = acc;
+            acc += counts[c];
+        }
+        start[ncells as usize] = acc;
+        let mut fill = start.clone();
+        let mut refs = vec![0u32; acc as usize];
+        for (i, ob) in boxes.iter().enumerate() {
+            g.for_each_cell(ob, |cell, cb| {
+                if opts.inclusion.includes(&scene.objects[i], ob, &cb) {
+                    refs[fill[cell as usize] as usize] = i as u32;
+                    fill[cell as usize] += 1;
+                }
+            });
+        }
+        g.cell_start = start;
+        g.refs = refs;
+        Ok(g)
+    }
+
+    /// Lower boundary of cell `k` on axis `a`; cell `k` spans
+    /// `[boundary(a, k), boundary(a, k + 1)]`, so neighbours share exact floats.
+    #[inline]
+    fn boundary(&self, a: usize, k: u32) -> f32 {
+        if k >= self.res[a] {
+            self.bounds.max[a]
+        } else {
+            self.bounds.min[a] + k as f32 * self.cell_size[a]
+        }
+    }
+
+    /// The box of the cell at integer coordinates `c`.
+    pub fn cell_box(&self, c: UVec3) -> Aabb {
+        Aabb::new(
+            Vec3::new(
+                self.boundary(0, c.x),
+                self.boundary(1, c.y),
+                self.boundary(2, c.z),
+            ),
+            Vec3::new(
+                self.boundary(0, c.x + 1),
+                self.boundary(1, c.y + 1),
+                self.boundary(2, c.z + 1),
+            ),
+        )
+    }
+
+    #[inline]
+    fn linear(&self, c: UVec3) -> u32 {
+        c.x + self.res.x * (c.y + self.res.y * c.z)
+    }
+
+    /// The range of cells on axis `a` whose closed extent meets `[lo, hi]`.
+    fn axis_range(&self, a: usize, lo: f32, hi: f32) -> Option<(u32, u32)> {
+        if hi < self.bounds.min[a] || lo > self.bounds.max[a] {
+            return None;
+        }
+        let n = self.res[a];
+        let guess = |x: f32| -> u32 {
+            let f = ((x - self.bounds.min[a]) / self.cell_size[a]).floor();
+            (f.max(0.0) as u32).min(n - 1)
+        };
+        let mut i0 = guess(lo);
+        // Division may be one off at a boundary: settle against the exact floats.
+        while i0 > 0 && self.boundary(a, i0) >= lo {
+            i0 -= 1;
+        }
+        while i0 + 1 < n && self.boundary(a, i0 + 1) < lo {
+            i0 += 1;
+        }
+        let mut i1 = guess(hi);
+        while i1 + 1 < n && self.boundary(a, i1 + 1) <= hi {
+            i1 += 1;
+        }
+        while i1 > i0 && self.boundary(a, i1) > hi {
+            i1 -= 1;
+        }
+        Some((i0, i1))
+    }
+
+    fn for_each_cell(&self, b: &Aabb, mut f: impl FnMut(u32, Aabb)) {
+        let (Some(x), Some(y), Some(z)) = (
+            self.axis_range(0, b.min.x, b.max.x),
+            self.axis_range(1, b.min.y, b.max.y),
+            self.axis_range(2, b.min.z, b.max.z),
+        ) else {
+            return;
+        };
+        for k in z.0..=z.1 {
+            for j in y.0..=y.1 {
+                for i in x.0..=x.1 {
+                    let c = UVec3::new(i, j, k);
+                    f(self.linear(c), self.cell_box(c));
+                }
+            }
+        }
+    }
+
+    #[inline]
+    fn cell_objects(&self, cell: u32) -> &[u32] {
+        let s = self.cell_start[cell as usize] as usize;
+        let e = self.cell_start[cell as usize + 1] as usize;
+        &self.refs[s..e]
+    }
+}
+
+fn check_axes(n: [f64; 3]) -> Result<(), BuildError> {
+    for (a, v) in n.iter().enumerate() {
+        if !(v.is_finite() && *v >= 1.0 && *v <= MAX_GRID_AXIS as f64) {
+            return Err(BuildError::InvalidParameter(format!(
+                "grid resolution {} on axis {}: expected 1..={MAX_GRID_AXIS} cells",
+                v,
+                ["x", "y", "z"][a]
+            )));
+        }
+    }
+    Ok(())
+}
+
+impl Scheme for Grid {
+    fn trace<S: TraceSink>(&self, tr: &mut Tracer<'_, S>) -> Result<(), TraceError> {
+        let ray = tr.ray;
+        let Some((t0, t1)) = self.bounds.clip(&ray) else {
+            return Ok(());
+        };
+        tr.set_step_bound((self.res.x + self.res.y + self.res.z) as u64 + 3);
+        // Locate the entry cell; on a face, take the cell the ray moves into.
+        let p = ray.at(t0);
+        let mut cell = [0u32; 3];
+        let mut step = [0i32; 3];
+        let mut t_next = [f32::INFINITY; 3];
+        for a in 0..3 {
+            let n = self.res[a];
+            let f = ((p[a] - self.bounds.min[a]) / self.cell_size[a]).floor();
+            let mut c = (f.max(0.0) as u32).min(n - 1);
+            if ray.dir[a] < 0.0 && c > 0 && p[a] <= self.boundary(a, c) {
+                c -= 1;
+            } else if ray.dir[a] > 0.0 && c + 1 < n && p[a] >= self.boundary(a, c + 1) {
+                c += 1;
+            }
+            cell[a] = c;
+            if ray.dir[a] > 0.0 {
+                step[a] = 1;
+                t_next[a] = (self.boundary(a, c + 1) - ray.origin[a]) * ray.inv_dir[a];
+            } else if ray.dir[a] < 0.0 {
+                step[a] = -1;
+                t_next[a] = (self.boundary(a, c) - ray.origin[a]) * ray.inv_dir[a];
+            }
+        }
+        let mut t_enter = t0;
+        loop {
+            tr.step()?;
+            let t_exit = t_next[0].min(t_next[1]).min(t_next[2]).min(t1);
+            let lin = self.linear(UVec3::from(cell));
+            // Test this cell's objects; stop once the closest hit lies in it.
+            if tr.visit_leaf(lin, t_enter, t_exit, self.cell_objects(lin)) || t_exit >= t1 {
+                return Ok(());
+            }
+            // Advance every axis whose boundary is crossed at t_exit (several at an
+            // edge or corner, so that no zero-length cell is visited).
+            for a in 0..3 {
+                if t_next[a] <= t_exit {
+                    let c = cell[a] as i64 + step[a] as i64;
+                    if c < 0 || c >= self.res[a] as i64 {
+                        return Ok(());
+                    }
+                    cell[a] = c as u32;
+                    let b = if step[a] > 0 { cell[a] + 1 } else { cell[a] };
+                    t_next[a] = (self.boundary(a, b) - ray.origin[a]) * ray.inv_dir[a];
+                }
+            }
+            t_enter = t_exit;
+        }
+    }
+
+    fn leaves(&self) -> Vec<LeafCell> {
+        let mut out = Vec::with_capacity(self.cell_start.len().saturating_sub(1));
+        for k in 0..self.res.z {
+            for j in 0..self.res.y {
+                for i in 0..self.res.x {
+                    let c = UVec3::new(i, j, k);
+                    out.push(LeafCell {
+                        bounds: self.cell_box(c),
+                        depth: 0,
+                        objects: self.cell_objects(self.linear(c)).to_vec(),
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    fn stats(&self) -> StructureStats {
+        let cells = self.cell_start.len() as u64 - 1;
+        let empty = (0..cells as u32)
+            .filter(|&c| self.cell_objects(c).is_empty())
+            .count() as u64;
+        StructureStats {
+            interior: 0,
+            leaves: cells,
+            empty_leaves: empty,
+            references: self.refs.len() as u64,
+            max_depth: 0,
+            bytes: (self.cell_start.len() * 4 + self.refs.len() * 4) as u64,
+            build_secs: self.build_secs,
+            resolution: Some(self.res.to_array()),
+        }
+    }
+
+    fn validate(&self, scene: &Scene) -> Result<(), String> {
+        let cells = self.res.x as usize * self.res.y as usize * self.res.z as usize;
+        if self.cell_start.len() != cells + 1 {
+            return Err("cell offset table has the wrong length".into());
+        }
+        if self.cell_start.windows(2).any(|w| w[0] > w[1]) {
+            return Err("cell offsets are not monotone".into());
+        }
+        if self.refs.iter().any(|&o| o as usize >= scene.objects.len()) {
+            return Err("a cell references an object that does not exist".into());
+        }
+        Ok(())
+    }
+}

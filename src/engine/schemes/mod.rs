@@ -1,0 +1,336 @@
+//! The four acceleration schemes behind one interface (build, trace, leaves, validate),
+//! one file each, plus brute force as the ground truth.
+
+pub mod brute;
+pub mod bvh;
+pub mod grid;
+pub mod kdtree;
+pub mod octree;
+
+use crate::engine::geom::{Aabb, Ray};
+use crate::engine::object::Object;
+use crate::engine::scene::Scene;
+use crate::engine::trace::{
+    Mailbox, NoSink, TraceError, TraceEvent, TraceOutcome, TraceRecord, TraceSink, Tracer,
+};
+use serde::{Deserialize, Serialize};
+
+pub use bvh::{Bvh, BvhConfig, BvhKind};
+pub use grid::{Grid, GridConfig, GridResolution};
+pub use kdtree::{KdConfig, KdSplit, KdTree};
+pub use octree::{Octree, OctreeConfig};
+
+/// How objects are assigned to cells.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Inclusion {
+    /// The object's bounding box overlaps the (closed) cell: the paper's and Havran's rule.
+    #[default]
+    BBox,
+    /// The object itself overlaps the cell (sphere–box distance, triangle SAT, polygon).
+    Exact,
+}
+
+impl Inclusion {
+    /// True when object `o` (with bounding box `ob`) belongs to `cell`.
+    #[inline]
+    pub fn includes(self, o: &Object, ob: &Aabb, cell: &Aabb) -> bool {
+        ob.overlaps(cell) && (self == Inclusion::BBox || o.overlaps_box_exact(cell))
+    }
+}
+
+/// One leaf cell as the schemes list them (`cells.csv`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LeafCell {
+    /// The cell's box.
+    pub bounds: Aabb,
+    /// Depth in the tree (0 for grid cells).
+    pub depth: u32,
+    /// Object ids referenced by the leaf.
+    pub objects: Vec<u32>,
+}
+
+/// Structure counters (Havran's names in brackets).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StructureStats {
+    /// Interior nodes (N_IN).
+    pub interior: u64,
+    /// Leaves (N_V).
+    pub leaves: u64,
+    /// Empty leaves (N_EV).
+    pub empty_leaves: u64,
+    /// Object references in leaves (N_OIV).
+    pub references: u64,
+    /// Maximum leaf depth (root = 0).
+    pub max_depth: u32,
+    /// Bytes used by the structure (nodes, cells and reference lists).
+    pub bytes: u64,
+    /// Build time in seconds.
+    pub build_secs: f64,
+    /// Grid resolution, for grids.
+    pub resolution: Option<[u32; 3]>,
+}
+
+/// The interface every scheme offers.
+pub trait Scheme {
+    /// Traverses the structure front to back for `tracer.ray`, calling the tracer's
+    /// `enter_inner`, `visit_leaf` and `test_objects` for everything it does.
+    fn trace<S: TraceSink>(&self, tracer: &mut Tracer<'_, S>) -> Result<(), TraceError>;
+    /// Every leaf, empty ones included, in the numbering `TraceEvent::Leaf` uses.
+    fn leaves(&self) -> Vec<LeafCell>;
+    /// Structure counters.
+    fn stats(&self) -> StructureStats;
+    /// Checks the structure's own invariants (not the leaf–object assignment, which
+    /// [`validate_leaves`] checks for all schemes alike).
+    fn validate(&self, scene: &Scene) -> Result<(), String>;
+}
+
+/// Which scheme to build, with its parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum SchemeConfig {
+    /// Uniform grid.
+    Grid(GridConfig),
+    /// Octree.
+    Octree(OctreeConfig),
+    /// kd-tree.
+    KdTree(KdConfig),
+    /// BVH from obvhs.
+    Bvh(BvhConfig),
+}
+
+impl SchemeConfig {
+    /// The scheme's short name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SchemeConfig::Grid(_) => "grid",
+            SchemeConfig::Octree(_) => "octree",
+            SchemeConfig::KdTree(_) => "kdtree",
+            SchemeConfig::Bvh(_) => "bvh",
+        }
+    }
+}
+
+/// Why a structure could not be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    /// A parameter is out of range; the message names it and what was expected.
+    #[error("{0}")]
+    InvalidParameter(String),
+    /// The structure would need more memory than allowed.
+    #[error("the {scheme} would need about {needed_mib} MiB, over the limit of {limit_mib} MiB; lower the resolution or depth, or raise the limit with --memory-limit-mib")]
+    TooLarge {
+        /// The scheme.
+        scheme: &'static str,
+        /// Estimated need.
+        needed_mib: u64,
+        /// The limit.
+        limit_mib: u64,
+    },
+}
+
+/// Settings that apply to every scheme's build.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BuildOptions {
+    /// Object-to-cell inclusion rule.
+    pub inclusion: Inclusion,
+    /// Memory limit for the structure in bytes.
+    pub memory_limit: u64,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        Self {
+            inclusion: Inclusion::BBox,
+            memory_limit: default_memory_limit(),
+        }
+    }
+}
+
+/// Half of the machine's available memory (from `/proc/meminfo`), or 4 GiB when unknown.
+pub fn default_memory_limit() -> u64 {
+    let avail = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
+        s.lines()
+            .find(|l| l.starts_with("MemAvailable:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<u64>().ok())
+    });
+    avail.map(|kb| kb * 1024 / 2).unwrap_or(4 << 30)
+}
+
+/// A built structure of any kind.
+#[derive(Clone, Debug)]
+pub enum Accel {
+    /// Uniform grid.
+    Grid(Grid),
+    /// Octree.
+    Octree(Octree),
+    /// kd-tree.
+    KdTree(KdTree),
+    /// BVH.
+    Bvh(Bvh),
+}
+
+macro_rules! dispatch {
+    ($self:expr, $s:ident => $e:expr) => {
+        match $self {
+            Accel::Grid($s) => $e,
+            Accel::Octree($s) => $e,
+            Accel::KdTree($s) => $e,
+            Accel::Bvh($s) => $e,
+        }
+    };
+}
+
+impl Accel {
+    /// Builds the scheme over the scene, timing it.
+    pub fn build(
+        scene: &Scene,
+        config: &SchemeConfig,
+        opts: &BuildOptions,
+    ) -> Result<Self, BuildError> {
+        let start = std::time::Instant::now();
+        let mut accel = match config {
+            SchemeConfig::Grid(c) => Accel::Grid(Grid::build(scene, c, opts)?),
+            SchemeConfig::Octree(c) => Accel::Octree(Octree::build(scene, c, opts)?),
+            SchemeConfig::KdTree(c) => Accel::KdTree(KdTree::build(scene, c, opts)?),
+            SchemeConfig::Bvh(c) => Accel::Bvh(Bvh::build(scene, c, opts)?),
+        };
+        let secs = start.elapsed().as_secs_f64();
+        dispatch!(&mut accel, s => s.build_secs = secs);
+        Ok(accel)
+    }
+
+    /// The scheme's short name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Accel::Grid(_) => "grid",
+            Accel::Octree(_) => "octree",
+            Accel::KdTree(_) => "kdtree",
+            Accel::Bvh(_) => "bvh",
+        }
+    }
+
+    /// Traces one ray, counting only.
+    pub fn trace(
+        &self,
+        objects: &[Object],
+        ray: &Ray,
+        mailbox: Option<&mut Mailbox>,
+    ) -> Result<TraceOutcome, TraceError> {
+        let mut tracer = Tracer::new(objects, *ray, mailbox, NoSink);
+        dispatch!(self, s => s.trace(&mut tracer))?;
+        Ok(tracer.finish().0)
+    }
+
+    /// Traces one ray and records every event.
+    pub fn trace_recorded(
+        &self,
+        objects: &[Object],
+        ray: &Ray,
+        mailbox: Option<&mut Mailbox>,
+    ) -> Result<TraceRecord, TraceError> {
+        let mut tracer = Tracer::new(objects, *ray, mailbox, Vec::<TraceEvent>::new());
+        dispatch!(self, s => s.trace(&mut tracer))?;
+        let (outcome, events) = tracer.finish();
+        Ok(TraceRecord {
+            origin: ray.origin,
+            dir: ray.dir,
+            outcome,
+            events,
+        })
+    }
+
+    /// Every leaf.
+    pub fn leaves(&self) -> Vec<LeafCell> {
+        dispatch!(self, s => s.leaves())
+    }
+
+    /// Structure counters.
+    pub fn stats(&self) -> StructureStats {
+        dispatch!(self, s => {
+            let mut st = s.stats();
+            st.build_secs = s.build_secs;
+            st
+        })
+    }
+
+    /// The scheme's own invariants, then the leaf–object assignment where the scheme
+    /// partitions space (not for the BVH, whose leaves overlap by design).
+    pub fn validate(&self, scene: &Scene, inclusion: Inclusion) -> Result<(), String> {
+        dispatch!(self, s => s.validate(scene))?;
+        match self {
+            Accel::Bvh(_) => Ok(()),
+            _ => validate_leaves(scene, &self.leaves(), self.root_box(), inclusion),
+        }
+    }
+
+    /// The box the space-partitioning schemes subdivide.
+    pub fn root_box(&self) -> Aabb {
+        match self {
+            Accel::Grid(g) => g.bounds,
+            Accel::Octree(o) => o.root,
+            Accel::KdTree(k) => k.root,
+            Accel::Bvh(b) => b.root_box(),
+        }
+    }
+}
+
+/// Checks that leaves tile `root` without overlap (their volumes add up and no two
+/// overlap in volume), and that each leaf references exactly the objects the inclusion
+/// rule gives for its box. Leaves of a partition must hold every object they overlap.
+pub fn validate_leaves(
+    scene: &Scene,
+    leaves: &[LeafCell],
+    root: Aabb,
+    inclusion: Inclusion,
+) -> Result<(), String> {
+    let total: f64 = leaves.iter().map(|l| l.bounds.volume() as f64).sum();
+    let root_v = root.volume() as f64;
+    if (total - root_v).abs() > 1e-4 * root_v.max(1e-30) {
+        return Err(format!(
+            "leaf volumes add to {total}, the root box has {root_v}"
+        ));
+    }
+    for (i, l) in leaves.iter().enumerate() {
+        let inside = l.bounds.intersection(root);
+        if (inside.volume() as f64 - l.bounds.volume() as f64).abs() > 1e-4 * root_v {
+            return Err(format!("leaf {i} sticks out of the root box"));
+        }
+        let mut want: Vec<u32> = scene
+            .objects
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| inclusion.includes(o, &o.bounds(), &l.bounds))
+            .map(|(j, _)| j as u32)
+            .collect();
+        let mut got = l.objects.clone();
+        want.sort_unstable();
+        got.sort_unstable();
+        // The bounds-clipped box may make an object touch a cell only on a face;
+        // leaves must hold at least every object that overlaps them with volume.
+        let missing: Vec<u32> = want
+            .iter()
+            .copied()
+            .filter(|o| got.binary_search(o).is_err())
+            .filter(|&o| {
+                let ob = scene.objects[o as usize].bounds().intersection(l.bounds);
+                ob.extent().min_element() > 0.0
+            })
+            .collect();
+        if !missing.is_empty() {
+            return Err(format!(
+                "leaf {i} misses objects {missing:?} that overlap it"
+            ));
+        }
+        let extra: Vec<u32> = got
+            .iter()
+            .copied()
+            .filter(|o| want.binary_search(o).is_err())
+            .collect();
+        if !extra.is_empty() {
+            return Err(format!(
+                "leaf {i} holds objects {extra:?} that do not overlap it"
+            ));
+        }
+    }
+    Ok(())
+}

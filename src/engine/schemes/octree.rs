@@ -1,0 +1,336 @@
+//! Octree with centre subdivision (Glassner 1984; Havran's Octree84-C) and a
+//! parametric front-to-back traversal in the manner of Revelles, Ureña & Lastra (2000):
+//! the three mid-plane crossings order the children a ray passes through.
+
+use super::{BuildError, BuildOptions, Inclusion, LeafCell, Scheme, StructureStats};
+use crate::engine::geom::Aabb;
+use crate::engine::object::Object;
+use crate::engine::scene::Scene;
+use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// The deepest octree accepted (root = depth 0).
+pub const MAX_OCTREE_DEPTH: u32 = 20;
+
+/// Octree parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OctreeConfig {
+    /// Maximum depth; the root is depth 0.
+    pub max_depth: u32,
+    /// A node with at most this many objects becomes a leaf (Havran's MO).
+    pub leaf_size: u32,
+    /// Refine every non-empty leaf down to `max_depth`, as the paper's §4.2 assumes.
+    pub refine_to_min: bool,
+    /// Use the bounding cube of the scene (equal edges) as the root instead of its box.
+    pub cubic_root: bool,
+}
+
+impl Default for OctreeConfig {
+    fn default() -> Self {
+        Self {
+            max_depth: 6,
+            leaf_size: 1,
+            refine_to_min: false,
+            cubic_root: false,
+        }
+    }
+}
+
+/// A node: `child` is the index of the first of 8 consecutive children, or, for a
+/// leaf, `LEAF | leaf_index`.
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    child: u32,
+}
+
+const LEAF: u32 = 1 << 31;
+
+/// An octree.
+#[derive(Clone, Debug)]
+pub struct Octree {
+    /// The root box.
+    pub root: Aabb,
+    nodes: Vec<Node>,
+    /// Per leaf: `leaf_start[l]..leaf_start[l+1]` indexes `refs`.
+    leaf_start: Vec<u32>,
+    refs: Vec<u32>,
+    leaf_depth: Vec<u8>,
+    leaf_box: Vec<Aabb>,
+    max_depth: u32,
+    /// Build time, set by [`super::Accel::build`].
+    pub build_secs: f64,
+}
+
+/// Child `oct` of `b`: bit 0 selects the upper x half, bit 1 y, bit 2 z.
+#[inline]
+fn child_box(b: &Aabb, oct: usize) -> Aabb {
+    let c = b.center();
+    let mut lo = b.min;
+    let mut hi = c;
+    for a in 0..3 {
+        if oct & (1 << a) != 0 {
+            lo[a] = c[a];
+            hi[a] = b.max[a];
+        }
+    }
+    Aabb::new(lo, hi)
+}
+
+struct Builder<'a> {
+    objects: &'a [Object],
+    boxes: Vec<Aabb>,
+    cfg: OctreeConfig,
+    inclusion: Inclusion,
+    limit: u64,
+    tree: Octree,
+}
+
+impl Builder<'_> {
+    fn bytes(&self) -> u64 {
+        (self.tree.nodes.len() * 4 + self.tree.refs.len() * 4 + self.tree.leaf_start.len() * 32)
+            as u64
+    }
+
+    fn build(
+        &mut self,
+        node: usize,
+        b: Aabb,
+        depth: u32,
+        objs: Vec<u32>,
+    ) -> Result<(), BuildError> {
+        let n = objs.len() as u32;
+        let split = depth < self.cfg.max_depth
+            && n > 0
+            && (n > self.cfg.leaf_size || self.cfg.refine_to_min);
+        if !split {
+            let leaf = self.tree.leaf_box.len() as u32;
+            self.tree.nodes[node].child = LEAF | leaf;
+            self.tree.refs.extend_from_slice(&objs);
+            self.tree.leaf_start.push(self.tree.refs.len() as u32);
+            self.tree.leaf_depth.push(depth as u8);
+            self.tree.leaf_box.push(b);
+            self.tree.max_depth = self.tree.max_depth.max(depth);
+            return Ok(());
+        }
+        let first = self.tree.nodes.len();
+        self.tree.nodes[node].child = first as u32;
+        self.tree.nodes.extend([Node { child: 0 }; 8]);
+        if self.bytes() > self.limit || self.tree.nodes.len() >= LEAF as usize {
+            return Err(BuildError::TooLarge {
+                scheme: "octree",
+                needed_mib: self.bytes() >> 20,
+                limit_mib: self.limit >> 20,
+            });
+        }
+        for oct in 0..8 {
+            let cb = child_box(&b, oct);
+            let sub: Vec<u32> = objs
+                .iter()
+                .copied()
+                .filter(|&o| {
+                    self.inclusion
+                        .includes(&self.objects[o as usize], &self.boxes[o as usize], &cb)
+                })
+                .collect();
+            self.build(first + oct, cb, depth + 1, sub)?;
+        }
+        Ok(())
+    }
+}
+
+impl Octree {
+    /// Builds the octree over the scene box (or its bounding cube).
+    pub fn build(scene: &Scene, c: &OctreeConfig, opts: &BuildOptions) -> Result<Self, BuildError> {
+        if c.max_depth > MAX_OCTREE_DEPTH {
+            return Err(BuildError::InvalidParameter(format!(
+                "octree max depth {}: expected 0..={MAX_OCTREE_DEPTH}",
+                c.max_depth
+            )));
+        }
+        let mut root = if scene.bounds.is_empty() {
+            Aabb::new(Vec3::ZERO, Vec3::ONE)
+        } else {
+            scene.bounds
+        };
+        if c.cubic_root {
+            let e = root.extent().max_element();
+            root = Aabb::new(root.min, root.min + Vec3::splat(e));
+        }
+        let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
+        let all: Vec<u32> = (0..scene.objects.len() as u32)
+            .filter(|&o| {
+                opts.inclusion
+                    .includes(&scene.objects[o as usize], &boxes[o as usize], &root)
+            })
+            .collect();
+        let mut b = Builder {
+            objects: &scene.objects,
+            boxes,
+            cfg: *c,
+            inclusion: opts.inclusion,
+            limit: opts.memory_limit,
+            tree: Octree {
+                root,
+                nodes: vec![Node { child: 0 }],
+                leaf_start: vec![0],
+                refs: Vec::new(),
+                leaf_depth: Vec::new(),
+                leaf_box: Vec::new(),
+                max_depth: 0,
+                build_secs: 0.0,
+            },
+        };
+        b.build(0, root, 0, all)?;
+        Ok(b.tree)
+    }
+
+    #[inline]
+    fn leaf_objects(&self, leaf: u32) -> &[u32] {
+        let s = self.leaf_start[leaf as usize] as usize;
+        let e = self.leaf_start[leaf as usize + 1] as usize;
+        &self.refs[s..e]
+    }
+
+    /// Visits node `node` (box `b`) for the ray segment `[t0, t1]`; returns true when
+    /// the ray may stop. Recursion depth is bounded by [`MAX_OCTREE_DEPTH`].
+    fn visit<S: TraceSink>(
+        &self,
+        tr: &mut Tracer<'_, S>,
+        node: u32,
+        b: Aabb,
+        t0: f32,
+        t1: f32,
+        depth: u32,
+    ) -> Result<bool, TraceError> {
+        tr.step()?;
+        if depth > MAX_OCTREE_DEPTH {
+            return Err(TraceError::StackOverflow(depth as usize));
+        }
+        let child = self.nodes[node as usize].child;
+        if child & LEAF != 0 {
+            let leaf = child & !LEAF;
+            return Ok(tr.visit_leaf(leaf, t0, t1, self.leaf_objects(leaf)));
+        }
+        tr.enter_inner(node);
+        let ray = tr.ray;
+        let mid = b.center();
+        // Parametric distance to each mid-plane (infinite when parallel).
+        let mut tm = [f32::INFINITY; 3];
+        let mut oct = 0usize;
+        for a in 0..3 {
+            let d = ray.dir[a];
+            if d != 0.0 {
+                tm[a] = (mid[a] - ray.origin[a]) * ray.inv_dir[a];
+            }
+            // Which half holds the ray just after t0.
+            let upper = if d > 0.0 {
+                tm[a] <= t0
+            } else if d < 0.0 {
+                tm[a] > t0
+            } else {
+                ray.origin[a] >= mid[a]
+            };
+            if upper {
+                oct |= 1 << a;
+            }
+        }
+        // Mid-plane crossings inside the segment, in ray order.
+        let mut cross: [(f32, usize); 3] = [(f32::INFINITY, 0); 3];
+        let mut nc = 0;
+        for (a, &t) in tm.iter().enumerate() {
+            if t > t0 && t < t1 {
+                cross[nc] = (t, a);
+                nc += 1;
+            }
+        }
+        cross[..nc].sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        let mut ts = t0;
+        let mut k = 0;
+        loop {
+            // Crossings at the same t flip together, so no zero-length child is visited.
+            let te = if k < nc { cross[k].0 } else { t1 };
+            if ts > tr.t_best {
+                return Ok(true);
+            }
+            let c = self.nodes[node as usize].child + oct as u32;
+            if self.visit(tr, c, child_box(&b, oct), ts, te, depth + 1)? {
+                return Ok(true);
+            }
+            if k >= nc {
+                return Ok(false);
+            }
+            while k < nc && cross[k].0 == te {
+                oct ^= 1 << cross[k].1;
+                k += 1;
+            }
+            ts = te;
+        }
+    }
+
+    fn collect_interior(&self) -> u64 {
+        self.nodes.iter().filter(|n| n.child & LEAF == 0).count() as u64
+    }
+}
+
+impl Scheme for Octree {
+    fn trace<S: TraceSink>(&self, tr: &mut Tracer<'_, S>) -> Result<(), TraceError> {
+        let Some((t0, t1)) = self.root.clip(&tr.ray) else {
+            return Ok(());
+        };
+        tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
+        self.visit(tr, 0, self.root, t0, t1, 0)?;
+        Ok(())
+    }
+
+    fn leaves(&self) -> Vec<LeafCell> {
+        (0..self.leaf_box.len())
+            .map(|l| LeafCell {
+                bounds: self.leaf_box[l],
+                depth: self.leaf_depth[l] as u32,
+                objects: self.leaf_objects(l as u32).to_vec(),
+            })
+            .collect()
+    }
+
+    fn stats(&self) -> StructureStats {
+        let leaves = self.leaf_box.len() as u64;
+        StructureStats {
+            interior: self.collect_interior(),
+            leaves,
+            empty_leaves: (0..leaves as u32)
+                .filter(|&l| self.leaf_objects(l).is_empty())
+                .count() as u64,
+            references: self.refs.len() as u64,
+            max_depth: self.max_depth,
+            // Traversal needs the nodes, the leaf offsets and the references.
+            bytes: (self.nodes.len() * 4 + self.leaf_start.len() * 4 + self.refs.len() * 4) as u64,
+            build_secs: self.build_secs,
+            resolution: None,
+        }
+    }
+
+    fn validate(&self, scene: &Scene) -> Result<(), String> {
+        if self.nodes.len() != 1 + 8 * self.collect_interior() as usize {
+            return Err("node count is not 1 + 8 × interior".into());
+        }
+        if self.refs.iter().any(|&o| o as usize >= scene.objects.len()) {
+            return Err("a leaf references an object that does not exist".into());
+        }
+        // Each leaf's stored box is the one the traversal derives.
+        let mut stack = vec![(0u32, self.root)];
+        while let Some((n, b)) = stack.pop() {
+            let c = self.nodes[n as usize].child;
+            if c & LEAF != 0 {
+                if self.leaf_box[(c & !LEAF) as usize] != b {
+                    return Err(format!("leaf {} has a stale box", c & !LEAF));
+                }
+            } else {
+                for oct in 0..8 {
+                    stack.push((c + oct as u32, child_box(&b, oct)));
+                }
+            }
+        }
+        Ok(())
+    }
+}

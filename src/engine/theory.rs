@@ -1,0 +1,1 @@
+//! STUB (being written by a helper).

@@ -1,0 +1,278 @@
+//! What one ray does: counters, the optional event record, mailboxes, and the shared
+//! object-testing step that every scheme calls so that counting is identical everywhere.
+
+use crate::engine::geom::Ray;
+use crate::engine::object::Object;
+use serde::{Deserialize, Serialize};
+
+/// The closest hit of a ray.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hit {
+    /// Index of the object in the scene.
+    pub object: u32,
+    /// Distance along the (unit) direction.
+    pub t: f32,
+}
+
+/// The exact per-ray counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RayCounters {
+    /// Ray–object intersection tests (N_I).
+    pub n_i: u32,
+    /// Leaf cells visited, empty ones included (N_S; Havran's N_ETS).
+    pub n_s: u32,
+    /// Empty leaves visited (Havran's N_EETS).
+    pub n_empty: u32,
+    /// Interior nodes visited. `n_inner + n_s` is Havran's N_TS for trees.
+    pub n_inner: u32,
+}
+
+/// One step of a traversal, as recorded for the view and for checking.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum TraceEvent {
+    /// An interior node was visited.
+    Inner {
+        /// Node index in the scheme's own numbering.
+        node: u32,
+    },
+    /// A leaf was entered; `leaf` indexes the scheme's `leaves()` list.
+    Leaf {
+        /// Leaf index.
+        leaf: u32,
+        /// Ray distance where the leaf is entered.
+        t_enter: f32,
+        /// Ray distance where the leaf is left.
+        t_exit: f32,
+    },
+    /// An object was tested; `t` is its hit distance if the test succeeded.
+    Test {
+        /// Object index.
+        object: u32,
+        /// The hit distance, or `None` for a miss.
+        t: Option<f32>,
+    },
+    /// An object was skipped because the mailbox had it already.
+    MailboxSkip {
+        /// Object index.
+        object: u32,
+    },
+}
+
+/// Receives traversal events. The default methods do nothing, so the counting-only
+/// path compiles to nothing extra.
+pub trait TraceSink {
+    /// See [`TraceEvent`].
+    #[inline(always)]
+    fn event(&mut self, _e: TraceEvent) {}
+}
+
+/// A sink that keeps nothing: the fast path.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoSink;
+impl TraceSink for NoSink {}
+
+impl TraceSink for Vec<TraceEvent> {
+    #[inline]
+    fn event(&mut self, e: TraceEvent) {
+        self.push(e);
+    }
+}
+
+/// A per-thread mailbox: an object tested once for a ray is not tested again.
+#[derive(Clone, Debug, Default)]
+pub struct Mailbox {
+    stamps: Vec<u32>,
+    ray: u32,
+}
+
+impl Mailbox {
+    /// A mailbox for `n` objects.
+    pub fn new(n: usize) -> Self {
+        Self {
+            stamps: vec![0; n],
+            ray: 0,
+        }
+    }
+
+    /// Starts a new ray.
+    fn next_ray(&mut self, n: usize) {
+        if self.stamps.len() != n {
+            self.stamps = vec![0; n];
+            self.ray = 0;
+        }
+        self.ray = self.ray.wrapping_add(1);
+        if self.ray == 0 {
+            self.stamps.fill(0);
+            self.ray = 1;
+        }
+    }
+
+    /// True if the object was already tested for this ray; marks it otherwise.
+    #[inline]
+    fn seen(&mut self, object: u32) -> bool {
+        let s = &mut self.stamps[object as usize];
+        if *s == self.ray {
+            true
+        } else {
+            *s = self.ray;
+            false
+        }
+    }
+}
+
+/// Why a trace stopped without an answer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum TraceError {
+    /// The loop bound was reached: a bug or a corrupt structure, never a hang.
+    #[error("traversal exceeded its step bound of {0} steps")]
+    StepBound(u64),
+    /// A kd-tree or octree stack would have overflowed.
+    #[error("traversal stack overflow (depth {0})")]
+    StackOverflow(usize),
+}
+
+/// The state of one ray in flight. Schemes call [`Tracer::enter_leaf`],
+/// [`Tracer::enter_inner`] and [`Tracer::test_objects`]; they never count on their own.
+pub struct Tracer<'a, S: TraceSink> {
+    /// The scene's objects.
+    pub objects: &'a [Object],
+    /// The ray.
+    pub ray: Ray,
+    /// Counters so far.
+    pub counters: RayCounters,
+    /// The closest hit so far.
+    pub hit: Option<Hit>,
+    /// Upper end of the search: the closest hit so far, or the ray's `t_max`.
+    pub t_best: f32,
+    mailbox: Option<&'a mut Mailbox>,
+    /// Where events go.
+    pub sink: S,
+    steps: u64,
+    step_bound: u64,
+}
+
+impl<'a, S: TraceSink> Tracer<'a, S> {
+    /// A tracer for `ray`; `mailbox` turns mailboxing on.
+    pub fn new(
+        objects: &'a [Object],
+        ray: Ray,
+        mut mailbox: Option<&'a mut Mailbox>,
+        sink: S,
+    ) -> Self {
+        if let Some(m) = mailbox.as_deref_mut() {
+            m.next_ray(objects.len());
+        }
+        Self {
+            objects,
+            ray,
+            counters: RayCounters::default(),
+            hit: None,
+            t_best: ray.t_max,
+            mailbox,
+            sink,
+            steps: 0,
+            step_bound: u64::MAX,
+        }
+    }
+
+    /// Sets the loop bound for this traversal (schemes set it from their size).
+    pub fn set_step_bound(&mut self, bound: u64) {
+        self.step_bound = bound;
+    }
+
+    /// Counts one loop iteration; errs past the bound.
+    #[inline]
+    pub fn step(&mut self) -> Result<(), TraceError> {
+        self.steps += 1;
+        if self.steps > self.step_bound {
+            Err(TraceError::StepBound(self.step_bound))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Records an interior node visit.
+    #[inline]
+    pub fn enter_inner(&mut self, node: u32) {
+        self.counters.n_inner += 1;
+        self.sink.event(TraceEvent::Inner { node });
+    }
+
+    /// Records a leaf visit and tests its objects. Returns true when the ray can stop:
+    /// the closest hit lies within this leaf's extent (`t_best <= t_exit`).
+    #[inline]
+    pub fn visit_leaf(&mut self, leaf: u32, t_enter: f32, t_exit: f32, objects: &[u32]) -> bool {
+        self.counters.n_s += 1;
+        if objects.is_empty() {
+            self.counters.n_empty += 1;
+        }
+        self.sink.event(TraceEvent::Leaf {
+            leaf,
+            t_enter,
+            t_exit,
+        });
+        self.test_objects(objects);
+        self.t_best <= t_exit
+    }
+
+    /// Tests each object (skipping mailboxed ones) and keeps the closest hit.
+    #[inline]
+    pub fn test_objects(&mut self, objects: &[u32]) {
+        for &o in objects {
+            if let Some(m) = self.mailbox.as_deref_mut() {
+                if m.seen(o) {
+                    self.sink.event(TraceEvent::MailboxSkip { object: o });
+                    continue;
+                }
+            }
+            self.counters.n_i += 1;
+            let t = self.objects[o as usize].intersect(&self.ray, self.t_best);
+            self.sink.event(TraceEvent::Test { object: o, t });
+            if let Some(t) = t {
+                // Ties keep the lower object index so that every scheme agrees.
+                let better = match self.hit {
+                    Some(h) => t < h.t || (t == h.t && o < h.object),
+                    None => true,
+                };
+                if better {
+                    self.t_best = t;
+                    self.hit = Some(Hit { object: o, t });
+                }
+            }
+        }
+    }
+
+    /// The outcome.
+    pub fn finish(self) -> (TraceOutcome, S) {
+        (
+            TraceOutcome {
+                hit: self.hit,
+                counters: self.counters,
+            },
+            self.sink,
+        )
+    }
+}
+
+/// What a trace returns.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TraceOutcome {
+    /// The closest hit.
+    pub hit: Option<Hit>,
+    /// Its counters.
+    pub counters: RayCounters,
+}
+
+/// A full trace: the outcome plus every event in order. The view draws this and
+/// only this.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TraceRecord {
+    /// The ray's origin.
+    pub origin: glam::Vec3,
+    /// The ray's unit direction.
+    pub dir: glam::Vec3,
+    /// The outcome.
+    pub outcome: TraceOutcome,
+    /// Events in traversal order.
+    pub events: Vec<TraceEvent>,
+}

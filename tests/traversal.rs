@@ -1,0 +1,94 @@
+//! Every scheme agrees with brute force on first hits, obeys the leaf rule against its
+//! own leaf list, and passes its structure validation.
+
+mod common;
+
+use accelscope::engine::scene::Scene;
+use accelscope::engine::schemes::{brute, Accel, BuildOptions, Inclusion, SchemeConfig};
+use accelscope::engine::trace::Mailbox;
+use accelscope::engine::verify::check_leaf_rule;
+use common::*;
+
+fn check_scheme(
+    scene: &Scene,
+    cfg: &SchemeConfig,
+    inclusion: Inclusion,
+    n_rays: usize,
+    leaf_rule_every: usize,
+) {
+    let opts = BuildOptions {
+        inclusion,
+        ..Default::default()
+    };
+    let accel = match Accel::build(scene, cfg, &opts) {
+        Ok(a) => a,
+        Err(e) => panic!("{cfg:?}: build failed: {e}"),
+    };
+    accel
+        .validate(scene, inclusion)
+        .unwrap_or_else(|e| panic!("{cfg:?}: validation failed: {e}"));
+    let leaves = accel.leaves();
+    let boxes: Vec<_> = leaves.iter().map(|l| l.bounds).collect();
+    let rays = hard_rays(scene, n_rays, 99, &boxes);
+    let partition = !matches!(accel, Accel::Bvh(_));
+    let eps = scene.bounds.extent().max_element() * 1e-5;
+    let mut mb = Mailbox::new(scene.objects.len());
+    let mut hits = 0;
+    for (i, ray) in rays.iter().enumerate() {
+        let want = brute::closest_hit(&scene.objects, ray);
+        let got = accel.trace(&scene.objects, ray, None).expect("trace");
+        assert_eq!(got.hit, want, "{cfg:?} ray {i} {ray:?}");
+        let got_mb = accel
+            .trace(&scene.objects, ray, Some(&mut mb))
+            .expect("trace");
+        assert_eq!(got_mb.hit, want, "{cfg:?} (mailbox) ray {i} {ray:?}");
+        assert!(got_mb.counters.n_i <= got.counters.n_i);
+        assert_eq!(got_mb.counters.n_s, got.counters.n_s);
+        hits += want.is_some() as usize;
+        if partition && i % leaf_rule_every == 0 {
+            for mailbox in [false, true] {
+                let rec = accel
+                    .trace_recorded(&scene.objects, ray, mailbox.then_some(&mut mb))
+                    .expect("trace");
+                assert_eq!(rec.outcome.hit, want);
+                check_leaf_rule(&leaves, &accel.root_box(), ray, &rec, mailbox, eps)
+                    .unwrap_or_else(|e| panic!("{cfg:?} ray {i} {ray:?}: {e}"));
+            }
+        }
+    }
+    assert!(
+        hits > n_rays / 20,
+        "{cfg:?}: too few hits ({hits}) for a meaningful test"
+    );
+}
+
+#[test]
+fn spheres_agree_with_brute_force() {
+    let scene = spheres(800, 0.05, 1.0, 1);
+    for cfg in all_configs() {
+        for inc in [Inclusion::BBox, Inclusion::Exact] {
+            check_scheme(&scene, &cfg, inc, 12_000, 7);
+        }
+    }
+}
+
+#[test]
+fn triangles_agree_with_brute_force() {
+    let scene = triangles(600, 0.01, 4.0, 2);
+    for cfg in all_configs() {
+        for inc in [Inclusion::BBox, Inclusion::Exact] {
+            check_scheme(&scene, &cfg, inc, 12_000, 7);
+        }
+    }
+}
+
+#[test]
+fn one_hundred_thousand_rays_per_scheme() {
+    // The count: 100k rays per scheme on spheres and on triangles.
+    let s = spheres(3000, 0.05, 1.0, 3);
+    let t = triangles(2000, 0.01, 4.0, 4);
+    for cfg in all_configs() {
+        check_scheme(&s, &cfg, Inclusion::BBox, 100_000, 97);
+        check_scheme(&t, &cfg, Inclusion::BBox, 100_000, 97);
+    }
+}
