@@ -1,0 +1,233 @@
+//! Command-line arguments shared by the subcommands that build a scheme and shoot rays.
+
+use accelscope::engine::rays::RayKind;
+use accelscope::engine::schemes::{
+    BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, Inclusion, KdConfig, KdSplit,
+    OctreeConfig, SchemeConfig,
+};
+use anyhow::{bail, Result};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// The scheme kinds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SchemeArg {
+    /// Uniform grid (3D-DDA).
+    Grid,
+    /// Octree (centre subdivision).
+    Octree,
+    /// kd-tree (SAH or extrema splits).
+    Kdtree,
+    /// BVH built with obvhs.
+    Bvh,
+}
+
+/// on/off switches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    /// Enabled.
+    On,
+    /// Disabled.
+    Off,
+}
+
+/// Inclusion rule.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum InclusionArg {
+    /// Object bounding box vs cell (the paper's and Havran's rule).
+    Bbox,
+    /// Exact object vs cell.
+    Exact,
+}
+
+/// kd-tree split strategy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SplitArg {
+    /// Surface area heuristic with empty-space bonus.
+    Sah,
+    /// Planes at the objects' extrema, cutting off empty space (§4.3).
+    Extrema,
+}
+
+/// BVH layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BvhArg {
+    /// Binary BVH.
+    Bvh2,
+    /// Compressed 8-wide BVH.
+    Cwbvh,
+}
+
+/// Ray kinds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RayKindArg {
+    /// Origins uniform in the scene box, directions uniform on the sphere.
+    Random,
+    /// Through the pixel corners of the scene's NFF view (or a default view).
+    Camera,
+}
+
+/// Scene and scheme selection.
+#[derive(Args, Debug, Clone)]
+pub struct SchemeArgs {
+    /// Scene: `poisson:n=10000,rho=0.05,r=1,seed=7`, `triangles:n=…,rho=…,size=15..30,seed=…`,
+    /// or a path to an .obj or .nff file.
+    #[arg(long, default_value = "poisson:n=10000,rho=0.05,r=1,seed=1")]
+    pub scene: String,
+    /// Acceleration scheme.
+    #[arg(long, value_enum, default_value_t = SchemeArg::Kdtree)]
+    pub scheme: SchemeArg,
+    /// Grid: refinement level d = a/r (cell edge a = d·r). Default 2.
+    #[arg(long, help_heading = "Grid")]
+    pub d: Option<f64>,
+    /// Grid: explicit resolution `nx,ny,nz`.
+    #[arg(long, value_parser = parse_resolution, help_heading = "Grid")]
+    pub resolution: Option<[u32; 3]>,
+    /// Grid: Woo's method with voxel density D (about D·N voxels).
+    #[arg(long, help_heading = "Grid")]
+    pub woo: Option<f64>,
+    /// Octree / kd-tree: maximum depth (root = 0). Octree default 6; kd-tree 8 + 1.3·log2 N.
+    #[arg(long, help_heading = "Trees")]
+    pub max_depth: Option<u32>,
+    /// Octree / kd-tree: a node with at most this many objects becomes a leaf.
+    /// Octree default 1; kd-tree default 0 (the SAH decides).
+    #[arg(long, help_heading = "Trees")]
+    pub leaf_size: Option<u32>,
+    /// Octree: refine every non-empty leaf down to the maximum depth (§4.2).
+    #[arg(long, help_heading = "Trees")]
+    pub refine_to_min: bool,
+    /// Octree: subdivide the scene's bounding cube instead of its box.
+    #[arg(long, help_heading = "Trees")]
+    pub cubic_root: bool,
+    /// kd-tree: SAH traversal cost.
+    #[arg(long, default_value_t = KdConfig::default().traversal_cost, help_heading = "Trees")]
+    pub traversal_cost: f32,
+    /// kd-tree: SAH intersection cost.
+    #[arg(long, default_value_t = KdConfig::default().intersection_cost, help_heading = "Trees")]
+    pub intersection_cost: f32,
+    /// kd-tree: SAH empty-space bonus in [0, 1).
+    #[arg(long, default_value_t = KdConfig::default().empty_bonus, help_heading = "Trees")]
+    pub empty_bonus: f32,
+    /// kd-tree: split strategy.
+    #[arg(long, value_enum, default_value_t = SplitArg::Sah, help_heading = "Trees")]
+    pub split: SplitArg,
+    /// BVH layout.
+    #[arg(long, value_enum, default_value_t = BvhArg::Cwbvh, help_heading = "BVH")]
+    pub bvh: BvhArg,
+    /// Object-to-cell inclusion test.
+    #[arg(long, value_enum, default_value_t = InclusionArg::Bbox)]
+    pub inclusion: InclusionArg,
+    /// Mailboxing: test each object at most once per ray.
+    #[arg(long, value_enum, default_value_t = OnOff::Off)]
+    pub mailbox: OnOff,
+    /// Refuse structures and scenes estimated to need more memory than this
+    /// (default: half of the available memory).
+    #[arg(long)]
+    pub memory_limit_mib: Option<u64>,
+}
+
+/// Ray selection.
+#[derive(Args, Debug, Clone)]
+pub struct RayArgs {
+    /// Number of rays (for `camera` without an NFF view: about this many).
+    #[arg(long, default_value_t = 10_000)]
+    pub rays: usize,
+    /// Seed for random rays.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Which rays.
+    #[arg(long, value_enum, default_value_t = RayKindArg::Random)]
+    pub ray_kind: RayKindArg,
+    /// Read rays from a CSV with the header `ox,oy,oz,dx,dy,dz` instead.
+    #[arg(long)]
+    pub rays_file: Option<PathBuf>,
+}
+
+fn parse_resolution(s: &str) -> Result<[u32; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("'{s}': expected three integers nx,ny,nz"));
+    }
+    let mut r = [0u32; 3];
+    for (i, p) in parts.iter().enumerate() {
+        r[i] = p
+            .parse()
+            .map_err(|_| format!("'{p}' in '{s}': expected a whole number ≥ 1"))?;
+    }
+    Ok(r)
+}
+
+impl SchemeArgs {
+    /// The scheme configuration these arguments describe.
+    pub fn config(&self) -> Result<SchemeConfig> {
+        Ok(match self.scheme {
+            SchemeArg::Grid => {
+                let given = [self.d.is_some(), self.resolution.is_some(), self.woo.is_some()];
+                if given.iter().filter(|g| **g).count() > 1 {
+                    bail!("give only one of --d, --resolution and --woo");
+                }
+                let resolution = if let Some(r) = self.resolution {
+                    GridResolution::Explicit(r)
+                } else if let Some(w) = self.woo {
+                    GridResolution::Woo(w)
+                } else {
+                    GridResolution::Refinement(self.d.unwrap_or(2.0))
+                };
+                SchemeConfig::Grid(GridConfig { resolution })
+            }
+            SchemeArg::Octree => SchemeConfig::Octree(OctreeConfig {
+                max_depth: self.max_depth.unwrap_or(6),
+                leaf_size: self.leaf_size.unwrap_or(1),
+                refine_to_min: self.refine_to_min,
+                cubic_root: self.cubic_root,
+            }),
+            SchemeArg::Kdtree => SchemeConfig::KdTree(KdConfig {
+                max_depth: self.max_depth,
+                leaf_size: self.leaf_size.unwrap_or(0),
+                traversal_cost: self.traversal_cost,
+                intersection_cost: self.intersection_cost,
+                empty_bonus: self.empty_bonus,
+                split: match self.split {
+                    SplitArg::Sah => KdSplit::Sah,
+                    SplitArg::Extrema => KdSplit::Extrema,
+                },
+            }),
+            SchemeArg::Bvh => SchemeConfig::Bvh(BvhConfig {
+                kind: match self.bvh {
+                    BvhArg::Bvh2 => BvhKind::Bvh2,
+                    BvhArg::Cwbvh => BvhKind::CwBvh,
+                },
+            }),
+        })
+    }
+
+    /// The build options.
+    pub fn build_options(&self) -> BuildOptions {
+        let mut o = BuildOptions {
+            inclusion: match self.inclusion {
+                InclusionArg::Bbox => Inclusion::BBox,
+                InclusionArg::Exact => Inclusion::Exact,
+            },
+            ..Default::default()
+        };
+        if let Some(m) = self.memory_limit_mib {
+            o.memory_limit = m.saturating_mul(1 << 20);
+        }
+        o
+    }
+
+    /// Whether mailboxing is on.
+    pub fn mailbox(&self) -> bool {
+        self.mailbox == OnOff::On
+    }
+}
+
+impl RayArgs {
+    /// The ray kind.
+    pub fn kind(&self) -> RayKind {
+        match self.ray_kind {
+            RayKindArg::Random => RayKind::Random,
+            RayKindArg::Camera => RayKind::Camera,
+        }
+    }
+}
