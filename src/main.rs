@@ -30,13 +30,13 @@ enum Command {
     /// The paper's closed forms (§4–5) for ρ, r and d = a/r.
     Theory {
         /// Intensity ρ of the Poisson process (centres per unit volume).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         rho: f64,
         /// Sphere radius r.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         radius: f64,
         /// Refinement level d = a/r.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         d: f64,
         /// Output format.
         #[arg(long, value_enum, default_value_t = Format::Table)]

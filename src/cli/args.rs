@@ -78,13 +78,13 @@ pub struct SchemeArgs {
     #[arg(long, value_enum, default_value_t = SchemeArg::Kdtree)]
     pub scheme: SchemeArg,
     /// Grid: refinement level d = a/r (cell edge a = d·r). Default 2.
-    #[arg(long, help_heading = "Grid")]
+    #[arg(long, allow_negative_numbers = true, help_heading = "Grid")]
     pub d: Option<f64>,
     /// Grid: explicit resolution `nx,ny,nz`.
     #[arg(long, value_parser = parse_resolution, help_heading = "Grid")]
     pub resolution: Option<[u32; 3]>,
     /// Grid: Woo's method with voxel density D (about D·N voxels).
-    #[arg(long, help_heading = "Grid")]
+    #[arg(long, allow_negative_numbers = true, help_heading = "Grid")]
     pub woo: Option<f64>,
     /// Octree / kd-tree: maximum depth (root = 0). Octree default 6; kd-tree 8 + 1.3·log2 N.
     #[arg(long, help_heading = "Trees")]
@@ -100,13 +100,13 @@ pub struct SchemeArgs {
     #[arg(long, help_heading = "Trees")]
     pub cubic_root: bool,
     /// kd-tree: SAH traversal cost.
-    #[arg(long, default_value_t = KdConfig::default().traversal_cost, help_heading = "Trees")]
+    #[arg(long, allow_negative_numbers = true, default_value_t = KdConfig::default().traversal_cost, help_heading = "Trees")]
     pub traversal_cost: f32,
     /// kd-tree: SAH intersection cost.
-    #[arg(long, default_value_t = KdConfig::default().intersection_cost, help_heading = "Trees")]
+    #[arg(long, allow_negative_numbers = true, default_value_t = KdConfig::default().intersection_cost, help_heading = "Trees")]
     pub intersection_cost: f32,
     /// kd-tree: SAH empty-space bonus in [0, 1).
-    #[arg(long, default_value_t = KdConfig::default().empty_bonus, help_heading = "Trees")]
+    #[arg(long, allow_negative_numbers = true, default_value_t = KdConfig::default().empty_bonus, help_heading = "Trees")]
     pub empty_bonus: f32,
     /// kd-tree: split strategy.
     #[arg(long, value_enum, default_value_t = SplitArg::Sah, help_heading = "Trees")]

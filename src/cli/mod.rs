@@ -54,10 +54,9 @@ pub fn rays_from(scene: &Scene, ra: &RayArgs) -> Result<Vec<Ray>> {
 /// `accelscope theory`.
 pub fn theory(rho: f64, radius: f64, d: f64, format: Format) -> Result<()> {
     let report = accelscope::engine::theory::report(rho, radius, d)?;
-    let v = serde_json::to_value(&report)?;
     match format {
-        Format::Json => println!("{}", serde_json::to_string_pretty(&v)?),
-        Format::Table => print_value_table(&v, ""),
+        Format::Json => println!("{}", serde_json::to_string_pretty(&report)?),
+        Format::Table => print_value_table(&serde_json::to_value(&report)?, ""),
     }
     Ok(())
 }

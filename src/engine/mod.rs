@@ -8,6 +8,8 @@ pub mod rays;
 pub mod rng;
 pub mod scene;
 pub mod schemes;
+pub mod spd;
+pub mod tables;
 pub mod theory;
 pub mod trace;
 pub mod verify;

@@ -1,0 +1,298 @@
+//! The paper's Tables 1–5 (Poisson spheres, §6.1): the experiment, the published
+//! values the shared paper gives (withheld rows are `None`, never guessed), and the
+//! theory for each cell.
+
+use crate::engine::batch::{trace_all, MeanCi, RaySummary};
+use crate::engine::rays::{random_rays, scene_camera_rays};
+use crate::engine::rng::Pcg32;
+use crate::engine::scene::poisson::{generate, PoissonParams};
+use crate::engine::scene::Scene;
+use crate::engine::schemes::{
+    Accel, BuildOptions, GridConfig, GridResolution, KdConfig, OctreeConfig, SchemeConfig,
+};
+use crate::engine::theory;
+use crate::engine::geom::Ray;
+use serde::{Deserialize, Serialize};
+
+/// Why a table cell could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum TablesError {
+    /// Only Tables 1–5 are Poisson-sphere tables.
+    #[error("table {0}: expected 1..=5")]
+    NoSuchTable(u32),
+    /// The scene could not be made.
+    #[error(transparent)]
+    Scene(#[from] crate::engine::scene::SceneError),
+    /// The structure could not be built.
+    #[error(transparent)]
+    Build(#[from] crate::engine::schemes::BuildError),
+    /// A traversal failed.
+    #[error(transparent)]
+    Trace(#[from] crate::engine::trace::TraceError),
+    /// The batch was cancelled.
+    #[error("cancelled")]
+    Cancelled,
+}
+
+/// The sphere counts of the tables.
+pub const NS: [usize; 7] = [1000, 2000, 5000, 10000, 20000, 50000, 100000];
+/// The densities of the tables.
+pub const RHOS: [f64; 6] = [0.002, 0.004, 0.01, 0.02, 0.05, 0.12];
+/// The octree's maximum level, which also fixes the grid's cell edge.
+pub const LEVELS: u32 = 6;
+
+/// The values printed in the shared paper, rows n = 1000, 10000, 100000
+/// (the others are withheld for acceptance testing).
+const PAPER: [[[f64; 6]; 3]; 5] = [
+    // Table 1: N_I, uniform grid.
+    [
+        [5.03, 5.5, 5.9, 5.9, 5.7, 5.5],
+        [8.6, 8.5, 8.0, 7.4, 6.8, 6.2],
+        [12.5, 11.1, 9.3, 8.3, 7.3, 6.7],
+    ],
+    // Table 2: N_I, octree.
+    [
+        [4.2, 4.4, 4.5, 4.4, 4.5, 4.7],
+        [7.6, 7.2, 6.5, 6.0, 5.6, 5.3],
+        [16.2, 14.0, 11.3, 9.7, 8.6, 7.6],
+    ],
+    // Table 3: N_I, kd-tree.
+    [
+        [2.8, 3.0, 2.8, 2.6, 2.8, 4.0],
+        [4.9, 4.5, 3.5, 2.9, 2.6, 3.1],
+        [7.0, 5.7, 4.0, 3.1, 2.7, 2.8],
+    ],
+    // Table 4: N_S, octree.
+    [
+        [30.1, 29.2, 27.4, 24.7, 22.3, 19.4],
+        [50.8, 44.3, 34.8, 28.0, 22.6, 17.7],
+        [61.8, 46.4, 30.6, 22.3, 16.8, 12.6],
+    ],
+    // Table 5: N_S, kd-tree.
+    [
+        [26.2, 23.8, 21.4, 19.8, 18.3, 17.5],
+        [47.3, 40.4, 32.2, 27.3, 23.6, 20.7],
+        [70.6, 54.6, 39.7, 32.4, 27.5, 23.5],
+    ],
+];
+
+/// The paper's value for table `t` (1..=5) at (n, ρ), or `None` where the shared
+/// paper withholds it.
+pub fn paper_value(table: u32, n: usize, rho: f64) -> Option<f64> {
+    let row = match n {
+        1000 => 0,
+        10000 => 1,
+        100000 => 2,
+        _ => return None,
+    };
+    let col = RHOS.iter().position(|&r| r == rho)?;
+    PAPER.get(table.checked_sub(1)? as usize).map(|t| t[row][col])
+}
+
+/// What a table measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Quantity {
+    /// Ray–object tests per ray.
+    NI,
+    /// Leaves visited per ray.
+    NS,
+}
+
+/// The scheme of a table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TableScheme {
+    /// Uniform grid.
+    Grid,
+    /// Octree.
+    Octree,
+    /// kd-tree.
+    Kdtree,
+}
+
+/// Table `t`'s quantity and scheme.
+pub fn table_meta(t: u32) -> Option<(Quantity, TableScheme)> {
+    Some(match t {
+        1 => (Quantity::NI, TableScheme::Grid),
+        2 => (Quantity::NI, TableScheme::Octree),
+        3 => (Quantity::NI, TableScheme::Kdtree),
+        4 => (Quantity::NS, TableScheme::Octree),
+        5 => (Quantity::NS, TableScheme::Kdtree),
+        _ => return None,
+    })
+}
+
+/// The ray distributions the tables can use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TableRays {
+    /// Origins uniform in the scene box, directions uniform (the default).
+    #[default]
+    Random,
+    /// Eye rays from outside the box through a pixel grid.
+    Camera,
+    /// Rays started on random sphere surfaces, leaving outwards (cosine-weighted),
+    /// as secondary rays of a ray tracer are.
+    Surface,
+}
+
+/// One cell of a table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableCell {
+    /// Number of spheres.
+    pub n: usize,
+    /// Density.
+    pub rho: f64,
+    /// Measured mean.
+    pub measured: f64,
+    /// Half-width of its 95% interval.
+    pub ci95: f64,
+    /// The paper's value, `None` where withheld.
+    pub paper: Option<f64>,
+    /// Theory: lower bound (or the value, for kd-tree N_I and N_S).
+    pub theory_lower: f64,
+    /// Theory: upper bound (equal to the lower for single values).
+    pub theory_upper: f64,
+}
+
+/// One table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Table {
+    /// 1..=5.
+    pub table: u32,
+    /// What it measures.
+    pub quantity: Quantity,
+    /// Which scheme.
+    pub scheme: TableScheme,
+    /// Cells, row-major over n then ρ.
+    pub cells: Vec<TableCell>,
+}
+
+/// The rays of a table cell.
+pub fn table_rays(scene: &Scene, kind: TableRays, n: usize, seed: u64) -> Vec<Ray> {
+    match kind {
+        TableRays::Random => random_rays(scene, n, seed),
+        TableRays::Camera => scene_camera_rays(scene, n),
+        TableRays::Surface => {
+            let mut rng = Pcg32::new(seed, 0x5f);
+            let mut out = Vec::with_capacity(n);
+            let eps = crate::engine::spd::surface_epsilon(scene);
+            while out.len() < n && !scene.objects.is_empty() {
+                let o = &scene.objects[rng.below(scene.objects.len() as u32) as usize];
+                let c = o.bounds().center();
+                let nrm = rng.on_sphere();
+                let r = o.bounds().extent().x * 0.5;
+                let p = c + nrm * r;
+                if let Ok(ray) = Ray::with_range(p, rng.cosine_hemisphere(nrm), eps, f32::INFINITY) {
+                    out.push(ray);
+                }
+            }
+            out
+        }
+    }
+}
+
+/// The leaf edge a of both grid and octree: the scene box's longest edge over 2^6.
+/// The centres fill a cube of volume n/ρ; the spheres reach r beyond it, and the
+/// structures cover the spheres, so a = (V^{1/3} + 2r)/2^6 (the paper: V^{1/3}/2^6).
+pub fn leaf_edge(scene: &Scene) -> f64 {
+    scene.bounds.extent().max_element() as f64 / (1u32 << LEVELS) as f64
+}
+
+/// Measures one (n, ρ) scene for the requested tables; returns (table, cell) pairs.
+pub fn measure_cell(
+    n: usize,
+    rho: f64,
+    tables: &[u32],
+    rays_per_cell: usize,
+    seed: u64,
+    kind: TableRays,
+) -> Result<Vec<(u32, TableCell)>, TablesError> {
+    let r = 1.0;
+    let scene = generate(&PoissonParams { n, rho, radius: r, seed })?;
+    let a = leaf_edge(&scene);
+    let d = a / r;
+    let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1));
+    let opts = BuildOptions::default();
+    let mut out = Vec::new();
+    let mut done: Vec<(TableScheme, RaySummary)> = Vec::new();
+    for &t in tables {
+        let Some((q, sch)) = table_meta(t) else {
+            return Err(TablesError::NoSuchTable(t));
+        };
+        let summary = match done.iter().find(|(s, _)| *s == sch) {
+            Some((_, s)) => *s,
+            None => {
+                let cfg = match sch {
+                    // Cubic cells of edge a from the box's corner: the octree's finest level.
+                    TableScheme::Grid => SchemeConfig::Grid(GridConfig {
+                        resolution: GridResolution::Refinement(d),
+                    }),
+                    TableScheme::Octree => SchemeConfig::Octree(OctreeConfig {
+                        max_depth: LEVELS,
+                        leaf_size: 1,
+                        refine_to_min: false,
+                        cubic_root: true,
+                    }),
+                    TableScheme::Kdtree => SchemeConfig::KdTree(KdConfig::default()),
+                };
+                let accel = Accel::build(&scene, &cfg, &opts)?;
+                let res = trace_all(&scene, &accel, &rays, false, None)?
+                    .ok_or(TablesError::Cancelled)?;
+                let s = RaySummary::of(&res);
+                done.push((sch, s));
+                s
+            }
+        };
+        let m: MeanCi = match q {
+            Quantity::NI => summary.n_i,
+            Quantity::NS => summary.n_s,
+        };
+        let (lo, hi) = match (q, sch) {
+            (Quantity::NI, TableScheme::Grid | TableScheme::Octree) => {
+                (theory::grid_n_i_lower(d), theory::grid_n_i_upper(d))
+            }
+            (Quantity::NI, TableScheme::Kdtree) => (theory::kdtree_n_i(), theory::kdtree_n_i()),
+            (Quantity::NS, TableScheme::Grid) => {
+                let v = theory::grid_n_s(rho, a, r);
+                (v, v)
+            }
+            (Quantity::NS, TableScheme::Octree) => {
+                (theory::octree_n_s_lower(rho, a, r), theory::octree_n_s_upper(rho, a, r))
+            }
+            (Quantity::NS, TableScheme::Kdtree) => {
+                let v = theory::kdtree_n_s(rho, r);
+                (v, v)
+            }
+        };
+        out.push((
+            t,
+            TableCell {
+                n,
+                rho,
+                measured: m.mean,
+                ci95: m.ci95,
+                paper: paper_value(t, n, rho),
+                theory_lower: lo,
+                theory_upper: hi,
+            },
+        ));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_values_and_withheld_rows() {
+        assert_eq!(paper_value(1, 1000, 0.002), Some(5.03));
+        assert_eq!(paper_value(5, 100000, 0.12), Some(23.5));
+        assert_eq!(paper_value(3, 10000, 0.05), Some(2.6));
+        assert_eq!(paper_value(2, 2000, 0.05), None);
+        assert_eq!(paper_value(4, 50000, 0.002), None);
+        assert_eq!(paper_value(6, 1000, 0.002), None);
+    }
+}
