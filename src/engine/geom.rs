@@ -198,7 +198,7 @@ impl Ray {
         // Normalise in f64 so that tiny components (1e-30) survive.
         let d64 = dir.as_dvec3();
         let len = d64.length();
-        if !(len > 0.0) || !len.is_finite() {
+        if len.is_nan() || len <= 0.0 || !len.is_finite() {
             return Err(RayError::ZeroDirection(dir));
         }
         // An already-unit direction is kept bit for bit, so exported rays re-read

@@ -62,7 +62,7 @@ impl Polygon {
             );
         }
         let len = n.length();
-        if !(len > 0.0) || !len.is_finite() {
+        if len.is_nan() || len <= 0.0 || !len.is_finite() {
             return Err(ObjectError::Degenerate);
         }
         let normal = n / len;

@@ -61,6 +61,9 @@ pub fn surface_epsilon(scene: &Scene) -> f32 {
     (scene.bounds.extent().length() * 1e-5).max(1e-6)
 }
 
+/// The rays one eye ray spawned, with its share of the invariants.
+type EyeTree = (Invariants, Vec<(Ray, RayRole, TraceOutcome)>);
+
 /// Result of the SPD procedure: every traced ray with its role, plus the invariants.
 pub struct SpdResult {
     /// The invariants.
@@ -72,11 +75,13 @@ pub struct SpdResult {
 /// Runs the SPD procedure with `accel` over the scene's NFF view (or a default view
 /// at 512×512 when it has none).
 pub fn spd_rays(scene: &Scene, accel: &Accel, mailbox: bool) -> Result<SpdResult, TraceError> {
-    let view = scene.view.unwrap_or_else(|| default_view(scene, [512, 512]));
+    let view = scene
+        .view
+        .unwrap_or_else(|| default_view(scene, [512, 512]));
     let eye = camera_rays(&view);
     let eps = surface_epsilon(scene);
     let n = scene.objects.len();
-    let per_eye: Vec<Result<(Invariants, Vec<(Ray, RayRole, TraceOutcome)>), TraceError>> = eye
+    let per_eye: Vec<Result<EyeTree, TraceError>> = eye
         .par_iter()
         .map_init(
             || mailbox.then(|| Mailbox::new(n)),
@@ -86,7 +91,17 @@ pub fn spd_rays(scene: &Scene, accel: &Accel, mailbox: bool) -> Result<SpdResult
                     ..Default::default()
                 };
                 let mut out = Vec::new();
-                shade(scene, accel, r, RayRole::Eye, 1, eps, mb, &mut inv, &mut out)?;
+                shade(
+                    scene,
+                    accel,
+                    r,
+                    RayRole::Eye,
+                    1,
+                    eps,
+                    mb,
+                    &mut inv,
+                    &mut out,
+                )?;
                 Ok((inv, out))
             },
         )
@@ -132,7 +147,7 @@ fn shade(
     for light in &scene.lights {
         let to_l = light.position - p;
         let dist = to_l.length();
-        if n.dot(to_l) <= 0.0 || !(dist > 2.0 * eps) {
+        if n.dot(to_l) <= 0.0 || dist.is_nan() || dist <= 2.0 * eps {
             continue;
         }
         let Ok(sr) = Ray::with_range(p, to_l, eps, dist - eps) else {
@@ -150,7 +165,17 @@ fn shade(
     let spawn = |dir: Vec3, inv: &mut Invariants, out: &mut Vec<_>, mb: &mut Option<Mailbox>| {
         if let Ok(r) = Ray::with_range(p, dir, eps, f32::INFINITY) {
             inv.secondary_rays += 1;
-            shade(scene, accel, &r, RayRole::Secondary, depth + 1, eps, mb, inv, out)
+            shade(
+                scene,
+                accel,
+                &r,
+                RayRole::Secondary,
+                depth + 1,
+                eps,
+                mb,
+                inv,
+                out,
+            )
         } else {
             Ok(())
         }
@@ -187,7 +212,9 @@ pub fn path_rays(
     max_depth: u32,
     seed: u64,
 ) -> Result<Vec<Ray>, TraceError> {
-    let view = scene.view.unwrap_or_else(|| default_view(scene, [512, 512]));
+    let view = scene
+        .view
+        .unwrap_or_else(|| default_view(scene, [512, 512]));
     let eps = surface_epsilon(scene);
     let fwd = (view.at - view.from).normalize_or(-Vec3::Z);
     let right = fwd.cross(view.up).normalize_or(Vec3::X);
@@ -203,7 +230,10 @@ pub fn path_rays(
                 let v = (2.0 * rng.next_f32() - 1.0) * half;
                 (view.from, fwd + right * u + up * v)
             } else if scene.lights.is_empty() {
-                (rng.in_box(scene.bounds.min, scene.bounds.max), rng.on_sphere())
+                (
+                    rng.in_box(scene.bounds.min, scene.bounds.max),
+                    rng.on_sphere(),
+                )
             } else {
                 let l = scene.lights[rng.below(scene.lights.len() as u32) as usize];
                 (l.position, rng.on_sphere())

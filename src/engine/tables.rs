@@ -3,6 +3,7 @@
 //! theory for each cell.
 
 use crate::engine::batch::{trace_all, MeanCi, RaySummary};
+use crate::engine::geom::Ray;
 use crate::engine::rays::{random_rays, scene_camera_rays};
 use crate::engine::rng::Pcg32;
 use crate::engine::scene::poisson::{generate, PoissonParams};
@@ -11,7 +12,6 @@ use crate::engine::schemes::{
     Accel, BuildOptions, GridConfig, GridResolution, KdConfig, OctreeConfig, SchemeConfig,
 };
 use crate::engine::theory;
-use crate::engine::geom::Ray;
 use serde::{Deserialize, Serialize};
 
 /// Why a table cell could not be measured.
@@ -86,7 +86,9 @@ pub fn paper_value(table: u32, n: usize, rho: f64) -> Option<f64> {
         _ => return None,
     };
     let col = RHOS.iter().position(|&r| r == rho)?;
-    PAPER.get(table.checked_sub(1)? as usize).map(|t| t[row][col])
+    PAPER
+        .get(table.checked_sub(1)? as usize)
+        .map(|t| t[row][col])
 }
 
 /// What a table measures.
@@ -184,7 +186,8 @@ pub fn table_rays(scene: &Scene, kind: TableRays, n: usize, seed: u64) -> Vec<Ra
                 let nrm = rng.on_sphere();
                 let r = o.bounds().extent().x * 0.5;
                 let p = c + nrm * r;
-                if let Ok(ray) = Ray::with_range(p, rng.cosine_hemisphere(nrm), eps, f32::INFINITY) {
+                if let Ok(ray) = Ray::with_range(p, rng.cosine_hemisphere(nrm), eps, f32::INFINITY)
+                {
                     out.push(ray);
                 }
             }
@@ -210,7 +213,12 @@ pub fn measure_cell(
     kind: TableRays,
 ) -> Result<Vec<(u32, TableCell)>, TablesError> {
     let r = 1.0;
-    let scene = generate(&PoissonParams { n, rho, radius: r, seed })?;
+    let scene = generate(&PoissonParams {
+        n,
+        rho,
+        radius: r,
+        seed,
+    })?;
     let a = leaf_edge(&scene);
     let d = a / r;
     let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1));
@@ -238,8 +246,8 @@ pub fn measure_cell(
                     TableScheme::Kdtree => SchemeConfig::KdTree(KdConfig::default()),
                 };
                 let accel = Accel::build(&scene, &cfg, &opts)?;
-                let res = trace_all(&scene, &accel, &rays, false, None)?
-                    .ok_or(TablesError::Cancelled)?;
+                let res =
+                    trace_all(&scene, &accel, &rays, false, None)?.ok_or(TablesError::Cancelled)?;
                 let s = RaySummary::of(&res);
                 done.push((sch, s));
                 s
@@ -258,9 +266,10 @@ pub fn measure_cell(
                 let v = theory::grid_n_s(rho, a, r);
                 (v, v)
             }
-            (Quantity::NS, TableScheme::Octree) => {
-                (theory::octree_n_s_lower(rho, a, r), theory::octree_n_s_upper(rho, a, r))
-            }
+            (Quantity::NS, TableScheme::Octree) => (
+                theory::octree_n_s_lower(rho, a, r),
+                theory::octree_n_s_upper(rho, a, r),
+            ),
             (Quantity::NS, TableScheme::Kdtree) => {
                 let v = theory::kdtree_n_s(rho, r);
                 (v, v)

@@ -1,47 +1,1288 @@
-//! STUB (being written by a helper).
-use super::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
-use crate::engine::geom::Aabb;
+//! Bounding volume hierarchies built by `obvhs` (a binary BVH2 or the compressed 8-wide
+//! CWBVH of Ylitie et al. 2017), traversed by our own front-to-back loop so that every
+//! node and leaf is counted exactly like the space-partitioning schemes count theirs.
+//!
+//! Unlike the grid, octree and kd-tree, a BVH partitions objects, not space: leaf boxes
+//! overlap and do not tile the root box. A ray therefore cannot stop at the first leaf
+//! that holds a hit; it stops when every node left on the stack starts beyond the
+//! closest hit so far.
+
+use crate::engine::geom::{Aabb, Ray};
 use crate::engine::scene::Scene;
+use crate::engine::schemes::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
 use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use glam::{Vec3, Vec3A};
+use obvhs::bvh2::builder::build_bvh2;
+use obvhs::bvh2::node::Bvh2Node;
+use obvhs::bvh2::Bvh2;
+use obvhs::cwbvh::builder::build_cwbvh;
+use obvhs::cwbvh::node::CwBvhNode;
+use obvhs::cwbvh::CwBvh;
+use obvhs::BvhBuildParams;
 use serde::{Deserialize, Serialize};
-/// Kind.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+use std::time::Duration;
+
+/// Which `obvhs` hierarchy to build.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum BvhKind {
+    /// Binary BVH (PLOC build, reinsertion, SAH leaf collapse to at most 8 objects).
     Bvh2,
+    /// Compressed wide BVH8 (80-byte nodes, child boxes quantised to 8 bits, at most
+    /// 3 objects per leaf), converted from a PLOC BVH2.
     #[default]
     CwBvh,
 }
-/// Config.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+
+/// Parameters of the BVH build.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct BvhConfig {
+    /// The hierarchy to build.
     pub kind: BvhKind,
 }
-/// Bvh.
-#[derive(Clone, Debug)]
+
+/// The `obvhs` structure itself, kept whole so that benchmarks can run `obvhs`'s own
+/// `ray_traverse` on it as a peer of our counting traversal.
+#[derive(Clone)]
+pub enum BvhTree {
+    /// No objects: `obvhs` is not asked to build over zero primitives.
+    Empty,
+    /// A binary BVH; primitive ids in `primitive_indices` are scene object ids.
+    Bvh2(Bvh2),
+    /// A compressed wide BVH; primitive ids in `primitive_indices` are scene object ids.
+    CwBvh(CwBvh),
+}
+
+/// A BVH over a scene's object bounding boxes, with the tables our traversal and
+/// `leaves()` need.
+#[derive(Clone)]
 pub struct Bvh {
+    /// The hierarchy that was built.
+    pub kind: BvhKind,
+    /// The `obvhs` structure.
+    pub tree: BvhTree,
+    /// Scene object ids of every leaf, leaf after leaf (leaf `l` owns
+    /// `leaf_objects[leaf_offsets[l]..leaf_offsets[l + 1]]`), so traversal never allocates.
+    leaf_objects: Vec<u32>,
+    /// Start of each leaf's ids in `leaf_objects`, plus the end.
+    leaf_offsets: Vec<u32>,
+    /// BVH2: the leaf index of each node (`NO_LEAF` for interior nodes).
+    /// CWBVH: the leaf index of each node's first leaf child; its other leaf children
+    /// follow in slot order. This mapping defines the dense leaf numbering.
+    node_leaf: Vec<u32>,
+    /// Box of the whole hierarchy (the union of all object boxes).
+    root: Aabb,
+    /// Interior nodes reachable from the root.
+    interior: u64,
+    /// Deepest leaf (root = 0).
+    max_depth: u32,
+    /// Objects in the scene the BVH was built over.
+    n_objects: usize,
+    /// Build time in seconds (set by [`crate::engine::schemes::Accel::build`]).
     pub build_secs: f64,
 }
-impl Bvh {
-    /// Build.
-    pub fn build(_s: &Scene, _c: &BvhConfig, _o: &BuildOptions) -> Result<Self, BuildError> {
-        Err(BuildError::InvalidParameter("stub".into()))
-    }
-    /// Root.
-    pub fn root_box(&self) -> Aabb {
-        Aabb::EMPTY
+
+impl std::fmt::Debug for Bvh {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // obvhs's Bvh2 has no Debug; the counts say what matters.
+        f.debug_struct("Bvh")
+            .field("kind", &self.kind)
+            .field("nodes", &self.node_count())
+            .field("interior", &self.interior)
+            .field("leaves", &self.leaf_count())
+            .field("references", &self.leaf_objects.len())
+            .field("max_depth", &self.max_depth)
+            .field("root", &self.root)
+            .field("build_secs", &self.build_secs)
+            .finish()
     }
 }
+
+/// Marks a leaf in a node-table entry or a stack entry.
+const NO_LEAF: u32 = u32::MAX;
+/// High bit of a stack entry's id: set for leaves (the rest is the leaf index), clear for
+/// interior nodes (the rest is the node index).
+const LEAF_BIT: u32 = 1 << 31;
+/// Traversal stack capacity. The stack holds at most one entry per level for the BVH2
+/// and seven per level for the CWBVH, far below this for any sane tree; deeper trees
+/// get [`TraceError::StackOverflow`], never a panic.
+const STACK_CAPACITY: usize = 192;
+/// Build memory per object, a generous estimate: PLOC scratch, BVH2 nodes (48 bytes,
+/// about two per object), CWBVH nodes and our leaf tables.
+const BUILD_BYTES_PER_OBJECT: u64 = 512;
+
+/// One pending node or leaf with the ray interval in its box.
+#[derive(Clone, Copy, Debug, Default)]
+struct Entry {
+    id: u32,
+    t0: f32,
+    t1: f32,
+}
+
+/// A fixed-size stack whose overflow is an error.
+struct Stack {
+    items: [Entry; STACK_CAPACITY],
+    len: usize,
+}
+
+impl Stack {
+    fn new() -> Self {
+        Self {
+            items: [Entry::default(); STACK_CAPACITY],
+            len: 0,
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, e: Entry) -> Result<(), TraceError> {
+        let slot = self
+            .items
+            .get_mut(self.len)
+            .ok_or(TraceError::StackOverflow(STACK_CAPACITY))?;
+        *slot = e;
+        self.len += 1;
+        Ok(())
+    }
+
+    #[inline]
+    fn pop(&mut self) -> Option<Entry> {
+        self.len = self.len.checked_sub(1)?;
+        Some(self.items[self.len])
+    }
+}
+
+/// Converts our box to obvhs's.
+fn to_obvhs(b: &Aabb) -> obvhs::aabb::Aabb {
+    obvhs::aabb::Aabb::new(Vec3A::from(b.min), Vec3A::from(b.max))
+}
+
+/// Converts obvhs's box to ours.
+fn from_obvhs(b: &obvhs::aabb::Aabb) -> Aabb {
+    Aabb::new(Vec3::from(b.min), Vec3::from(b.max))
+}
+
+/// The world-space scale of one quantisation step of a CWBVH node, per axis.
+#[inline]
+fn cw_extent(node: &CwBvhNode) -> Vec3A {
+    node.compute_extent()
+}
+
+/// Decodes child `slot`'s quantised box: `p + q · e` per plane (Ylitie et al. 2017, §3.1),
+/// the same arithmetic as `CwBvhNode::child_aabb`. Traversal, `leaves()` and
+/// validation all decode through here, so they agree to the bit.
+#[inline(always)]
+fn cw_child_box(node: &CwBvhNode, slot: usize, e: Vec3A, p: Vec3A) -> obvhs::aabb::Aabb {
+    let lo = Vec3A::new(
+        node.child_min_x[slot] as f32,
+        node.child_min_y[slot] as f32,
+        node.child_min_z[slot] as f32,
+    );
+    let hi = Vec3A::new(
+        node.child_max_x[slot] as f32,
+        node.child_max_y[slot] as f32,
+        node.child_max_z[slot] as f32,
+    );
+    obvhs::aabb::Aabb::new(lo * e + p, hi * e + p)
+}
+
+/// Child `slot`'s decoded box as our box.
+fn cw_child_cell(node: &CwBvhNode, slot: usize) -> Aabb {
+    from_obvhs(&cw_child_box(node, slot, cw_extent(node), node.p.into()))
+}
+
+/// True for a CWBVH child slot that holds an interior node.
+#[inline]
+fn cw_is_inner(node: &CwBvhNode, slot: usize) -> bool {
+    node.imask & (1 << slot) != 0
+}
+
+/// The ray in SIMD lanes, for clipping against obvhs's boxes without conversion.
+struct RayLanes {
+    origin: Vec3A,
+    inv_dir: Vec3A,
+    /// All of `1 / dir` is finite, so no slab product can be `0 · ∞ = NaN` and the
+    /// SIMD minima and maxima equal `f32::min` / `f32::max`.
+    fast: bool,
+}
+
+impl RayLanes {
+    fn new(ray: &Ray) -> Self {
+        Self {
+            origin: ray.origin.into(),
+            inv_dir: ray.inv_dir.into(),
+            fast: ray.inv_dir.is_finite(),
+        }
+    }
+}
+
+/// The ray's interval in `b`, clipped to `[t_min, t_max]`: bit-identical to
+/// [`Aabb::clip`] (same products, same minima and maxima), but branch-free SIMD for
+/// every ray that is not axis-parallel; those take `Aabb::clip` itself.
+#[inline(always)]
+fn clip(b: &obvhs::aabb::Aabb, ray: &Ray, lanes: &RayLanes) -> Option<(f32, f32)> {
+    if !lanes.fast {
+        return from_obvhs(b).clip(ray);
+    }
+    let ta = (b.min - lanes.origin) * lanes.inv_dir;
+    let tb = (b.max - lanes.origin) * lanes.inv_dir;
+    let t0 = ta.min(tb).max_element().max(ray.t_min);
+    let t1 = ta.max(tb).min_element().min(ray.t_max);
+    (t0 <= t1).then_some((t0, t1))
+}
+
+/// True when `outer` holds `inner` (closed boxes; an empty `inner` fits anywhere).
+fn box_holds(outer: &Aabb, inner: &Aabb) -> bool {
+    inner.is_empty() || (outer.min.cmple(inner.min).all() && inner.max.cmple(outer.max).all())
+}
+
+/// Widens CWBVH child `slot` of `node` by whole quantisation steps until its decoded
+/// box holds `exact`. The f32 round trip of quantisation can lose an ulp; this makes
+/// the decoded boxes conservative, so no hit is ever culled. Returns false if the
+/// 8-bit range does not allow it (validation then reports the leak).
+fn cw_widen_slot(node: &mut CwBvhNode, slot: usize, exact: &Aabb) -> bool {
+    // 256 steps per plane cover the whole 8-bit range, so the loop always ends.
+    for _ in 0..256 {
+        let b = cw_child_cell(node, slot);
+        if box_holds(&b, exact) {
+            return true;
+        }
+        let mins = [
+            &mut node.child_min_x[slot],
+            &mut node.child_min_y[slot],
+            &mut node.child_min_z[slot],
+        ];
+        let mut moved = false;
+        for (a, q) in mins.into_iter().enumerate() {
+            if b.min[a] > exact.min[a] && *q > 0 {
+                *q -= 1;
+                moved = true;
+            }
+        }
+        let maxs = [
+            &mut node.child_max_x[slot],
+            &mut node.child_max_y[slot],
+            &mut node.child_max_z[slot],
+        ];
+        for (a, q) in maxs.into_iter().enumerate() {
+            if b.max[a] < exact.max[a] && *q < u8::MAX {
+                *q += 1;
+                moved = true;
+            }
+        }
+        if !moved {
+            return false;
+        }
+    }
+    false
+}
+
+impl Bvh {
+    /// Builds the hierarchy over the scene's object boxes with `obvhs`'s `medium_build`
+    /// preset (no spatial splits, so every object sits in exactly one leaf).
+    /// `opts.inclusion` does not apply: a BVH references each object by its box.
+    pub fn build(scene: &Scene, c: &BvhConfig, opts: &BuildOptions) -> Result<Bvh, BuildError> {
+        let n = scene.objects.len();
+        if n >= LEAF_BIT as usize {
+            return Err(BuildError::InvalidParameter(format!(
+                "the BVH holds at most {} objects, the scene has {n}",
+                LEAF_BIT - 1
+            )));
+        }
+        let needed = n as u64 * BUILD_BYTES_PER_OBJECT;
+        if needed > opts.memory_limit {
+            return Err(BuildError::TooLarge {
+                scheme: "bvh",
+                needed_mib: needed.div_ceil(1 << 20),
+                limit_mib: opts.memory_limit >> 20,
+            });
+        }
+        let mut prims = Vec::with_capacity(n);
+        for (i, o) in scene.objects.iter().enumerate() {
+            let b = o.bounds();
+            // PLOC's Morton codes need finite boxes; a NaN would poison the whole sort.
+            if !b.min.is_finite() || !b.max.is_finite() || b.is_empty() {
+                return Err(BuildError::InvalidParameter(format!(
+                    "object {i} has bounding box {b:?}; the BVH needs finite, non-empty boxes"
+                )));
+            }
+            prims.push(to_obvhs(&b));
+        }
+        let mut bvh = Bvh {
+            kind: c.kind,
+            tree: BvhTree::Empty,
+            leaf_objects: Vec::with_capacity(n),
+            leaf_offsets: vec![0],
+            node_leaf: Vec::new(),
+            root: Aabb::EMPTY,
+            interior: 0,
+            max_depth: 0,
+            n_objects: n,
+            build_secs: 0.0,
+        };
+        if n == 0 {
+            return Ok(bvh);
+        }
+        let params = BvhBuildParams::medium_build();
+        let mut core_time = Duration::ZERO;
+        match c.kind {
+            BvhKind::Bvh2 => {
+                let tree = build_bvh2(&prims, params, &mut core_time);
+                bvh.index_bvh2(&tree);
+                bvh.tree = BvhTree::Bvh2(tree);
+            }
+            BvhKind::CwBvh => {
+                let mut tree = build_cwbvh(&prims, params, &mut core_time);
+                // Root box and conservative child boxes both come from the exact object boxes.
+                let exact = cw_make_conservative(&mut tree, &prims, 0);
+                bvh.root = from_obvhs(&exact);
+                bvh.index_cwbvh(&tree);
+                bvh.tree = BvhTree::CwBvh(tree);
+            }
+        }
+        Ok(bvh)
+    }
+
+    /// Numbers the BVH2's leaves depth first and fills the per-leaf object lists.
+    fn index_bvh2(&mut self, tree: &Bvh2) {
+        self.node_leaf = vec![NO_LEAF; tree.nodes.len()];
+        self.root = from_obvhs(tree.nodes[0].aabb());
+        // Depth-first over reachable nodes; obvhs may leave unused slots after collapse.
+        let mut todo = vec![(0usize, 0u32)];
+        while let Some((i, depth)) = todo.pop() {
+            let node = &tree.nodes[i];
+            if node.is_leaf() {
+                self.node_leaf[i] = self.leaf_offsets.len() as u32 - 1;
+                let first = node.first_index as usize;
+                let ids = &tree.primitive_indices[first..first + node.prim_count as usize];
+                self.leaf_objects.extend_from_slice(ids);
+                self.leaf_offsets.push(self.leaf_objects.len() as u32);
+                self.max_depth = self.max_depth.max(depth);
+            } else {
+                self.interior += 1;
+                let first = node.first_index as usize;
+                // Push the right child first so the left one is numbered first.
+                todo.push((first + 1, depth + 1));
+                todo.push((first, depth + 1));
+            }
+        }
+    }
+
+    /// Numbers the CWBVH's leaf children node by node, in slot order.
+    fn index_cwbvh(&mut self, tree: &CwBvh) {
+        self.node_leaf = vec![NO_LEAF; tree.nodes.len()];
+        self.interior = tree.nodes.len() as u64;
+        let mut todo = vec![(0usize, 0u32)];
+        while let Some((i, depth)) = todo.pop() {
+            let node = &tree.nodes[i];
+            self.node_leaf[i] = self.leaf_offsets.len() as u32 - 1;
+            for slot in 0..8 {
+                if node.is_child_empty(slot) {
+                    continue;
+                }
+                if cw_is_inner(node, slot) {
+                    todo.push((node.child_node_index(slot) as usize, depth + 1));
+                } else {
+                    let (first, count) = node.child_primitives(slot);
+                    let ids = &tree.primitive_indices[first as usize..(first + count) as usize];
+                    self.leaf_objects.extend_from_slice(ids);
+                    self.leaf_offsets.push(self.leaf_objects.len() as u32);
+                    // A leaf child sits one level below the node that holds it.
+                    self.max_depth = self.max_depth.max(depth + 1);
+                }
+            }
+        }
+    }
+
+    /// The box of the whole hierarchy (empty for an empty scene).
+    pub fn root_box(&self) -> Aabb {
+        self.root
+    }
+
+    /// Number of leaves.
+    pub fn leaf_count(&self) -> usize {
+        self.leaf_offsets.len() - 1
+    }
+
+    /// Number of nodes in the `obvhs` node array (leaves included for the BVH2).
+    pub fn node_count(&self) -> usize {
+        match &self.tree {
+            BvhTree::Empty => 0,
+            BvhTree::Bvh2(t) => t.nodes.len(),
+            BvhTree::CwBvh(t) => t.nodes.len(),
+        }
+    }
+
+    /// The scene ids of leaf `leaf`'s objects.
+    #[inline]
+    fn leaf_ids(&self, leaf: u32) -> &[u32] {
+        let l = leaf as usize;
+        &self.leaf_objects[self.leaf_offsets[l] as usize..self.leaf_offsets[l + 1] as usize]
+    }
+
+    /// A loop bound no correct traversal reaches: each node and leaf is entered at most
+    /// once per ray.
+    fn step_bound(&self) -> u64 {
+        2 * (self.node_count() as u64 + self.leaf_count() as u64) + 8
+    }
+
+    /// Front-to-back traversal of the binary BVH.
+    fn trace_bvh2<S: TraceSink>(
+        &self,
+        tree: &Bvh2,
+        tracer: &mut Tracer<'_, S>,
+    ) -> Result<(), TraceError> {
+        let ray = tracer.ray;
+        let lanes = RayLanes::new(&ray);
+        let root = &tree.nodes[0];
+        // Clip the ray to the root box; a miss visits nothing.
+        let Some((t0, t1)) = clip(root.aabb(), &ray, &lanes) else {
+            return Ok(());
+        };
+        let mut stack = Stack::new();
+        let mut next = Some(Entry {
+            id: self.bvh2_id(root, 0),
+            t0,
+            t1,
+        });
+        loop {
+            tracer.step()?;
+            // Take the near child kept from the last step, else the top of the stack.
+            let Some(e) = next.take().or_else(|| stack.pop()) else {
+                return Ok(());
+            };
+            // Prune: a hit found since this entry was pushed lies before its box.
+            if e.t0 > tracer.t_best {
+                continue;
+            }
+            if e.id & LEAF_BIT != 0 {
+                // Test the leaf's objects; other leaves may overlap it, so do not stop here.
+                let leaf = e.id & !LEAF_BIT;
+                tracer.visit_leaf(leaf, e.t0, e.t1, self.leaf_ids(leaf));
+                continue;
+            }
+            tracer.enter_inner(e.id);
+            let first = tree.nodes[e.id as usize].first_index as usize;
+            let mut near = self.bvh2_child(tree, first, &ray, &lanes, tracer.t_best);
+            let mut far = self.bvh2_child(tree, first + 1, &ray, &lanes, tracer.t_best);
+            // Order the children by entry distance so the nearer one goes first.
+            if let (Some(a), Some(b)) = (near, far) {
+                if b.t0 < a.t0 {
+                    std::mem::swap(&mut near, &mut far);
+                }
+            }
+            match (near, far) {
+                (Some(a), Some(b)) => {
+                    stack.push(b)?;
+                    next = Some(a);
+                }
+                (Some(a), None) | (None, Some(a)) => next = Some(a),
+                (None, None) => {}
+            }
+        }
+    }
+
+    /// The stack id of BVH2 node `i`.
+    #[inline]
+    fn bvh2_id(&self, node: &Bvh2Node, i: usize) -> u32 {
+        if node.is_leaf() {
+            self.node_leaf[i] | LEAF_BIT
+        } else {
+            i as u32
+        }
+    }
+
+    /// Clips the ray to BVH2 node `i`'s box; `None` if it misses or starts past `t_best`.
+    #[inline]
+    fn bvh2_child(
+        &self,
+        tree: &Bvh2,
+        i: usize,
+        ray: &Ray,
+        lanes: &RayLanes,
+        t_best: f32,
+    ) -> Option<Entry> {
+        let node = &tree.nodes[i];
+        let (t0, t1) = clip(node.aabb(), ray, lanes)?;
+        (t0 <= t_best).then(|| Entry {
+            id: self.bvh2_id(node, i),
+            t0,
+            t1,
+        })
+    }
+
+    /// Front-to-back traversal of the compressed wide BVH.
+    fn trace_cwbvh<S: TraceSink>(
+        &self,
+        tree: &CwBvh,
+        tracer: &mut Tracer<'_, S>,
+    ) -> Result<(), TraceError> {
+        let ray = tracer.ray;
+        let lanes = RayLanes::new(&ray);
+        // Clip the ray to the exact root box; a miss visits nothing.
+        let Some((t0, t1)) = clip(&to_obvhs(&self.root), &ray, &lanes) else {
+            return Ok(());
+        };
+        let mut stack = Stack::new();
+        let mut next = Some(Entry { id: 0, t0, t1 });
+        loop {
+            tracer.step()?;
+            // Take the nearest child kept from the last step, else the top of the stack.
+            let Some(e) = next.take().or_else(|| stack.pop()) else {
+                return Ok(());
+            };
+            // Prune: a hit found since this entry was pushed lies before its box.
+            if e.t0 > tracer.t_best {
+                continue;
+            }
+            if e.id & LEAF_BIT != 0 {
+                // Test the leaf's objects; other leaves may overlap it, so do not stop here.
+                let leaf = e.id & !LEAF_BIT;
+                tracer.visit_leaf(leaf, e.t0, e.t1, self.leaf_ids(leaf));
+                continue;
+            }
+            tracer.enter_inner(e.id);
+            let node = &tree.nodes[e.id as usize];
+            // Decode all eight child boxes and clip the ray to them.
+            let (c0s, c1s) = cw_clip_children(node, &ray, &lanes);
+            let mut leaf = self.node_leaf[e.id as usize];
+            // Children hit before t_best, kept sorted by entry distance, farthest first.
+            let mut hits = [Entry::default(); 8];
+            let mut n_hits = 0;
+            for slot in 0..8 {
+                if node.is_child_empty(slot) {
+                    continue;
+                }
+                let id = if cw_is_inner(node, slot) {
+                    node.child_node_index(slot)
+                } else {
+                    // Leaf children are numbered in slot order from the node's first leaf.
+                    leaf += 1;
+                    (leaf - 1) | LEAF_BIT
+                };
+                let (c0, c1) = (c0s[slot], c1s[slot]);
+                if c0 > c1 || c0 > tracer.t_best {
+                    continue;
+                }
+                // Insert by descending entry distance so the nearest ends up last.
+                let mut k = n_hits;
+                while k > 0 && hits[k - 1].t0 < c0 {
+                    hits[k] = hits[k - 1];
+                    k -= 1;
+                }
+                hits[k] = Entry { id, t0: c0, t1: c1 };
+                n_hits += 1;
+            }
+            if let Some((nearest, rest)) = hits[..n_hits].split_last() {
+                // Push the farther children; go on with the nearest one directly.
+                for &h in rest {
+                    stack.push(h)?;
+                }
+                next = Some(*nearest);
+            }
+        }
+    }
+}
+
+/// The ray's intervals `(t0, t1)` in all eight decoded child boxes of `node` (empty
+/// slots included; `t0 > t1` means a miss), clipped to `[t_min, t_max]`.
+/// Bit-identical to `clip(&cw_child_box(..))` per slot; the fast path is laid out as
+/// structure-of-arrays so the compiler can run the eight slabs in SIMD lanes.
+#[inline(always)]
+fn cw_clip_children(node: &CwBvhNode, ray: &Ray, lanes: &RayLanes) -> ([f32; 8], [f32; 8]) {
+    let mut t0 = [ray.t_min; 8];
+    let mut t1 = [ray.t_max; 8];
+    if !lanes.fast {
+        let (e, p) = (cw_extent(node), Vec3A::from(node.p));
+        for slot in 0..8 {
+            if let Some((a, b)) = clip(&cw_child_box(node, slot, e, p), ray, lanes) {
+                (t0[slot], t1[slot]) = (a, b);
+            } else {
+                (t0[slot], t1[slot]) = (f32::INFINITY, f32::NEG_INFINITY);
+            }
+        }
+        return (t0, t1);
+    }
+    let e = cw_extent(node);
+    let p = Vec3A::from(node.p);
+    let planes = [
+        (&node.child_min_x, &node.child_max_x),
+        (&node.child_min_y, &node.child_max_y),
+        (&node.child_min_z, &node.child_max_z),
+    ];
+    for (a, (q_lo, q_hi)) in planes.into_iter().enumerate() {
+        let (ea, pa, oa, ia) = (e[a], p[a], lanes.origin[a], lanes.inv_dir[a]);
+        for c in 0..8 {
+            // Decode the two planes (q · e + p), then their ray distances.
+            let ta = (q_lo[c] as f32 * ea + pa - oa) * ia;
+            let tb = (q_hi[c] as f32 * ea + pa - oa) * ia;
+            // No NaN can occur here (finite inverse direction), so the order of the
+            // minima and maxima does not change the result.
+            t0[c] = t0[c].max(ta.min(tb));
+            t1[c] = t1[c].min(ta.max(tb));
+        }
+    }
+    (t0, t1)
+}
+
+/// Makes every CWBVH child box of `node_index` and below hold the exact union of its
+/// objects' boxes (see [`cw_widen_slot`]), returning the node's exact box.
+fn cw_make_conservative(
+    tree: &mut CwBvh,
+    prims: &[obvhs::aabb::Aabb],
+    node_index: usize,
+) -> obvhs::aabb::Aabb {
+    let mut total = obvhs::aabb::Aabb::INVALID;
+    for slot in 0..8 {
+        let node = tree.nodes[node_index];
+        if node.is_child_empty(slot) {
+            continue;
+        }
+        let exact = if cw_is_inner(&node, slot) {
+            cw_make_conservative(tree, prims, node.child_node_index(slot) as usize)
+        } else {
+            let (first, count) = node.child_primitives(slot);
+            (first..first + count).fold(obvhs::aabb::Aabb::INVALID, |b, k| {
+                b.union(&prims[tree.primitive_indices[k as usize] as usize])
+            })
+        };
+        cw_widen_slot(&mut tree.nodes[node_index], slot, &from_obvhs(&exact));
+        total = total.union(&exact);
+    }
+    total
+}
+
 impl Scheme for Bvh {
-    fn trace<S: TraceSink>(&self, _tr: &mut Tracer<'_, S>) -> Result<(), TraceError> {
-        Ok(())
+    fn trace<S: TraceSink>(&self, tracer: &mut Tracer<'_, S>) -> Result<(), TraceError> {
+        tracer.set_step_bound(self.step_bound());
+        match &self.tree {
+            BvhTree::Empty => Ok(()),
+            BvhTree::Bvh2(t) => self.trace_bvh2(t, tracer),
+            BvhTree::CwBvh(t) => self.trace_cwbvh(t, tracer),
+        }
     }
+
     fn leaves(&self) -> Vec<LeafCell> {
-        vec![]
+        let mut cells = vec![
+            LeafCell {
+                bounds: Aabb::EMPTY,
+                depth: 0,
+                objects: Vec::new(),
+            };
+            self.leaf_count()
+        ];
+        self.for_each_leaf(|leaf, bounds, depth| {
+            cells[leaf as usize] = LeafCell {
+                bounds,
+                depth,
+                objects: self.leaf_ids(leaf).to_vec(),
+            };
+        });
+        cells
     }
+
     fn stats(&self) -> StructureStats {
-        StructureStats::default()
+        let (node_bytes, index_bytes) = match &self.tree {
+            BvhTree::Empty => (0, 0),
+            BvhTree::Bvh2(t) => (
+                t.nodes.len() * std::mem::size_of::<Bvh2Node>(),
+                t.primitive_indices.len() * 4,
+            ),
+            BvhTree::CwBvh(t) => (
+                t.nodes.len() * std::mem::size_of::<CwBvhNode>(),
+                t.primitive_indices.len() * 4,
+            ),
+        };
+        // An empty BVH has no tables to speak of (the lone end offset is not a structure).
+        let table_bytes = if self.leaf_count() == 0 {
+            0
+        } else {
+            4 * (self.leaf_objects.len() + self.leaf_offsets.len() + self.node_leaf.len())
+        };
+        StructureStats {
+            interior: self.interior,
+            leaves: self.leaf_count() as u64,
+            empty_leaves: 0,
+            references: self.leaf_objects.len() as u64,
+            max_depth: self.max_depth,
+            bytes: (node_bytes + index_bytes + table_bytes) as u64,
+            build_secs: self.build_secs,
+            resolution: None,
+        }
     }
-    fn validate(&self, _s: &Scene) -> Result<(), String> {
-        Ok(())
+
+    fn validate(&self, scene: &Scene) -> Result<(), String> {
+        if scene.objects.len() != self.n_objects {
+            return Err(format!(
+                "the BVH was built over {} objects, the scene has {}",
+                self.n_objects,
+                scene.objects.len()
+            ));
+        }
+        // Every object is referenced by exactly one leaf (no spatial splits).
+        let mut refs = vec![0u32; self.n_objects];
+        for &o in &self.leaf_objects {
+            let r = refs
+                .get_mut(o as usize)
+                .ok_or_else(|| format!("a leaf references object {o}, out of range"))?;
+            *r += 1;
+        }
+        if let Some((o, r)) = refs.iter().enumerate().find(|(_, &r)| r != 1) {
+            return Err(format!(
+                "object {o} is referenced by {r} leaves, expected 1"
+            ));
+        }
+        // Each leaf is reached exactly once, its box holds its objects' boxes, and its
+        // depth is within the recorded maximum.
+        let mut seen = vec![false; self.leaf_count()];
+        let mut err = None;
+        self.for_each_leaf(|leaf, bounds, depth| {
+            if err.is_some() {
+                return;
+            }
+            let l = leaf as usize;
+            if l >= seen.len() || seen[l] {
+                err = Some(format!("leaf {leaf} is reached twice or is out of range"));
+                return;
+            }
+            seen[l] = true;
+            if depth > self.max_depth {
+                err = Some(format!(
+                    "leaf {leaf} has depth {depth} over the maximum {}",
+                    self.max_depth
+                ));
+            }
+            for &o in self.leaf_ids(leaf) {
+                let ob = scene.objects[o as usize].bounds();
+                if !box_holds(&bounds, &ob) {
+                    err = Some(format!(
+                        "leaf {leaf} box {bounds:?} does not hold object {o} box {ob:?}"
+                    ));
+                }
+            }
+        });
+        if let Some(e) = err {
+            return Err(e);
+        }
+        if let Some(l) = seen.iter().position(|s| !s) {
+            return Err(format!("leaf {l} is not reachable from the root"));
+        }
+        let all = scene
+            .objects
+            .iter()
+            .fold(Aabb::EMPTY, |b, o| b.union(o.bounds()));
+        if !box_holds(&self.root, &all) {
+            return Err(format!(
+                "the root box {:?} does not hold the objects' box {all:?}",
+                self.root
+            ));
+        }
+        // The traversal keeps at most one pending sibling per BVH2 level and seven per
+        // CWBVH level; a deeper tree could overflow the fixed stack on some rays.
+        let per_level = if self.kind == BvhKind::CwBvh { 7 } else { 1 };
+        if self.max_depth as usize * per_level > STACK_CAPACITY {
+            return Err(format!(
+                "the tree is {} levels deep; traversal could need more than its {STACK_CAPACITY} stack entries",
+                self.max_depth
+            ));
+        }
+        match &self.tree {
+            BvhTree::Empty => Ok(()),
+            BvhTree::Bvh2(t) => validate_bvh2_nesting(t),
+            BvhTree::CwBvh(t) => validate_cwbvh_nesting(t),
+        }
+    }
+}
+
+impl Bvh {
+    /// Calls `f(leaf, box, depth)` for every leaf reachable from the root.
+    fn for_each_leaf(&self, mut f: impl FnMut(u32, Aabb, u32)) {
+        match &self.tree {
+            BvhTree::Empty => {}
+            BvhTree::Bvh2(t) => {
+                let mut todo = vec![(0usize, 0u32)];
+                while let Some((i, depth)) = todo.pop() {
+                    let node = &t.nodes[i];
+                    if node.is_leaf() {
+                        f(self.node_leaf[i], from_obvhs(node.aabb()), depth);
+                    } else {
+                        let first = node.first_index as usize;
+                        todo.push((first, depth + 1));
+                        todo.push((first + 1, depth + 1));
+                    }
+                }
+            }
+            BvhTree::CwBvh(t) => {
+                let mut todo = vec![(0usize, 0u32)];
+                while let Some((i, depth)) = todo.pop() {
+                    let node = &t.nodes[i];
+                    let mut leaf = self.node_leaf[i];
+                    for slot in 0..8 {
+                        if node.is_child_empty(slot) {
+                            continue;
+                        }
+                        if cw_is_inner(node, slot) {
+                            todo.push((node.child_node_index(slot) as usize, depth + 1));
+                        } else {
+                            f(leaf, cw_child_cell(node, slot), depth + 1);
+                            leaf += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Every BVH2 child box lies inside its parent's box (exactly: obvhs refits parents as
+/// unions of their children).
+fn validate_bvh2_nesting(t: &Bvh2) -> Result<(), String> {
+    let mut todo = vec![0usize];
+    let mut visited = 0usize;
+    while let Some(i) = todo.pop() {
+        visited += 1;
+        if visited > t.nodes.len() {
+            return Err("the BVH2 has a cycle".into());
+        }
+        let node = &t.nodes[i];
+        if node.is_leaf() {
+            continue;
+        }
+        let parent = from_obvhs(node.aabb());
+        for c in [node.first_index as usize, node.first_index as usize + 1] {
+            let child = t
+                .nodes
+                .get(c)
+                .ok_or_else(|| format!("node {i} points to child {c}, out of range"))?;
+            let cb = from_obvhs(child.aabb());
+            if !box_holds(&parent, &cb) {
+                return Err(format!(
+                    "BVH2 node {c} box {cb:?} sticks out of its parent {i} box {parent:?}"
+                ));
+            }
+            todo.push(c);
+        }
+    }
+    Ok(())
+}
+
+/// Every CWBVH node's decoded child boxes lie inside the box its parent decodes for it,
+/// up to one quantisation step of the node: the node's own frame starts at its exact
+/// minimum but rounds its maximum up to whole steps.
+fn validate_cwbvh_nesting(t: &CwBvh) -> Result<(), String> {
+    let mut todo = vec![(0usize, None::<Aabb>)];
+    let mut visited = 0usize;
+    while let Some((i, parent_box)) = todo.pop() {
+        visited += 1;
+        if visited > t.nodes.len() {
+            return Err("the CWBVH has a cycle".into());
+        }
+        let node = t
+            .nodes
+            .get(i)
+            .ok_or_else(|| format!("CWBVH node {i} is out of range"))?;
+        let e = Vec3::from(cw_extent(node));
+        for slot in 0..8 {
+            if node.is_child_empty(slot) {
+                continue;
+            }
+            let b = cw_child_cell(node, slot);
+            if let Some(pb) = parent_box {
+                // One step of slack on the high side, plus f32 rounding on both.
+                let slack = pb.min.abs().max(pb.max.abs()) * 1e-6;
+                let grown = Aabb::new(pb.min - slack, pb.max + e + slack);
+                if !box_holds(&grown, &b) {
+                    return Err(format!(
+                        "CWBVH node {i} child {slot} box {b:?} sticks out of its parent's box {pb:?}"
+                    ));
+                }
+            }
+            if cw_is_inner(node, slot) {
+                todo.push((node.child_node_index(slot) as usize, Some(b)));
+            }
+        }
+    }
+    if visited != t.nodes.len() {
+        return Err(format!(
+            "{} of {} CWBVH nodes are reachable from the root",
+            visited,
+            t.nodes.len()
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::object::Object;
+    use crate::engine::rng::Pcg32;
+    use crate::engine::schemes::brute::closest_hit;
+    use crate::engine::schemes::Accel;
+    use crate::engine::schemes::SchemeConfig;
+    use crate::engine::trace::TraceEvent;
+
+    const KINDS: [BvhKind; 2] = [BvhKind::Bvh2, BvhKind::CwBvh];
+
+    fn spheres(n: usize, seed: u64) -> Scene {
+        let mut rng = Pcg32::new(seed, 1);
+        // n spheres of radius 1 in a cube of volume n / 0.05 (ρ = 0.05, as in the paper).
+        let side = (n as f32 / 0.05).cbrt();
+        let objects = (0..n)
+            .map(|_| Object::Sphere {
+                center: rng.in_box(Vec3::ZERO, Vec3::splat(side)),
+                radius: 1.0,
+            })
+            .collect();
+        Scene::from_objects("spheres", objects)
+    }
+
+    fn triangles(n: usize, seed: u64) -> Scene {
+        let mut rng = Pcg32::new(seed, 2);
+        // Denser than the spheres: a triangle blocks less than a sphere of the same box.
+        let side = (n as f32 / 0.2).cbrt();
+        let objects = (0..n)
+            .map(|_| {
+                let c = rng.in_box(Vec3::ZERO, Vec3::splat(side));
+                let v = [0, 1, 2].map(|_| c + rng.in_box(Vec3::splat(-1.5), Vec3::splat(1.5)));
+                Object::Triangle(v)
+            })
+            .collect();
+        Scene::from_objects("triangles", objects)
+    }
+
+    fn random_ray(rng: &mut Pcg32, bounds: &Aabb) -> Ray {
+        // Origins around the scene (some outside it), directions uniform on the sphere.
+        let pad = bounds.extent() * 0.25;
+        let o = rng.in_box(bounds.min - pad, bounds.max + pad);
+        Ray::new(o, rng.on_sphere()).expect("unit direction")
+    }
+
+    fn build(scene: &Scene, kind: BvhKind) -> Accel {
+        Accel::build(
+            scene,
+            &SchemeConfig::Bvh(BvhConfig { kind }),
+            &BuildOptions::default(),
+        )
+        .expect("build")
+    }
+
+    fn check_against_brute(scene: &Scene, seed: u64) {
+        for kind in KINDS {
+            let accel = build(scene, kind);
+            accel
+                .validate(scene, Default::default())
+                .expect("valid structure");
+            let mut rng = Pcg32::new(seed, 7);
+            let mut hits = 0;
+            for i in 0..20_000 {
+                let ray = random_ray(&mut rng, &scene.bounds);
+                let want = closest_hit(&scene.objects, &ray);
+                let got = accel.trace(&scene.objects, &ray, None).expect("trace");
+                assert_eq!(got.hit, want, "{kind:?} ray {i}: {ray:?}");
+                hits += want.is_some() as u32;
+            }
+            // The comparison means something only if many rays hit.
+            assert!(hits > 2_500, "{kind:?}: only {hits} of 20000 rays hit");
+        }
+    }
+
+    #[test]
+    fn spheres_agree_with_brute_force() {
+        check_against_brute(&spheres(400, 11), 3);
+    }
+
+    #[test]
+    fn triangles_agree_with_brute_force() {
+        check_against_brute(&triangles(400, 12), 4);
+    }
+
+    #[test]
+    fn counters_match_the_recorded_events_and_the_exported_leaves() {
+        for scene in [spheres(300, 21), triangles(300, 22)] {
+            for kind in KINDS {
+                let accel = build(&scene, kind);
+                let leaves = accel.leaves();
+                let root = accel.root_box();
+                let mut rng = Pcg32::new(5, 9);
+                let mut checked_completeness = 0;
+                for _ in 0..2_000 {
+                    let ray = random_ray(&mut rng, &scene.bounds);
+                    let rec = accel
+                        .trace_recorded(&scene.objects, &ray, None)
+                        .expect("trace");
+                    let plain = accel.trace(&scene.objects, &ray, None).expect("trace");
+                    assert_eq!(rec.outcome, plain, "recording changes nothing");
+                    let c = rec.outcome.counters;
+                    let count = |f: fn(&TraceEvent) -> bool| {
+                        rec.events.iter().filter(|e| f(e)).count() as u32
+                    };
+                    assert_eq!(c.n_i, count(|e| matches!(e, TraceEvent::Test { .. })));
+                    assert_eq!(c.n_s, count(|e| matches!(e, TraceEvent::Leaf { .. })));
+                    assert_eq!(c.n_inner, count(|e| matches!(e, TraceEvent::Inner { .. })));
+                    assert_eq!(c.n_empty, 0, "BVH leaves are never empty");
+                    // BVH leaves do not cover their parents' boxes, so a ray can enter the
+                    // root box and reach no leaf; it always enters the root, though, and a
+                    // ray that hits anything has visited the leaf that holds it.
+                    if root.clip(&ray).is_some() {
+                        assert!(
+                            c.n_inner >= 1,
+                            "{kind:?}: root box hit but root not entered"
+                        );
+                    } else {
+                        assert_eq!((c.n_s, c.n_inner), (0, 0));
+                    }
+                    if rec.outcome.hit.is_some() {
+                        assert!(c.n_s >= 1 && c.n_i >= 1, "{kind:?}: a hit without a leaf");
+                    }
+                    // Each leaf event matches the exported leaf, and each test belongs to
+                    // the leaf visited last.
+                    let mut visited = vec![false; leaves.len()];
+                    let mut current: Option<&LeafCell> = None;
+                    for e in &rec.events {
+                        match *e {
+                            TraceEvent::Leaf {
+                                leaf,
+                                t_enter,
+                                t_exit,
+                            } => {
+                                let cell = &leaves[leaf as usize];
+                                assert_eq!(cell.bounds.clip(&ray), Some((t_enter, t_exit)));
+                                assert!(!visited[leaf as usize], "leaf {leaf} visited twice");
+                                visited[leaf as usize] = true;
+                                current = Some(cell);
+                            }
+                            TraceEvent::Test { object, .. } => {
+                                let cell = current.expect("a test comes after a leaf");
+                                assert!(cell.objects.contains(&object));
+                            }
+                            TraceEvent::Inner { node } => {
+                                assert!((node as usize) < accel_node_count(&accel));
+                            }
+                            TraceEvent::MailboxSkip { .. } => panic!("no mailbox was given"),
+                        }
+                    }
+                    // Every leaf whose objects' box the ray enters before the final hit
+                    // must have been visited (margin for f32 rounding of the box clip).
+                    let t_end = rec.outcome.hit.map_or(f32::INFINITY, |h| h.t);
+                    for (l, cell) in leaves.iter().enumerate() {
+                        let exact = cell.objects.iter().fold(Aabb::EMPTY, |b, &o| {
+                            b.union(scene.objects[o as usize].bounds())
+                        });
+                        if let Some((t0, _)) = exact.clip(&ray) {
+                            if t0 < t_end * (1.0 - 1e-4) - 1e-4 {
+                                assert!(
+                                    visited[l],
+                                    "{kind:?}: leaf {l} at t={t0} skipped (hit {t_end})"
+                                );
+                                checked_completeness += 1;
+                            }
+                        }
+                    }
+                }
+                assert!(checked_completeness > 1_000);
+            }
+        }
+    }
+
+    fn accel_node_count(a: &Accel) -> usize {
+        match a {
+            Accel::Bvh(b) => b.node_count(),
+            #[allow(unreachable_patterns)]
+            _ => 0,
+        }
+    }
+
+    #[test]
+    fn stats_and_leaves_agree() {
+        let scene = spheres(500, 31);
+        for kind in KINDS {
+            let accel = build(&scene, kind);
+            let st = accel.stats();
+            let leaves = accel.leaves();
+            assert_eq!(st.leaves as usize, leaves.len());
+            assert_eq!(st.references, 500);
+            assert_eq!(st.empty_leaves, 0);
+            assert_eq!(st.resolution, None);
+            assert!(st.interior >= 1 && st.bytes > 0 && st.build_secs > 0.0);
+            assert_eq!(
+                st.max_depth,
+                leaves.iter().map(|l| l.depth).max().unwrap_or(0)
+            );
+            let max_per_leaf = if kind == BvhKind::CwBvh { 3 } else { 8 };
+            assert!(leaves
+                .iter()
+                .all(|l| !l.objects.is_empty() && l.objects.len() <= max_per_leaf));
+            assert!(box_holds(&accel.root_box(), &scene.bounds));
+        }
+    }
+
+    #[test]
+    fn empty_scene_builds_and_misses() {
+        let scene = Scene::from_objects("empty", Vec::new());
+        for kind in KINDS {
+            let accel = build(&scene, kind);
+            accel.validate(&scene, Default::default()).expect("valid");
+            assert!(accel.leaves().is_empty());
+            let st = accel.stats();
+            assert_eq!(
+                (st.interior, st.leaves, st.references, st.bytes),
+                (0, 0, 0, 0)
+            );
+            assert!(accel.root_box().is_empty());
+            let ray = Ray::new(Vec3::ZERO, Vec3::X).expect("ray");
+            let out = accel.trace(&scene.objects, &ray, None).expect("trace");
+            assert_eq!(out.hit, None);
+            assert_eq!(out.counters, Default::default());
+        }
+    }
+
+    #[test]
+    fn single_object() {
+        let scene = Scene::from_objects(
+            "one",
+            vec![Object::Sphere {
+                center: Vec3::new(5.0, 0.0, 0.0),
+                radius: 1.0,
+            }],
+        );
+        for kind in KINDS {
+            let accel = build(&scene, kind);
+            accel.validate(&scene, Default::default()).expect("valid");
+            let leaves = accel.leaves();
+            assert_eq!(leaves.len(), 1);
+            assert_eq!(leaves[0].objects, vec![0]);
+            let ray = Ray::new(Vec3::ZERO, Vec3::X).expect("ray");
+            let out = accel.trace(&scene.objects, &ray, None).expect("trace");
+            assert_eq!(out.hit.map(|h| (h.object, h.t)), Some((0, 4.0)));
+            assert_eq!((out.counters.n_i, out.counters.n_s), (1, 1));
+            let miss = Ray::new(Vec3::ZERO, -Vec3::X).expect("ray");
+            let out = accel.trace(&scene.objects, &miss, None).expect("trace");
+            assert_eq!(out.hit, None);
+            assert_eq!(out.counters, Default::default());
+        }
+    }
+
+    #[test]
+    fn axis_parallel_rays_agree_with_brute_force() {
+        // Zero direction components take the scalar Aabb::clip path instead of SIMD.
+        let scene = spheres(300, 71);
+        let dirs = [
+            Vec3::X,
+            -Vec3::Y,
+            Vec3::Z,
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.0, -1.0, 2.0),
+        ];
+        for kind in KINDS {
+            let accel = build(&scene, kind);
+            let mut rng = Pcg32::new(9, 9);
+            let mut hits = 0;
+            for i in 0..5_000 {
+                let o = rng.in_box(scene.bounds.min, scene.bounds.max);
+                let ray = Ray::new(o, dirs[i % dirs.len()]).expect("ray");
+                let want = closest_hit(&scene.objects, &ray);
+                let got = accel.trace(&scene.objects, &ray, None).expect("trace");
+                assert_eq!(got.hit, want, "{kind:?} ray {i}");
+                hits += want.is_some() as u32;
+            }
+            assert!(hits > 1_000, "{kind:?}: {hits} hits");
+        }
+    }
+
+    #[test]
+    fn ray_range_is_respected() {
+        let scene = spheres(200, 41);
+        for kind in KINDS {
+            let accel = build(&scene, kind);
+            let mut rng = Pcg32::new(8, 8);
+            for _ in 0..2_000 {
+                let r = random_ray(&mut rng, &scene.bounds);
+                let ray = Ray::with_range(r.origin, r.dir, 2.0, 15.0).expect("ray");
+                let want = closest_hit(&scene.objects, &ray);
+                let got = accel.trace(&scene.objects, &ray, None).expect("trace");
+                assert_eq!(got.hit, want);
+            }
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        let scene = Scene::from_objects(
+            "nan",
+            vec![Object::Sphere {
+                center: Vec3::new(f32::NAN, 0.0, 0.0),
+                radius: 1.0,
+            }],
+        );
+        let err = Bvh::build(&scene, &BvhConfig::default(), &BuildOptions::default())
+            .expect_err("NaN box");
+        assert!(matches!(err, BuildError::InvalidParameter(m) if m.contains("object 0")));
+        let opts = BuildOptions {
+            memory_limit: 1,
+            ..Default::default()
+        };
+        let err = Bvh::build(&spheres(10, 1), &BvhConfig::default(), &opts).expect_err("limit");
+        assert!(matches!(err, BuildError::TooLarge { .. }));
+    }
+
+    #[test]
+    fn validate_catches_a_leaf_that_does_not_hold_its_objects() {
+        let scene = spheres(100, 61);
+        for kind in KINDS {
+            let mut bvh =
+                Bvh::build(&scene, &BvhConfig { kind }, &BuildOptions::default()).expect("build");
+            bvh.validate(&scene).expect("valid before tampering");
+            match &mut bvh.tree {
+                BvhTree::Bvh2(t) => {
+                    let leaf = t.nodes.iter_mut().find(|n| n.is_leaf()).expect("a leaf");
+                    let mut b = *leaf.aabb();
+                    b.max.x = b.min.x;
+                    leaf.set_aabb(b);
+                }
+                BvhTree::CwBvh(t) => {
+                    let node = &mut t.nodes[0];
+                    let slot = (0..8)
+                        .find(|&s| !node.is_child_empty(s) && !cw_is_inner(node, s))
+                        .unwrap_or(0);
+                    node.child_max_x[slot] = node.child_min_x[slot];
+                }
+                BvhTree::Empty => unreachable!("100 objects"),
+            }
+            assert!(
+                bvh.validate(&scene).is_err(),
+                "{kind:?}: tampering not caught"
+            );
+        }
+    }
+
+    #[test]
+    fn obvhs_own_traversal_finds_the_same_hits() {
+        // The obvhs trees kept in the struct stay usable by obvhs itself (the benchmark's peer).
+        let scene = spheres(300, 51);
+        for kind in KINDS {
+            let bvh =
+                Bvh::build(&scene, &BvhConfig { kind }, &BuildOptions::default()).expect("build");
+            let mut rng = Pcg32::new(6, 6);
+            for _ in 0..2_000 {
+                let ray = random_ray(&mut rng, &scene.bounds);
+                let want = closest_hit(&scene.objects, &ray).map(|h| h.object);
+                let oray = obvhs::ray::Ray::new_inf(ray.origin.into(), ray.dir.into());
+                let mut hit = obvhs::ray::RayHit::none();
+                let isect = |indices: &[u32], id: usize| {
+                    scene.objects[indices[id] as usize]
+                        .intersect(&ray, f32::INFINITY)
+                        .unwrap_or(f32::INFINITY)
+                };
+                let got = match &bvh.tree {
+                    BvhTree::Bvh2(t) => t
+                        .ray_traverse(oray, &mut hit, |_, id| isect(&t.primitive_indices, id))
+                        .then(|| t.primitive_indices[hit.primitive_id as usize]),
+                    BvhTree::CwBvh(t) => t
+                        .ray_traverse(oray, &mut hit, |_, id| isect(&t.primitive_indices, id))
+                        .then(|| t.primitive_indices[hit.primitive_id as usize]),
+                    BvhTree::Empty => None,
+                };
+                assert_eq!(got, want);
+            }
+        }
     }
 }

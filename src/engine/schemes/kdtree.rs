@@ -171,7 +171,7 @@ impl Builder<'_> {
     /// The SAH sweep over one axis's sorted events (Wald & Havran 2006, §4.2).
     fn sah(&self, nb: &Aabb, ev: &[Vec<Ev>; 3], n: usize) -> Option<(Split, f32)> {
         let sa = nb.surface_area();
-        if !(sa > 0.0) {
+        if sa.is_nan() || sa <= 0.0 {
             return None;
         }
         let (ct, ci, eb) = (
