@@ -109,30 +109,41 @@ pub fn scene_camera_rays(scene: &Scene, n: usize) -> Vec<Ray> {
 /// non-finite direction, or the wrong number of fields, is an error naming the line.
 pub fn read_rays_csv(path: &Path) -> Result<Vec<Ray>, RaysError> {
     let file = path.display().to_string();
+    let fail = |msg: String| RaysError::File {
+        file: file.clone(),
+        msg,
+    };
     if path.is_dir() {
-        return Err(RaysError::File {
-            file,
-            msg: "is a directory, expected a CSV file".into(),
-        });
+        return Err(fail("is a directory, expected a CSV file".into()));
     }
-    let bytes = std::fs::read(path).map_err(|e| RaysError::File {
-        file: file.clone(),
-        msg: e.to_string(),
-    })?;
-    let text = String::from_utf8(bytes).map_err(|_| RaysError::File {
-        file: file.clone(),
-        msg: "is not UTF-8 text".into(),
+    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+    // Text never holds NUL; finding one means binary data, whatever the name.
+    if let Some(at) = bytes.iter().position(|&b| b == 0) {
+        return Err(fail(format!(
+            "binary data (a NUL byte at offset {at}), expected a text CSV file {EXPECTED_HEADER}"
+        )));
+    }
+    let text = String::from_utf8(bytes).map_err(|e| {
+        fail(format!(
+            "not UTF-8 text (invalid byte at offset {}), expected a text CSV file {EXPECTED_HEADER}",
+            e.utf8_error().valid_up_to()
+        ))
     })?;
     parse_rays_csv(&text, &file)
 }
 
-/// Parses the text of a rays CSV (see [`read_rays_csv`]).
+/// What a rays file must start with, for error messages.
+const EXPECTED_HEADER: &str = "with the header ox,oy,oz,dx,dy,dz";
+
+/// Parses the text of a rays CSV (see [`read_rays_csv`]). A file with a header but
+/// no rays is an error: an empty batch would report means of nothing.
 pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
     let err = |line: usize, msg: String| RaysError::Line {
         file: file.to_string(),
         line,
         msg,
     };
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate();
     let header = loop {
         match lines.next() {
@@ -147,10 +158,13 @@ pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
         }
     };
     let cols: Vec<&str> = header.1.split(',').map(str::trim).collect();
-    if cols != ["ox", "oy", "oz", "dx", "dy", "dz"] {
+    if cols != COLUMNS {
         return Err(err(
             header.0 + 1,
-            format!("header '{}': expected ox,oy,oz,dx,dy,dz", header.1.trim()),
+            format!(
+                "header '{}': expected ox,oy,oz,dx,dy,dz",
+                header.1.trim().escape_debug()
+            ),
         ));
     }
     let mut out = Vec::new();
@@ -163,17 +177,33 @@ pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
         if f.len() != 6 {
             return Err(err(
                 i + 1,
-                format!("{} fields: expected 6 numbers ox,oy,oz,dx,dy,dz", f.len()),
+                format!(
+                    "found {} comma-separated field{}; expected 6 numbers ox,oy,oz,dx,dy,dz",
+                    f.len(),
+                    if f.len() == 1 { "" } else { "s" }
+                ),
             ));
         }
         let mut v = [0f32; 6];
         for (k, s) in f.iter().enumerate() {
-            v[k] = s.parse::<f32>().map_err(|_| {
+            let x = s.parse::<f32>().map_err(|_| {
                 err(
                     i + 1,
-                    format!("'{s}' in column {}: expected a number", cols[k]),
+                    format!(
+                        "'{}' in column {}: expected a number",
+                        s.escape_debug(),
+                        COLUMNS[k]
+                    ),
                 )
             })?;
+            // Also catches numbers beyond the f32 range, which parse to ±inf.
+            if !x.is_finite() {
+                return Err(err(
+                    i + 1,
+                    format!("'{s}' in column {}: expected a finite number", COLUMNS[k]),
+                ));
+            }
+            v[k] = x;
         }
         let o = Vec3::new(v[0], v[1], v[2]);
         let d = Vec3::new(v[3], v[4], v[5]);
@@ -182,7 +212,7 @@ pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
                 i + 1,
                 match e {
                     RayError::ZeroDirection(_) => {
-                        "zero direction: expected a non-zero vector".to_string()
+                        "zero direction: expected a non-zero vector dx,dy,dz".to_string()
                     }
                     e => format!("{e}: expected finite numbers"),
                 },
@@ -190,8 +220,17 @@ pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
         })?;
         out.push(ray);
     }
+    if out.is_empty() {
+        return Err(RaysError::File {
+            file: file.into(),
+            msg: "no rays after the header; expected at least one line ox,oy,oz,dx,dy,dz".into(),
+        });
+    }
     Ok(out)
 }
+
+/// The columns of a rays file, in order.
+const COLUMNS: [&str; 6] = ["ox", "oy", "oz", "dx", "dy", "dz"];
 
 #[cfg(test)]
 mod tests {
@@ -203,10 +242,26 @@ mod tests {
             parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,0,1,0,0\n0,0,0,0,0,0\n", "r.csv").unwrap_err();
         assert_eq!(
             e.to_string(),
-            "r.csv:3: zero direction: expected a non-zero vector"
+            "r.csv:3: zero direction: expected a non-zero vector dx,dy,dz"
         );
         let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,0,nan,0,1\n", "r.csv").unwrap_err();
-        assert!(e.to_string().starts_with("r.csv:2: ray direction"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "r.csv:2: 'nan' in column dx: expected a finite number"
+        );
+        let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,1e39,0,1,0,0\n", "r.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "r.csv:2: '1e39' in column oy: expected a finite number"
+        );
+        // A subnormal component is a valid direction: it is normalised in f64.
+        let ok = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,0,0,1e-45,0\n", "r.csv");
+        assert_eq!(ok.expect("a subnormal direction")[0].dir, Vec3::Y);
+        let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0\r1,0,1,0,0\n", "r.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "r.csv:2: '0\\r1' in column oy: expected a number"
+        );
         let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,x,1,0,0\n", "r.csv").unwrap_err();
         assert_eq!(
             e.to_string(),
@@ -215,9 +270,16 @@ mod tests {
         let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n0,0,1,0\n", "r.csv").unwrap_err();
         assert_eq!(
             e.to_string(),
-            "r.csv:2: 4 fields: expected 6 numbers ox,oy,oz,dx,dy,dz"
+            "r.csv:2: found 4 comma-separated fields; expected 6 numbers ox,oy,oz,dx,dy,dz"
         );
         assert!(parse_rays_csv("a,b\n", "r.csv").is_err());
+        let e = parse_rays_csv("ox,oy,oz,dx,dy,dz\n\n", "r.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "r.csv: no rays after the header; expected at least one line ox,oy,oz,dx,dy,dz"
+        );
+        let ok = parse_rays_csv("\u{feff}ox,oy,oz,dx,dy,dz\n0,0,0,1,0,0\n", "r.csv");
+        assert_eq!(ok.expect("a BOM is skipped").len(), 1);
         let ok = parse_rays_csv("ox,oy,oz,dx,dy,dz\n1,2,3,0,0,2\n", "r.csv").expect("valid");
         assert_eq!(ok[0].dir, Vec3::Z);
     }
