@@ -58,6 +58,44 @@ enum Command {
         #[arg(long)]
         objects: Option<PathBuf>,
     },
+    /// Reproduce the paper's Tables 1–5 (Poisson spheres, §6.1): measured mean with
+    /// 95% CI, the paper's value (null where withheld) and the theory for every cell.
+    Tables {
+        /// Which tables, e.g. `1,2,3,4,5`.
+        #[arg(long, default_value = "1,2,3,4,5")]
+        table: String,
+        /// Rays per (n, ρ) cell.
+        #[arg(long, default_value_t = 20_000)]
+        rays: usize,
+        /// Seed for scenes and rays.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Ray distribution (the paper does not say which it used).
+        #[arg(long, value_enum, default_value_t = cli::repro::TableRaysArg::Random)]
+        ray_kind: cli::repro::TableRaysArg,
+        /// Only the rows n = 1000 and 10000 (a quick check).
+        #[arg(long)]
+        quick: bool,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
+        format: cli::repro::ReproFormat,
+    },
+    /// Havran's SPD statistics for an NFF scene: grids and Octree84-C with the SPD
+    /// ray set (eye, shadow, reflection and refraction rays), in the reference's layout.
+    Spd {
+        /// The NFF file.
+        #[arg(long)]
+        scene: PathBuf,
+        /// Grid settings: woo1, woo10, customary, or nx,ny,nz (repeatable).
+        #[arg(long)]
+        grid: Vec<String>,
+        /// Octree maximum depths, MO = 1 (repeatable).
+        #[arg(long)]
+        octree_depth: Vec<u32>,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
+        format: cli::repro::ReproFormat,
+    },
     /// Structure counters and per-ray means with 95% confidence intervals.
     Stats {
         #[command(flatten)]
@@ -94,6 +132,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             rays,
             format,
         }) => cli::stats(&scheme, &rays, format),
+        Some(Command::Tables { table, rays, seed, ray_kind, quick, format }) => {
+            cli::repro::tables(&table, rays, seed, ray_kind, format, quick)
+        }
+        Some(Command::Spd { scene, grid, octree_depth, format }) => {
+            let (grid, depths) = if grid.is_empty() && octree_depth.is_empty() {
+                (vec!["woo1".into(), "woo10".into(), "customary".into()], vec![4, 5, 6, 7])
+            } else {
+                (grid, octree_depth)
+            };
+            cli::repro::spd(&scene, &grid, &depths, format)
+        }
     }
 }
 

@@ -65,6 +65,12 @@ pub enum RayKindArg {
     Random,
     /// Through the pixel corners of the scene's NFF view (or a default view).
     Camera,
+    /// The SPD testing procedure: eye rays through the 513×513 pixel corners, shadow
+    /// rays, and reflection/refraction rays up to ray-tree depth 5.
+    Spd,
+    /// Random-walk path rays (camera and light paths, diffuse bounces, Russian
+    /// roulette); `--rays` is the number of paths of each kind.
+    Path,
 }
 
 /// Scene and scheme selection.
@@ -228,10 +234,11 @@ impl SchemeArgs {
 
 impl RayArgs {
     /// The ray kind.
-    pub fn kind(&self) -> RayKind {
+    pub fn kind(&self) -> Option<RayKind> {
         match self.ray_kind {
-            RayKindArg::Random => RayKind::Random,
-            RayKindArg::Camera => RayKind::Camera,
+            RayKindArg::Random => Some(RayKind::Random),
+            RayKindArg::Camera => Some(RayKind::Camera),
+            RayKindArg::Spd | RayKindArg::Path => None,
         }
     }
 }

@@ -1,15 +1,17 @@
 //! The headless commands: `theory`, `trace`, `stats`.
 
 pub mod args;
+pub mod repro;
 
 use accelscope::engine::batch::{trace_all, RaySummary};
 use accelscope::engine::geom::Ray;
 use accelscope::engine::rays::{random_rays, read_rays_csv, scene_camera_rays, RayKind};
 use accelscope::engine::scene::{load_scene, Scene, SceneSpec};
 use accelscope::engine::schemes::{Accel, LeafCell, StructureStats};
+use accelscope::engine::spd::{path_rays, spd_rays, Invariants};
 use accelscope::engine::trace::TraceOutcome;
 use anyhow::{Context, Result};
-use args::{RayArgs, SchemeArgs};
+use args::{RayArgs, RayKindArg, SchemeArgs};
 use clap::ValueEnum;
 use serde::Serialize;
 use std::io::Write;
@@ -40,15 +42,34 @@ pub fn build(scene: &Scene, sa: &SchemeArgs) -> Result<Accel> {
     Ok(Accel::build(scene, &cfg, &sa.build_options())?)
 }
 
-/// The rays the arguments describe.
-pub fn rays_from(scene: &Scene, ra: &RayArgs) -> Result<Vec<Ray>> {
-    if let Some(f) = &ra.rays_file {
-        return Ok(read_rays_csv(f)?);
-    }
-    Ok(match ra.kind() {
-        RayKind::Random => random_rays(scene, ra.rays, ra.seed),
-        RayKind::Camera => scene_camera_rays(scene, ra.rays),
-    })
+/// Rays with their outcomes, and the SPD invariants when the SPD procedure made them.
+pub struct Shot {
+    /// The rays, in a fixed order.
+    pub rays: Vec<Ray>,
+    /// One outcome per ray.
+    pub outcomes: Vec<TraceOutcome>,
+    /// The SPD invariants, for `--ray-kind spd`.
+    pub invariants: Option<Invariants>,
+}
+
+/// Makes the rays the arguments describe and traces them with `accel`.
+pub fn shoot(scene: &Scene, accel: &Accel, ra: &RayArgs, mailbox: bool) -> Result<Shot> {
+    let rays = if let Some(f) = &ra.rays_file {
+        read_rays_csv(f)?
+    } else {
+        match (ra.kind(), ra.ray_kind) {
+            (Some(RayKind::Random), _) => random_rays(scene, ra.rays, ra.seed),
+            (Some(RayKind::Camera), _) => scene_camera_rays(scene, ra.rays),
+            (_, RayKindArg::Spd) => {
+                let r = spd_rays(scene, accel, mailbox)?;
+                let (rays, outcomes) = r.rays.into_iter().map(|(ray, _, o)| (ray, o)).unzip();
+                return Ok(Shot { rays, outcomes, invariants: Some(r.invariants) });
+            }
+            _ => path_rays(scene, accel, ra.rays, 8, ra.seed)?,
+        }
+    };
+    let outcomes = trace_all(scene, accel, &rays, mailbox, None)?.context("the batch was cancelled")?;
+    Ok(Shot { rays, outcomes, invariants: None })
 }
 
 /// `accelscope theory`.
@@ -83,16 +104,6 @@ fn print_value_table(v: &serde_json::Value, prefix: &str) {
     }
 }
 
-/// Traces the rays, failing on the first trace error.
-fn run_rays(
-    scene: &Scene,
-    accel: &Accel,
-    rays: &[Ray],
-    mailbox: bool,
-) -> Result<Vec<TraceOutcome>> {
-    let out = trace_all(scene, accel, rays, mailbox, None)?;
-    out.context("the batch was cancelled")
-}
 
 /// `accelscope trace`: traces rays and writes the per-ray, cell and object files.
 pub fn trace(
@@ -104,8 +115,7 @@ pub fn trace(
 ) -> Result<()> {
     let scene = scene_from(&sa.scene)?;
     let accel = build(&scene, sa)?;
-    let rays = rays_from(&scene, ra)?;
-    let res = run_rays(&scene, &accel, &rays, sa.mailbox())?;
+    let Shot { rays, outcomes: res, .. } = shoot(&scene, &accel, ra, sa.mailbox())?;
     if let Some(p) = &out {
         write_file(p, |w| write_rays_csv(w, &rays, &res))?;
     }
@@ -217,6 +227,8 @@ pub fn write_objects_csv(w: &mut dyn Write, scene: &Scene) -> std::io::Result<()
 struct StatsJson {
     structure: StructureJson,
     rays: RaySummary,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    invariants: Option<Invariants>,
 }
 
 #[derive(Serialize)]
@@ -251,15 +263,15 @@ impl From<StructureStats> for StructureJson {
 pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
     let scene = scene_from(&sa.scene)?;
     let accel = build(&scene, sa)?;
-    let rays = rays_from(&scene, ra)?;
-    let res = run_rays(&scene, &accel, &rays, sa.mailbox())?;
+    let shot = shoot(&scene, &accel, ra, sa.mailbox())?;
     let st = accel.stats();
-    let summary = RaySummary::of(&res);
+    let summary = RaySummary::of(&shot.outcomes);
     match format {
         Format::Json => {
             let j = StatsJson {
                 structure: st.into(),
                 rays: summary,
+                invariants: shot.invariants,
             };
             println!("{}", serde_json::to_string_pretty(&j)?);
         }
@@ -291,6 +303,12 @@ pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
                 ("n_inner", summary.n_inner),
             ] {
                 println!("{name:<10} {:>10.4} ± {:.4}", m.mean, m.ci95);
+            }
+            if let Some(i) = shot.invariants {
+                println!(
+                    "invariants eye {} (hit {}), shadow {} (blocked {}), secondary {} (hit {})",
+                    i.eye_rays, i.eye_hits, i.shadow_rays, i.shadow_blocked, i.secondary_rays, i.secondary_hits
+                );
             }
         }
     }

@@ -84,11 +84,7 @@ pub fn characteristic_radius(scene: &Scene) -> f64 {
 impl Grid {
     /// Builds the grid.
     pub fn build(scene: &Scene, c: &GridConfig, opts: &BuildOptions) -> Result<Self, BuildError> {
-        let sb = if scene.bounds.is_empty() {
-            Aabb::new(Vec3::ZERO, Vec3::ONE)
-        } else {
-            scene.bounds
-        };
+        let sb = opts.root_box(scene);
         let ext = sb.extent().max(Vec3::splat(1e-6));
         let (res, cell_size) = match c.resolution {
             GridResolution::Refinement(d) => {

@@ -7,7 +7,6 @@ use crate::engine::geom::Aabb;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{TraceError, TraceSink, Tracer};
-use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 /// The deepest kd-tree accepted; also the traversal stack's size bound.
@@ -461,11 +460,7 @@ impl KdTree {
                 )));
             }
         }
-        let root = if scene.bounds.is_empty() {
-            Aabb::new(Vec3::ZERO, Vec3::ONE)
-        } else {
-            scene.bounds
-        };
+        let root = opts.root_box(scene);
         let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
         let mut ev: [Vec<Ev>; 3] = Default::default();
         for list in ev.iter_mut() {

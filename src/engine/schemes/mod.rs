@@ -134,6 +134,25 @@ pub struct BuildOptions {
     pub inclusion: Inclusion,
     /// Memory limit for the structure in bytes.
     pub memory_limit: u64,
+    /// The grid's, octree's and kd-tree's root box is the scene box grown by this
+    /// fraction of its extent on every side. A small margin keeps cell planes off
+    /// the dyadic vertex coordinates of scenes like SPD tetra, where objects would
+    /// otherwise merely touch cells; with 1e-5 the octree reproduces Havran's
+    /// published tetra counts exactly.
+    pub root_margin: f32,
+}
+
+impl BuildOptions {
+    /// The root box for `scene` (a unit box for an empty scene).
+    pub fn root_box(&self, scene: &Scene) -> Aabb {
+        let b = if scene.bounds.is_empty() {
+            Aabb::new(glam::Vec3::ZERO, glam::Vec3::ONE)
+        } else {
+            scene.bounds
+        };
+        let m = b.extent() * self.root_margin;
+        Aabb::new(b.min - m, b.max + m)
+    }
 }
 
 impl Default for BuildOptions {
@@ -141,6 +160,7 @@ impl Default for BuildOptions {
         Self {
             inclusion: Inclusion::BBox,
             memory_limit: default_memory_limit(),
+            root_margin: 1e-5,
         }
     }
 }

@@ -148,11 +148,7 @@ impl Octree {
                 c.max_depth
             )));
         }
-        let mut root = if scene.bounds.is_empty() {
-            Aabb::new(Vec3::ZERO, Vec3::ONE)
-        } else {
-            scene.bounds
-        };
+        let mut root = opts.root_box(scene);
         if c.cubic_root {
             let e = root.extent().max_element();
             root = Aabb::new(root.min, root.min + Vec3::splat(e));
