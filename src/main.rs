@@ -132,12 +132,25 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             rays,
             format,
         }) => cli::stats(&scheme, &rays, format),
-        Some(Command::Tables { table, rays, seed, ray_kind, quick, format }) => {
-            cli::repro::tables(&table, rays, seed, ray_kind, format, quick)
-        }
-        Some(Command::Spd { scene, grid, octree_depth, format }) => {
+        Some(Command::Tables {
+            table,
+            rays,
+            seed,
+            ray_kind,
+            quick,
+            format,
+        }) => cli::repro::tables(&table, rays, seed, ray_kind, format, quick),
+        Some(Command::Spd {
+            scene,
+            grid,
+            octree_depth,
+            format,
+        }) => {
             let (grid, depths) = if grid.is_empty() && octree_depth.is_empty() {
-                (vec!["woo1".into(), "woo10".into(), "customary".into()], vec![4, 5, 6, 7])
+                (
+                    vec!["woo1".into(), "woo10".into(), "customary".into()],
+                    vec![4, 5, 6, 7],
+                )
             } else {
                 (grid, octree_depth)
             };

@@ -21,11 +21,16 @@ struct RayRow {
 
 fn read_csv(p: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(p).expect("exported file");
-    text.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
 }
 
 fn nums(s: &str) -> Vec<f32> {
-    s.split_whitespace().map(|x| x.parse().expect("number")).collect()
+    s.split_whitespace()
+        .map(|x| x.parse().expect("number"))
+        .collect()
 }
 
 fn read_objects(p: &Path) -> Vec<Object> {
@@ -35,7 +40,10 @@ fn read_objects(p: &Path) -> Vec<Object> {
             let d = nums(&r[2]);
             let v: Vec<Vec3> = d.chunks_exact(3).map(Vec3::from_slice).collect();
             match r[1].as_str() {
-                "sphere" => Object::Sphere { center: Vec3::new(d[0], d[1], d[2]), radius: d[3] },
+                "sphere" => Object::Sphere {
+                    center: Vec3::new(d[0], d[1], d[2]),
+                    radius: d[3],
+                },
                 "triangle" => Object::Triangle([v[0], v[1], v[2]]),
                 "polygon" => Object::Polygon(Polygon::new(v).expect("polygon")),
                 k => panic!("unknown kind {k}"),
@@ -49,8 +57,14 @@ fn read_cells(p: &Path) -> Vec<(Aabb, Vec<u32>)> {
         .iter()
         .map(|r| {
             let f: Vec<f32> = r[1..7].iter().map(|x| x.parse().expect("number")).collect();
-            let objs = r[7].split_whitespace().map(|x| x.parse().expect("id")).collect();
-            (Aabb::new(Vec3::new(f[0], f[1], f[2]), Vec3::new(f[3], f[4], f[5])), objs)
+            let objs = r[7]
+                .split_whitespace()
+                .map(|x| x.parse().expect("id"))
+                .collect();
+            (
+                Aabb::new(Vec3::new(f[0], f[1], f[2]), Vec3::new(f[3], f[4], f[5])),
+                objs,
+            )
         })
         .collect()
 }
@@ -60,8 +74,13 @@ fn read_rays(p: &Path) -> Vec<RayRow> {
         .iter()
         .map(|r| {
             let f: Vec<f32> = r[1..7].iter().map(|x| x.parse().expect("number")).collect();
-            let ray = Ray::new(Vec3::new(f[0], f[1], f[2]), Vec3::new(f[3], f[4], f[5])).expect("ray");
-            assert_eq!(ray.dir, Vec3::new(f[3], f[4], f[5]), "exported directions are unit vectors");
+            let ray =
+                Ray::new(Vec3::new(f[0], f[1], f[2]), Vec3::new(f[3], f[4], f[5])).expect("ray");
+            assert_eq!(
+                ray.dir,
+                Vec3::new(f[3], f[4], f[5]),
+                "exported directions are unit vectors"
+            );
             let hit = (r[7] == "1").then(|| (r[8].parse().expect("id"), r[9].parse().expect("t")));
             if r[7] == "0" {
                 assert_eq!((r[8].as_str(), r[9].as_str()), ("-1", ""));
@@ -97,7 +116,11 @@ fn leaf_sets(cells: &[(Aabb, Vec<u32>)], seg: &Ray, eps: f32) -> (Vec<usize>, Ve
 
 fn check(scheme: &[&str], scene: &str, mailbox: bool) {
     let dir = tempdir();
-    let (rays, cells, objects) = (dir.join("rays.csv"), dir.join("cells.csv"), dir.join("objects.csv"));
+    let (rays, cells, objects) = (
+        dir.join("rays.csv"),
+        dir.join("cells.csv"),
+        dir.join("objects.csv"),
+    );
     let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))
         .args(["trace", "--scene", scene, "--rays", "3000", "--seed", "5"])
         .args(scheme)
@@ -110,7 +133,11 @@ fn check(scheme: &[&str], scene: &str, mailbox: bool) {
         .arg(&objects)
         .output()
         .expect("run accelscope");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let objs = read_objects(&objects);
     let cells = read_cells(&cells);
     let rows = read_rays(&rays);
@@ -140,7 +167,10 @@ fn check(scheme: &[&str], scene: &str, mailbox: bool) {
             continue;
         }
         let n_i: usize = if mailbox {
-            must.iter().flat_map(|&c| cells[c].1.iter()).collect::<HashSet<_>>().len()
+            must.iter()
+                .flat_map(|&c| cells[c].1.iter())
+                .collect::<HashSet<_>>()
+                .len()
         } else {
             must.iter().map(|&c| cells[c].1.len()).sum()
         };
@@ -178,7 +208,11 @@ fn grid_counters_follow_from_exported_cells() {
 fn octree_counters_follow_from_exported_cells() {
     for s in [SCENE, TRIS] {
         check(&["--scheme", "octree", "--max-depth", "6"], s, false);
-        check(&["--scheme", "octree", "--max-depth", "4", "--refine-to-min"], s, true);
+        check(
+            &["--scheme", "octree", "--max-depth", "4", "--refine-to-min"],
+            s,
+            true,
+        );
     }
 }
 

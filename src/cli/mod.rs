@@ -63,13 +63,22 @@ pub fn shoot(scene: &Scene, accel: &Accel, ra: &RayArgs, mailbox: bool) -> Resul
             (_, RayKindArg::Spd) => {
                 let r = spd_rays(scene, accel, mailbox)?;
                 let (rays, outcomes) = r.rays.into_iter().map(|(ray, _, o)| (ray, o)).unzip();
-                return Ok(Shot { rays, outcomes, invariants: Some(r.invariants) });
+                return Ok(Shot {
+                    rays,
+                    outcomes,
+                    invariants: Some(r.invariants),
+                });
             }
             _ => path_rays(scene, accel, ra.rays, 8, ra.seed)?,
         }
     };
-    let outcomes = trace_all(scene, accel, &rays, mailbox, None)?.context("the batch was cancelled")?;
-    Ok(Shot { rays, outcomes, invariants: None })
+    let outcomes =
+        trace_all(scene, accel, &rays, mailbox, None)?.context("the batch was cancelled")?;
+    Ok(Shot {
+        rays,
+        outcomes,
+        invariants: None,
+    })
 }
 
 /// `accelscope theory`.
@@ -104,7 +113,6 @@ fn print_value_table(v: &serde_json::Value, prefix: &str) {
     }
 }
 
-
 /// `accelscope trace`: traces rays and writes the per-ray, cell and object files.
 pub fn trace(
     sa: &SchemeArgs,
@@ -115,7 +123,11 @@ pub fn trace(
 ) -> Result<()> {
     let scene = scene_from(&sa.scene)?;
     let accel = build(&scene, sa)?;
-    let Shot { rays, outcomes: res, .. } = shoot(&scene, &accel, ra, sa.mailbox())?;
+    let Shot {
+        rays,
+        outcomes: res,
+        ..
+    } = shoot(&scene, &accel, ra, sa.mailbox())?;
     if let Some(p) = &out {
         write_file(p, |w| write_rays_csv(w, &rays, &res))?;
     }
@@ -307,7 +319,12 @@ pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
             if let Some(i) = shot.invariants {
                 println!(
                     "invariants eye {} (hit {}), shadow {} (blocked {}), secondary {} (hit {})",
-                    i.eye_rays, i.eye_hits, i.shadow_rays, i.shadow_blocked, i.secondary_rays, i.secondary_hits
+                    i.eye_rays,
+                    i.eye_hits,
+                    i.shadow_rays,
+                    i.shadow_blocked,
+                    i.secondary_rays,
+                    i.secondary_hits
                 );
             }
         }

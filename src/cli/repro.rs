@@ -1,7 +1,6 @@
 //! `accelscope tables` and `accelscope spd`: the paper's Tables 1–5 and Havran's SPD
 //! statistics, as Markdown, CSV or JSON.
 
-
 use accelscope::engine::batch::RaySummary;
 use accelscope::engine::scene::{load_scene, SceneSpec};
 use accelscope::engine::schemes::{
@@ -39,7 +38,9 @@ pub enum TableRaysArg {
 
 fn progress(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})") {
+    if let Ok(style) =
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})")
+    {
         pb.set_style(style.progress_chars("=> "));
     }
     pb.set_message(what.to_string());
@@ -50,7 +51,9 @@ fn progress(len: u64, what: &str) -> ProgressBar {
 pub fn parse_tables(s: &str) -> Result<Vec<u32>> {
     let mut out = Vec::new();
     for p in s.split(',').map(str::trim) {
-        let t: u32 = p.parse().with_context(|| format!("--table '{p}': expected numbers 1..=5"))?;
+        let t: u32 = p
+            .parse()
+            .with_context(|| format!("--table '{p}': expected numbers 1..=5"))?;
         if table_meta(t).is_none() {
             bail!("--table {t}: expected numbers 1..=5");
         }
@@ -62,12 +65,26 @@ pub fn parse_tables(s: &str) -> Result<Vec<u32>> {
 }
 
 /// Measures the tables (every n and ρ of §6.1).
-pub fn measure_tables(tables: &[u32], rays: usize, seed: u64, kind: TableRays, ns: &[usize]) -> Result<Vec<Table>> {
+pub fn measure_tables(
+    tables: &[u32],
+    rays: usize,
+    seed: u64,
+    kind: TableRays,
+    ns: &[usize],
+) -> Result<Vec<Table>> {
     let mut out: Vec<Table> = tables
         .iter()
         .map(|&t| {
-            let (quantity, scheme) = table_meta(t).unwrap_or((accelscope::engine::tables::Quantity::NI, accelscope::engine::tables::TableScheme::Grid));
-            Table { table: t, quantity, scheme, cells: Vec::new() }
+            let (quantity, scheme) = table_meta(t).unwrap_or((
+                accelscope::engine::tables::Quantity::NI,
+                accelscope::engine::tables::TableScheme::Grid,
+            ));
+            Table {
+                table: t,
+                quantity,
+                scheme,
+                cells: Vec::new(),
+            }
         })
         .collect();
     let pb = progress((ns.len() * RHOS.len()) as u64, "tables");
@@ -86,14 +103,25 @@ pub fn measure_tables(tables: &[u32], rays: usize, seed: u64, kind: TableRays, n
 }
 
 /// `accelscope tables`.
-pub fn tables(spec: &str, rays: usize, seed: u64, kind: TableRaysArg, format: ReproFormat, quick: bool) -> Result<()> {
+pub fn tables(
+    spec: &str,
+    rays: usize,
+    seed: u64,
+    kind: TableRaysArg,
+    format: ReproFormat,
+    quick: bool,
+) -> Result<()> {
     let tables = parse_tables(spec)?;
     let kind = match kind {
         TableRaysArg::Random => TableRays::Random,
         TableRaysArg::Camera => TableRays::Camera,
         TableRaysArg::Surface => TableRays::Surface,
     };
-    let ns: Vec<usize> = if quick { vec![1000, 10000] } else { NS.to_vec() };
+    let ns: Vec<usize> = if quick {
+        vec![1000, 10000]
+    } else {
+        NS.to_vec()
+    };
     let res = measure_tables(&tables, rays, seed, kind, &ns)?;
     match format {
         ReproFormat::Json => {
@@ -149,7 +177,12 @@ fn scheme_name(t: &Table) -> &'static str {
 
 /// One table in Markdown: measured ± CI, the paper's value in brackets, theory below.
 pub fn table_markdown(t: &Table) -> String {
-    let mut s = format!("\n### Table {}: {} for the {}\n\n| n |", t.table, quantity_name(t), scheme_name(t));
+    let mut s = format!(
+        "\n### Table {}: {} for the {}\n\n| n |",
+        t.table,
+        quantity_name(t),
+        scheme_name(t)
+    );
     for r in RHOS {
         s += &format!(" ρ = {r} |");
     }
@@ -173,7 +206,10 @@ pub fn table_markdown(t: &Table) -> String {
 }
 
 fn cell_md(c: &TableCell) -> String {
-    let paper = c.paper.map(|p| format!("{p}")).unwrap_or_else(|| "—".into());
+    let paper = c
+        .paper
+        .map(|p| format!("{p}"))
+        .unwrap_or_else(|| "—".into());
     let theory = if (c.theory_upper - c.theory_lower).abs() < 1e-9 {
         format!("{:.2}", c.theory_lower)
     } else {
@@ -234,7 +270,13 @@ pub struct SpdRow {
     pub invariants: Invariants,
 }
 
-fn spd_row(scene_name: &str, scene: &accelscope::engine::scene::Scene, scheme: &'static str, setting: String, cfg: SchemeConfig) -> Result<SpdRow> {
+fn spd_row(
+    scene_name: &str,
+    scene: &accelscope::engine::scene::Scene,
+    scheme: &'static str,
+    setting: String,
+    cfg: SchemeConfig,
+) -> Result<SpdRow> {
     let opts = BuildOptions::default();
     let accel = Accel::build(scene, &cfg, &opts)?;
     let r = spd_rays(scene, &accel, false)?;
@@ -260,7 +302,11 @@ fn spd_row(scene_name: &str, scene: &accelscope::engine::scene::Scene, scheme: &
 
 /// Parses a `--grid` value for a scene.
 pub fn grid_setting(name: &str, g: &str) -> Result<(String, GridResolution)> {
-    let listed = |d: u32| listed_woo(name, d).map(GridResolution::Explicit).unwrap_or(GridResolution::Woo(d as f64));
+    let listed = |d: u32| {
+        listed_woo(name, d)
+            .map(GridResolution::Explicit)
+            .unwrap_or(GridResolution::Woo(d as f64))
+    };
     Ok(match g {
         "woo1" => ("Woo D=1".into(), listed(1)),
         "woo10" => ("Woo D=10".into(), listed(10)),
@@ -295,11 +341,22 @@ pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFor
     let pb = progress((grids.len() + depths.len()) as u64, "spd");
     for g in grids {
         let (setting, resolution) = grid_setting(&name, g)?;
-        rows.push(spd_row(&name, &scene, "grid", setting, SchemeConfig::Grid(GridConfig { resolution }))?);
+        rows.push(spd_row(
+            &name,
+            &scene,
+            "grid",
+            setting,
+            SchemeConfig::Grid(GridConfig { resolution }),
+        )?);
         pb.inc(1);
     }
     for &d in depths {
-        let cfg = SchemeConfig::Octree(OctreeConfig { max_depth: d, leaf_size: 1, refine_to_min: false, cubic_root: false });
+        let cfg = SchemeConfig::Octree(OctreeConfig {
+            max_depth: d,
+            leaf_size: 1,
+            refine_to_min: false,
+            cubic_root: false,
+        });
         rows.push(spd_row(&name, &scene, "octree", d.to_string(), cfg)?);
         pb.inc(1);
     }
@@ -309,10 +366,23 @@ pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFor
         ReproFormat::Csv => {
             println!("scene,scheme,setting,resolution,n_in,n_v,n_ev,n_oiv,n_it,n_ts,n_ets,n_eets");
             for r in &rows {
-                let res = r.resolution.map(|v| format!("{} {} {}", v[0], v[1], v[2])).unwrap_or_default();
+                let res = r
+                    .resolution
+                    .map(|v| format!("{} {} {}", v[0], v[1], v[2]))
+                    .unwrap_or_default();
                 println!(
                     "{},{},{},{res},{},{},{},{},{:.2},{:.2},{:.2},{:.2}",
-                    r.scene, r.scheme, r.setting, r.n_in, r.n_v, r.n_ev, r.n_oiv, r.n_it, r.n_ts, r.n_ets, r.n_eets
+                    r.scene,
+                    r.scheme,
+                    r.setting,
+                    r.n_in,
+                    r.n_v,
+                    r.n_ev,
+                    r.n_oiv,
+                    r.n_it,
+                    r.n_ts,
+                    r.n_ets,
+                    r.n_eets
                 );
             }
         }
@@ -328,7 +398,10 @@ pub fn spd_markdown(rows: &[SpdRow]) -> String {
     if !grid.is_empty() {
         s += "| scene | setting | resolution | N_V | N_EV | N_OIV | N_IT | N_TS = N_ETS | N_EETS |\n|---|---|---|---|---|---|---|---|---|\n";
         for r in grid {
-            let res = r.resolution.map(|v| format!("{},{},{}", v[0], v[1], v[2])).unwrap_or_default();
+            let res = r
+                .resolution
+                .map(|v| format!("{},{},{}", v[0], v[1], v[2]))
+                .unwrap_or_default();
             s += &format!(
                 "| {} | {} | {res} | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
                 r.scene, r.setting, r.n_v, r.n_ev, r.n_oiv, r.n_it, r.n_ets, r.n_eets
@@ -342,7 +415,16 @@ pub fn spd_markdown(rows: &[SpdRow]) -> String {
         for r in oct {
             s += &format!(
                 "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
-                r.scene, r.setting, r.n_in, r.n_v, r.n_ev, r.n_oiv, r.n_it, r.n_ts, r.n_ets, r.n_eets
+                r.scene,
+                r.setting,
+                r.n_in,
+                r.n_v,
+                r.n_ev,
+                r.n_oiv,
+                r.n_it,
+                r.n_ts,
+                r.n_ets,
+                r.n_eets
             );
         }
         s += "\n";
@@ -356,4 +438,3 @@ pub fn spd_markdown(rows: &[SpdRow]) -> String {
     }
     s
 }
-

@@ -34,7 +34,9 @@ pub struct KdConfig {
     pub traversal_cost: f32,
     /// SAH cost of one ray–object test.
     pub intersection_cost: f32,
-    /// Fraction of the cost saved when one child is empty (0..1).
+    /// Fraction of the intersection cost saved when one child is empty (0..1).
+    /// Large bonuses under a tight depth limit spend the depth on cutting off thin
+    /// slabs of empty space high in the tree; raise `max_depth` with them.
     pub empty_bonus: f32,
     /// Split strategy.
     pub split: KdSplit,
@@ -46,7 +48,7 @@ impl Default for KdConfig {
             max_depth: None,
             leaf_size: 0,
             traversal_cost: 1.0,
-            intersection_cost: 1.5,
+            intersection_cost: 4.0,
             empty_bonus: 0.2,
             split: KdSplit::Sah,
         }
@@ -208,9 +210,11 @@ impl Builder<'_> {
                     let mut rb = *nb;
                     rb.min[axis] = p;
                     let (pl, pr) = (lb.surface_area() / sa, rb.surface_area() / sa);
+                    // The bonus discounts the intersection term only (as pbrt does), so
+                    // cutting off a sliver of empty space is never free.
                     let cost = |l: usize, r: usize| {
                         let lambda = if l == 0 || r == 0 { 1.0 - eb } else { 1.0 };
-                        lambda * (ct + ci * (pl * l as f32 + pr * r as f32))
+                        ct + lambda * ci * (pl * l as f32 + pr * r as f32)
                     };
                     let (cl, cr) = (cost(nl + np, nr), cost(nl, nr + np));
                     let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
