@@ -239,3 +239,22 @@ fn every_corpus_file_has_a_case() {
     }
     assert!(unused.is_empty(), "corpus files without a case: {unused:?}");
 }
+
+/// `accelscope stats | head -1` must not panic when the reader goes away.
+#[test]
+#[ignore = "known bug: println! panics on a closed stdout (EPIPE) in src/cli"]
+fn a_closed_stdout_is_not_a_panic() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_accelscope"))
+        .args(["stats", "--scene", "poisson:n=20", "--rays", "10"])
+        .env_remove("RUST_BACKTRACE")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn accelscope");
+    // Close the read end at once, as `| true` does.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
