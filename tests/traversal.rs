@@ -45,7 +45,18 @@ fn check_scheme(
         assert!(got_mb.counters.n_i <= got.counters.n_i);
         assert_eq!(got_mb.counters.n_s, got.counters.n_s);
         hits += want.is_some() as usize;
-        if partition && i % leaf_rule_every == 0 {
+        // A ray lying exactly in a kd-tree split plane visits the two half-spaces one
+        // after the other (so that objects touching the plane from either side are
+        // tested); leaves of the first half past a hit found in the second are then
+        // visited too. Hits stay exact; the leaf rule is checked on every other ray.
+        let in_split_plane = matches!(accel, Accel::KdTree(_))
+            && (0..3).any(|a| {
+                ray.dir[a] == 0.0
+                    && leaves.iter().any(|l| {
+                        l.bounds.min[a] == ray.origin[a] || l.bounds.max[a] == ray.origin[a]
+                    })
+            });
+        if partition && i % leaf_rule_every == 0 && !in_split_plane {
             for mailbox in [false, true] {
                 let rec = accel
                     .trace_recorded(&scene.objects, ray, mailbox.then_some(&mut mb))

@@ -309,6 +309,7 @@ pub fn triangle_overlaps_box(tri: &[Vec3; 3], b: &Aabb) -> bool {
     let h = b.extent() * 0.5;
     let v = [tri[0] - c, tri[1] - c, tri[2] - c];
     let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+    let scale = 1e-6 * (h.max_element() + c.abs().max_element());
     let separated = |axis: Vec3| -> bool {
         if axis.length_squared() < 1e-30 {
             return false;
@@ -316,7 +317,10 @@ pub fn triangle_overlaps_box(tri: &[Vec3; 3], b: &Aabb) -> bool {
         let p = [axis.dot(v[0]), axis.dot(v[1]), axis.dot(v[2])];
         let lo = p[0].min(p[1]).min(p[2]);
         let hi = p[0].max(p[1]).max(p[2]);
+        // A margin of a few ulps keeps the test conservative and monotone: a
+        // triangle that meets a child box also meets its parent box.
         let r = h.x * axis.x.abs() + h.y * axis.y.abs() + h.z * axis.z.abs();
+        let r = r + scale * axis.abs().max_element();
         lo > r || hi < -r
     };
     // The box's face normals, then the triangle's normal, then the nine edge crosses.

@@ -149,6 +149,7 @@ pub struct Tracer<'a, S: TraceSink> {
     pub sink: S,
     steps: u64,
     step_bound: u64,
+    stop_slack: f32,
 }
 
 impl<'a, S: TraceSink> Tracer<'a, S> {
@@ -172,12 +173,21 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             sink,
             steps: 0,
             step_bound: u64::MAX,
+            stop_slack: 0.0,
         }
     }
 
     /// Sets the loop bound for this traversal (schemes set it from their size).
     pub fn set_step_bound(&mut self, bound: u64) {
         self.step_bound = bound;
+    }
+
+    /// Stop only when the closest hit lies at least `slack` before a leaf's exit.
+    /// Schemes whose leaves hold an object that merely touches a cell face on one
+    /// side only (the kd-tree) set it, so that a hit computed a few ulps past the
+    /// face does not hide an equally close hit in the next leaf.
+    pub fn set_stop_slack(&mut self, slack: f32) {
+        self.stop_slack = slack;
     }
 
     /// Counts one loop iteration; errs past the bound.
@@ -212,7 +222,7 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             t_exit,
         });
         self.test_objects(objects);
-        self.t_best <= t_exit
+        self.t_best + self.stop_slack <= t_exit
     }
 
     /// Tests each object (skipping mailboxed ones) and keeps the closest hit.

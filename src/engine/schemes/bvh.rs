@@ -296,8 +296,13 @@ impl Bvh {
             });
         }
         let mut prims = Vec::with_capacity(n);
+        // Boxes are padded by a millionth of the scene: a slab test on a degenerate
+        // box (a zero-radius sphere, an axis-aligned polygon) is decided by rounding,
+        // while the object test may still report the hit.
+        let pad = scene.bounds.extent().max_element().max(0.0) * 1e-6 + f32::MIN_POSITIVE;
         for (i, o) in scene.objects.iter().enumerate() {
             let b = o.bounds();
+            let b = Aabb::new(b.min - Vec3::splat(pad), b.max + Vec3::splat(pad));
             // PLOC's Morton codes need finite boxes; a NaN would poison the whole sort.
             if !b.min.is_finite() || !b.max.is_finite() || b.is_empty() {
                 return Err(BuildError::InvalidParameter(format!(

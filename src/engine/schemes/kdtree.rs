@@ -544,13 +544,27 @@ impl Scheme for KdTree {
             return Ok(());
         };
         tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
+        // Rounding in t grows with the coordinates' magnitude and the origin's distance.
+        let r = self.root;
+        let slack = 2e-6
+            * (r.extent().max_element()
+                + r.min.abs().max(r.max.abs()).max_element()
+                + (ray.origin - r.center()).abs().max_element());
+        tr.set_stop_slack(slack);
         let mut stack = [(0u32, 0f32, 0f32); MAX_KD_DEPTH as usize + 4];
         let mut sp = 0usize;
         let mut node = 0u32;
         loop {
             tr.step()?;
-            if tmin > tr.t_best {
-                return Ok(());
+            // Entries are not in ray order once an in-plane ray has pushed a whole
+            // segment, so a node that starts past the closest hit is dropped on its own.
+            if tmin > tr.t_best + slack {
+                if sp == 0 {
+                    return Ok(());
+                }
+                sp -= 1;
+                (node, tmin, tmax) = stack[sp];
+                continue;
             }
             let n = self.nodes[node as usize];
             if !n.is_leaf() {
@@ -577,26 +591,39 @@ impl Scheme for KdTree {
                         (above, below, t)
                     }
                 };
-                if t_split > tmax {
+                // A split within `slack` of the segment's ends sends the ray to both
+                // children (one of them over a zero-length piece): an object that only
+                // touches the plane, or a corner shared by several cells, is then still
+                // tested when the ray passes through that point.
+                if t_split > tmax + slack {
                     node = near;
-                } else if t_split < tmin {
+                } else if t_split < tmin - slack {
                     node = far;
                 } else {
                     if sp >= stack.len() {
                         return Err(TraceError::StackOverflow(sp));
                     }
-                    // In-plane rays (NaN split) visit both halves over the whole segment.
-                    let ts = if t_split.is_nan() { tmin } else { t_split };
+                    // In-plane rays (NaN split) visit both halves over the whole segment,
+                    // one after the other: leaves of the first half beyond a hit found
+                    // in the second are visited too (the only exception to the leaf rule,
+                    // for rays exactly in a split plane).
+                    let ts = if t_split.is_nan() {
+                        tmin
+                    } else {
+                        t_split.clamp(tmin, tmax)
+                    };
                     stack[sp] = (far, ts, tmax);
                     sp += 1;
                     node = near;
                     if !t_split.is_nan() {
-                        tmax = t_split;
+                        tmax = ts;
                     }
                 }
             } else {
                 let leaf = n.a;
-                if tr.visit_leaf(leaf, tmin, tmax, self.leaf_objects(leaf)) || sp == 0 {
+                // Whether to stop is decided when the next entry is popped.
+                tr.visit_leaf(leaf, tmin, tmax, self.leaf_objects(leaf));
+                if sp == 0 {
                     return Ok(());
                 }
                 sp -= 1;

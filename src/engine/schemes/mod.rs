@@ -150,7 +150,23 @@ impl BuildOptions {
         } else {
             scene.bounds
         };
-        let m = b.extent() * self.root_margin;
+        // An axis thinner than a thousandth of the scene (a flat or point-like scene)
+        // is padded to a ten-thousandth of it on each side: rays are then never
+        // clipped against a zero-thickness slab, where rounding decides, and an octree
+        // can halve it several times before its planes run into f32 resolution.
+        let scale = b
+            .extent()
+            .max_element()
+            .max(b.min.abs().max(b.max.abs()).max_element());
+        let scale = scale.max(1e-3);
+        let e = b.extent();
+        let m = glam::Vec3::from_array(std::array::from_fn(|a| {
+            if e[a] < 1e-3 * scale {
+                1e-4 * scale
+            } else {
+                e[a] * self.root_margin
+            }
+        }));
         Aabb::new(b.min - m, b.max + m)
     }
 }
