@@ -96,6 +96,29 @@ enum Command {
         #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
         format: cli::repro::ReproFormat,
     },
+    /// Benchmark every scheme against obvhs's own BVH traversals in one process:
+    /// build time, rays/s on one and all threads, n_i, n_s, bytes per object, and the
+    /// fitted cost model T = T_o + N_I·T_I + N_S·T_S.
+    Bench {
+        /// Scene spec.
+        #[arg(long, default_value = "poisson:n=100000,rho=0.05,r=1,seed=1")]
+        scene: String,
+        /// Random rays.
+        #[arg(long, default_value_t = 100_000)]
+        rays: usize,
+        /// Seed for the rays.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Grid refinement levels to try; the fastest is reported as `grid`.
+        #[arg(long, value_delimiter = ',', default_value = "1,1.5,2,3")]
+        grid_d: Vec<f64>,
+        /// Only these schemes (grid, octree, kdtree, bvh), comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        schemes: Vec<String>,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Table)]
+        format: Format,
+    },
     /// Structure counters and per-ray means with 95% confidence intervals.
     Stats {
         #[command(flatten)]
@@ -132,6 +155,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             rays,
             format,
         }) => cli::stats(&scheme, &rays, format),
+        Some(Command::Bench {
+            scene,
+            rays,
+            seed,
+            grid_d,
+            schemes,
+            format,
+        }) => cli::bench::bench(&scene, rays, seed, &grid_d, &schemes, format),
         Some(Command::Tables {
             table,
             rays,

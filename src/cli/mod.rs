@@ -1,6 +1,7 @@
 //! The headless commands: `theory`, `trace`, `stats`.
 
 pub mod args;
+pub mod bench;
 pub mod repro;
 
 use accelscope::engine::batch::{trace_all, RaySummary};

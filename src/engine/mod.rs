@@ -4,6 +4,7 @@
 pub mod batch;
 pub mod geom;
 pub mod object;
+pub mod perf;
 pub mod rays;
 pub mod rng;
 pub mod scene;

@@ -48,7 +48,7 @@ impl Default for KdConfig {
             max_depth: None,
             leaf_size: 0,
             traversal_cost: 1.0,
-            intersection_cost: 4.0,
+            intersection_cost: 1.5,
             empty_bonus: 0.2,
             split: KdSplit::Sah,
         }

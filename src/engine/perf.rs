@@ -1,0 +1,404 @@
+//! Speed measurements shared by `accelscope bench` and `benches/`: build time,
+//! single- and multi-threaded rays per second, obvhs's own traversals as the peer,
+//! and the paper's cost model T = T_o + N_I·T_I + N_S·T_S fitted per scheme.
+
+use crate::engine::batch::{trace_all, RaySummary};
+use crate::engine::geom::Ray;
+use crate::engine::scene::Scene;
+use crate::engine::schemes::bvh::BvhTree;
+use crate::engine::schemes::{Accel, BuildError, BuildOptions, SchemeConfig};
+use crate::engine::theory;
+use crate::engine::trace::TraceError;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::hint::black_box;
+use std::time::Instant;
+
+/// One row of `accelscope bench`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BenchRow {
+    /// `grid`, `octree`, `kdtree`, `bvh`, `obvhs-bvh2` or `obvhs-cwbvh`.
+    pub scheme: String,
+    /// The parameters measured (for the grid, its refinement level).
+    pub setting: String,
+    /// Build time in seconds (the peers share the `bvh` build of their layout).
+    pub build_secs: f64,
+    /// Rays per second on one thread (best of three runs).
+    pub rays_per_sec_1t: f64,
+    /// Rays per second on all threads.
+    pub rays_per_sec_mt: f64,
+    /// Mean ray–object tests per ray.
+    pub n_i: f64,
+    /// Mean leaves visited per ray (`None` for the peers, which do not report it).
+    pub n_s: Option<f64>,
+    /// Structure bytes per object.
+    pub bytes_per_object: f64,
+    /// `rays_per_sec_1t` over obvhs CWBVH's.
+    pub ratio_vs_obvhs_cwbvh: f64,
+    /// The fitted cost model, for our own schemes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost_model: Option<CostFit>,
+}
+
+/// The cost model fitted by least squares over per-ray times (nanoseconds).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CostFit {
+    /// Per-ray overhead T_o (locating the start cell, set-up, timer).
+    pub t_o_ns: f64,
+    /// Per-test cost T_I.
+    pub t_i_ns: f64,
+    /// Per-leaf-step cost T_S (interior steps of the trees are folded in).
+    pub t_s_ns: f64,
+    /// Mean measured time per ray.
+    pub measured_ns: f64,
+    /// The model's prediction at the mean N_I and N_S.
+    pub predicted_ns: f64,
+}
+
+impl CostFit {
+    /// As the theory module's model (seconds).
+    pub fn model(&self) -> theory::CostModel {
+        theory::CostModel {
+            t_o: self.t_o_ns * 1e-9,
+            t_i: self.t_i_ns * 1e-9,
+            t_s: self.t_s_ns * 1e-9,
+        }
+    }
+}
+
+/// Seconds for one single-threaded pass over `rays` (best of `reps`).
+fn time_1t(reps: usize, mut f: impl FnMut() -> Result<(), TraceError>) -> Result<f64, TraceError> {
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let t = Instant::now();
+        f()?;
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    Ok(best)
+}
+
+/// Fits T = T_o + N_I·T_I + N_S·T_S to (N_I, N_S, T) samples by ordinary least
+/// squares in all three coefficients (for well-conditioned data; see
+/// [`measure_cost`] for the two-stage fit used on traversals).
+pub fn fit_cost(samples: &[(f64, f64, f64)]) -> Option<(f64, f64, f64)> {
+    // Normal equations for the design matrix [1, n_i, n_s].
+    let mut a = [[0.0f64; 3]; 3];
+    let mut b = [0.0f64; 3];
+    for &(ni, ns, t) in samples {
+        let x = [1.0, ni, ns];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i][j] += x[i] * x[j];
+            }
+            b[i] += x[i] * t;
+        }
+    }
+    solve3(a, b)
+}
+
+fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<(f64, f64, f64)> {
+    for c in 0..3 {
+        let p = (c..3).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        if a[p][c].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(c, p);
+        b.swap(c, p);
+        for r in c + 1..3 {
+            let f = a[r][c] / a[c][c];
+            for k in c..3 {
+                a[r][k] -= f * a[c][k];
+            }
+            b[r] -= f * b[c];
+        }
+    }
+    let mut x = [0.0; 3];
+    for c in (0..3).rev() {
+        let s: f64 = (c + 1..3).map(|k| a[c][k] * x[k]).sum();
+        x[c] = (b[c] - s) / a[c][c];
+    }
+    Some((x[0], x[1], x[2]))
+}
+
+/// T_I by a micro-benchmark: each ray of `rays` against 64 objects drawn at random
+/// (mostly misses, as most tests in a traversal are). Nanoseconds per test.
+pub fn measure_t_i(scene: &Scene, rays: &[Ray]) -> f64 {
+    if scene.objects.is_empty() || rays.is_empty() {
+        return 0.0;
+    }
+    let mut rng = crate::engine::rng::Pcg32::new(7, 7);
+    let picks: Vec<u32> = (0..64)
+        .map(|_| rng.below(scene.objects.len() as u32))
+        .collect();
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let t = Instant::now();
+        for r in rays {
+            for &o in &picks {
+                black_box(scene.objects[o as usize].intersect(black_box(r), f32::INFINITY));
+            }
+        }
+        best = best.min(t.elapsed().as_nanos() as f64);
+    }
+    best / (rays.len() * picks.len()) as f64
+}
+
+/// Fits the cost model in two stages: T_I from [`measure_t_i`], then T_o and T_S by
+/// least squares of the time per ray left after N_I·T_I against N_S (one thread).
+/// Rays are sorted by N_S into 16 groups and each group is timed as a whole (best of
+/// three), because a clock read per ray costs more than a short traversal on some
+/// machines. N_I and N_S are correlated across rays, so fitting all three at once
+/// would trade T_I against T_S.
+pub fn measure_cost(
+    scene: &Scene,
+    accel: &Accel,
+    rays: &[Ray],
+) -> Result<Option<CostFit>, TraceError> {
+    if rays.len() < 32 {
+        return Ok(None);
+    }
+    let t_i = measure_t_i(scene, &rays[..rays.len().min(2000)]);
+    let mut order: Vec<(u32, u32, usize)> = Vec::with_capacity(rays.len());
+    for (k, r) in rays.iter().enumerate() {
+        let o = accel.trace(&scene.objects, r, None)?;
+        order.push((o.counters.n_s, o.counters.n_i, k));
+    }
+    order.sort_unstable();
+    let groups = 16;
+    let mut pts = Vec::with_capacity(groups);
+    for g in order.chunks(order.len().div_ceil(groups)) {
+        let secs = time_1t(3, || {
+            for &(_, _, k) in g {
+                black_box(accel.trace(&scene.objects, black_box(&rays[k]), None)?);
+            }
+            Ok(())
+        })?;
+        let m = g.len() as f64;
+        let ns_mean = g.iter().map(|x| x.0 as f64).sum::<f64>() / m;
+        let ni_mean = g.iter().map(|x| x.1 as f64).sum::<f64>() / m;
+        pts.push((ni_mean, ns_mean, secs * 1e9 / m, m));
+    }
+    // Weighted regression of y = t - N_I·T_I on x = N_S.
+    let w: f64 = pts.iter().map(|p| p.3).sum();
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| {
+        (a.0 + p.3 * p.1, a.1 + p.3 * (p.2 - p.0 * t_i))
+    });
+    let (mx, my) = (sx / w, sy / w);
+    let (sxx, sxy) = pts.iter().fold((0.0, 0.0), |a, p| {
+        let (dx, dy) = (p.1 - mx, p.2 - p.0 * t_i - my);
+        (a.0 + p.3 * dx * dx, a.1 + p.3 * dx * dy)
+    });
+    if sxx.abs() < 1e-12 {
+        return Ok(None);
+    }
+    let t_s = sxy / sxx;
+    let t_o = my - t_s * mx;
+    let mi = pts.iter().map(|p| p.3 * p.0).sum::<f64>() / w;
+    let mt = pts.iter().map(|p| p.3 * p.2).sum::<f64>() / w;
+    Ok(Some(CostFit {
+        t_o_ns: t_o,
+        t_i_ns: t_i,
+        t_s_ns: t_s,
+        measured_ns: mt,
+        predicted_ns: t_o + t_i * mi + t_s * mx,
+    }))
+}
+
+/// The grid refinement level d = a/r that minimises the predicted time per ray at
+/// (ρ, r), using the theory's E[N_I] (midpoint of the §4.1 bounds) and E[N_S]
+/// (§5.1) with the measured T_o, T_I and T_S. Searched over d in [0.1, 16].
+pub fn optimal_grid_d(fit: &CostFit, rho: f64, r: f64) -> f64 {
+    let cost = |d: f64| {
+        let ni = 0.5 * (theory::grid_n_i_lower(d) + theory::grid_n_i_upper(d));
+        let ns = theory::grid_n_s(rho, d * r, r);
+        fit.t_o_ns + ni * fit.t_i_ns + ns * fit.t_s_ns
+    };
+    let mut best = (f64::INFINITY, 1.0);
+    let mut d = 0.1f64;
+    while d <= 16.0 {
+        let c = cost(d);
+        if c < best.0 {
+            best = (c, d);
+        }
+        d *= 1.01;
+    }
+    best.1
+}
+
+/// Why a benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// A build failed.
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    /// A traversal failed.
+    #[error(transparent)]
+    Trace(#[from] TraceError),
+}
+
+/// Measures our scheme `cfg` and, for BVH layouts, obvhs's own traversal of the same
+/// tree with the same intersection closure as the peer.
+pub fn bench_scheme(
+    scene: &Scene,
+    cfg: &SchemeConfig,
+    rays: &[Ray],
+    cost_rays: usize,
+) -> Result<(BenchRow, Option<BenchRow>), BenchError> {
+    let accel = Accel::build(scene, cfg, &BuildOptions::default())?;
+    let st = accel.stats();
+    let n_obj = scene.objects.len().max(1) as f64;
+    let secs = time_1t(3, || {
+        for r in rays {
+            black_box(accel.trace(&scene.objects, black_box(r), None)?);
+        }
+        Ok(())
+    })?;
+    let t = Instant::now();
+    let out = trace_all(scene, &accel, rays, false, None)?.unwrap_or_default();
+    let mt = t.elapsed().as_secs_f64();
+    let s = RaySummary::of(&out);
+    let name = match cfg {
+        SchemeConfig::Bvh(b) => match b.kind {
+            crate::engine::schemes::BvhKind::Bvh2 => "bvh-bvh2",
+            crate::engine::schemes::BvhKind::CwBvh => "bvh",
+        },
+        c => c.name(),
+    };
+    let cost = measure_cost(scene, &accel, &rays[..cost_rays.min(rays.len())])?;
+    let row = BenchRow {
+        scheme: name.to_string(),
+        setting: String::new(),
+        build_secs: st.build_secs,
+        rays_per_sec_1t: rays.len() as f64 / secs,
+        rays_per_sec_mt: rays.len() as f64 / mt,
+        n_i: s.n_i.mean,
+        n_s: Some(s.n_s.mean),
+        bytes_per_object: st.bytes as f64 / n_obj,
+        ratio_vs_obvhs_cwbvh: f64::NAN,
+        cost_model: cost,
+    };
+    let peer = match &accel {
+        Accel::Bvh(b) => peer_row(scene, b, rays, st.build_secs, st.bytes as f64 / n_obj),
+        _ => None,
+    };
+    Ok((row, peer))
+}
+
+/// obvhs's own `ray_traverse` over the tree our BVH scheme built, with our object
+/// intersector as the closure.
+fn peer_row(
+    scene: &Scene,
+    b: &crate::engine::schemes::Bvh,
+    rays: &[Ray],
+    build_secs: f64,
+    bpo: f64,
+) -> Option<BenchRow> {
+    let objects = &scene.objects;
+    let run = |r: &Ray, tests: &mut u64| -> Option<u32> {
+        let ray = obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.t_min, r.t_max);
+        let mut hit = obvhs::ray::RayHit::none();
+        let mut f = |ray: &obvhs::ray::Ray, id: usize, idx: &[u32]| {
+            *tests += 1;
+            objects[idx[id] as usize]
+                .intersect(r, ray.tmax)
+                .unwrap_or(f32::INFINITY)
+        };
+        let found = match &b.tree {
+            BvhTree::Bvh2(t) => {
+                t.ray_traverse(ray, &mut hit, |ray, id| f(ray, id, &t.primitive_indices))
+            }
+            BvhTree::CwBvh(t) => {
+                t.ray_traverse(ray, &mut hit, |ray, id| f(ray, id, &t.primitive_indices))
+            }
+            BvhTree::Empty => false,
+        };
+        found.then_some(hit.primitive_id)
+    };
+    let name = match &b.tree {
+        BvhTree::Bvh2(_) => "obvhs-bvh2",
+        BvhTree::CwBvh(_) => "obvhs-cwbvh",
+        BvhTree::Empty => return None,
+    };
+    let mut tests = 0u64;
+    let secs = time_1t(3, || {
+        tests = 0;
+        for r in rays {
+            black_box(run(black_box(r), &mut tests));
+        }
+        Ok(())
+    })
+    .ok()?;
+    let t = Instant::now();
+    let _: u64 = rays
+        .par_iter()
+        .map(|r| {
+            let mut k = 0;
+            black_box(run(r, &mut k));
+            k
+        })
+        .sum();
+    let mt = t.elapsed().as_secs_f64();
+    Some(BenchRow {
+        scheme: name.to_string(),
+        setting: "medium_build".to_string(),
+        build_secs,
+        rays_per_sec_1t: rays.len() as f64 / secs,
+        rays_per_sec_mt: rays.len() as f64 / mt,
+        n_i: tests as f64 / rays.len().max(1) as f64,
+        n_s: None,
+        bytes_per_object: bpo,
+        ratio_vs_obvhs_cwbvh: f64::NAN,
+        cost_model: None,
+    })
+}
+
+/// The live-update path of the app: rebuild, then trace `n_rays` random rays on all
+/// threads. Returns seconds.
+pub fn live_update_secs(
+    scene: &Scene,
+    cfg: &SchemeConfig,
+    n_rays: usize,
+    seed: u64,
+) -> Result<f64, BenchError> {
+    let t = Instant::now();
+    let accel = Accel::build(scene, cfg, &BuildOptions::default())?;
+    let rays = crate::engine::rays::random_rays(scene, n_rays, seed);
+    let out = trace_all(scene, &accel, &rays, false, None)?;
+    black_box(out.map(|o| RaySummary::of(&o)));
+    Ok(t.elapsed().as_secs_f64())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn least_squares_recovers_a_known_model() {
+        // T = 100 + 20·N_I + 5·N_S exactly, on a grid of (N_I, N_S).
+        let mut s = Vec::new();
+        for i in 0..10 {
+            for j in 0..7 {
+                let (ni, ns) = (i as f64, (j * j) as f64);
+                s.push((ni, ns, 100.0 + 20.0 * ni + 5.0 * ns));
+            }
+        }
+        let (a, b, c) = fit_cost(&s).expect("well conditioned");
+        assert!((a - 100.0).abs() < 1e-6 && (b - 20.0).abs() < 1e-6 && (c - 5.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn optimal_d_balances_tests_and_steps() {
+        // With free steps the best grid is the finest; with free tests, the coarsest.
+        let fit = |t_i: f64, t_s: f64| CostFit {
+            t_o_ns: 0.0,
+            t_i_ns: t_i,
+            t_s_ns: t_s,
+            measured_ns: 0.0,
+            predicted_ns: 0.0,
+        };
+        assert!(optimal_grid_d(&fit(10.0, 0.0), 0.05, 1.0) < 0.11);
+        assert!(optimal_grid_d(&fit(0.0, 10.0), 0.05, 1.0) > 15.0);
+        let d = optimal_grid_d(&fit(50.0, 20.0), 0.05, 1.0);
+        assert!(d > 0.5 && d < 8.0, "{d}");
+    }
+}
