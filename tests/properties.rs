@@ -383,7 +383,7 @@ const AXES: [Vec3; 6] = [
 const KINDS: [&str; 10] = [
     "random",
     "axis-parallel",
-    "±0 / 1e-30 components",
+    "±0 / 1e-30 (/ 1e-40) components",
     "origin on a leaf face, edge or corner",
     "leaf corner to leaf corner",
     "aimed at a vertex or edge midpoint",
@@ -618,37 +618,25 @@ fn report(what: &str, tally: &Tally, secs: f64) {
     }
 }
 
-/// Scene and scheme pairs that fail today, each with what goes wrong. Their failures
-/// are printed but do not fail [`every_scheme_agrees_with_brute_force_on_hard_rays`];
-/// `known_failures_are_fixed` (ignored) fails on them until they are fixed.
+/// Scene and scheme pairs that fail today (at 369bb11), each with what goes wrong.
+/// Their failures are printed but do not fail
+/// [`every_scheme_agrees_with_brute_force_on_hard_rays`]; `known_failures_are_fixed`
+/// (ignored) fails on them until they are fixed.
 const KNOWN: &[(&str, &str, &str)] = &[
     (
-        "one point",
+        "one sphere",
         "kdtree",
-        "a zero-radius sphere is a planar event on every axis and goes to one side of \
-         each split through it; a ray aimed exactly at it can pass on the other side",
+        "the ray-sphere test reports a tangent hit a few ulps outside the sphere's own \
+         bounding box (a ray in the plane of a box face, moving away from it by 7e-31 per \
+         unit); the kd-tree, which splits exactly at that face, sends the ray to the empty \
+         side. Ray::new(Vec3::new(-1.75, -1.5, 1.00004), Vec3::new(0.70710677, \
+         -7.071068e-31, -0.70710677)) with KdSplit::Extrema",
     ),
     (
-        "all objects at one point (points)",
-        "kdtree",
-        "as for one point",
-    ),
-    (
-        "flat height field",
-        "kdtree",
-        "triangles in a plane z = 0 sit on one side of a split at z = 0; rays through \
-         their shared vertices miss",
-    ),
-    ("one polygon", "kdtree", "as for the flat height field"),
-    (
-        "one axis-aligned triangle",
-        "kdtree",
-        "as for the flat height field",
-    ),
-    (
-        "flat height field",
-        "octree",
-        "rays from outside miss the plane the whole scene lies in",
+        "tiny triangles",
+        "bvh",
+        "triangles of size 2e-4: a ray aimed at a vertex hits by brute force, the BVH2 \
+         misses (box padding of 1e-6 of the scene is a few ulps there)",
     ),
 ];
 
@@ -660,27 +648,42 @@ fn is_known(f: &Failure) -> bool {
 
 #[test]
 fn every_scheme_agrees_with_brute_force_on_hard_rays() {
-    let start = std::time::Instant::now();
-    let (tally, failures) = check_all(&scenes(), false);
-    report("properties", &tally, start.elapsed().as_secs_f64());
-    let (known, new): (Vec<Failure>, Vec<Failure>) = failures.into_iter().partition(is_known);
-    for f in &known {
-        println!("known failure: {}", f.msg);
+    let mut new = Vec::new();
+    let mut known = 0;
+    for subnormal in [false, true] {
+        let start = std::time::Instant::now();
+        let (tally, failures) = check_all(&scenes(), subnormal);
+        report(
+            if subnormal {
+                "properties, with subnormal direction components"
+            } else {
+                "properties"
+            },
+            &tally,
+            start.elapsed().as_secs_f64(),
+        );
+        for f in failures {
+            if is_known(&f) {
+                known += 1;
+                println!("known failure: {}", f.msg);
+            } else {
+                new.push(f.msg);
+            }
+        }
     }
-    println!("{} known failures (see KNOWN)", known.len());
-    let msgs: Vec<&str> = new.iter().map(|f| f.msg.as_str()).collect();
+    println!("{known} known failures (see KNOWN)");
     assert!(
         new.is_empty(),
         "{} failures:\n{}",
         new.len(),
-        msgs.join("\n")
+        new.join("\n")
     );
 }
 
-/// Everything strict: the known failures, and direction components that are
-/// subnormal (1e-40, whose reciprocal overflows to infinity).
+/// Everything strict, the known failures included; also direction components that
+/// are subnormal (1e-40, whose reciprocal overflows to infinity).
 #[test]
-#[ignore = "fails until the KNOWN failures and subnormal directions are fixed in the schemes"]
+#[ignore = "fails until the KNOWN failures are fixed in the schemes"]
 fn known_failures_are_fixed() {
     let mut all = Vec::new();
     for subnormal in [false, true] {

@@ -18,6 +18,11 @@ const SUPPORTED: &str = "v, l, b, f, s, p, pp";
 /// The lines of a `v` block, in the order the NFF definition gives them.
 const VIEW_KEYS: [&str; 6] = ["from", "at", "up", "angle", "hither", "resolution"];
 
+/// The largest coordinate magnitude accepted. Larger ones are finite in f32 but their
+/// box extents, surface areas and cell counts overflow to infinity in the schemes
+/// (a sphere at ±3e38 gives a scene extent of inf), so they are refused here.
+pub const MAX_COORDINATE: f32 = 1e18;
+
 /// Vertices reserved up front for one polygon: a header may promise any count, and
 /// memory must only grow with vertices actually read.
 const MAX_PREALLOCATED_VERTICES: usize = 1024;
@@ -114,6 +119,16 @@ pub fn parse_nff(text: &str, file: &str) -> Result<Scene, SceneError> {
                     return Err(p.err(
                         line,
                         format!("sphere radius {radius} is negative; expected r ≥ 0"),
+                    ));
+                }
+                let reach = center.abs().max_element() + radius;
+                if reach > MAX_COORDINATE {
+                    return Err(p.err(
+                        line,
+                        format!(
+                            "the sphere reaches {reach:e}; expected centre ± radius within \
+                             ±{MAX_COORDINATE:e}"
+                        ),
                     ));
                 }
                 Some(Object::Sphere { center, radius })
@@ -485,6 +500,12 @@ impl<'a> Parser<'a> {
                 ));
             }
             let v = self.vec3(line, &vf[0..3], &what)?;
+            if v.abs().max_element() > MAX_COORDINATE {
+                return Err(self.err(
+                    line,
+                    format!("the {what} is {v}; expected coordinates within ±{MAX_COORDINATE:e}"),
+                ));
+            }
             if per_vertex == 6 {
                 // Patch normals are checked, so a corrupt file is not half-read.
                 self.vec3(line, &vf[3..6], &format!("normal of {what}"))?;
@@ -643,6 +664,16 @@ pp 3
         assert!(parse_err("s 0 0 1e39 1\n")
             .1
             .contains("'1e39'; expected a finite number"));
+        let (line, msg) = parse_err("s 0 0 0 1\ns 3e38 0 0 1\ns -3e38 0 0 1\n");
+        assert_eq!(line, 2);
+        assert!(
+            msg.contains("expected centre ± radius within ±1e18"),
+            "{msg}"
+        );
+        assert_eq!(parse_err("s 0 0 0 2e18\n").0, 1);
+        let (line, msg) = parse_err("s 0 0 0 1\np 3\n0 0 0\n1 0 0\n0 -5e20 0\n");
+        assert_eq!(line, 5);
+        assert!(msg.contains("expected coordinates within ±1e18"), "{msg}");
         let (line, msg) = parse_err("s 0 0 0 1\n\n\ns 0 0 0 -2\n");
         assert_eq!(
             (line, msg.as_str()),

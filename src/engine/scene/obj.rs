@@ -7,7 +7,7 @@
 //! or unwrap inside it and would panic. The check rejects all of them with a message
 //! naming the file and line.
 
-use super::nff::read_text_file;
+use super::nff::{read_text_file, MAX_COORDINATE};
 use super::poisson::{available_memory_bytes, check_memory};
 use super::{Material, Scene, SceneError};
 use crate::engine::object::Object;
@@ -240,16 +240,29 @@ fn precheck(text: &str, file: &str) -> Result<Checked, SceneError> {
                         ));
                     }
                 }
+                if let Some(big) = values[..3].iter().find(|x| x.abs() > MAX_COORDINATE) {
+                    return Err(err(
+                        line,
+                        format!(
+                            "vertex {index} has the coordinate {big:e}; expected coordinates \
+                             within ±{MAX_COORDINATE:e}"
+                        ),
+                    ));
+                }
                 if nums.len() == 4 {
                     // tobj divides x, y, z by w.
                     let w = values[3];
                     let scaled = Vec3::from_slice(&values[..3]) / w;
-                    if w == 0.0 || !scaled.is_finite() {
+                    if w == 0.0
+                        || !scaled.is_finite()
+                        || scaled.abs().max_element() > MAX_COORDINATE
+                    {
                         return Err(err(
                             line,
                             format!(
-                                "vertex {index}: the weight w = {w} gives no finite point; \
-                                 expected w ≠ 0"
+                                "vertex {index}: the weight w = {w} gives no point within \
+                                 ±{MAX_COORDINATE:e}; expected w ≠ 0 and x/w, y/w, z/w \
+                                 within that range"
                             ),
                         ));
                     }
@@ -548,6 +561,12 @@ mod tests {
             .1
             .contains("expected a number, found 'x'"));
         assert!(parse_err("v 1 0 0 0\n").1.contains("w = 0"));
+        assert!(parse_err("v 0 3e38 0\n")
+            .1
+            .contains("vertex 1 has the coordinate 3e38; expected coordinates within ±1e18"));
+        assert!(parse_err("v 1 1 1 1e-30\n")
+            .1
+            .contains("the weight w = 0.000"));
         // Indices: out of range, zero, before the first, not a number.
         let (line, msg) = parse_err(&format!("{QUAD}f 1 2 3\nf 1 2 9\n"));
         assert_eq!(line, 6);
