@@ -65,7 +65,7 @@ enum Command {
         #[arg(long, default_value = "1,2,3,4,5")]
         table: String,
         /// Rays per (n, ρ) cell.
-        #[arg(long, default_value_t = 20_000)]
+        #[arg(long, default_value_t = 50_000)]
         rays: usize,
         /// Seed for scenes and rays.
         #[arg(long, default_value_t = 1)]
@@ -76,6 +76,15 @@ enum Command {
         /// Only the rows n = 1000 and 10000 (a quick check).
         #[arg(long)]
         quick: bool,
+        /// Mailboxing (the paper does not say).
+        #[arg(long, value_enum, default_value_t = cli::args::OnOff::Off)]
+        mailbox: cli::args::OnOff,
+        /// The kd-tree's split strategy.
+        #[arg(long, value_enum, default_value_t = cli::args::SplitArg::Sah)]
+        kd_split: cli::args::SplitArg,
+        /// Tables 4–5 count interior nodes too (traversal steps, Havran's N_TS).
+        #[arg(long)]
+        all_steps: bool,
         /// Output format.
         #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
         format: cli::repro::ReproFormat,
@@ -169,8 +178,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             ray_kind,
             quick,
+            mailbox,
+            kd_split,
+            all_steps,
             format,
-        }) => cli::repro::tables(&table, rays, seed, ray_kind, format, quick),
+        }) => {
+            let opts = accelscope::engine::tables::TableOptions {
+                rays,
+                seed,
+                mailbox: mailbox == cli::args::OnOff::On,
+                kd_split: match kd_split {
+                    cli::args::SplitArg::Sah => accelscope::engine::schemes::KdSplit::Sah,
+                    cli::args::SplitArg::Extrema => accelscope::engine::schemes::KdSplit::Extrema,
+                },
+                all_steps,
+                ..Default::default()
+            };
+            cli::repro::tables(&table, opts, ray_kind, format, quick)
+        }
         Some(Command::Spd {
             scene,
             grid,

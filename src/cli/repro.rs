@@ -7,7 +7,9 @@ use accelscope::engine::schemes::{
     Accel, BuildOptions, GridConfig, GridResolution, OctreeConfig, SchemeConfig,
 };
 use accelscope::engine::spd::{spd_rays, Invariants};
-use accelscope::engine::tables::{measure_cell, table_meta, Table, TableCell, TableRays, NS, RHOS};
+use accelscope::engine::tables::{
+    measure_cell, table_meta, Table, TableCell, TableOptions, TableRays, NS, RHOS,
+};
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -65,13 +67,7 @@ pub fn parse_tables(s: &str) -> Result<Vec<u32>> {
 }
 
 /// Measures the tables (every n and ρ of §6.1).
-pub fn measure_tables(
-    tables: &[u32],
-    rays: usize,
-    seed: u64,
-    kind: TableRays,
-    ns: &[usize],
-) -> Result<Vec<Table>> {
+pub fn measure_tables(tables: &[u32], opts: &TableOptions, ns: &[usize]) -> Result<Vec<Table>> {
     let mut out: Vec<Table> = tables
         .iter()
         .map(|&t| {
@@ -90,7 +86,7 @@ pub fn measure_tables(
     let pb = progress((ns.len() * RHOS.len()) as u64, "tables");
     for &n in ns {
         for &rho in &RHOS {
-            for (t, cell) in measure_cell(n, rho, tables, rays, seed, kind)? {
+            for (t, cell) in measure_cell(n, rho, tables, opts)? {
                 if let Some(tab) = out.iter_mut().find(|x| x.table == t) {
                     tab.cells.push(cell);
                 }
@@ -105,14 +101,13 @@ pub fn measure_tables(
 /// `accelscope tables`.
 pub fn tables(
     spec: &str,
-    rays: usize,
-    seed: u64,
+    mut opts: TableOptions,
     kind: TableRaysArg,
     format: ReproFormat,
     quick: bool,
 ) -> Result<()> {
     let tables = parse_tables(spec)?;
-    let kind = match kind {
+    opts.kind = match kind {
         TableRaysArg::Random => TableRays::Random,
         TableRaysArg::Camera => TableRays::Camera,
         TableRaysArg::Surface => TableRays::Surface,
@@ -122,7 +117,7 @@ pub fn tables(
     } else {
         NS.to_vec()
     };
-    let res = measure_tables(&tables, rays, seed, kind, &ns)?;
+    let res = measure_tables(&tables, &opts, &ns)?;
     match format {
         ReproFormat::Json => {
             #[derive(Serialize)]

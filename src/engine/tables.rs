@@ -203,15 +203,45 @@ pub fn leaf_edge(scene: &Scene) -> f64 {
     scene.bounds.extent().max_element() as f64 / (1u32 << LEVELS) as f64
 }
 
+/// How the tables are measured where the paper leaves it open.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableOptions {
+    /// Rays per (n, ρ) cell.
+    pub rays: usize,
+    /// Seed for scenes and rays.
+    pub seed: u64,
+    /// The ray distribution.
+    pub kind: TableRays,
+    /// Mailboxing.
+    pub mailbox: bool,
+    /// The kd-tree's split strategy.
+    pub kd_split: crate::engine::schemes::KdSplit,
+    /// Count interior nodes too in Tables 4–5 (traversal steps, Havran's N_TS)
+    /// instead of leaves only (N_S).
+    pub all_steps: bool,
+}
+
+impl Default for TableOptions {
+    fn default() -> Self {
+        Self {
+            rays: 50_000,
+            seed: 1,
+            kind: TableRays::Random,
+            mailbox: false,
+            kd_split: crate::engine::schemes::KdSplit::Sah,
+            all_steps: false,
+        }
+    }
+}
+
 /// Measures one (n, ρ) scene for the requested tables; returns (table, cell) pairs.
 pub fn measure_cell(
     n: usize,
     rho: f64,
     tables: &[u32],
-    rays_per_cell: usize,
-    seed: u64,
-    kind: TableRays,
+    o: &TableOptions,
 ) -> Result<Vec<(u32, TableCell)>, TablesError> {
+    let (rays_per_cell, seed, kind) = (o.rays, o.seed, o.kind);
     let r = 1.0;
     let scene = generate(&PoissonParams {
         n,
@@ -224,7 +254,7 @@ pub fn measure_cell(
     let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1));
     let opts = BuildOptions::default();
     let mut out = Vec::new();
-    let mut done: Vec<(TableScheme, RaySummary)> = Vec::new();
+    let mut done: Vec<(TableScheme, (RaySummary, MeanCi))> = Vec::new();
     for &t in tables {
         let Some((q, sch)) = table_meta(t) else {
             return Err(TablesError::NoSuchTable(t));
@@ -243,19 +273,27 @@ pub fn measure_cell(
                         refine_to_min: false,
                         cubic_root: true,
                     }),
-                    TableScheme::Kdtree => SchemeConfig::KdTree(KdConfig::default()),
+                    TableScheme::Kdtree => SchemeConfig::KdTree(KdConfig {
+                        split: o.kd_split,
+                        ..KdConfig::default()
+                    }),
                 };
                 let accel = Accel::build(&scene, &cfg, &opts)?;
-                let res =
-                    trace_all(&scene, &accel, &rays, false, None)?.ok_or(TablesError::Cancelled)?;
+                let res = trace_all(&scene, &accel, &rays, o.mailbox, None)?
+                    .ok_or(TablesError::Cancelled)?;
                 let s = RaySummary::of(&res);
-                done.push((sch, s));
-                s
+                let steps = MeanCi::of(
+                    res.iter()
+                        .map(|r| (r.counters.n_s + r.counters.n_inner) as f64),
+                );
+                done.push((sch, (s, steps)));
+                (s, steps)
             }
         };
         let m: MeanCi = match q {
-            Quantity::NI => summary.n_i,
-            Quantity::NS => summary.n_s,
+            Quantity::NI => summary.0.n_i,
+            Quantity::NS if o.all_steps => summary.1,
+            Quantity::NS => summary.0.n_s,
         };
         let (lo, hi) = match (q, sch) {
             (Quantity::NI, TableScheme::Grid | TableScheme::Octree) => {

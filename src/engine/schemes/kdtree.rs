@@ -26,7 +26,8 @@ pub enum KdSplit {
 /// kd-tree parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct KdConfig {
-    /// Maximum depth; `None` picks 8 + 1.3·log2(N) (pbrt's rule).
+    /// Maximum depth; `None` picks 8 + 1.3·log2(N) (pbrt's rule) for SAH splits and
+    /// 8 + 3·log2(N) for extrema splits (at most [`MAX_KD_DEPTH`]).
     pub max_depth: Option<u32>,
     /// Nodes with at most this many objects become leaves without a split search.
     pub leaf_size: u32,
@@ -431,7 +432,16 @@ impl KdTree {
         let n = scene.objects.len();
         let max_depth = c
             .max_depth
-            .unwrap_or_else(|| (8.0 + 1.3 * (n.max(1) as f64).log2()).round() as u32)
+            .unwrap_or_else(|| {
+                // Extrema splits spend up to six levels per object cutting off empty
+                // space, on top of the log2 N levels that separate objects.
+                let per_level = if c.split == KdSplit::Extrema {
+                    3.0
+                } else {
+                    1.3
+                };
+                (8.0 + per_level * (n.max(1) as f64).log2()).round() as u32
+            })
             .min(MAX_KD_DEPTH);
         if let Some(d) = c.max_depth {
             if d > MAX_KD_DEPTH {

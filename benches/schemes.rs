@@ -1,0 +1,226 @@
+//! Build and traversal benchmarks for every scheme, with obvhs's own BVH traversals
+//! as the peer on the same rays and with the same intersection closure.
+//!
+//! `cargo bench --bench schemes` (all), or e.g. `cargo bench --bench schemes -- traverse`.
+//! Scenes are deterministic: Poisson spheres (ρ = 0.05, r = 1, seed 1) and, when
+//! `../shared` is present, the Stanford bunny and the kitchen.
+
+use accelscope::engine::geom::Ray;
+use accelscope::engine::rays::random_rays;
+use accelscope::engine::scene::poisson::{generate, PoissonParams};
+use accelscope::engine::scene::{load_scene, spec::shared_dir, Scene, SceneSpec};
+use accelscope::engine::schemes::bvh::BvhTree;
+use accelscope::engine::schemes::{
+    Accel, BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, KdConfig, OctreeConfig,
+    SchemeConfig,
+};
+use divan::{black_box, Bencher};
+use std::sync::OnceLock;
+
+fn main() {
+    divan::main();
+}
+
+const SCHEMES: [&str; 5] = ["grid", "octree", "kdtree", "bvh2", "cwbvh"];
+
+fn config(name: &str) -> SchemeConfig {
+    match name {
+        "grid" => SchemeConfig::Grid(GridConfig {
+            resolution: GridResolution::Refinement(2.0),
+        }),
+        "octree" => SchemeConfig::Octree(OctreeConfig::default()),
+        "kdtree" => SchemeConfig::KdTree(KdConfig::default()),
+        "bvh2" => SchemeConfig::Bvh(BvhConfig {
+            kind: BvhKind::Bvh2,
+        }),
+        _ => SchemeConfig::Bvh(BvhConfig {
+            kind: BvhKind::CwBvh,
+        }),
+    }
+}
+
+fn poisson(n: usize) -> Scene {
+    generate(&PoissonParams {
+        n,
+        rho: 0.05,
+        radius: 1.0,
+        seed: 1,
+    })
+    .expect("valid parameters")
+}
+
+fn shared_scene(file: &str) -> Option<&'static Scene> {
+    static BUNNY: OnceLock<Option<Scene>> = OnceLock::new();
+    static KITCHEN: OnceLock<Option<Scene>> = OnceLock::new();
+    let cell = if file.contains("bunny") {
+        &BUNNY
+    } else {
+        &KITCHEN
+    };
+    cell.get_or_init(|| {
+        let path = shared_dir()?.join("scenes/obj").join(file);
+        if !path.exists() {
+            eprintln!("skipping {file}: ../shared not found");
+            return None;
+        }
+        load_scene(&SceneSpec::Obj(path)).ok()
+    })
+    .as_ref()
+}
+
+mod build {
+    use super::*;
+
+    #[divan::bench(args = SCHEMES, consts = [1_000, 10_000, 100_000, 1_000_000], sample_count = 5, sample_size = 1)]
+    fn poisson_spheres<const N: usize>(bencher: Bencher, scheme: &str) {
+        let scene = poisson(N);
+        let cfg = config(scheme);
+        bencher.bench(|| {
+            Accel::build(black_box(&scene), &cfg, &BuildOptions::default()).expect("build")
+        });
+    }
+
+    #[divan::bench(args = SCHEMES, sample_count = 5, sample_size = 1)]
+    fn bunny(bencher: Bencher, scheme: &str) {
+        let Some(scene) = shared_scene("stanford-bunny.obj") else {
+            return;
+        };
+        let cfg = config(scheme);
+        bencher.bench(|| {
+            Accel::build(black_box(scene), &cfg, &BuildOptions::default()).expect("build")
+        });
+    }
+
+    #[divan::bench(args = SCHEMES, sample_count = 5, sample_size = 1)]
+    fn kitchen(bencher: Bencher, scheme: &str) {
+        let Some(scene) = shared_scene("kitchen.obj") else {
+            return;
+        };
+        let cfg = config(scheme);
+        bencher.bench(|| {
+            Accel::build(black_box(scene), &cfg, &BuildOptions::default()).expect("build")
+        });
+    }
+}
+
+/// 100k random rays, one thread; the counter is rays.
+fn traverse_ours(bencher: Bencher, scene: &Scene, scheme: &str) {
+    let accel = Accel::build(scene, &config(scheme), &BuildOptions::default()).expect("build");
+    let rays = random_rays(scene, 100_000, 2);
+    bencher
+        .counter(divan::counter::ItemsCount::new(rays.len()))
+        .bench(|| {
+            for r in &rays {
+                black_box(
+                    accel
+                        .trace(&scene.objects, black_box(r), None)
+                        .expect("trace"),
+                );
+            }
+        });
+}
+
+/// obvhs's own `ray_traverse` on the tree our `bvh` scheme built (medium_build preset),
+/// with our object intersector as the closure.
+fn traverse_peer(bencher: Bencher, scene: &Scene, kind: BvhKind) {
+    let accel = Accel::build(
+        scene,
+        &SchemeConfig::Bvh(BvhConfig { kind }),
+        &BuildOptions::default(),
+    )
+    .expect("build");
+    let Accel::Bvh(bvh) = accel else {
+        unreachable!("a BVH config builds a BVH")
+    };
+    let rays: Vec<Ray> = random_rays(scene, 100_000, 2);
+    let objects = &scene.objects;
+    bencher
+        .counter(divan::counter::ItemsCount::new(rays.len()))
+        .bench(|| {
+            for r in &rays {
+                let ray = obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.t_min, r.t_max);
+                let mut hit = obvhs::ray::RayHit::none();
+                let f = |ray: &obvhs::ray::Ray, id: usize, idx: &[u32]| {
+                    objects[idx[id] as usize]
+                        .intersect(r, ray.tmax)
+                        .unwrap_or(f32::INFINITY)
+                };
+                black_box(match &bvh.tree {
+                    BvhTree::Bvh2(t) => {
+                        t.ray_traverse(ray, &mut hit, |ray, id| f(ray, id, &t.primitive_indices))
+                    }
+                    BvhTree::CwBvh(t) => {
+                        t.ray_traverse(ray, &mut hit, |ray, id| f(ray, id, &t.primitive_indices))
+                    }
+                    BvhTree::Empty => false,
+                });
+            }
+        });
+}
+
+mod traverse {
+    use super::*;
+
+    #[divan::bench(args = SCHEMES, consts = [1_000, 10_000, 100_000, 1_000_000], sample_count = 5)]
+    fn poisson_spheres<const N: usize>(bencher: Bencher, scheme: &str) {
+        traverse_ours(bencher, &poisson(N), scheme);
+    }
+
+    #[divan::bench(args = ["obvhs-bvh2", "obvhs-cwbvh"], consts = [1_000, 10_000, 100_000, 1_000_000], sample_count = 5)]
+    fn poisson_spheres_obvhs<const N: usize>(bencher: Bencher, peer: &str) {
+        let kind = if peer == "obvhs-bvh2" {
+            BvhKind::Bvh2
+        } else {
+            BvhKind::CwBvh
+        };
+        traverse_peer(bencher, &poisson(N), kind);
+    }
+
+    #[divan::bench(args = SCHEMES, sample_count = 5)]
+    fn bunny(bencher: Bencher, scheme: &str) {
+        if let Some(scene) = shared_scene("stanford-bunny.obj") {
+            traverse_ours(bencher, scene, scheme);
+        }
+    }
+
+    #[divan::bench(args = ["obvhs-bvh2", "obvhs-cwbvh"], sample_count = 5)]
+    fn bunny_obvhs(bencher: Bencher, peer: &str) {
+        let kind = if peer == "obvhs-bvh2" {
+            BvhKind::Bvh2
+        } else {
+            BvhKind::CwBvh
+        };
+        if let Some(scene) = shared_scene("stanford-bunny.obj") {
+            traverse_peer(bencher, scene, kind);
+        }
+    }
+
+    #[divan::bench(args = SCHEMES, sample_count = 5)]
+    fn kitchen(bencher: Bencher, scheme: &str) {
+        if let Some(scene) = shared_scene("kitchen.obj") {
+            traverse_ours(bencher, scene, scheme);
+        }
+    }
+
+    #[divan::bench(args = ["obvhs-bvh2", "obvhs-cwbvh"], sample_count = 5)]
+    fn kitchen_obvhs(bencher: Bencher, peer: &str) {
+        let kind = if peer == "obvhs-bvh2" {
+            BvhKind::Bvh2
+        } else {
+            BvhKind::CwBvh
+        };
+        if let Some(scene) = shared_scene("kitchen.obj") {
+            traverse_peer(bencher, scene, kind);
+        }
+    }
+}
+
+/// The app's live-update path: rebuild the kd-tree and trace 10k rays on all threads.
+#[divan::bench(consts = [10_000, 100_000], sample_count = 5, sample_size = 1)]
+fn live_update<const N: usize>(bencher: Bencher) {
+    let scene = poisson(N);
+    let cfg = SchemeConfig::KdTree(KdConfig::default());
+    bencher.bench(|| {
+        accelscope::engine::perf::live_update_secs(&scene, &cfg, 10_000, 3).expect("live update")
+    });
+}
