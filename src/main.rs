@@ -128,6 +128,9 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
+    /// Draw the paper's Figure 7 (E[N_I] against d = a/r) or Figure 8 (E[N_S] against
+    /// ρa³ at a/r = 2) as a PNG: theory curves with points measured on Poisson scenes.
+    Figure(cli::figure::FigureArgs),
     /// Structure counters and per-ray means with 95% confidence intervals.
     Stats {
         #[command(flatten)]
@@ -172,6 +175,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             schemes,
             format,
         }) => cli::bench::bench(&scene, rays, seed, &grid_d, &schemes, format),
+        Some(Command::Figure(args)) => cli::figure::figure(&args),
         Some(Command::Tables {
             table,
             rays,

@@ -2,6 +2,7 @@
 
 pub mod args;
 pub mod bench;
+pub mod figure;
 pub mod repro;
 
 use accelscope::engine::batch::{trace_all, RaySummary};

@@ -1,0 +1,1078 @@
+//! `accelscope figure`: the paper's Figures 7 and 8 (§6) as PNGs drawn with plotters.
+//! The closed forms of `engine::theory` are the curves; means with 95% intervals
+//! measured on Poisson sphere scenes are the points.
+//!
+//! The text is set in egui's bundled Ubuntu Light (`epaint_default_fonts`), so no
+//! system font is needed. The font is registered with plotters' `ab_glyph` renderer,
+//! but [`TextBackend`] lays the glyphs out itself: plotters 0.3.7 drops each glyph's
+//! left side bearing, which opens gaps inside words ("ob ject").
+
+use ab_glyph::{Font as _, FontRef, PxScale, ScaleFont as _};
+use accelscope::engine::batch::{trace_all, MeanCi, RaySummary};
+use accelscope::engine::geom::Ray;
+use accelscope::engine::rays::random_rays;
+use accelscope::engine::scene::poisson::{generate, PoissonParams};
+use accelscope::engine::scene::Scene;
+use accelscope::engine::schemes::{
+    Accel, BuildOptions, GridConfig, GridResolution, Inclusion, KdConfig, OctreeConfig,
+    SchemeConfig,
+};
+use accelscope::engine::theory;
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+use plotters_backend::text_anchor::{HPos, VPos};
+use plotters_backend::{BackendColor, BackendCoord, BackendTextStyle, DrawingErrorKind};
+use std::io::{BufWriter, Write};
+use std::path::Path;
+use std::sync::OnceLock;
+use std::time::Instant;
+
+/// Arguments of `accelscope figure`.
+#[derive(Args, Debug, Clone)]
+pub struct FigureArgs {
+    /// Which figure: 7 (E[N_I] against d = a/r) or 8 (E[N_S] against ρa³ at a/r = 2).
+    #[arg(value_parser = clap::value_parser!(u8).range(7..=8))]
+    pub number: u8,
+    /// The PNG to write.
+    #[arg(long)]
+    pub out: std::path::PathBuf,
+    /// Random rays traced for every measured point.
+    #[arg(long, default_value_t = 5000)]
+    pub rays: usize,
+    /// Seed of the Poisson scenes and of the rays.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(320..=8192))]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(240..=8192))]
+    pub height: u32,
+}
+
+/// Spheres in every measured scene.
+const SPHERES: usize = 20_000;
+/// Sphere radius r of every measured scene.
+const RADIUS: f64 = 1.0;
+/// Intensity ρ of Figure 7's scene (the default `poisson:` scene's).
+const FIG7_RHO: f64 = 0.05;
+/// Figure 7's measured grid refinement levels d = a/r.
+const FIG7_GRID_D: [f64; 10] = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0];
+/// Figure 7's octree depths; the leaf edge is the root edge / 2^depth.
+const FIG7_OCTREE_DEPTHS: [u32; 5] = [4, 5, 6, 7, 8];
+/// Figure 7's x range (d).
+const FIG7_D_RANGE: (f64, f64) = (0.25, 6.0);
+/// Figure 8's cell edge over radius, a/r ("normal refinement").
+const FIG8_D: f64 = 2.0;
+/// Figure 8's measured intensities ρ; with a = 2r, ρa³ runs from 0.01 to 2.
+const FIG8_RHOS: [f64; 9] = [0.00125, 0.0025, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.25];
+
+/// The family name the figures' text uses, registered once from egui's bundled font.
+const FONT: &str = "sans-serif";
+
+// Colours per scheme, shared by the curves and the points.
+const GRID_RGB: RGBColor = RGBColor(31, 100, 180);
+const EXACT_RGB: RGBColor = RGBColor(120, 170, 225);
+const OCTREE_RGB: RGBColor = RGBColor(30, 140, 60);
+const KD_RGB: RGBColor = RGBColor(200, 40, 40);
+
+/// `accelscope figure`: measures, draws and writes the PNG; prints where it wrote.
+pub fn figure(args: &FigureArgs) -> Result<()> {
+    if args.rays == 0 {
+        bail!("--rays 0: expected at least 1 ray per measured point");
+    }
+    let started = Instant::now();
+    // Create the file first, so that a bad path fails before the measurements run.
+    let file = std::fs::File::create(&args.out)
+        .with_context(|| format!("{}: cannot create", args.out.display()))?;
+    let result = render(args).and_then(|rgb| write_png(file, &args.out, args, &rgb));
+    if result.is_err() {
+        // Leave no empty or partial PNG behind; the error is what matters.
+        let _ = std::fs::remove_file(&args.out);
+    }
+    result?;
+    println!(
+        "wrote figure {} to {} ({} x {} px, {:.1} s)",
+        args.number,
+        args.out.display(),
+        args.width,
+        args.height,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Measures and draws the figure into an RGB buffer of `width × height` pixels.
+fn render(args: &FigureArgs) -> Result<Vec<u8>> {
+    register_fonts()?;
+    let font = FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT)
+        .map_err(|e| anyhow::anyhow!("the bundled Ubuntu Light font: {e}"))?;
+    let mut rgb = vec![0u8; args.width as usize * args.height as usize * 3];
+    {
+        let root = TextBackend {
+            inner: BitMapBackend::with_buffer(&mut rgb, (args.width, args.height)),
+            font,
+        }
+        .into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        match args.number {
+            7 => figure7(&root, &measure_figure7(args)?, args)?,
+            8 => figure8(&root, &measure_figure8(args)?, args)?,
+            n => bail!("figure {n}: expected 7 or 8"),
+        }
+        root.present().map_err(plot_error)?;
+    }
+    Ok(rgb)
+}
+
+/// Registers the bundled font for the family plotters' defaults ask for.
+fn register_fonts() -> Result<()> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_ok()
+    });
+    if !ok {
+        bail!("the bundled Ubuntu Light font could not be loaded");
+    }
+    Ok(())
+}
+
+/// Plotters' drawing errors carry the backend's error type; one message is enough.
+fn plot_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> anyhow::Error {
+    anyhow::anyhow!("drawing the figure failed: {e}")
+}
+
+/// Encodes the buffer as an 8-bit RGB PNG into the already created file.
+fn write_png(file: std::fs::File, path: &Path, args: &FigureArgs, rgb: &[u8]) -> Result<()> {
+    let mut w = BufWriter::new(file);
+    let mut enc = png::Encoder::new(&mut w, args.width, args.height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut png = enc
+        .write_header()
+        .with_context(|| format!("{}: write failed", path.display()))?;
+    png.write_image_data(rgb)
+        .and_then(|_| png.finish())
+        .with_context(|| format!("{}: write failed", path.display()))?;
+    w.flush()
+        .with_context(|| format!("{}: write failed", path.display()))
+}
+
+// ---------------------------------------------------------------- text
+
+/// A bitmap backend that sets text with ab_glyph, placing every glyph at its own
+/// pixel bounds (plotters' ab_glyph renderer drops the left side bearing). Everything
+/// else goes to the wrapped [`BitMapBackend`]. All text uses the one bundled font.
+struct TextBackend<'a> {
+    inner: BitMapBackend<'a>,
+    font: FontRef<'static>,
+}
+
+/// A line of text laid out at the origin: glyphs with their pen positions, the
+/// advance width and the line height (ascent − descent).
+struct Line {
+    glyphs: Vec<ab_glyph::Glyph>,
+    width: f32,
+    height: f32,
+}
+
+impl TextBackend<'_> {
+    fn layout(&self, text: &str, size: f64) -> Line {
+        let scale = PxScale::from(size as f32);
+        let font = self.font.as_scaled(scale);
+        let mut x = 0.0f32;
+        let mut prev = None;
+        let mut glyphs = Vec::with_capacity(text.len());
+        for c in text.chars() {
+            let id = font.glyph_id(c);
+            if let Some(p) = prev {
+                x += font.kern(p, id);
+            }
+            glyphs.push(id.with_scale_and_position(scale, ab_glyph::point(x, font.ascent())));
+            x += font.h_advance(id);
+            prev = Some(id);
+        }
+        Line {
+            glyphs,
+            width: x,
+            height: font.ascent() - font.descent(),
+        }
+    }
+}
+
+type BitMapError<'a> = <BitMapBackend<'a> as DrawingBackend>::ErrorType;
+
+impl<'a> DrawingBackend for TextBackend<'a> {
+    type ErrorType = BitMapError<'a>;
+
+    fn get_size(&self) -> (u32, u32) {
+        self.inner.get_size()
+    }
+
+    fn ensure_prepared(&mut self) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.ensure_prepared()
+    }
+
+    fn present(&mut self) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.present()
+    }
+
+    fn draw_pixel(
+        &mut self,
+        point: BackendCoord,
+        color: BackendColor,
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_pixel(point, color)
+    }
+
+    fn draw_line<S: plotters_backend::BackendStyle>(
+        &mut self,
+        from: BackendCoord,
+        to: BackendCoord,
+        style: &S,
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_line(from, to, style)
+    }
+
+    fn draw_rect<S: plotters_backend::BackendStyle>(
+        &mut self,
+        upper_left: BackendCoord,
+        bottom_right: BackendCoord,
+        style: &S,
+        fill: bool,
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_rect(upper_left, bottom_right, style, fill)
+    }
+
+    fn draw_path<S: plotters_backend::BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        path: I,
+        style: &S,
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_path(path, style)
+    }
+
+    fn draw_circle<S: plotters_backend::BackendStyle>(
+        &mut self,
+        center: BackendCoord,
+        radius: u32,
+        style: &S,
+        fill: bool,
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_circle(center, radius, style, fill)
+    }
+
+    fn fill_polygon<S: plotters_backend::BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        vert: I,
+        style: &S,
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.fill_polygon(vert, style)
+    }
+
+    fn blit_bitmap(
+        &mut self,
+        pos: BackendCoord,
+        size: (u32, u32),
+        src: &[u8],
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.blit_bitmap(pos, size, src)
+    }
+
+    fn draw_text<T: BackendTextStyle>(
+        &mut self,
+        text: &str,
+        style: &T,
+        pos: BackendCoord,
+    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        let color = style.color();
+        if color.alpha == 0.0 {
+            return Ok(());
+        }
+        let line = self.layout(text, style.size());
+        // Offset of the line box from the anchor, before any rotation.
+        let dx = match style.anchor().h_pos {
+            HPos::Left => 0.0,
+            HPos::Right => -line.width,
+            HPos::Center => -line.width / 2.0,
+        };
+        let dy = match style.anchor().v_pos {
+            VPos::Top => 0.0,
+            VPos::Center => -line.height / 2.0,
+            VPos::Bottom => -line.height,
+        };
+        let trans = style.transform();
+        for g in line.glyphs {
+            let Some(outline) = self.font.outline_glyph(g) else {
+                continue; // a space or a glyph without an outline
+            };
+            let b = outline.px_bounds();
+            let mut pixels = Vec::new();
+            outline.draw(|x, y, coverage| pixels.push((x, y, coverage)));
+            for (x, y, coverage) in pixels {
+                let gx = (b.min.x + dx).round() as i32 + x as i32;
+                let gy = (b.min.y + dy).round() as i32 + y as i32;
+                let (tx, ty) = trans.transform(gx, gy);
+                let c = BackendColor {
+                    alpha: color.alpha * f64::from(coverage.min(1.0)),
+                    rgb: color.rgb,
+                };
+                self.inner.draw_pixel((pos.0 + tx, pos.1 + ty), c)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn estimate_text_size<T: BackendTextStyle>(
+        &self,
+        text: &str,
+        style: &T,
+    ) -> Result<(u32, u32), DrawingErrorKind<Self::ErrorType>> {
+        let line = self.layout(text, style.size());
+        Ok((line.width.ceil() as u32, line.height.ceil() as u32))
+    }
+}
+
+// ---------------------------------------------------------------- measurement
+
+/// One measured point: where it sits on the x axis and the per-ray means.
+#[derive(Clone, Copy, Debug)]
+struct Point {
+    /// The x coordinate: d = a/r (Figure 7) or ρa³ (Figure 8).
+    x: f64,
+    /// The leaf edge a the point was measured with.
+    a: f64,
+    /// Ray–object tests per ray.
+    n_i: MeanCi,
+    /// Leaves visited per ray.
+    n_s: MeanCi,
+    /// Leaves plus interior nodes visited per ray (traversal steps).
+    steps: MeanCi,
+}
+
+/// Builds `config` over `scene`, traces `rays` without a mailbox and summarises them.
+fn measure(
+    scene: &Scene,
+    rays: &[Ray],
+    config: &SchemeConfig,
+    opts: &BuildOptions,
+) -> Result<(Accel, RaySummary, MeanCi)> {
+    let accel = Accel::build(scene, config, opts)
+        .with_context(|| format!("building the {} over {}", config.name(), scene.name))?;
+    let out = trace_all(scene, &accel, rays, false, None)?.context("the batch was cancelled")?;
+    let steps = MeanCi::of(
+        out.iter()
+            .map(|o| f64::from(o.counters.n_s) + f64::from(o.counters.n_inner)),
+    );
+    Ok((accel, RaySummary::of(&out), steps))
+}
+
+/// A point from a summary.
+fn point(x: f64, a: f64, s: &RaySummary, steps: MeanCi) -> Point {
+    Point {
+        x,
+        a,
+        n_i: s.n_i,
+        n_s: s.n_s,
+        steps,
+    }
+}
+
+/// Prints one measured point, so a run leaves its numbers in the terminal too.
+fn report(what: &str, p: &Point) {
+    println!(
+        "  {what:<22} x {:>7.4}  a {:>6.3}  n_i {:>7.3} ± {:<6.3}  n_s {:>8.3} ± {:<6.3}  n_s+n_inner {:>8.3} ± {:.3}",
+        p.x, p.a, p.n_i.mean, p.n_i.ci95, p.n_s.mean, p.n_s.ci95, p.steps.mean, p.steps.ci95
+    );
+}
+
+/// Figure 7's measured series.
+struct Figure7Data {
+    grid_bbox: Vec<Point>,
+    grid_exact: Vec<Point>,
+    octree: Vec<Point>,
+    kdtree: Point,
+}
+
+/// Figure 7: one Poisson scene (n = 20000, ρ = 0.05, r = 1), grids at several d with
+/// both inclusion rules, the octree refined to its minimum cells at several depths,
+/// and the default kd-tree.
+fn measure_figure7(args: &FigureArgs) -> Result<Figure7Data> {
+    let params = PoissonParams {
+        n: SPHERES,
+        rho: FIG7_RHO,
+        radius: RADIUS,
+        seed: args.seed,
+    };
+    let scene = generate(&params).with_context(|| format!("generating {params}"))?;
+    let rays = random_rays(&scene, args.rays, args.seed);
+    println!(
+        "figure 7: {} random rays on {params}, bbox inclusion unless noted, no mailbox",
+        rays.len()
+    );
+    let bbox = BuildOptions::default();
+    let exact = BuildOptions {
+        inclusion: Inclusion::Exact,
+        ..BuildOptions::default()
+    };
+    let mut grid_bbox = Vec::new();
+    let mut grid_exact = Vec::new();
+    for d in FIG7_GRID_D {
+        let cfg = SchemeConfig::Grid(GridConfig {
+            resolution: GridResolution::Refinement(d),
+        });
+        for (opts, series, what) in [
+            (&bbox, &mut grid_bbox, "grid"),
+            (&exact, &mut grid_exact, "grid, exact inclusion"),
+        ] {
+            let (_, s, steps) = measure(&scene, &rays, &cfg, opts)?;
+            let p = point(d, d * RADIUS, &s, steps);
+            report(what, &p);
+            series.push(p);
+        }
+    }
+    let mut octree = Vec::new();
+    for depth in FIG7_OCTREE_DEPTHS {
+        let cfg = SchemeConfig::Octree(OctreeConfig {
+            max_depth: depth,
+            refine_to_min: true,
+            cubic_root: true,
+            ..OctreeConfig::default()
+        });
+        let (accel, s, steps) = measure(&scene, &rays, &cfg, &bbox)?;
+        let a = f64::from(accel.root_box().extent().max_element()) / 2f64.powi(depth as i32);
+        let p = point(a / RADIUS, a, &s, steps);
+        report(&format!("octree, depth {depth}"), &p);
+        octree.push(p);
+    }
+    let cfg = SchemeConfig::KdTree(KdConfig::default());
+    let (_, s, steps) = measure(&scene, &rays, &cfg, &bbox)?;
+    // The paper's kd-tree cell is a = 2r (§4.3), so its point sits at d = 2.
+    let kdtree = point(2.0, 2.0 * RADIUS, &s, steps);
+    report("kd-tree (SAH)", &kdtree);
+    Ok(Figure7Data {
+        grid_bbox,
+        grid_exact,
+        octree,
+        kdtree,
+    })
+}
+
+/// Figure 8's measured series, one point per ρ each.
+struct Figure8Data {
+    grid: Vec<Point>,
+    octree: Vec<Point>,
+    kdtree: Vec<Point>,
+}
+
+/// Figure 8: Poisson scenes (n = 20000, r = 1) at several ρ, with the grid at d = 2,
+/// an octree whose minimum cells have edge exactly 2r, and the default kd-tree.
+fn measure_figure8(args: &FigureArgs) -> Result<Figure8Data> {
+    println!(
+        "figure 8: {} random rays per scene, n = {SPHERES}, r = {RADIUS}, a = {FIG8_D}r, bbox inclusion, no mailbox",
+        args.rays
+    );
+    let a = FIG8_D * RADIUS;
+    let mut data = Figure8Data {
+        grid: Vec::new(),
+        octree: Vec::new(),
+        kdtree: Vec::new(),
+    };
+    for rho in FIG8_RHOS {
+        let params = PoissonParams {
+            n: SPHERES,
+            rho,
+            radius: RADIUS,
+            seed: args.seed,
+        };
+        let scene = generate(&params).with_context(|| format!("generating {params}"))?;
+        let rays = random_rays(&scene, args.rays, args.seed);
+        let x = rho * a.powi(3);
+        println!("  {params}: ρa³ = {x:.4}");
+        let opts = BuildOptions::default();
+
+        let grid = SchemeConfig::Grid(GridConfig {
+            resolution: GridResolution::Refinement(FIG8_D),
+        });
+        let (_, s, steps) = measure(&scene, &rays, &grid, &opts)?;
+        let p = point(x, a, &s, steps);
+        report("grid", &p);
+        data.grid.push(p);
+
+        let (depth, octree_opts) = octree_for_leaf_edge(&scene, a);
+        let octree = SchemeConfig::Octree(OctreeConfig {
+            max_depth: depth,
+            refine_to_min: true,
+            cubic_root: true,
+            ..OctreeConfig::default()
+        });
+        let (accel, s, steps) = measure(&scene, &rays, &octree, &octree_opts)?;
+        let leaf = f64::from(accel.root_box().extent().max_element()) / 2f64.powi(depth as i32);
+        let p = point(rho * leaf.powi(3), leaf, &s, steps);
+        report(&format!("octree, depth {depth}"), &p);
+        data.octree.push(p);
+
+        let kd = SchemeConfig::KdTree(KdConfig::default());
+        let (_, s, steps) = measure(&scene, &rays, &kd, &opts)?;
+        let p = point(x, a, &s, steps);
+        report("kd-tree (SAH)", &p);
+        data.kdtree.push(p);
+    }
+    Ok(data)
+}
+
+/// The octree depth, and build options whose root margin pads the bounding cube to
+/// `leaf · 2^depth`, that make the octree's minimum cells exactly `leaf` wide.
+///
+/// Without the padding the leaf edge would be the scene's extent over a power of two,
+/// anywhere within a factor √2 of `leaf`. The padding is empty space outside the
+/// scene, which rays only cross on their way out.
+fn octree_for_leaf_edge(scene: &Scene, leaf: f64) -> (u32, BuildOptions) {
+    let extent = f64::from(scene.bounds.extent().max_element()).max(leaf);
+    let depth = (extent / leaf).log2().ceil().max(0.0) as u32;
+    let cube = leaf * 2f64.powi(depth as i32);
+    // The root box grows by margin · extent on each side (`BuildOptions::root_box`).
+    let margin = ((cube / extent - 1.0) / 2.0).max(0.0);
+    let opts = BuildOptions {
+        root_margin: margin as f32,
+        ..BuildOptions::default()
+    };
+    (depth, opts)
+}
+
+// ---------------------------------------------------------------- drawing
+
+/// Font sizes scaled to the image height, so `--height` keeps the layout.
+struct Sizes {
+    caption: f64,
+    label: f64,
+    tick: f64,
+    legend: f64,
+    note: f64,
+    marker: i32,
+    line: u32,
+}
+
+impl Sizes {
+    fn for_height(h: u32) -> Self {
+        let h = f64::from(h);
+        Self {
+            caption: (h * 0.034).max(12.0),
+            label: (h * 0.026).max(10.0),
+            tick: (h * 0.022).max(9.0),
+            legend: (h * 0.021).max(9.0),
+            note: (h * 0.019).max(8.0),
+            marker: ((h * 0.0065).round() as i32).max(2),
+            line: ((h / 400.0).round() as u32).max(1),
+        }
+    }
+}
+
+/// Evenly spaced samples of `[lo, hi]` (linear) for the theory curves.
+fn linspace(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
+    (0..n).map(move |i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+}
+
+/// Evenly spaced samples of `[lo, hi]` on a log scale.
+fn logspace(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
+    let (l, h) = (lo.ln(), hi.ln());
+    (0..n).map(move |i| (l + (h - l) * i as f64 / (n - 1) as f64).exp())
+}
+
+/// The shape of a measured series' markers.
+#[derive(Clone, Copy)]
+enum Marker {
+    Circle,
+    Triangle,
+    Square,
+}
+
+/// The drawing area every figure is drawn on.
+type Area<'a> = DrawingArea<TextBackend<'a>, Shift>;
+
+/// Draws a measured series: markers with vertical 95% error bars, labelled for the legend.
+#[allow(clippy::too_many_arguments)]
+fn draw_points<'a, 'b: 'a, X, Y>(
+    chart: &mut ChartContext<'a, TextBackend<'b>, Cartesian2d<X, Y>>,
+    points: &[(f64, MeanCi)],
+    colour: RGBColor,
+    marker: Marker,
+    filled: bool,
+    label: &str,
+    sz: &Sizes,
+) -> Result<()>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let m = sz.marker;
+    let style = if filled {
+        colour.filled()
+    } else {
+        colour.stroke_width(sz.line.max(2))
+    };
+    let bar = colour.stroke_width(sz.line);
+    chart
+        .draw_series(points.iter().map(|&(x, v)| {
+            ErrorBar::new_vertical(
+                x,
+                v.mean - v.ci95,
+                v.mean,
+                v.mean + v.ci95,
+                bar,
+                m as u32 * 2,
+            )
+        }))
+        .map_err(plot_error)?;
+    let centres = points.iter().map(|&(x, v)| (x, v.mean));
+    if !filled {
+        // Open markers are white inside, so the error bar does not fill them in.
+        let white = WHITE.filled();
+        match marker {
+            Marker::Circle => chart
+                .draw_series(centres.clone().map(|c| Circle::new(c, m, white)))
+                .map(|_| ()),
+            Marker::Triangle => chart
+                .draw_series(
+                    centres
+                        .clone()
+                        .map(|c| TriangleMarker::new(c, m + 2, white)),
+                )
+                .map(|_| ()),
+            Marker::Square => chart
+                .draw_series(
+                    centres
+                        .clone()
+                        .map(|c| EmptyElement::at(c) + Rectangle::new([(-m, -m), (m, m)], white)),
+                )
+                .map(|_| ()),
+        }
+        .map_err(plot_error)?;
+    }
+    match marker {
+        Marker::Circle => {
+            chart
+                .draw_series(centres.map(|c| Circle::new(c, m, style)))
+                .map_err(plot_error)?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x + 10, y), m, style));
+        }
+        Marker::Triangle if filled => {
+            chart
+                .draw_series(centres.map(|c| TriangleMarker::new(c, m + 2, style)))
+                .map_err(plot_error)?
+                .label(label)
+                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), m + 2, style));
+        }
+        Marker::Triangle => {
+            // plotters fills its triangle whatever the style, so an open one is a path.
+            let t = m + 2;
+            let (hx, hy) = ((f64::from(t) * 0.866).round() as i32, t / 2);
+            let outline = vec![(0, -t), (hx, hy), (-hx, hy), (0, -t)];
+            let legend_outline = outline.clone();
+            chart
+                .draw_series(
+                    centres.map(move |c| {
+                        EmptyElement::at(c) + PathElement::new(outline.clone(), style)
+                    }),
+                )
+                .map_err(plot_error)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x + 10, y)) + PathElement::new(legend_outline.clone(), style)
+                });
+        }
+        Marker::Square => {
+            chart
+                .draw_series(
+                    centres
+                        .map(|c| EmptyElement::at(c) + Rectangle::new([(-m, -m), (m, m)], style)),
+                )
+                .map_err(plot_error)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x + 10 - m, y - m), (x + 10 + m, y + m)], style)
+                });
+        }
+    }
+    Ok(())
+}
+
+/// A short line segment for a curve's legend entry.
+fn legend_line(style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style)
+}
+
+/// Draws one line of small text at a pixel position of `area`.
+fn note(area: &Area<'_>, text: &str, pos: (i32, i32), size: f64) -> Result<()> {
+    area.draw(&Text::new(
+        text.to_string(),
+        pos,
+        (FONT, size).into_font().color(&RGBColor(70, 70, 70)),
+    ))
+    .map_err(plot_error)
+}
+
+/// Figure 7: E[N_I] against d = a/r.
+fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()> {
+    let sz = Sizes::for_height(args.height);
+    let (lo, hi) = FIG7_D_RANGE;
+    let measured_top = data
+        .grid_bbox
+        .iter()
+        .chain(&data.grid_exact)
+        .chain(&data.octree)
+        .chain(std::iter::once(&data.kdtree))
+        .map(|p| p.n_i.mean + p.n_i.ci95)
+        .fold(theory::grid_n_i_upper(hi), f64::max);
+    let y_top = (measured_top * 1.08 / 5.0).ceil() * 5.0;
+    let h = f64::from(args.height);
+    let (plot, foot) = root.split_vertically((h * 0.93) as u32);
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(
+            "Figure 7: expected ray–object tests E[N_I] against the refinement level d = a/r",
+            (FONT, sz.caption),
+        )
+        .margin((h * 0.02) as u32)
+        .x_label_area_size((h * 0.08) as u32)
+        .y_label_area_size((h * 0.085) as u32)
+        .build_cartesian_2d(0.0..hi + 0.25, 0.0..y_top)
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc("refinement level d = a / r  (cell edge over sphere radius)")
+        .y_desc("ray–object tests per ray, N_I")
+        .axis_desc_style((FONT, sz.label))
+        .label_style((FONT, sz.tick))
+        .x_labels(14)
+        .y_labels(12)
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()
+        .map_err(plot_error)?;
+
+    // The grid's (and the fully refined octree's) band between the §4.1 bounds.
+    let ds: Vec<f64> = linspace(lo, hi, 200).collect();
+    let band: Vec<(f64, f64)> = ds
+        .iter()
+        .map(|&d| (d, theory::grid_n_i_upper(d)))
+        .chain(ds.iter().rev().map(|&d| (d, theory::grid_n_i_lower(d))))
+        .collect();
+    chart
+        .draw_series(std::iter::once(Polygon::new(band, GRID_RGB.mix(0.12))))
+        .map_err(plot_error)?;
+    let upper = GRID_RGB.stroke_width(sz.line + 1);
+    chart
+        .draw_series(LineSeries::new(
+            ds.iter().map(|&d| (d, theory::grid_n_i_upper(d))),
+            upper,
+        ))
+        .map_err(plot_error)?
+        .label("grid = octree upper bound (§4.1–4.2): (√3/π)d² + (6/π)d + 1")
+        .legend(legend_line(upper));
+    let lower = GRID_RGB.stroke_width(sz.line);
+    chart
+        .draw_series(DashedLineSeries::new(
+            ds.iter().map(|&d| (d, theory::grid_n_i_lower(d))),
+            8,
+            5,
+            lower,
+        ))
+        .map_err(plot_error)?
+        .label("grid = octree lower bound (§4.1–4.2): (1/π)d² + (4/π)d + 1")
+        .legend(move |(x, y)| {
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (8, 0)], lower)
+                + PathElement::new(vec![(13, 0), (20, 0)], lower)
+        });
+    let kd = KD_RGB.stroke_width(sz.line + 1);
+    chart
+        .draw_series(LineSeries::new(
+            [(lo, theory::kdtree_n_i()), (hi, theory::kdtree_n_i())],
+            kd,
+        ))
+        .map_err(plot_error)?
+        .label("kd-tree (§4.3): 6/π ≈ 1.91")
+        .legend(legend_line(kd));
+
+    let series = |ps: &[Point]| ps.iter().map(|p| (p.x, p.n_i)).collect::<Vec<_>>();
+    draw_points(
+        &mut chart,
+        &series(&data.grid_bbox),
+        GRID_RGB,
+        Marker::Circle,
+        true,
+        "measured grid (bbox inclusion)",
+        &sz,
+    )?;
+    draw_points(
+        &mut chart,
+        &series(&data.grid_exact),
+        EXACT_RGB,
+        Marker::Circle,
+        false,
+        "measured grid (exact inclusion)",
+        &sz,
+    )?;
+    draw_points(
+        &mut chart,
+        &series(&data.octree),
+        OCTREE_RGB,
+        Marker::Triangle,
+        true,
+        "measured octree, refined to minimum cells (depths 4–8)",
+        &sz,
+    )?;
+    draw_points(
+        &mut chart,
+        &series(std::slice::from_ref(&data.kdtree)),
+        KD_RGB,
+        Marker::Square,
+        true,
+        "measured kd-tree (SAH), at the paper's a = 2r",
+        &sz,
+    )?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .margin((h * 0.015) as u32)
+        .label_font((FONT, sz.legend))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(plot_error)?;
+
+    let x0 = (h * 0.02) as i32;
+    note(
+        &foot,
+        &format!(
+            "Measured: Poisson spheres n = {SPHERES}, ρ = {FIG7_RHO}, r = {RADIUS}, seed {}; {} random rays per point; \
+             bbox inclusion unless noted, no mailbox; bars: 95% CI.",
+            args.seed, args.rays
+        ),
+        (x0, 0),
+        sz.note,
+    )?;
+    note(
+        &foot,
+        "Theory assumes one sphere per cell and each sphere tested once: small d repeats tests across cells, \
+         large d puts many spheres in a cell.",
+        (x0, (sz.note * 1.35) as i32),
+        sz.note,
+    )?;
+    Ok(())
+}
+
+/// Figure 8: E[N_S] against ρa³ at a/r = 2, log–log.
+fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()> {
+    let sz = Sizes::for_height(args.height);
+    let a = FIG8_D * RADIUS;
+    let x_of = |rho: f64| rho * a.powi(3);
+    let (x_lo, x_hi) = (0.008, 2.5);
+    let rho_of = |x: f64| x / a.powi(3);
+    let all = data.grid.iter().chain(&data.octree).chain(&data.kdtree);
+    let y_hi = all
+        .clone()
+        .flat_map(|p| [p.n_s.mean + p.n_s.ci95, p.steps.mean + p.steps.ci95])
+        .fold(theory::grid_n_s(rho_of(x_lo), a, RADIUS), f64::max)
+        // Headroom above the data for the legend.
+        * 10.0;
+    let y_lo = all
+        .map(|p| p.n_s.mean - p.n_s.ci95)
+        .fold(theory::octree_n_s_lower(rho_of(x_hi), a, RADIUS), f64::min)
+        .max(0.05)
+        / 1.6;
+    let h = f64::from(args.height);
+    let (plot, foot) = root.split_vertically((h * 0.9) as u32);
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(
+            "Figure 8: expected visited cells E[N_S] against ρa³ at normal refinement a/r = 2",
+            (FONT, sz.caption),
+        )
+        .margin((h * 0.02) as u32)
+        .x_label_area_size((h * 0.08) as u32)
+        .y_label_area_size((h * 0.085) as u32)
+        .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc("ρa³  (expected sphere centres per grid cell), a = 2r, r = 1")
+        .y_desc("cells visited per ray, N_S")
+        .axis_desc_style((FONT, sz.label))
+        .label_style((FONT, sz.tick))
+        .x_label_formatter(&|x| format!("{x}"))
+        .y_label_formatter(&|y| format!("{y}"))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()
+        .map_err(plot_error)?;
+
+    let xs: Vec<f64> = logspace(x_lo, x_hi, 200).collect();
+    let grid = GRID_RGB.stroke_width(sz.line + 1);
+    chart
+        .draw_series(LineSeries::new(
+            xs.iter()
+                .map(|&x| (x, theory::grid_n_s(rho_of(x), a, RADIUS))),
+            grid,
+        ))
+        .map_err(plot_error)?
+        .label("grid (§5.1): 1 / (aρπr²)")
+        .legend(legend_line(grid));
+    let band: Vec<(f64, f64)> = xs
+        .iter()
+        .map(|&x| (x, theory::octree_n_s_upper(rho_of(x), a, RADIUS)))
+        .chain(
+            xs.iter()
+                .rev()
+                .map(|&x| (x, theory::octree_n_s_lower(rho_of(x), a, RADIUS))),
+        )
+        .collect();
+    chart
+        .draw_series(std::iter::once(Polygon::new(band, OCTREE_RGB.mix(0.15))))
+        .map_err(plot_error)?;
+    let oct = OCTREE_RGB.stroke_width(sz.line + 1);
+    chart
+        .draw_series(LineSeries::new(
+            xs.iter()
+                .map(|&x| (x, theory::octree_n_s_upper(rho_of(x), a, RADIUS))),
+            oct,
+        ))
+        .map_err(plot_error)?
+        .label("octree upper bound (§5.2): (1 − e^(−ρV₁)/2) / (aρπr²)")
+        .legend(legend_line(oct));
+    let oct_lo = OCTREE_RGB.stroke_width(sz.line);
+    chart
+        .draw_series(DashedLineSeries::new(
+            xs.iter()
+                .map(|&x| (x, theory::octree_n_s_lower(rho_of(x), a, RADIUS))),
+            8,
+            5,
+            oct_lo,
+        ))
+        .map_err(plot_error)?
+        .label("octree lower bound (§5.2): (1 − e^(−ρV₁)) / (aρπr²)")
+        .legend(move |(x, y)| {
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (8, 0)], oct_lo)
+                + PathElement::new(vec![(13, 0), (20, 0)], oct_lo)
+        });
+    let kd = KD_RGB.stroke_width(sz.line + 1);
+    chart
+        .draw_series(LineSeries::new(
+            xs.iter()
+                .map(|&x| (x, theory::kdtree_n_s(rho_of(x), RADIUS))),
+            kd,
+        ))
+        .map_err(plot_error)?
+        .label("kd-tree (§5.3, approximate): (6ρ)^(1/3) / (ρπr²)")
+        .legend(legend_line(kd));
+    // The grid's curve again, thinner, on top of the octree's upper bound it meets.
+    chart
+        .draw_series(LineSeries::new(
+            xs.iter()
+                .map(|&x| (x, theory::grid_n_s(rho_of(x), a, RADIUS))),
+            GRID_RGB.stroke_width(sz.line),
+        ))
+        .map_err(plot_error)?;
+
+    let leaves = |ps: &[Point]| ps.iter().map(|p| (p.x, p.n_s)).collect::<Vec<_>>();
+    let steps = |ps: &[Point]| ps.iter().map(|p| (p.x, p.steps)).collect::<Vec<_>>();
+    draw_points(
+        &mut chart,
+        &leaves(&data.grid),
+        GRID_RGB,
+        Marker::Circle,
+        true,
+        "measured grid, leaves n_s",
+        &sz,
+    )?;
+    draw_points(
+        &mut chart,
+        &leaves(&data.octree),
+        OCTREE_RGB,
+        Marker::Triangle,
+        true,
+        "measured octree (refined to a = 2r), leaves n_s",
+        &sz,
+    )?;
+    draw_points(
+        &mut chart,
+        &steps(&data.octree),
+        OCTREE_RGB,
+        Marker::Triangle,
+        false,
+        "measured octree, traversal steps n_s + n_inner",
+        &sz,
+    )?;
+    draw_points(
+        &mut chart,
+        &leaves(&data.kdtree),
+        KD_RGB,
+        Marker::Square,
+        true,
+        "measured kd-tree (SAH), leaves n_s",
+        &sz,
+    )?;
+    draw_points(
+        &mut chart,
+        &steps(&data.kdtree),
+        KD_RGB,
+        Marker::Square,
+        false,
+        "measured kd-tree, traversal steps n_s + n_inner",
+        &sz,
+    )?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .margin((h * 0.015) as u32)
+        .label_font((FONT, sz.legend))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(plot_error)?;
+
+    let x0 = (h * 0.02) as i32;
+    note(
+        &foot,
+        &format!(
+            "Measured: Poisson spheres n = {SPHERES}, r = {RADIUS}, ρ from {} to {}, seed {}; {} random rays per scene; \
+             bbox inclusion, no mailbox; bars: 95% CI.",
+            FIG8_RHOS[0],
+            FIG8_RHOS[FIG8_RHOS.len() - 1],
+            args.seed,
+            args.rays
+        ),
+        (x0, 0),
+        sz.note,
+    )?;
+    note(
+        &foot,
+        "Theory: rays parallel to an axis; random directions cross about 3/2 as many cells per unit length. \
+         It also assumes an unbounded scene,",
+        (x0, (sz.note * 1.35) as i32),
+        sz.note,
+    )?;
+    note(
+        &foot,
+        &format!(
+            "but at small ρa³ the box of n spheres is only a few mean free paths 1/(ρπr²) wide ({:.1} at ρa³ = {:.2}), \
+             so rays leave it early.",
+            scene_width_in_free_paths(FIG8_RHOS[0]),
+            x_of(FIG8_RHOS[0])
+        ),
+        (x0, (sz.note * 2.7) as i32),
+        sz.note,
+    )?;
+    Ok(())
+}
+
+/// The edge of the cube of `SPHERES` centres at intensity ρ, in mean free paths
+/// `E[t*] = 1 / (ρπr²)` (eq. 1).
+fn scene_width_in_free_paths(rho: f64) -> f64 {
+    (SPHERES as f64 / rho).cbrt() / theory::mean_free_path(rho, RADIUS)
+}
