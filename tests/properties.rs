@@ -618,7 +618,7 @@ fn report(what: &str, tally: &Tally, secs: f64) {
     }
 }
 
-/// Scene and scheme pairs that fail today (at 369bb11), each with what goes wrong.
+/// Scene and scheme pairs that fail today (checked at bc68033), with what goes wrong.
 /// Their failures are printed but do not fail
 /// [`every_scheme_agrees_with_brute_force_on_hard_rays`]; `known_failures_are_fixed`
 /// (ignored) fails on them until they are fixed.
