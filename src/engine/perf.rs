@@ -86,11 +86,17 @@ pub fn fit_cost(samples: &[(f64, f64, f64)]) -> Option<(f64, f64, f64)> {
     let mut b = [0.0f64; 3];
     for &(ni, ns, t) in samples {
         let x = [1.0, ni, ns];
-        for i in 0..3 {
-            for j in 0..3 {
-                a[i][j] += x[i] * x[j];
+        for (row, bi) in a
+            .iter_mut()
+            .zip(b.iter_mut())
+            .zip(x)
+            .map(|((r, b), xi)| ((r, xi), b))
+        {
+            let (r, xi) = row;
+            for (aij, xj) in r.iter_mut().zip(x) {
+                *aij += xi * xj;
             }
-            b[i] += x[i] * t;
+            *bi += xi * t;
         }
     }
     solve3(a, b)
@@ -106,8 +112,9 @@ fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<(f64, f64, f64)> {
         b.swap(c, p);
         for r in c + 1..3 {
             let f = a[r][c] / a[c][c];
-            for k in c..3 {
-                a[r][k] -= f * a[c][k];
+            let pivot = a[c];
+            for (ark, ack) in a[r].iter_mut().zip(pivot).skip(c) {
+                *ark -= f * ack;
             }
             b[r] -= f * b[c];
         }
