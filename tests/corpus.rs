@@ -242,7 +242,6 @@ fn every_corpus_file_has_a_case() {
 
 /// `accelscope stats | head -1` must not panic when the reader goes away.
 #[test]
-#[ignore = "known bug: println! panics on a closed stdout (EPIPE) in src/cli"]
 fn a_closed_stdout_is_not_a_panic() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_accelscope"))
         .args(["stats", "--scene", "poisson:n=20", "--rays", "10"])

@@ -622,23 +622,16 @@ fn report(what: &str, tally: &Tally, secs: f64) {
 /// Their failures are printed but do not fail
 /// [`every_scheme_agrees_with_brute_force_on_hard_rays`]; `known_failures_are_fixed`
 /// (ignored) fails on them until they are fixed.
-const KNOWN: &[(&str, &str, &str)] = &[
-    (
-        "one sphere",
-        "kdtree",
-        "the ray-sphere test reports a tangent hit a few ulps outside the sphere's own \
+// Fixed since: "tiny triangles" / bvh (box padding now scales with the coordinates).
+const KNOWN: &[(&str, &str, &str)] = &[(
+    "one sphere",
+    "kdtree",
+    "the ray-sphere test reports a tangent hit a few ulps outside the sphere's own \
          bounding box (a ray in the plane of a box face, moving away from it by 7e-31 per \
          unit); the kd-tree, which splits exactly at that face, sends the ray to the empty \
          side. Ray::new(Vec3::new(-1.75, -1.5, 1.00004), Vec3::new(0.70710677, \
          -7.071068e-31, -0.70710677)) with KdSplit::Extrema",
-    ),
-    (
-        "tiny triangles",
-        "bvh",
-        "triangles of size 2e-4: a ray aimed at a vertex hits by brute force, the BVH2 \
-         misses (box padding of 1e-6 of the scene is a few ulps there)",
-    ),
-];
+)];
 
 fn is_known(f: &Failure) -> bool {
     KNOWN

@@ -302,12 +302,9 @@ fn other_schemes() -> Vec<SchemeConfig> {
 
 /// Mesh and scheme pairs that miss today: their misses are printed, and fail only
 /// `known_misses_are_fixed` (ignored).
-const KNOWN_MISSES: &[(&str, &str, &str)] = &[(
-    "icosphere (level 3",
-    "bvh",
-    "a small mesh at (1000, -500, 250): the BVH's box padding (a millionth of the scene) \
-     is below the f32 spacing there, and rays from inside miss",
-)];
+// The far-from-origin icosphere's BVH misses are fixed: the BVH's box padding now
+// scales with the coordinates' magnitude. The list stays for the next one.
+const KNOWN_MISSES: &[(&str, &str, &str)] = &[];
 
 #[test]
 fn rays_from_inside_closed_meshes_all_hit() {
@@ -315,7 +312,6 @@ fn rays_from_inside_closed_meshes_all_hit() {
 }
 
 #[test]
-#[ignore = "fails until the KNOWN_MISSES are fixed in the schemes"]
 fn known_misses_are_fixed() {
     watertight(true);
 }

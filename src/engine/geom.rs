@@ -3,6 +3,12 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+/// The far slab distance is scaled by 1 + 2γ₃ (pbrt-v4's `Bounds3::IntersectP`), so
+/// that rounding in the slab products never loses a box the ray meets, even a
+/// degenerate one (a point, a flat polygon's box) or one far from the ray's origin.
+pub const ROBUST_FAR: f32 =
+    1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+
 /// An axis-aligned bounding box. An empty box has `min > max` on some axis.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Aabb {
@@ -115,7 +121,7 @@ impl Aabb {
     pub fn clip(&self, ray: &Ray) -> Option<(f32, f32)> {
         let (t0, t1) = self.slab(ray);
         let t0 = t0.max(ray.t_min);
-        let t1 = t1.min(ray.t_max);
+        let t1 = (t1 * ROBUST_FAR).min(ray.t_max);
         (t0 <= t1).then_some((t0, t1))
     }
 

@@ -7,7 +7,7 @@
 //! that holds a hit; it stops when every node left on the stack starts beyond the
 //! closest hit so far.
 
-use crate::engine::geom::{Aabb, Ray};
+use crate::engine::geom::{Aabb, Ray, ROBUST_FAR};
 use crate::engine::scene::Scene;
 use crate::engine::schemes::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
 use crate::engine::trace::{TraceError, TraceSink, Tracer};
@@ -225,7 +225,7 @@ fn clip(b: &obvhs::aabb::Aabb, ray: &Ray, lanes: &RayLanes) -> Option<(f32, f32)
     let ta = (b.min - lanes.origin) * lanes.inv_dir;
     let tb = (b.max - lanes.origin) * lanes.inv_dir;
     let t0 = ta.min(tb).max_element().max(ray.t_min);
-    let t1 = ta.max(tb).min_element().min(ray.t_max);
+    let t1 = (ta.max(tb).min_element() * ROBUST_FAR).min(ray.t_max);
     (t0 <= t1).then_some((t0, t1))
 }
 
@@ -299,7 +299,17 @@ impl Bvh {
         // Boxes are padded by a millionth of the scene: a slab test on a degenerate
         // box (a zero-radius sphere, an axis-aligned polygon) is decided by rounding,
         // while the object test may still report the hit.
-        let pad = scene.bounds.extent().max_element().max(0.0) * 1e-6 + f32::MIN_POSITIVE;
+        // The padding grows with the coordinates' magnitude too: f32 spacing at |x| =
+        // 1000 is far larger than a millionth of a small scene far from the origin.
+        let b = scene.bounds;
+        let scale = if b.is_empty() {
+            0.0
+        } else {
+            b.extent()
+                .max_element()
+                .max(b.min.abs().max(b.max.abs()).max_element())
+        };
+        let pad = scale * 1e-6 + f32::MIN_POSITIVE;
         for (i, o) in scene.objects.iter().enumerate() {
             let b = o.bounds();
             let b = Aabb::new(b.min - Vec3::splat(pad), b.max + Vec3::splat(pad));
@@ -594,7 +604,7 @@ impl Bvh {
 #[inline(always)]
 fn cw_clip_children(node: &CwBvhNode, ray: &Ray, lanes: &RayLanes) -> ([f32; 8], [f32; 8]) {
     let mut t0 = [ray.t_min; 8];
-    let mut t1 = [ray.t_max; 8];
+    let mut t1 = [f32::INFINITY; 8];
     if !lanes.fast {
         let (e, p) = (cw_extent(node), Vec3A::from(node.p));
         for slot in 0..8 {
@@ -624,6 +634,10 @@ fn cw_clip_children(node: &CwBvhNode, ray: &Ray, lanes: &RayLanes) -> ([f32; 8],
             t0[c] = t0[c].max(ta.min(tb));
             t1[c] = t1[c].min(ta.max(tb));
         }
+    }
+    // As in `clip`: the far distance is scaled by 1 + 2γ₃, then clipped to t_max.
+    for t in &mut t1 {
+        *t = (*t * ROBUST_FAR).min(ray.t_max);
     }
     (t0, t1)
 }

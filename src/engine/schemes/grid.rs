@@ -139,9 +139,11 @@ impl Grid {
         let mut counts = vec![0u32; ncells as usize + 1];
         let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
         let mut total: u64 = 0;
+        let bbox = opts.inclusion == super::Inclusion::BBox;
         for (i, ob) in boxes.iter().enumerate() {
             g.for_each_cell(ob, |cell, cb| {
-                if opts.inclusion.includes(&scene.objects[i], ob, &cb) {
+                // The cell range already overlaps the box; only exact inclusion tests more.
+                if bbox || scene.objects[i].overlaps_box_exact(&g.cell_box(cb)) {
                     counts[cell as usize] += 1;
                     total += 1;
                 }
@@ -166,7 +168,7 @@ impl Grid {
         let mut refs = vec![0u32; acc as usize];
         for (i, ob) in boxes.iter().enumerate() {
             g.for_each_cell(ob, |cell, cb| {
-                if opts.inclusion.includes(&scene.objects[i], ob, &cb) {
+                if bbox || scene.objects[i].overlaps_box_exact(&g.cell_box(cb)) {
                     refs[fill[cell as usize] as usize] = i as u32;
                     fill[cell as usize] += 1;
                 }
@@ -237,7 +239,7 @@ impl Grid {
         Some((i0, i1))
     }
 
-    fn for_each_cell(&self, b: &Aabb, mut f: impl FnMut(u32, Aabb)) {
+    fn for_each_cell(&self, b: &Aabb, mut f: impl FnMut(u32, UVec3)) {
         let (Some(x), Some(y), Some(z)) = (
             self.axis_range(0, b.min.x, b.max.x),
             self.axis_range(1, b.min.y, b.max.y),
@@ -249,7 +251,7 @@ impl Grid {
             for j in y.0..=y.1 {
                 for i in x.0..=x.1 {
                     let c = UVec3::new(i, j, k);
-                    f(self.linear(c), self.cell_box(c));
+                    f(self.linear(c), c);
                 }
             }
         }

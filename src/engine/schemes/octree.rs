@@ -88,7 +88,9 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     fn bytes(&self) -> u64 {
-        (self.tree.nodes.len() * 4 + self.tree.refs.len() * 4 + self.tree.leaf_start.len() * 32)
+        // Nodes, references, leaf offsets, boxes and depths, as they are stored.
+        let leaf = 4 + std::mem::size_of::<Aabb>() + 1;
+        (self.tree.nodes.len() * 4 + self.tree.refs.len() * 4 + self.tree.leaf_start.len() * leaf)
             as u64
     }
 
