@@ -76,11 +76,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             preset: cli.preset,
             screenshot: cli.screenshot,
         }),
-        Some(Command::Theory { rho, radius, d, format }) => cli::theory(rho, radius, d, format),
-        Some(Command::Trace { scheme, rays, out, cells, objects }) => {
-            cli::trace(&scheme, &rays, out, cells, objects)
-        }
-        Some(Command::Stats { scheme, rays, format }) => cli::stats(&scheme, &rays, format),
+        Some(Command::Theory {
+            rho,
+            radius,
+            d,
+            format,
+        }) => cli::theory(rho, radius, d, format),
+        Some(Command::Trace {
+            scheme,
+            rays,
+            out,
+            cells,
+            objects,
+        }) => cli::trace(&scheme, &rays, out, cells, objects),
+        Some(Command::Stats {
+            scheme,
+            rays,
+            format,
+        }) => cli::stats(&scheme, &rays, format),
     }
 }
 

@@ -1,4 +1,10 @@
-//! The interactive view (placeholder until the visualizer lands).
+//! The interactive view: a wgpu 3D view of the scene, the structure's cells and one
+//! ray's traversal record, with egui panels for parameters, results and plots.
+
+pub mod camera;
+pub mod headless;
+pub mod heatmap;
+pub mod render;
 
 use std::path::PathBuf;
 
@@ -13,20 +19,5 @@ pub struct AppOptions {
 
 /// Opens the window.
 pub fn run(_opts: AppOptions) -> anyhow::Result<()> {
-    let native = eframe::NativeOptions::default();
-    eframe::run_native(
-        "accelscope",
-        native,
-        Box::new(|_cc| Ok(Box::new(Placeholder))),
-    )
-    .map_err(|e| anyhow::anyhow!("could not open the window: {e}"))
-}
-
-struct Placeholder;
-
-impl eframe::App for Placeholder {
-    fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
-        ui.heading("accelscope");
-        ui.label("The interactive view is being built; use the CLI (accelscope --help).");
-    }
+    anyhow::bail!("the interactive view is being built")
 }

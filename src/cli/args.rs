@@ -162,7 +162,11 @@ impl SchemeArgs {
     pub fn config(&self) -> Result<SchemeConfig> {
         Ok(match self.scheme {
             SchemeArg::Grid => {
-                let given = [self.d.is_some(), self.resolution.is_some(), self.woo.is_some()];
+                let given = [
+                    self.d.is_some(),
+                    self.resolution.is_some(),
+                    self.woo.is_some(),
+                ];
                 if given.iter().filter(|g| **g).count() > 1 {
                     bail!("give only one of --d, --resolution and --woo");
                 }

@@ -65,11 +65,18 @@ pub fn theory(rho: f64, radius: f64, d: f64, format: Format) -> Result<()> {
 fn print_value_table(v: &serde_json::Value, prefix: &str) {
     if let serde_json::Value::Object(m) = v {
         for (k, x) in m {
-            let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
             match x {
                 serde_json::Value::Object(_) => print_value_table(x, &key),
                 serde_json::Value::Number(n) => {
-                    println!("{key:<28} {}", n.as_f64().map(|f| format!("{f:.6}")).unwrap_or_default())
+                    println!(
+                        "{key:<28} {}",
+                        n.as_f64().map(|f| format!("{f:.6}")).unwrap_or_default()
+                    )
                 }
                 other => println!("{key:<28} {other}"),
             }
@@ -78,7 +85,12 @@ fn print_value_table(v: &serde_json::Value, prefix: &str) {
 }
 
 /// Traces the rays, failing on the first trace error.
-fn run_rays(scene: &Scene, accel: &Accel, rays: &[Ray], mailbox: bool) -> Result<Vec<TraceOutcome>> {
+fn run_rays(
+    scene: &Scene,
+    accel: &Accel,
+    rays: &[Ray],
+    mailbox: bool,
+) -> Result<Vec<TraceOutcome>> {
     let out = trace_all(scene, accel, rays, mailbox, None)?;
     out.context("the batch was cancelled")
 }
@@ -125,8 +137,12 @@ pub fn trace(
 }
 
 /// Writes a file through a buffered writer, naming the path in any error.
-pub fn write_file(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    let file = std::fs::File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
+pub fn write_file(
+    path: &Path,
+    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
+    let file = std::fs::File::create(path)
+        .with_context(|| format!("{}: cannot create", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
     f(&mut w)
         .and_then(|_| w.flush())
@@ -134,8 +150,15 @@ pub fn write_file(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result
 }
 
 /// `rays.csv`: `ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner`.
-pub fn write_rays_csv(w: &mut dyn Write, rays: &[Ray], res: &[TraceOutcome]) -> std::io::Result<()> {
-    writeln!(w, "ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner")?;
+pub fn write_rays_csv(
+    w: &mut dyn Write,
+    rays: &[Ray],
+    res: &[TraceOutcome],
+) -> std::io::Result<()> {
+    writeln!(
+        w,
+        "ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner"
+    )?;
     for (i, (r, o)) in rays.iter().zip(res).enumerate() {
         let (hit, obj, t) = match o.hit {
             Some(h) => (1, h.object as i64, h.t.to_string()),
@@ -145,7 +168,16 @@ pub fn write_rays_csv(w: &mut dyn Write, rays: &[Ray], res: &[TraceOutcome]) -> 
         writeln!(
             w,
             "{i},{},{},{},{},{},{},{hit},{obj},{t},{},{},{},{}",
-            r.origin.x, r.origin.y, r.origin.z, r.dir.x, r.dir.y, r.dir.z, c.n_i, c.n_s, c.n_empty, c.n_inner
+            r.origin.x,
+            r.origin.y,
+            r.origin.z,
+            r.dir.x,
+            r.dir.y,
+            r.dir.z,
+            c.n_i,
+            c.n_s,
+            c.n_empty,
+            c.n_inner
         )?;
     }
     Ok(())
@@ -157,7 +189,17 @@ pub fn write_cells_csv(w: &mut dyn Write, leaves: &[LeafCell]) -> std::io::Resul
     for (i, l) in leaves.iter().enumerate() {
         let (a, b) = (l.bounds.min, l.bounds.max);
         let objs: Vec<String> = l.objects.iter().map(u32::to_string).collect();
-        writeln!(w, "{i},{},{},{},{},{},{},{}", a.x, a.y, a.z, b.x, b.y, b.z, objs.join(" "))?;
+        writeln!(
+            w,
+            "{i},{},{},{},{},{},{},{}",
+            a.x,
+            a.y,
+            a.z,
+            b.x,
+            b.y,
+            b.z,
+            objs.join(" ")
+        )?;
     }
     Ok(())
 }
@@ -216,11 +258,18 @@ pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
     let summary = RaySummary::of(&res);
     match format {
         Format::Json => {
-            let j = StatsJson { structure: st.into(), rays: summary };
+            let j = StatsJson {
+                structure: st.into(),
+                rays: summary,
+            };
             println!("{}", serde_json::to_string_pretty(&j)?);
         }
         Format::Table => {
-            println!("scene      {} ({} objects)", scene.name, scene.objects.len());
+            println!(
+                "scene      {} ({} objects)",
+                scene.name,
+                scene.objects.len()
+            );
             println!("scheme     {}", accel.name());
             if let Some(r) = st.resolution {
                 println!("resolution {} x {} x {}", r[0], r[1], r[2]);

@@ -1,0 +1,111 @@
+// Leaf cells as instanced boxes: wireframe (line list, 24 vertices) or translucent
+// fill (triangle list, 36 vertices) for the cells the selected ray visits.
+
+struct BoxIn {
+    @location(0) min_leaf: vec4<f32>,
+    @location(1) max_depth: vec4<f32>,
+    @location(2) ids: vec4<u32>,
+};
+
+struct BoxOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) colour: vec4<f32>,
+};
+
+fn corner(bmin: vec3<f32>, bmax: vec3<f32>, i: u32) -> vec3<f32> {
+    return vec3<f32>(
+        select(bmin.x, bmax.x, (i & 1u) != 0u),
+        select(bmin.y, bmax.y, (i & 2u) != 0u),
+        select(bmin.z, bmax.z, (i & 4u) != 0u),
+    );
+}
+
+fn depth_colour(depth: u32) -> vec3<f32> {
+    let max_depth = max(f32(frame.flags.y), 1.0);
+    return turbo(0.1 + 0.8 * f32(depth) / max_depth);
+}
+
+// The colour of a leaf by the chosen mode, and whether it is drawn at all.
+fn leaf_colour(leaf: u32, depth: u32, objects: u32) -> vec4<f32> {
+    let mode = frame.step.z;
+    let alpha = frame.heat.z;
+    if mode == 1u {
+        if objects == 0u {
+            return vec4<f32>(0.45, 0.45, 0.5, alpha * 0.5);
+        }
+        let x = log2(f32(objects) + 1.0) / log2(max(frame.heat.w, 1.0) + 1.0);
+        return vec4<f32>(viridis(0.15 + 0.85 * x), alpha);
+    } else if mode == 2u {
+        let i = leaf * 2u;
+        if i + 1u < arrayLength(&leaf_visit) {
+            let e = leaf_visit[i];
+            if e != 0u && e <= frame.step.x {
+                let ord = f32(leaf_visit[i + 1u]);
+                return vec4<f32>(turbo(ord / max(f32(frame.step.w), 1.0)), 1.0);
+            }
+        }
+        return vec4<f32>(0.5, 0.5, 0.55, alpha * 0.4);
+    }
+    return vec4<f32>(depth_colour(depth), alpha);
+}
+
+@vertex
+fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
+    // The 12 edges as corner index pairs (bit 0 = x, bit 1 = y, bit 2 = z).
+    var edges = array<u32, 24>(
+        0u, 1u, 2u, 3u, 4u, 5u, 6u, 7u,
+        0u, 2u, 1u, 3u, 4u, 6u, 5u, 7u,
+        0u, 4u, 1u, 5u, 2u, 6u, 3u, 7u,
+    );
+    let leaf = inst.ids.x;
+    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, edges[vi]);
+    var out: BoxOut;
+    out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
+    out.colour = leaf_colour(leaf, inst.ids.y, inst.ids.z);
+    // ids.w = 1: a visited-cell outline, which is shown once the step cursor reaches it.
+    if inst.ids.w == 1u {
+        let e = leaf_visit[leaf * 2u];
+        if e == 0u || e > frame.step.x {
+            out.clip = vec4<f32>(0.0, 0.0, -2.0, 1.0);
+        }
+        let ord = f32(leaf_visit[leaf * 2u + 1u]);
+        out.colour = vec4<f32>(turbo(ord / max(f32(frame.step.w), 1.0)), 1.0);
+        if leaf == frame.step.y {
+            out.colour = vec4<f32>(1.0, 1.0, 1.0, 1.0);
+        }
+    }
+    return out;
+}
+
+@vertex
+fn vs_fill(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
+    // Two triangles per face, faces -x +x -y +y -z +z.
+    var tris = array<u32, 36>(
+        0u, 4u, 6u, 0u, 6u, 2u,
+        1u, 3u, 7u, 1u, 7u, 5u,
+        0u, 1u, 5u, 0u, 5u, 4u,
+        2u, 6u, 7u, 2u, 7u, 3u,
+        0u, 2u, 3u, 0u, 3u, 1u,
+        4u, 5u, 7u, 4u, 7u, 6u,
+    );
+    let leaf = inst.ids.x;
+    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, tris[vi]);
+    var out: BoxOut;
+    out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
+    let e = leaf_visit[leaf * 2u];
+    let ord = f32(leaf_visit[leaf * 2u + 1u]);
+    var a = 0.10;
+    if leaf == frame.step.y {
+        a = 0.28;
+    }
+    out.colour = vec4<f32>(turbo(ord / max(f32(frame.step.w), 1.0)), a);
+    if e == 0u || e > frame.step.x {
+        out.clip = vec4<f32>(0.0, 0.0, -2.0, 1.0);
+    }
+    return out;
+}
+
+@fragment
+fn fs_main(in: BoxOut) -> @location(0) vec4<f32> {
+    return in.colour;
+}

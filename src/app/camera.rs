@@ -1,0 +1,193 @@
+//! An orbit camera: yaw and pitch about a target, a distance, and a vertical field of view.
+
+use crate::engine::geom::Aabb;
+use crate::engine::scene::View;
+use glam::{Mat4, Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+
+/// Orbit camera state (persisted with the session).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OrbitCamera {
+    /// The point orbited.
+    pub target: Vec3,
+    /// Rotation about +y, radians.
+    pub yaw: f32,
+    /// Elevation, radians, within ±89°.
+    pub pitch: f32,
+    /// Distance from the target.
+    pub distance: f32,
+    /// Vertical field of view in degrees.
+    pub fovy_deg: f32,
+}
+
+impl Default for OrbitCamera {
+    fn default() -> Self {
+        Self {
+            target: Vec3::ZERO,
+            yaw: 0.6,
+            pitch: 0.45,
+            distance: 10.0,
+            fovy_deg: 45.0,
+        }
+    }
+}
+
+impl OrbitCamera {
+    /// The eye position.
+    pub fn eye_in_world(&self) -> Vec3 {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        self.target + Vec3::new(cp * sy, sp, cp * cy) * self.distance
+    }
+
+    /// Unit forward direction.
+    pub fn forward(&self) -> Vec3 {
+        (self.target - self.eye_in_world()).normalize_or(-Vec3::Z)
+    }
+
+    /// View from world (right-handed, looking down −z).
+    pub fn view_from_world(&self) -> Mat4 {
+        glam::camera::rh::view::look_at_mat4(self.eye_in_world(), self.target, Vec3::Y)
+    }
+
+    /// Clip from view for an aspect ratio, with near and far fitted to `bounds`.
+    pub fn clip_from_view(&self, aspect: f32, bounds: &Aabb) -> Mat4 {
+        let (near, far) = self.near_far(bounds);
+        glam::camera::rh::proj::directx::perspective(
+            self.fovy_deg.to_radians(),
+            aspect.max(1e-3),
+            near,
+            far,
+        )
+    }
+
+    /// Clip from world.
+    pub fn clip_from_world(&self, aspect: f32, bounds: &Aabb) -> Mat4 {
+        self.clip_from_view(aspect, bounds) * self.view_from_world()
+    }
+
+    fn near_far(&self, bounds: &Aabb) -> (f32, f32) {
+        let radius = if bounds.is_empty() {
+            1.0
+        } else {
+            (bounds.extent().length() * 0.5).max(1e-3)
+        };
+        let centre = if bounds.is_empty() {
+            Vec3::ZERO
+        } else {
+            bounds.center()
+        };
+        let d = (self.eye_in_world() - centre).length();
+        let far = (d + radius * 2.0).max(1e-2);
+        let near = (d - radius * 1.5).max(far * 1e-4);
+        (near, far)
+    }
+
+    /// Frames `bounds` so that it fills the view.
+    pub fn fit(&mut self, bounds: &Aabb) {
+        if bounds.is_empty() {
+            return;
+        }
+        self.target = bounds.center();
+        let radius = (bounds.extent().length() * 0.5).max(1e-3);
+        self.distance = radius / (self.fovy_deg.to_radians() * 0.5).sin() * 1.05;
+    }
+
+    /// Orbits by a drag of `delta` points.
+    pub fn orbit(&mut self, delta: Vec2) {
+        self.yaw -= delta.x * 0.008;
+        self.pitch = (self.pitch + delta.y * 0.008).clamp(-1.55, 1.55);
+    }
+
+    /// Pans by a drag of `delta` points in a view `height_pt` points tall.
+    pub fn pan(&mut self, delta: Vec2, height_pt: f32) {
+        let f = self.forward();
+        let right = f.cross(Vec3::Y).normalize_or(Vec3::X);
+        let up = right.cross(f);
+        let per_pt =
+            2.0 * self.distance * (self.fovy_deg.to_radians() * 0.5).tan() / height_pt.max(1.0);
+        self.target += (-right * delta.x + up * delta.y) * per_pt;
+    }
+
+    /// Zooms by `factor` (> 1 moves closer).
+    pub fn zoom(&mut self, factor: f32) {
+        if factor.is_finite() && factor > 0.0 {
+            self.distance = (self.distance / factor).clamp(1e-4, 1e7);
+        }
+    }
+
+    /// Looks along `dir` (a unit vector) at the current target.
+    pub fn look_along(&mut self, dir: Vec3) {
+        let d = -dir.normalize_or(Vec3::Z);
+        self.pitch = d.y.clamp(-1.0, 1.0).asin().clamp(-1.55, 1.55);
+        self.yaw = d.x.atan2(d.z);
+    }
+
+    /// The eye ray through pixel `px` (from the top left) of a `size_px` view.
+    pub fn ray_through_pixel(&self, px: Vec2, size_px: [u32; 2]) -> (Vec3, Vec3) {
+        let [w, h] = [size_px[0].max(1) as f32, size_px[1].max(1) as f32];
+        let half = (self.fovy_deg.to_radians() * 0.5).tan();
+        let x = (2.0 * px.x / w - 1.0) * half * (w / h);
+        let y = (1.0 - 2.0 * px.y / h) * half;
+        let f = self.forward();
+        let right = f.cross(Vec3::Y).normalize_or(Vec3::X);
+        let up = right.cross(f);
+        (self.eye_in_world(), (f + right * x + up * y).normalize())
+    }
+
+    /// The camera as an engine [`View`].
+    pub fn to_view(&self, size_px: [u32; 2]) -> View {
+        View {
+            from: self.eye_in_world(),
+            at: self.target,
+            up: Vec3::Y,
+            angle_deg: self.fovy_deg,
+            hither: 0.0,
+            resolution: size_px,
+        }
+    }
+
+    /// A camera at an engine [`View`].
+    pub fn from_view(v: &View) -> Self {
+        let mut c = Self {
+            target: v.at,
+            distance: (v.from - v.at).length().max(1e-3),
+            fovy_deg: v.angle_deg.clamp(1.0, 170.0),
+            ..Default::default()
+        };
+        c.look_along((v.at - v.from).normalize_or(-Vec3::Z));
+        c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centre_pixel_ray_is_forward_and_projects_to_centre() {
+        let c = OrbitCamera::default();
+        let (o, d) = c.ray_through_pixel(Vec2::new(400.0, 300.0), [800, 600]);
+        assert!((d - c.forward()).length() < 1e-5);
+        let b = Aabb::new(Vec3::splat(-5.0), Vec3::splat(5.0));
+        let p = c.clip_from_world(800.0 / 600.0, &b) * (o + d * 3.0).extend(1.0);
+        assert!((p.x / p.w).abs() < 1e-4 && (p.y / p.w).abs() < 1e-4);
+    }
+
+    #[test]
+    fn corner_pixel_ray_projects_to_corner() {
+        let c = OrbitCamera::default();
+        let (o, d) = c.ray_through_pixel(Vec2::new(0.0, 0.0), [800, 600]);
+        let b = Aabb::new(Vec3::splat(-5.0), Vec3::splat(5.0));
+        let p = c.clip_from_world(800.0 / 600.0, &b) * (o + d * 5.0).extend(1.0);
+        assert!((p.x / p.w + 1.0).abs() < 1e-3 && (p.y / p.w - 1.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn look_along_points_forward() {
+        let mut c = OrbitCamera::default();
+        let dir = Vec3::new(1.0, -0.5, 0.3).normalize();
+        c.look_along(dir);
+        assert!((c.forward() - dir).length() < 1e-4);
+    }
+}

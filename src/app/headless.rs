@@ -1,0 +1,153 @@
+//! Rendering a scene, a structure and a ray to an image without a window
+//! (`accelscope render`, "Export view", and the render tests).
+
+use super::camera::OrbitCamera;
+use super::heatmap::{self, HeatMetric};
+use super::render::draw_data::{characteristic_radius, RayDraw, SceneDraw};
+use super::render::offscreen::{write_png, Gpu, RenderError};
+use super::render::{CellColour, ColourMap, FrameParams, HeatParams, Layers};
+use crate::engine::geom::Ray;
+use crate::engine::scene::Scene;
+use crate::engine::schemes::Accel;
+use crate::engine::trace::{Mailbox, TraceRecord};
+use glam::Vec3;
+use std::path::Path;
+
+/// Background colour of the view.
+pub const BACKGROUND: [f32; 3] = [0.09, 0.10, 0.13];
+
+/// What to render.
+#[derive(Clone, Debug)]
+pub struct RenderRequest {
+    /// The camera; `None` fits the scene from the default direction.
+    pub camera: Option<OrbitCamera>,
+    /// The selected ray: origin and direction.
+    pub ray: Option<(Vec3, Vec3)>,
+    /// Show this counter's heatmap instead of the shaded objects.
+    pub heatmap: Option<HeatMetric>,
+    /// Heatmap max (`None`: the image's largest value).
+    pub heat_max: Option<f32>,
+    /// Heatmap colour map.
+    pub colour_map: ColourMap,
+    /// Layers.
+    pub layers: Layers,
+    /// Cell colouring.
+    pub cell_colour: CellColour,
+    /// Image size in pixels.
+    pub size_px: [u32; 2],
+    /// Mailboxing for the traces.
+    pub mailbox: bool,
+}
+
+impl Default for RenderRequest {
+    fn default() -> Self {
+        Self {
+            camera: None,
+            ray: None,
+            heatmap: None,
+            heat_max: None,
+            colour_map: ColourMap::Turbo,
+            layers: Layers::default(),
+            cell_colour: CellColour::Depth,
+            size_px: [1280, 800],
+            mailbox: false,
+        }
+    }
+}
+
+/// Why a headless render failed.
+#[derive(Debug, thiserror::Error)]
+pub enum HeadlessError {
+    /// GPU side.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The ray is invalid.
+    #[error("--ray: {0}")]
+    Ray(String),
+    /// The traversal failed.
+    #[error("tracing the ray failed: {0}")]
+    Trace(String),
+}
+
+/// The camera the request asks for, or one fitted to the scene.
+pub fn camera_for(scene: &Scene, camera: Option<OrbitCamera>) -> OrbitCamera {
+    camera.unwrap_or_else(|| {
+        let mut c = scene
+            .view
+            .map(|v| OrbitCamera::from_view(&v))
+            .unwrap_or_default();
+        if scene.view.is_none() {
+            c.fit(&scene.bounds);
+        }
+        c
+    })
+}
+
+/// Traces one ray with the event record.
+pub fn trace_record(
+    scene: &Scene,
+    accel: &Accel,
+    origin: Vec3,
+    dir: Vec3,
+    mailbox: bool,
+) -> Result<TraceRecord, HeadlessError> {
+    let ray = Ray::new(origin, dir).map_err(|e| HeadlessError::Ray(e.to_string()))?;
+    let mut mb = mailbox.then(|| Mailbox::new(scene.objects.len()));
+    accel
+        .trace_recorded(&scene.objects, &ray, mb.as_mut())
+        .map_err(|e| HeadlessError::Trace(e.to_string()))
+}
+
+/// Renders the request with `gpu`; returns tightly packed RGBA8.
+pub fn render_rgba(
+    gpu: &Gpu,
+    scene: &Scene,
+    accel: &Accel,
+    req: &RenderRequest,
+) -> Result<Vec<u8>, HeadlessError> {
+    let leaves = accel.leaves();
+    let scene_draw = SceneDraw::new(scene, &leaves);
+    let camera = camera_for(scene, req.camera);
+    let record = match req.ray {
+        Some((o, d)) => Some(trace_record(scene, accel, o, d, req.mailbox)?),
+        None => None,
+    };
+    let radius = characteristic_radius(scene);
+    let ray_draw = record
+        .as_ref()
+        .map(|r| RayDraw::new(r, &leaves, scene.objects.len(), &scene.bounds, radius));
+    let heat = req.heatmap.and_then(|m| {
+        heatmap::compute(scene, accel, &camera, req.size_px, req.mailbox, None).map(|h| (m, h))
+    });
+    let [w, h] = req.size_px;
+    let frame = FrameParams {
+        clip_from_world: camera.clip_from_world(w as f32 / h.max(1) as f32, &scene.bounds),
+        eye_in_world: camera.eye_in_world(),
+        size_px: req.size_px,
+        cursor: record.as_ref().map(|r| r.events.len() as u32).unwrap_or(0),
+        current_leaf: None,
+        layers: req.layers,
+        cell_colour: req.cell_colour,
+        cell_alpha: 0.5,
+        heat: heat.as_ref().map(|(m, hv)| HeatParams {
+            max: req.heat_max.unwrap_or_else(|| hv.max(*m)),
+            map: req.colour_map,
+        }),
+        background: BACKGROUND,
+    };
+    let heat_slice = heat.as_ref().map(|(m, hv)| (hv.values(*m), hv.size_px));
+    Ok(gpu.render_rgba(&frame, &scene_draw, ray_draw.as_ref(), heat_slice)?)
+}
+
+/// Renders the request to a PNG file, opening its own GPU device.
+pub fn render_png(
+    scene: &Scene,
+    accel: &Accel,
+    req: &RenderRequest,
+    out: &Path,
+) -> Result<(), HeadlessError> {
+    let gpu = Gpu::new()?;
+    let rgba = render_rgba(&gpu, scene, accel, req)?;
+    write_png(out, req.size_px, &rgba)?;
+    Ok(())
+}

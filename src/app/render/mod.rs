@@ -1,0 +1,971 @@
+//! The 3D renderer, used both inside the eframe paint callback and offscreen.
+//!
+//! Long-lived resources (pipelines, the uniform buffer) live in [`Renderer`]; the static
+//! draw data of a scene is uploaded once into a [`SceneGpu`], that of a selected ray
+//! into a [`RayGpu`]; what changes every frame is a [`FrameParams`].
+
+pub mod draw_data;
+pub mod gpu_types;
+pub mod offscreen;
+
+use draw_data::{RayDraw, SceneDraw};
+use eframe::egui_wgpu::wgpu;
+use glam::{Mat4, Vec3};
+use gpu_types::{
+    BoxInstance, FrameUniform, LineVertex, MeshVertex, SphereInstance, VolumeInstance,
+};
+use serde::{Deserialize, Serialize};
+use wgpu::util::DeviceExt;
+
+/// Colour format of the view target: display-encoded (sRGB) values in a plain RGBA8 texture.
+pub const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Depth format.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// MSAA sample count of the 3D pass.
+pub const SAMPLE_COUNT: u32 = 4;
+
+/// Shared WGSL prepended to every shader except the standalone ones.
+pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
+
+/// The shaders that get [`COMMON_WGSL`] prepended, by file name.
+pub const SHADERS: &[(&str, &str)] = &[
+    (
+        "spheres.wgsl",
+        include_str!("../../../shaders/spheres.wgsl"),
+    ),
+    ("mesh.wgsl", include_str!("../../../shaders/mesh.wgsl")),
+    ("boxes.wgsl", include_str!("../../../shaders/boxes.wgsl")),
+    ("lines.wgsl", include_str!("../../../shaders/lines.wgsl")),
+    (
+        "volumes.wgsl",
+        include_str!("../../../shaders/volumes.wgsl"),
+    ),
+    (
+        "heatmap.wgsl",
+        include_str!("../../../shaders/heatmap.wgsl"),
+    ),
+];
+
+/// The blit shader (standalone).
+pub const BLIT_WGSL: &str = include_str!("../../../shaders/blit.wgsl");
+
+/// The full source of a shader: [`COMMON_WGSL`] followed by the file.
+pub fn shader_source(body: &str) -> String {
+    format!("{COMMON_WGSL}\n{body}")
+}
+
+/// Which leaves are drawn as wireframes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CellFilter {
+    /// None.
+    Off,
+    /// Every leaf.
+    All,
+    /// Leaves holding objects.
+    #[default]
+    NonEmpty,
+    /// Only the leaves the selected ray visits.
+    Visited,
+}
+
+/// How leaf wireframes are coloured.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CellColour {
+    /// By depth in the tree.
+    #[default]
+    Depth,
+    /// By the number of objects (log scale).
+    Occupancy,
+    /// By the order in which the selected ray visits them.
+    VisitOrder,
+}
+
+/// The colour map of the heatmap.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ColourMap {
+    /// Google's Turbo.
+    #[default]
+    Turbo,
+    /// Matplotlib's viridis.
+    Viridis,
+}
+
+/// Which layers are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Layers {
+    /// Spheres and meshes.
+    pub objects: bool,
+    /// With a ray selected, draw only the objects it tested (so far).
+    pub tested_only: bool,
+    /// Leaf wireframes (see [`CellFilter`]).
+    pub cells: CellFilter,
+    /// Visited cells, filled and outlined in traversal order.
+    pub visited_cells: bool,
+    /// The selected ray with its markers.
+    pub ray: bool,
+    /// Candidate space of the visited non-empty cells.
+    pub candidate_space: bool,
+    /// Intersection space of the ray.
+    pub intersection_space: bool,
+}
+
+impl Default for Layers {
+    fn default() -> Self {
+        Self {
+            objects: true,
+            tested_only: false,
+            cells: CellFilter::NonEmpty,
+            visited_cells: true,
+            ray: true,
+            candidate_space: true,
+            intersection_space: true,
+        }
+    }
+}
+
+/// Heatmap display settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HeatParams {
+    /// Value shown at the top of the colour map; larger values saturate.
+    pub max: f32,
+    /// Colour map.
+    pub map: ColourMap,
+}
+
+/// Everything that changes per frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameParams {
+    /// World to clip space.
+    pub clip_from_world: Mat4,
+    /// Eye position.
+    pub eye_in_world: Vec3,
+    /// Viewport size in pixels.
+    pub size_px: [u32; 2],
+    /// Events shown (the step cursor).
+    pub cursor: u32,
+    /// The leaf entered at the cursor.
+    pub current_leaf: Option<u32>,
+    /// Layers.
+    pub layers: Layers,
+    /// Cell colouring.
+    pub cell_colour: CellColour,
+    /// Opacity of the leaf wireframes.
+    pub cell_alpha: f32,
+    /// Heatmap instead of the shaded objects.
+    pub heat: Option<HeatParams>,
+    /// Background colour (display-encoded RGB).
+    pub background: [f32; 3],
+}
+
+/// Colour, depth and resolve textures of one view.
+pub struct ViewTarget {
+    /// Size in pixels.
+    pub size_px: [u32; 2],
+    msaa_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    /// The resolved colour (single sample), to blit or read back.
+    pub resolved: wgpu::Texture,
+    /// A view of [`ViewTarget::resolved`].
+    pub resolved_view: wgpu::TextureView,
+}
+
+impl ViewTarget {
+    /// Textures of `size_px` (each side at least 1).
+    pub fn new(device: &wgpu::Device, size_px: [u32; 2]) -> Self {
+        let size = wgpu::Extent3d {
+            width: size_px[0].max(1),
+            height: size_px[1].max(1),
+            depth_or_array_layers: 1,
+        };
+        let tex = |label, format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa = tex(
+            "view msaa colour",
+            COLOUR_FORMAT,
+            SAMPLE_COUNT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let depth = tex(
+            "view depth",
+            DEPTH_FORMAT,
+            SAMPLE_COUNT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let resolved = tex(
+            "view colour",
+            COLOUR_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+        );
+        Self {
+            size_px: [size.width, size.height],
+            msaa_view: msaa.create_view(&Default::default()),
+            depth_view: depth.create_view(&Default::default()),
+            resolved_view: resolved.create_view(&Default::default()),
+            resolved,
+        }
+    }
+}
+
+/// A scene's static buffers.
+pub struct SceneGpu {
+    spheres: Option<wgpu::Buffer>,
+    n_spheres: u32,
+    mesh: Option<wgpu::Buffer>,
+    n_mesh: u32,
+    leaves_all: Option<wgpu::Buffer>,
+    n_all: u32,
+    leaves_nonempty: Option<wgpu::Buffer>,
+    n_nonempty: u32,
+    max_depth: u32,
+    max_occupancy: u32,
+}
+
+/// A selected ray's buffers and the bind group that carries its per-object state.
+pub struct RayGpu {
+    bind_group: wgpu::BindGroup,
+    visited: Option<wgpu::Buffer>,
+    n_visited: u32,
+    lines: Option<wgpu::Buffer>,
+    n_lines: u32,
+    markers: Option<wgpu::Buffer>,
+    n_markers: u32,
+    volumes: Option<wgpu::Buffer>,
+    n_volumes: u32,
+    n_s: u32,
+    selected: bool,
+}
+
+/// A heatmap's values as a texture.
+pub struct HeatGpu {
+    bind_group: wgpu::BindGroup,
+    size_px: [u32; 2],
+}
+
+/// Pipelines and the uniform buffer.
+pub struct Renderer {
+    frame_buffer: wgpu::Buffer,
+    frame_layout: wgpu::BindGroupLayout,
+    heat_layout: wgpu::BindGroupLayout,
+    spheres: wgpu::RenderPipeline,
+    mesh: wgpu::RenderPipeline,
+    wire: wgpu::RenderPipeline,
+    fill: wgpu::RenderPipeline,
+    lines: wgpu::RenderPipeline,
+    volumes: wgpu::RenderPipeline,
+    heatmap: wgpu::RenderPipeline,
+    no_ray: RayGpu,
+}
+
+fn buffer_init<T: bytemuck::Pod>(
+    device: &wgpu::Device,
+    label: &str,
+    data: &[T],
+    usage: wgpu::BufferUsages,
+) -> Option<wgpu::Buffer> {
+    (!data.is_empty()).then(|| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: bytemuck::cast_slice(data),
+            usage,
+        })
+    })
+}
+
+fn instance_layout(
+    stride: usize,
+    attributes: &'static [wgpu::VertexAttribute],
+    step_mode: wgpu::VertexStepMode,
+) -> wgpu::VertexBufferLayout<'static> {
+    wgpu::VertexBufferLayout {
+        array_stride: stride as u64,
+        step_mode,
+        attributes,
+    }
+}
+
+const SPHERE_ATTRS: [wgpu::VertexAttribute; 3] =
+    wgpu::vertex_attr_array![0 => Float32x4, 1 => Uint32, 2 => Uint32];
+const MESH_ATTRS: [wgpu::VertexAttribute; 3] =
+    wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32];
+const BOX_ATTRS: [wgpu::VertexAttribute; 3] =
+    wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Uint32x4];
+const LINE_ATTRS: [wgpu::VertexAttribute; 3] =
+    wgpu::vertex_attr_array![0 => Float32x3, 1 => Uint32, 2 => Uint32];
+const VOLUME_ATTRS: [wgpu::VertexAttribute; 3] =
+    wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Uint32x4];
+
+struct PipelineSpec<'a> {
+    label: &'a str,
+    module: &'a wgpu::ShaderModule,
+    vs: &'a str,
+    buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+    topology: wgpu::PrimitiveTopology,
+    cull: Option<wgpu::Face>,
+    depth_write: bool,
+    blend: bool,
+}
+
+impl Renderer {
+    /// Compiles the shaders and builds the pipelines.
+    pub fn new(device: &wgpu::Device) -> Self {
+        let storage = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("frame"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                storage(1),
+                storage(2),
+            ],
+        });
+        let heat_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("heat"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame uniform"),
+            size: std::mem::size_of::<FrameUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&frame_layout)],
+            immediate_size: 0,
+        });
+        let heat_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("heatmap"),
+            bind_group_layouts: &[Some(&frame_layout), Some(&heat_layout)],
+            immediate_size: 0,
+        });
+        let module = |name: &str| {
+            let body = SHADERS
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, s)| *s)
+                .unwrap_or_default();
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(name),
+                source: wgpu::ShaderSource::Wgsl(shader_source(body).into()),
+            })
+        };
+        let make = |spec: PipelineSpec, layout: &wgpu::PipelineLayout, fs: &str| {
+            let blend = if spec.blend {
+                Some(wgpu::BlendState::ALPHA_BLENDING)
+            } else {
+                None
+            };
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(spec.label),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module: spec.module,
+                    entry_point: Some(spec.vs),
+                    compilation_options: Default::default(),
+                    buffers: spec.buffers,
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: spec.topology,
+                    cull_mode: spec.cull,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(spec.depth_write),
+                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState {
+                    count: SAMPLE_COUNT,
+                    ..Default::default()
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: spec.module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOUR_FORMAT,
+                        blend,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let inst = wgpu::VertexStepMode::Instance;
+        let vert = wgpu::VertexStepMode::Vertex;
+        let sphere_mod = module("spheres.wgsl");
+        let spheres = make(
+            PipelineSpec {
+                label: "spheres",
+                module: &sphere_mod,
+                vs: "vs_main",
+                buffers: &[Some(instance_layout(32, &SPHERE_ATTRS, inst))],
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull: None,
+                depth_write: true,
+                blend: false,
+            },
+            &layout,
+            "fs_main",
+        );
+        let mesh_mod = module("mesh.wgsl");
+        let mesh = make(
+            PipelineSpec {
+                label: "mesh",
+                module: &mesh_mod,
+                vs: "vs_main",
+                buffers: &[Some(instance_layout(32, &MESH_ATTRS, vert))],
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull: None,
+                depth_write: true,
+                blend: false,
+            },
+            &layout,
+            "fs_main",
+        );
+        let box_mod = module("boxes.wgsl");
+        let wire = make(
+            PipelineSpec {
+                label: "cell wireframes",
+                module: &box_mod,
+                vs: "vs_wire",
+                buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
+                topology: wgpu::PrimitiveTopology::LineList,
+                cull: None,
+                depth_write: false,
+                blend: true,
+            },
+            &layout,
+            "fs_main",
+        );
+        let fill = make(
+            PipelineSpec {
+                label: "visited cells",
+                module: &box_mod,
+                vs: "vs_fill",
+                buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull: None,
+                depth_write: false,
+                blend: true,
+            },
+            &layout,
+            "fs_main",
+        );
+        let line_mod = module("lines.wgsl");
+        let lines = make(
+            PipelineSpec {
+                label: "lines",
+                module: &line_mod,
+                vs: "vs_main",
+                buffers: &[Some(instance_layout(32, &LINE_ATTRS, vert))],
+                topology: wgpu::PrimitiveTopology::LineList,
+                cull: None,
+                depth_write: false,
+                blend: true,
+            },
+            &layout,
+            "fs_main",
+        );
+        let vol_mod = module("volumes.wgsl");
+        let volumes = make(
+            PipelineSpec {
+                label: "volumes",
+                module: &vol_mod,
+                vs: "vs_main",
+                buffers: &[Some(instance_layout(48, &VOLUME_ATTRS, inst))],
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                // Back faces only: the march runs from the eye (or the box) to them.
+                cull: Some(wgpu::Face::Front),
+                depth_write: false,
+                blend: true,
+            },
+            &layout,
+            "fs_main",
+        );
+        let heat_mod = module("heatmap.wgsl");
+        let heatmap = make(
+            PipelineSpec {
+                label: "heatmap",
+                module: &heat_mod,
+                vs: "vs_main",
+                buffers: &[],
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull: None,
+                depth_write: false,
+                blend: false,
+            },
+            &heat_pipeline_layout,
+            "fs_main",
+        );
+        let no_ray = make_ray_gpu(device, &frame_layout, &frame_buffer, None);
+        Self {
+            no_ray,
+            frame_buffer,
+            frame_layout,
+            heat_layout,
+            spheres,
+            mesh,
+            wire,
+            fill,
+            lines,
+            volumes,
+            heatmap,
+        }
+    }
+
+    /// Uploads a scene's static draw data.
+    pub fn upload_scene(&self, device: &wgpu::Device, d: &SceneDraw) -> SceneGpu {
+        let v = wgpu::BufferUsages::VERTEX;
+        SceneGpu {
+            spheres: buffer_init::<SphereInstance>(device, "spheres", &d.spheres, v),
+            n_spheres: d.spheres.len() as u32,
+            mesh: buffer_init::<MeshVertex>(device, "mesh", &d.mesh, v),
+            n_mesh: d.mesh.len() as u32,
+            leaves_all: buffer_init::<BoxInstance>(device, "leaves", &d.leaves_all, v),
+            n_all: d.leaves_all.len() as u32,
+            leaves_nonempty: buffer_init::<BoxInstance>(
+                device,
+                "non-empty leaves",
+                &d.leaves_nonempty,
+                v,
+            ),
+            n_nonempty: d.leaves_nonempty.len() as u32,
+            max_depth: d.max_depth,
+            max_occupancy: d.max_occupancy,
+        }
+    }
+
+    /// Uploads a ray's draw data (`None`: no ray selected).
+    pub fn upload_ray(&self, device: &wgpu::Device, d: Option<&RayDraw>) -> RayGpu {
+        make_ray_gpu(device, &self.frame_layout, &self.frame_buffer, d)
+    }
+
+    /// Uploads heatmap values (`size_px[0] * size_px[1]`, row-major, top row first).
+    pub fn upload_heat(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        values: &[f32],
+        size_px: [u32; 2],
+    ) -> HeatGpu {
+        let size = wgpu::Extent3d {
+            width: size_px[0].max(1),
+            height: size_px[1].max(1),
+            depth_or_array_layers: 1,
+        };
+        let n = (size.width * size.height) as usize;
+        let mut data = values.to_vec();
+        data.resize(n, 0.0);
+        let tex = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("heatmap"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::R32Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &tex,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytemuck::cast_slice(&data),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(size.width * 4),
+                rows_per_image: Some(size.height),
+            },
+            size,
+        );
+        let view = tex.create_view(&Default::default());
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("heatmap"),
+            layout: &self.heat_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&view),
+            }],
+        });
+        HeatGpu {
+            bind_group,
+            size_px: [size.width, size.height],
+        }
+    }
+
+    /// Writes this frame's uniform.
+    pub fn prepare(
+        &self,
+        queue: &wgpu::Queue,
+        frame: &FrameParams,
+        scene: Option<&SceneGpu>,
+        ray: Option<&RayGpu>,
+        heat: Option<&HeatGpu>,
+    ) {
+        let ray = ray.unwrap_or(&self.no_ray);
+        let heat_size = heat.map(|h| h.size_px).unwrap_or([1, 1]);
+        let light = Vec3::new(0.4, 0.8, 0.45).normalize();
+        let u = FrameUniform {
+            clip_from_world: frame.clip_from_world.to_cols_array_2d(),
+            world_from_clip: frame.clip_from_world.inverse().to_cols_array_2d(),
+            eye_in_world: frame.eye_in_world.extend(0.0).to_array(),
+            light_dir: [light.x, light.y, light.z, 0.35],
+            viewport: [
+                frame.size_px[0] as f32,
+                frame.size_px[1] as f32,
+                heat_size[0] as f32,
+                heat_size[1] as f32,
+            ],
+            step: [
+                frame.cursor,
+                frame.current_leaf.unwrap_or(gpu_types::NONE),
+                match frame.cell_colour {
+                    CellColour::Depth => 0,
+                    CellColour::Occupancy => 1,
+                    CellColour::VisitOrder => 2,
+                },
+                ray.n_s,
+            ],
+            heat: [
+                frame.heat.map(|h| h.max).unwrap_or(1.0),
+                match frame.heat.map(|h| h.map) {
+                    Some(ColourMap::Viridis) => 1.0,
+                    _ => 0.0,
+                },
+                frame.cell_alpha,
+                scene.map(|s| s.max_occupancy as f32).unwrap_or(1.0),
+            ],
+            flags: [
+                ray.selected as u32,
+                scene.map(|s| s.max_depth).unwrap_or(0),
+                (frame.layers.tested_only && ray.selected) as u32,
+                0,
+            ],
+        };
+        queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&u));
+    }
+
+    /// Records the 3D pass into `target`.
+    pub fn draw(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &ViewTarget,
+        frame: &FrameParams,
+        scene: Option<&SceneGpu>,
+        ray: Option<&RayGpu>,
+        heat: Option<&HeatGpu>,
+    ) {
+        let ray = ray.unwrap_or(&self.no_ray);
+        let [r, g, b] = frame.background;
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("3d view"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &target.msaa_view,
+                depth_slice: None,
+                resolve_target: Some(&target.resolved_view),
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color {
+                        r: r as f64,
+                        g: g as f64,
+                        b: b as f64,
+                        a: 1.0,
+                    }),
+                    store: wgpu::StoreOp::Discard,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &target.depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &ray.bind_group, &[]);
+        let layers = frame.layers;
+        let selected = ray.selected && layers.ray;
+        match (frame.heat, heat) {
+            (Some(_), Some(h)) => {
+                pass.set_pipeline(&self.heatmap);
+                pass.set_bind_group(1, &h.bind_group, &[]);
+                pass.draw(0..3, 0..1);
+                pass.set_bind_group(0, &ray.bind_group, &[]);
+            }
+            _ => {
+                if let (Some(s), true) = (scene, layers.objects) {
+                    if let Some(buf) = &s.spheres {
+                        pass.set_pipeline(&self.spheres);
+                        pass.set_vertex_buffer(0, buf.slice(..));
+                        pass.draw(0..6, 0..s.n_spheres);
+                    }
+                    if let Some(buf) = &s.mesh {
+                        pass.set_pipeline(&self.mesh);
+                        pass.set_vertex_buffer(0, buf.slice(..));
+                        pass.draw(0..s.n_mesh, 0..1);
+                    }
+                }
+            }
+        }
+        if let Some(s) = scene {
+            let cells = match layers.cells {
+                CellFilter::Off => None,
+                CellFilter::All => s.leaves_all.as_ref().map(|b| (b, s.n_all)),
+                CellFilter::NonEmpty => s.leaves_nonempty.as_ref().map(|b| (b, s.n_nonempty)),
+                CellFilter::Visited => None,
+            };
+            if let Some((buf, n)) = cells {
+                pass.set_pipeline(&self.wire);
+                pass.set_vertex_buffer(0, buf.slice(..));
+                pass.draw(0..24, 0..n);
+            }
+        }
+        if selected {
+            if let Some(m) = &ray.markers {
+                pass.set_pipeline(&self.spheres);
+                pass.set_vertex_buffer(0, m.slice(..));
+                pass.draw(0..6, 0..ray.n_markers);
+            }
+            if let Some(v) = &ray.visited {
+                if layers.visited_cells || layers.cells == CellFilter::Visited {
+                    pass.set_pipeline(&self.wire);
+                    pass.set_vertex_buffer(0, v.slice(..));
+                    pass.draw(0..24, 0..ray.n_visited);
+                }
+                if layers.visited_cells {
+                    pass.set_pipeline(&self.fill);
+                    pass.set_vertex_buffer(0, v.slice(..));
+                    pass.draw(0..36, 0..ray.n_visited);
+                }
+            }
+            if let Some(l) = &ray.lines {
+                pass.set_pipeline(&self.lines);
+                pass.set_vertex_buffer(0, l.slice(..));
+                pass.draw(0..ray.n_lines, 0..1);
+            }
+            if let Some(v) = &ray.volumes {
+                // Instance 0 is the intersection space; the rest are candidate spaces.
+                let first = if layers.intersection_space { 0 } else { 1 };
+                let last = if layers.candidate_space {
+                    ray.n_volumes
+                } else {
+                    1
+                };
+                if first < last {
+                    pass.set_pipeline(&self.volumes);
+                    pass.set_vertex_buffer(0, v.slice(..));
+                    pass.draw(0..36, first..last);
+                }
+            }
+        }
+    }
+}
+
+fn make_ray_gpu(
+    device: &wgpu::Device,
+    frame_layout: &wgpu::BindGroupLayout,
+    frame_buffer: &wgpu::Buffer,
+    d: Option<&RayDraw>,
+) -> RayGpu {
+    let empty = RayDraw::default();
+    let d_ref = d.unwrap_or(&empty);
+    let storage_init = |label, xs: &[u32]| {
+        let data = if xs.is_empty() {
+            vec![0u32; 2]
+        } else {
+            xs.to_vec()
+        };
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: bytemuck::cast_slice(&data),
+            usage: wgpu::BufferUsages::STORAGE,
+        })
+    };
+    let state = storage_init("object state", &d_ref.object_state);
+    let visit = storage_init("leaf visits", &d_ref.leaf_visit);
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("frame"),
+        layout: frame_layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: frame_buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: state.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: visit.as_entire_binding(),
+            },
+        ],
+    });
+    let v = wgpu::BufferUsages::VERTEX;
+    RayGpu {
+        bind_group,
+        visited: buffer_init::<BoxInstance>(device, "visited", &d_ref.visited, v),
+        n_visited: d_ref.visited.len() as u32,
+        lines: buffer_init::<LineVertex>(device, "ray lines", &d_ref.lines, v),
+        n_lines: d_ref.lines.len() as u32,
+        markers: buffer_init::<SphereInstance>(device, "markers", &d_ref.markers, v),
+        n_markers: d_ref.markers.len() as u32,
+        volumes: buffer_init::<VolumeInstance>(device, "volumes", &d_ref.volumes, v),
+        n_volumes: d_ref.volumes.len() as u32,
+        n_s: d_ref.n_s,
+        selected: d.is_some(),
+    }
+}
+
+/// Copies a [`ViewTarget`] into another render pass (egui's).
+pub struct Blitter {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+}
+
+impl Blitter {
+    /// A blitter that writes to `target_format`.
+    pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Self {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("blit"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("blit"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("blit.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(BLIT_WGSL.into()),
+        });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("blit"),
+            layout: Some(&pl),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some(if target_format.is_srgb() {
+                    "fs_srgb"
+                } else {
+                    "fs_main"
+                }),
+                compilation_options: Default::default(),
+                targets: &[Some(target_format.into())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("blit"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        Self {
+            pipeline,
+            layout,
+            sampler,
+        }
+    }
+
+    /// A bind group that reads `target`.
+    pub fn bind(&self, device: &wgpu::Device, target: &ViewTarget) -> wgpu::BindGroup {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("blit"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&target.resolved_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+            ],
+        })
+    }
+
+    /// Draws the bound target over the current viewport.
+    pub fn paint(&self, pass: &mut wgpu::RenderPass<'_>, bind_group: &wgpu::BindGroup) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, bind_group, &[]);
+        pass.draw(0..3, 0..1);
+    }
+}

@@ -1,0 +1,209 @@
+//! Rendering without a window: an own wgpu device, a texture target, and read-back
+//! to RGBA8 or PNG. Used by `accelscope render`, "Export view" and the render tests.
+
+use super::draw_data::{RayDraw, SceneDraw};
+use super::{FrameParams, Renderer, ViewTarget};
+use eframe::egui_wgpu::wgpu;
+use std::path::Path;
+
+/// The largest image side accepted (3840×2160 and more fit).
+pub const MAX_SIDE: u32 = 8192;
+
+/// Why an offscreen render failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// No adapter: no GPU driver, or every backend disabled.
+    #[error("no GPU adapter found: install a Vulkan driver, or mesa-vulkan-drivers for CPU rendering ({0})")]
+    NoAdapter(String),
+    /// The adapter refused a device.
+    #[error("the GPU adapter refused a device: {0}")]
+    Device(String),
+    /// A size of zero or over [`MAX_SIDE`].
+    #[error("image size {0}×{1} is out of range: each side must be 1..={MAX_SIDE}")]
+    Size(u32, u32),
+    /// Read-back failed.
+    #[error("reading the image back from the GPU failed: {0}")]
+    Readback(String),
+    /// The PNG could not be written.
+    #[error("{path}: {msg}")]
+    Write {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        msg: String,
+    },
+}
+
+/// An own device and queue with a [`Renderer`].
+pub struct Gpu {
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// The renderer.
+    pub renderer: Renderer,
+    /// Adapter name and backend, for messages.
+    pub adapter: String,
+}
+
+impl Gpu {
+    /// Opens the first adapter the environment allows (`WGPU_BACKEND` is honoured).
+    pub fn new() -> Result<Self, RenderError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        let limits = wgpu::Limits::default().using_resolution(adapter.limits());
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("accelscope offscreen"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        let renderer = Renderer::new(&device);
+        Ok(Self {
+            device,
+            queue,
+            renderer,
+            adapter: format!("{} ({:?})", info.name, info.backend),
+        })
+    }
+
+    /// Renders one frame and returns tightly packed RGBA8 rows, top row first.
+    pub fn render_rgba(
+        &self,
+        frame: &FrameParams,
+        scene: &SceneDraw,
+        ray: Option<&RayDraw>,
+        heat: Option<(&[f32], [u32; 2])>,
+    ) -> Result<Vec<u8>, RenderError> {
+        let [w, h] = frame.size_px;
+        if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+            return Err(RenderError::Size(w, h));
+        }
+        let r = &self.renderer;
+        let scene_gpu = r.upload_scene(&self.device, scene);
+        let ray_gpu = ray.map(|d| r.upload_ray(&self.device, Some(d)));
+        let heat_gpu = heat.map(|(v, s)| r.upload_heat(&self.device, &self.queue, v, s));
+        let target = ViewTarget::new(&self.device, [w, h]);
+        r.prepare(
+            &self.queue,
+            frame,
+            Some(&scene_gpu),
+            ray_gpu.as_ref(),
+            heat_gpu.as_ref(),
+        );
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        r.draw(
+            &mut enc,
+            &target,
+            frame,
+            Some(&scene_gpu),
+            ray_gpu.as_ref(),
+            heat_gpu.as_ref(),
+        );
+        let row = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read-back"),
+            size: row as u64 * h as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &target.resolved,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let slice = buffer.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |res| {
+            let _ = tx.send(res);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Readback(e.to_string()))?
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let mapped = slice
+            .get_mapped_range()
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let mut out = Vec::with_capacity((w * h * 4) as usize);
+        for y in 0..h as usize {
+            let start = y * row as usize;
+            out.extend_from_slice(&mapped[start..start + (w * 4) as usize]);
+        }
+        drop(mapped);
+        buffer.unmap();
+        Ok(out)
+    }
+}
+
+/// Writes tightly packed RGBA8 rows as a PNG.
+pub fn write_png(path: &Path, size_px: [u32; 2], rgba: &[u8]) -> Result<(), RenderError> {
+    let err = |msg: String| RenderError::Write {
+        path: path.display().to_string(),
+        msg,
+    };
+    let file = std::fs::File::create(path).map_err(|e| err(e.to_string()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size_px[0], size_px[1]);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().map_err(|e| err(e.to_string()))?;
+    w.write_image_data(rgba).map_err(|e| err(e.to_string()))?;
+    w.finish().map_err(|e| err(e.to_string()))
+}
+
+/// Reads a PNG as RGBA8 (for tests and reference images).
+pub fn read_png(path: &Path) -> Result<([u32; 2], Vec<u8>), String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut dec = png::Decoder::new(std::io::BufReader::new(file));
+    dec.set_transformations(png::Transformations::EXPAND | png::Transformations::ALPHA);
+    let mut reader = dec
+        .read_info()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
+    let info = reader
+        .next_frame(&mut buf)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    buf.truncate(info.buffer_size());
+    let rgba = match info.color_type {
+        png::ColorType::Rgba => buf,
+        png::ColorType::Rgb => buf
+            .chunks_exact(3)
+            .flat_map(|c| [c[0], c[1], c[2], 255])
+            .collect(),
+        png::ColorType::GrayscaleAlpha => buf
+            .chunks_exact(2)
+            .flat_map(|c| [c[0], c[0], c[0], c[1]])
+            .collect(),
+        png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g, 255]).collect(),
+        png::ColorType::Indexed => return Err(format!("{}: unexpanded palette", path.display())),
+    };
+    Ok(([info.width, info.height], rgba))
+}

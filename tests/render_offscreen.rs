@@ -1,0 +1,194 @@
+//! Offscreen render tests on a real renderer (lavapipe in CI): fixed scenes, seeds and
+//! cameras compared with reference PNGs in `tests/reference/` within a tolerance.
+//! A failure writes `-actual` and `-diff` PNGs next to the reference.
+//!
+//! Without an adapter the tests print a skip message, unless
+//! `ACCELSCOPE_REQUIRE_ADAPTER=1` (set in CI), where they fail.
+//! `ACCELSCOPE_BLESS=1` rewrites the references.
+
+use accelscope::app::camera::OrbitCamera;
+use accelscope::app::headless::{render_rgba, RenderRequest};
+use accelscope::app::heatmap::HeatMetric;
+use accelscope::app::render::offscreen::{read_png, write_png, Gpu};
+use accelscope::app::render::{CellColour, CellFilter, Layers};
+use accelscope::engine::scene::poisson::{generate, PoissonParams};
+use accelscope::engine::scene::Scene;
+use accelscope::engine::schemes::{
+    Accel, BuildOptions, GridConfig, GridResolution, KdConfig, SchemeConfig,
+};
+use glam::Vec3;
+use std::path::PathBuf;
+
+fn gpu() -> Option<Gpu> {
+    match Gpu::new() {
+        Ok(g) => Some(g),
+        Err(e) => {
+            if std::env::var("ACCELSCOPE_REQUIRE_ADAPTER").as_deref() == Ok("1") {
+                panic!("ACCELSCOPE_REQUIRE_ADAPTER=1 but: {e}");
+            }
+            eprintln!("skipping render test: {e}");
+            None
+        }
+    }
+}
+
+fn scene() -> Scene {
+    generate(&PoissonParams {
+        n: 300,
+        rho: 0.05,
+        radius: 1.0,
+        seed: 7,
+    })
+    .expect("scene")
+}
+
+fn camera() -> OrbitCamera {
+    OrbitCamera {
+        target: Vec3::ZERO,
+        yaw: 0.7,
+        pitch: 0.5,
+        distance: 34.0,
+        fovy_deg: 45.0,
+    }
+}
+
+const RAY: (Vec3, Vec3) = (Vec3::new(-8.0, -1.0, 2.0), Vec3::new(0.9, 0.1, -0.2));
+
+/// Compares with the reference: at most `max_bad` fraction of pixels may differ by
+/// more than `tol` in any channel.
+fn check(name: &str, size: [u32; 2], rgba: &[u8]) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/reference");
+    let reference = dir.join(format!("{name}.png"));
+    if std::env::var("ACCELSCOPE_BLESS").as_deref() == Ok("1") || !reference.exists() {
+        write_png(&reference, size, rgba).expect("write reference");
+        eprintln!("wrote reference {}", reference.display());
+        return;
+    }
+    let (rsize, rpx) = read_png(&reference).expect("read reference");
+    let actual = dir.join(format!("{name}-actual.png"));
+    let diff_path = dir.join(format!("{name}-diff.png"));
+    if rsize != size {
+        write_png(&actual, size, rgba).ok();
+        panic!(
+            "{name}: size {size:?}, reference {rsize:?}; wrote {}",
+            actual.display()
+        );
+    }
+    let tol = 24u8;
+    let mut bad = 0usize;
+    let mut diff = vec![0u8; rgba.len()];
+    for (i, (a, b)) in rgba.chunks_exact(4).zip(rpx.chunks_exact(4)).enumerate() {
+        let d = (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap_or(0);
+        if d > tol {
+            bad += 1;
+        }
+        let v = d.saturating_mul(4);
+        diff[i * 4..i * 4 + 4].copy_from_slice(&[v, v, v, 255]);
+    }
+    let n = (size[0] * size[1]) as usize;
+    if bad as f64 > 0.005 * n as f64 {
+        write_png(&actual, size, rgba).ok();
+        write_png(&diff_path, size, &diff).ok();
+        panic!(
+            "{name}: {bad} of {n} pixels differ by more than {tol}; wrote {} and {}",
+            actual.display(),
+            diff_path.display()
+        );
+    }
+}
+
+fn not_uniform(rgba: &[u8]) -> bool {
+    rgba.chunks_exact(4).any(|p| p != &rgba[0..4])
+}
+
+#[test]
+fn kdtree_ray_with_candidate_and_intersection_space() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::KdTree(KdConfig::default()),
+        &BuildOptions::default(),
+    )
+    .expect("kd-tree");
+    let req = RenderRequest {
+        camera: Some(camera()),
+        ray: Some(RAY),
+        size_px: [480, 320],
+        ..Default::default()
+    };
+    let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
+    assert!(not_uniform(&img));
+    check("kdtree_ray", req.size_px, &img);
+}
+
+#[test]
+fn grid_all_cells_by_visit_order() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let cfg = SchemeConfig::Grid(GridConfig {
+        resolution: GridResolution::Refinement(3.0),
+    });
+    let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("grid");
+    let req = RenderRequest {
+        camera: Some(camera()),
+        ray: Some(RAY),
+        layers: Layers {
+            cells: CellFilter::All,
+            tested_only: true,
+            ..Default::default()
+        },
+        cell_colour: CellColour::VisitOrder,
+        size_px: [480, 320],
+        ..Default::default()
+    };
+    let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
+    assert!(not_uniform(&img));
+    check("grid_visit_order", req.size_px, &img);
+}
+
+#[test]
+fn heatmap_of_n_i() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::KdTree(KdConfig::default()),
+        &BuildOptions::default(),
+    )
+    .expect("kd-tree");
+    let req = RenderRequest {
+        camera: Some(camera()),
+        heatmap: Some(HeatMetric::NI),
+        layers: Layers {
+            cells: CellFilter::Off,
+            ..Default::default()
+        },
+        size_px: [240, 160],
+        ..Default::default()
+    };
+    let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
+    assert!(not_uniform(&img));
+    check("heatmap_n_i", req.size_px, &img);
+}
+
+#[test]
+fn uhd_export_size_renders() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::KdTree(KdConfig::default()),
+        &BuildOptions::default(),
+    )
+    .expect("kd-tree");
+    let req = RenderRequest {
+        camera: Some(camera()),
+        ray: Some(RAY),
+        size_px: [3840, 2160],
+        ..Default::default()
+    };
+    let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
+    assert_eq!(img.len(), 3840 * 2160 * 4);
+    assert!(not_uniform(&img));
+}
