@@ -1,12 +1,32 @@
 //! The interactive view: a wgpu 3D view of the scene, the structure's cells and one
 //! ray's traversal record, with egui panels for parameters, results and plots.
+//!
+//! The UI fills a list of [`Command`]s during the frame; they run after it. What the
+//! user set lives in the serde-persisted [`state::Settings`]; the engine and GPU caches
+//! live beside it in [`AccelApp`].
 
 pub mod camera;
+pub mod export;
 pub mod headless;
 pub mod heatmap;
+mod panels;
+pub mod plots;
 pub mod render;
+pub mod state;
+pub mod view3d;
+pub mod worker;
 
+use camera::OrbitCamera;
+use eframe::egui;
+use glam::{Vec2, Vec3};
+use render::draw_data::{characteristic_radius, step_stops, RayDraw};
+use state::{RaySpec, SceneSettings, SchemeSettings, Settings};
 use std::path::PathBuf;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::{Arc, Mutex};
+use worker::{BatchResults, Built, JobKind, JobResult, SweepResults, Worker};
+
+use crate::engine::trace::{TraceEvent, TraceRecord};
 
 /// How the app is started.
 #[derive(Clone, Debug, Default)]
@@ -17,7 +37,862 @@ pub struct AppOptions {
     pub screenshot: Option<PathBuf>,
 }
 
-/// Opens the window.
-pub fn run(_opts: AppOptions) -> anyhow::Result<()> {
-    anyhow::bail!("the interactive view is being built")
+/// The one-line message for a machine without a usable GPU adapter.
+pub const NO_ADAPTER: &str =
+    "no GPU adapter found: install a Vulkan driver, or mesa-vulkan-drivers for CPU rendering";
+
+/// Opens the window. Without an adapter, returns an error with the remedy.
+pub fn run(opts: AppOptions) -> anyhow::Result<()> {
+    // Probe first, so that a machine without a driver gets the remedy, not a panic.
+    let instance = eframe::egui_wgpu::wgpu::Instance::new(
+        eframe::egui_wgpu::wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
+    );
+    let probe = pollster::block_on(instance.request_adapter(&Default::default()));
+    if let Err(e) = probe {
+        anyhow::bail!("{NO_ADAPTER} ({e})");
+    }
+    let settings = match &opts.preset {
+        Some(p) => Some(state::preset(p).map_err(|e| anyhow::anyhow!(e))?),
+        None => None,
+    };
+    let outcome: Arc<Mutex<Option<Result<PathBuf, String>>>> = Arc::new(Mutex::new(None));
+    let outcome_app = outcome.clone();
+    let native = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1280.0, 800.0])
+            .with_title("accelscope"),
+        renderer: eframe::Renderer::Wgpu,
+        // A fresh screenshot run ignores the saved window and session state.
+        persist_window: opts.screenshot.is_none(),
+        ..Default::default()
+    };
+    let screenshot = opts.screenshot.clone();
+    eframe::run_native(
+        "accelscope",
+        native,
+        Box::new(move |cc| {
+            let mut app = AccelApp::new(cc, settings, screenshot.is_none());
+            if let Some(p) = screenshot {
+                app.exit_after_screenshot(p, outcome_app);
+            }
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| {
+        let msg = e.to_string();
+        if msg.to_lowercase().contains("adapter") {
+            anyhow::anyhow!("{NO_ADAPTER} ({msg})")
+        } else {
+            anyhow::anyhow!("could not open the window: {msg}")
+        }
+    })?;
+    if opts.screenshot.is_some() {
+        let got = outcome.lock().ok().and_then(|mut g| g.take());
+        match got {
+            Some(Ok(p)) => eprintln!("wrote {}", p.display()),
+            Some(Err(e)) => anyhow::bail!("screenshot: {e}"),
+            None => anyhow::bail!("screenshot: the window closed before a frame was complete"),
+        }
+    }
+    Ok(())
+}
+
+/// What the UI asks for; run after the frame's UI.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    /// Replace all settings (a preset or a loaded session).
+    Apply(Box<Settings>),
+    /// Load a preset by name.
+    Preset(String),
+    /// Shoot a ray from the eye through a pixel of the view.
+    ShootPixel(Vec2),
+    /// A random ray from the batch generator.
+    RandomRay,
+    /// Select this ray.
+    SetRay(RaySpec),
+    /// Advance (+1) or go back (−1) by one cell.
+    Step(i32),
+    /// Put the step cursor at an event count.
+    SetCursor(usize),
+    /// Play or pause the step-through.
+    Play(bool),
+    /// Frame the scene.
+    Fit,
+    /// Look along a direction.
+    ViewAlong(Vec3),
+    /// Look along the selected ray from behind its origin.
+    ViewAlongRay,
+    /// Write the whole window to a PNG.
+    SaveScreenshot,
+    /// Render the 3D view offscreen at this size.
+    ExportView([u32; 2]),
+    /// Write the results and per-ray records as CSV.
+    ExportStats,
+    /// Save the session.
+    SaveSession(PathBuf),
+    /// Load a session.
+    LoadSession(PathBuf),
+    /// Open a scene file.
+    OpenFile(PathBuf),
+    /// Measure Figures 7 and 8.
+    RunSweep,
+    /// Cancel the batch.
+    CancelBatch,
+}
+
+/// A message for the status line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Message {
+    /// Text.
+    pub text: String,
+    /// An error (shown in red).
+    pub error: bool,
+}
+
+struct ScreenshotExit {
+    path: PathBuf,
+    outcome: Arc<Mutex<Option<Result<PathBuf, String>>>>,
+    requested: bool,
+    ready_frames: u32,
+}
+
+/// The app: settings plus engine and GPU caches.
+pub struct AccelApp {
+    /// What the user set (persisted).
+    pub settings: Settings,
+    ui: panels::UiState,
+    worker: Worker,
+    generation: u64,
+    requested: Option<(SceneSettings, SchemeSettings, usize)>,
+    scene_of_built: Option<SceneSettings>,
+    built: Option<(u64, Built)>,
+    results: Option<BatchResults>,
+    record: Option<TraceRecord>,
+    ray_draw: Option<(u64, Arc<RayDraw>)>,
+    ray_generation: u64,
+    cursor: usize,
+    playing: bool,
+    play_accum: f32,
+    heat: Option<(u64, heatmap::HeatValues)>,
+    heat_upload: Option<(u64, view3d::HeatUpload)>,
+    heat_key: Option<(u64, [u32; 2], [u32; 8], heatmap::HeatMetric)>,
+    heat_generation: u64,
+    sweep: Option<SweepResults>,
+    sweep_generation: u64,
+    camera: OrbitCamera,
+    camera_fitted: bool,
+    view_size_px: [u32; 2],
+    hovered_leaf: Option<u32>,
+    gpu: bool,
+    messages: Vec<Message>,
+    msg_tx: Sender<Message>,
+    msg_rx: Receiver<Message>,
+    screenshot_exit: Option<ScreenshotExit>,
+    screenshot_count: u32,
+    frame_secs: f32,
+    persist: bool,
+    ctx: egui::Context,
+}
+
+const SETTINGS_KEY: &str = "accelscope-settings";
+
+impl AccelApp {
+    /// The app for an eframe creation context; `settings` overrides the stored ones;
+    /// `persist` restores and saves settings with eframe's storage.
+    pub fn new(
+        cc: &eframe::CreationContext<'_>,
+        settings: Option<Settings>,
+        persist: bool,
+    ) -> Self {
+        let gpu = match cc.wgpu_render_state.as_ref() {
+            Some(rs) => {
+                view3d::install(rs);
+                true
+            }
+            None => false,
+        };
+        let stored = if persist {
+            cc.storage
+                .and_then(|s| eframe::get_value::<Settings>(s, SETTINGS_KEY))
+        } else {
+            None
+        };
+        let settings = settings.or(stored).unwrap_or_default();
+        let ctx = cc.egui_ctx.clone();
+        let wake_ctx = ctx.clone();
+        let (msg_tx, msg_rx) = channel();
+        let mut app = Self {
+            ui: panels::UiState::from_settings(&settings),
+            camera: settings.camera.unwrap_or_default(),
+            camera_fitted: settings.camera.is_some(),
+            settings,
+            worker: Worker::new(Arc::new(move || wake_ctx.request_repaint())),
+            generation: 0,
+            requested: None,
+            scene_of_built: None,
+            built: None,
+            results: None,
+            record: None,
+            ray_draw: None,
+            ray_generation: 0,
+            cursor: 0,
+            playing: false,
+            play_accum: 0.0,
+            heat: None,
+            heat_upload: None,
+            heat_key: None,
+            heat_generation: 0,
+            sweep: None,
+            sweep_generation: 0,
+            view_size_px: [1, 1],
+            hovered_leaf: None,
+            gpu,
+            messages: Vec::new(),
+            msg_tx,
+            msg_rx,
+            screenshot_exit: None,
+            screenshot_count: 0,
+            frame_secs: 0.0,
+            persist,
+            ctx,
+        };
+        if !gpu {
+            app.error(NO_ADAPTER.to_string());
+        }
+        app.request_rebuild_if_changed();
+        app
+    }
+
+    /// Saves a screenshot once the first complete frame (with stats) is drawn, then closes.
+    fn exit_after_screenshot(
+        &mut self,
+        path: PathBuf,
+        outcome: Arc<Mutex<Option<Result<PathBuf, String>>>>,
+    ) {
+        self.screenshot_exit = Some(ScreenshotExit {
+            path,
+            outcome,
+            requested: false,
+            ready_frames: 0,
+        });
+    }
+
+    /// True when no background job runs.
+    pub fn idle(&self) -> bool {
+        self.worker.idle()
+    }
+
+    /// The current results, if the batch is done.
+    pub fn results(&self) -> Option<&BatchResults> {
+        self.results.as_ref()
+    }
+
+    /// The built scene and structure.
+    pub fn built(&self) -> Option<&Built> {
+        self.built.as_ref().map(|b| &b.1)
+    }
+
+    /// The selected ray's record.
+    pub fn record(&self) -> Option<&TraceRecord> {
+        self.record.as_ref()
+    }
+
+    /// The step cursor (events shown).
+    pub fn cursor(&self) -> usize {
+        self.cursor
+    }
+
+    /// Status messages so far.
+    pub fn messages(&self) -> &[Message] {
+        &self.messages
+    }
+
+    /// Sets the folder exports go to.
+    pub fn set_export_dir(&mut self, dir: impl Into<String>) {
+        self.ui.export_dir = dir.into();
+    }
+
+    fn info(&mut self, text: String) {
+        self.messages.push(Message { text, error: false });
+    }
+
+    fn error(&mut self, text: String) {
+        self.messages.push(Message { text, error: true });
+    }
+
+    /// Starts a build when the scene, scheme or batch size changed since the last request.
+    fn request_rebuild_if_changed(&mut self) {
+        let key = (
+            self.settings.scene.clone(),
+            self.settings.scheme.clone(),
+            self.settings.batch_rays,
+        );
+        if self.requested.as_ref() == Some(&key) {
+            return;
+        }
+        let spec = match self.settings.scene.spec() {
+            Ok(s) => s,
+            Err(e) => {
+                self.ui.scene_error = Some(e);
+                return;
+            }
+        };
+        self.ui.scene_error = None;
+        let reuse = match (&self.built, &self.scene_of_built) {
+            (Some((_, b)), Some(s)) if *s == self.settings.scene => Some(b.scene.clone()),
+            _ => None,
+        };
+        self.generation += 1;
+        self.results = None;
+        let sch = &self.settings.scheme;
+        self.worker.build(
+            self.generation,
+            spec,
+            reuse,
+            sch.config(),
+            sch.build_options(),
+            self.settings.batch_rays.max(1),
+            1,
+            sch.mailbox,
+        );
+        self.requested = Some(key);
+    }
+
+    fn handle_results(&mut self) {
+        while let Ok(m) = self.msg_rx.try_recv() {
+            self.messages.push(m);
+        }
+        for r in self.worker.poll() {
+            match r {
+                JobResult::Built(g, res) if g == self.generation => match res {
+                    Ok(b) => {
+                        let new_scene = self
+                            .built
+                            .as_ref()
+                            .is_none_or(|(_, old)| !Arc::ptr_eq(&old.scene, &b.scene));
+                        if let Some((s, _, _)) = &self.requested {
+                            self.scene_of_built = Some(s.clone());
+                        }
+                        for w in &b.scene.warnings {
+                            self.messages.push(Message {
+                                text: format!("warning: {w}"),
+                                error: false,
+                            });
+                        }
+                        self.built = Some((g, b));
+                        if new_scene && !self.camera_fitted {
+                            self.fit_camera();
+                        }
+                        if new_scene && self.settings.ray.is_none() {
+                            self.settings.ray = self.default_ray();
+                        }
+                        self.retrace();
+                    }
+                    Err(e) => {
+                        // Keep the last good scene and structure.
+                        self.error(format!("build failed: {e}"));
+                    }
+                },
+                JobResult::Batch(g, b) if g == self.generation => self.results = Some(b),
+                JobResult::Heat(g, h) if g == self.heat_generation => {
+                    self.heat = Some((g, h));
+                    self.update_heat_upload();
+                }
+                JobResult::Sweep(g, s) if g == self.sweep_generation => match s {
+                    Ok(s) => {
+                        self.sweep = Some(s);
+                        self.info("sweeps done: measured points added to Figures 7 and 8".into());
+                    }
+                    Err(e) => self.error(format!("sweep failed: {e}")),
+                },
+                _ => {} // stale
+            }
+        }
+    }
+
+    fn update_heat_upload(&mut self) {
+        self.heat_upload = self.heat.as_ref().map(|(g, h)| {
+            let m = self.settings.view.heat_metric;
+            (
+                *g * 4 + m as u64,
+                view3d::HeatUpload {
+                    values: Arc::new(h.values(m).to_vec()),
+                    size_px: h.size_px,
+                },
+            )
+        });
+    }
+
+    fn fit_camera(&mut self) {
+        if let Some((_, b)) = &self.built {
+            let bounds = b.scene.bounds;
+            self.camera = match b.scene.view {
+                Some(v) => OrbitCamera::from_view(&v),
+                None => {
+                    let mut c = OrbitCamera::default();
+                    c.fit(&bounds);
+                    c
+                }
+            };
+            self.camera_fitted = true;
+        }
+    }
+
+    /// A ray from near the scene's −x face towards +x, slightly tilted.
+    fn default_ray(&self) -> Option<RaySpec> {
+        let (_, b) = self.built.as_ref()?;
+        let bb = b.scene.bounds;
+        if bb.is_empty() {
+            return None;
+        }
+        let c = bb.center();
+        let e = bb.extent();
+        let origin = c + Vec3::new(-0.47 * e.x, 0.06 * e.y, 0.04 * e.z);
+        Some(RaySpec {
+            origin: origin.to_array(),
+            dir: Vec3::new(1.0, 0.12, -0.08).normalize().to_array(),
+        })
+    }
+
+    /// Traces the selected ray again (after a rebuild or a new ray) and rebuilds its
+    /// draw data from the record.
+    fn retrace(&mut self) {
+        let (Some((_, b)), Some(r)) = (&self.built, self.settings.ray) else {
+            self.record = None;
+            self.ray_draw = None;
+            return;
+        };
+        match headless::trace_record(
+            &b.scene,
+            &b.accel,
+            Vec3::from(r.origin),
+            Vec3::from(r.dir),
+            self.settings.scheme.mailbox,
+        ) {
+            Ok(rec) => {
+                let radius = characteristic_radius(&b.scene);
+                let d = RayDraw::new(
+                    &rec,
+                    &b.leaves,
+                    b.scene.objects.len(),
+                    &b.scene.bounds,
+                    radius,
+                );
+                self.ray_generation += 1;
+                self.ray_draw = Some((self.ray_generation, Arc::new(d)));
+                self.cursor = rec.events.len();
+                self.playing = false;
+                self.record = Some(rec);
+                self.ui.sync_ray_fields(&r);
+            }
+            Err(e) => {
+                self.error(e.to_string());
+            }
+        }
+    }
+
+    fn set_ray(&mut self, r: RaySpec) {
+        let d = Vec3::from(r.dir);
+        if !(d.is_finite() && d.length_squared() > 0.0 && Vec3::from(r.origin).is_finite()) {
+            self.error("the ray needs a finite origin and a non-zero finite direction".into());
+            return;
+        }
+        self.settings.ray = Some(r);
+        self.retrace();
+    }
+
+    fn run_command(&mut self, c: Command) {
+        match c {
+            Command::Apply(s) => {
+                self.settings = *s;
+                self.ui = panels::UiState::from_settings(&self.settings);
+                self.camera_fitted = self.settings.camera.is_some();
+                if let Some(c) = self.settings.camera {
+                    self.camera = c;
+                }
+                // Force a fresh scene.
+                self.requested = None;
+                self.scene_of_built = None;
+                self.built = None;
+                self.record = None;
+                self.ray_draw = None;
+                self.heat_key = None;
+                self.request_rebuild_if_changed();
+            }
+            Command::Preset(name) => match state::preset(&name) {
+                Ok(s) => {
+                    self.info(format!("preset: {name}"));
+                    self.run_command(Command::Apply(Box::new(s)));
+                }
+                Err(e) => self.error(e),
+            },
+            Command::ShootPixel(px) => {
+                let (o, d) = self.camera.ray_through_pixel(px, self.view_size_px);
+                self.set_ray(RaySpec {
+                    origin: o.to_array(),
+                    dir: d.to_array(),
+                });
+            }
+            Command::RandomRay => {
+                if let Some((_, b)) = &self.built {
+                    self.ui.random_seed = self.ui.random_seed.wrapping_add(1);
+                    let rays =
+                        crate::engine::rays::random_rays(&b.scene, 1, 1000 + self.ui.random_seed);
+                    if let Some(r) = rays.first() {
+                        self.set_ray(RaySpec {
+                            origin: r.origin.to_array(),
+                            dir: r.dir.to_array(),
+                        });
+                    }
+                }
+            }
+            Command::SetRay(r) => self.set_ray(r),
+            Command::Step(dir) => {
+                if let Some(rec) = &self.record {
+                    let stops = step_stops(&rec.events);
+                    self.cursor = if dir > 0 {
+                        stops
+                            .iter()
+                            .copied()
+                            .find(|&s| s > self.cursor)
+                            .unwrap_or(rec.events.len())
+                    } else {
+                        stops
+                            .iter()
+                            .copied()
+                            .rev()
+                            .find(|&s| s < self.cursor)
+                            .unwrap_or(0)
+                    };
+                }
+            }
+            Command::SetCursor(c) => {
+                self.cursor = c.min(self.record.as_ref().map(|r| r.events.len()).unwrap_or(0));
+            }
+            Command::Play(p) => {
+                if p {
+                    if let Some(rec) = &self.record {
+                        if self.cursor >= rec.events.len() {
+                            self.cursor = 0;
+                        }
+                    }
+                }
+                self.playing = p;
+                self.play_accum = 0.0;
+            }
+            Command::Fit => self.fit_camera(),
+            Command::ViewAlong(d) => self.camera.look_along(d),
+            Command::ViewAlongRay => {
+                if let Some(rec) = &self.record {
+                    let d = rec.dir.normalize_or(Vec3::Z);
+                    self.camera.target = rec.origin + d * self.camera.distance * 0.5;
+                    self.camera.look_along(d);
+                }
+            }
+            Command::SaveScreenshot => {
+                self.screenshot_count += 1;
+                let path = PathBuf::from(&self.ui.export_dir).join(format!(
+                    "accelscope-screenshot-{}.png",
+                    self.screenshot_count
+                ));
+                let tx = self.msg_tx.clone();
+                let ctx = self.ctx.clone();
+                self.ctx.request_screenshot(move |img| {
+                    let m = match export::write_color_image(&path, &img) {
+                        Ok(()) => Message {
+                            text: format!("wrote {}", path.display()),
+                            error: false,
+                        },
+                        Err(e) => Message {
+                            text: format!("screenshot: {e}"),
+                            error: true,
+                        },
+                    };
+                    let _ = tx.send(m);
+                    ctx.request_repaint();
+                });
+            }
+            Command::ExportView(size) => self.export_view(size),
+            Command::ExportStats => self.export_stats(),
+            Command::SaveSession(p) => {
+                let mut s = self.settings.clone();
+                s.camera = Some(self.camera);
+                match state::save_session(&p, &s) {
+                    Ok(()) => self.info(format!("saved session to {}", p.display())),
+                    Err(e) => self.error(format!("save session: {e}")),
+                }
+            }
+            Command::LoadSession(p) => {
+                let (s, msg) = state::load_session(&p);
+                match msg {
+                    Some(m) => self.error(format!("load session: {m}")),
+                    None => self.info(format!("loaded session {}", p.display())),
+                }
+                self.run_command(Command::Apply(Box::new(s)));
+            }
+            Command::OpenFile(p) => {
+                self.settings.scene.kind = state::SceneKind::File;
+                self.settings.scene.path = p.display().to_string();
+                self.ui.path = self.settings.scene.path.clone();
+                self.camera_fitted = false;
+                self.settings.ray = None;
+                self.info(format!("opening {}", p.display()));
+            }
+            Command::RunSweep => {
+                if let Some((_, b)) = &self.built {
+                    self.sweep_generation += 1;
+                    let r = b.scene.model.map(|m| m.radius).unwrap_or(1.0);
+                    self.worker
+                        .sweep(self.sweep_generation, b.scene.clone(), r, 3000);
+                }
+            }
+            Command::CancelBatch => self.worker.cancel(JobKind::Build),
+        }
+    }
+
+    fn export_view(&mut self, size: [u32; 2]) {
+        let Some((_, b)) = &self.built else {
+            self.error("export view: no scene yet".into());
+            return;
+        };
+        let (scene, accel) = (b.scene.clone(), b.accel.clone());
+        let req = headless::RenderRequest {
+            camera: Some(self.camera),
+            ray: self
+                .settings
+                .ray
+                .map(|r| (Vec3::from(r.origin), Vec3::from(r.dir))),
+            heatmap: self
+                .settings
+                .view
+                .heatmap
+                .then_some(self.settings.view.heat_metric),
+            heat_max: (self.settings.view.heat_max > 0.0).then_some(self.settings.view.heat_max),
+            colour_map: self.settings.view.colour_map,
+            layers: self.settings.view.layers,
+            cell_colour: self.settings.view.cell_colour,
+            size_px: size,
+            mailbox: self.settings.scheme.mailbox,
+        };
+        let path = PathBuf::from(&self.ui.export_dir)
+            .join(format!("accelscope-view-{}x{}.png", size[0], size[1]));
+        let tx = self.msg_tx.clone();
+        let ctx = self.ctx.clone();
+        self.info(format!("rendering {}×{} offscreen…", size[0], size[1]));
+        std::thread::spawn(move || {
+            let m = match headless::render_png(&scene, &accel, &req, &path) {
+                Ok(()) => Message {
+                    text: format!("wrote {}", path.display()),
+                    error: false,
+                },
+                Err(e) => Message {
+                    text: format!("export view: {e}"),
+                    error: true,
+                },
+            };
+            let _ = tx.send(m);
+            ctx.request_repaint();
+        });
+    }
+
+    fn export_stats(&mut self) {
+        let Some(b) = &self.results else {
+            self.error("export stats: the batch is not done yet".into());
+            return;
+        };
+        let rows = self.result_rows();
+        match export::write_stats(
+            std::path::Path::new(&self.ui.export_dir),
+            "accelscope",
+            &rows,
+            b,
+        ) {
+            Ok((a, r)) => self.info(format!("wrote {} and {}", a.display(), r.display())),
+            Err(e) => self.error(format!("export stats: {e}")),
+        }
+    }
+
+    fn result_rows(&self) -> Vec<export::ResultRow> {
+        let Some(b) = &self.results else {
+            return Vec::new();
+        };
+        let th = self.theory();
+        let s = &b.summary;
+        vec![
+            export::ResultRow {
+                quantity: "N_I".into(),
+                mean: s.n_i.mean,
+                ci95: s.n_i.ci95,
+                theory_lower: th.n_i.map(|t| t.0),
+                theory_upper: th.n_i.map(|t| t.1),
+            },
+            export::ResultRow {
+                quantity: "N_S".into(),
+                mean: s.n_s.mean,
+                ci95: s.n_s.ci95,
+                theory_lower: th.n_s.map(|t| t.0),
+                theory_upper: th.n_s.map(|t| t.1),
+            },
+            export::ResultRow {
+                quantity: "N_empty".into(),
+                mean: s.n_empty.mean,
+                ci95: s.n_empty.ci95,
+                theory_lower: None,
+                theory_upper: None,
+            },
+            export::ResultRow {
+                quantity: "N_inner".into(),
+                mean: s.n_inner.mean,
+                ci95: s.n_inner.ci95,
+                theory_lower: None,
+                theory_upper: None,
+            },
+        ]
+    }
+
+    /// The theory for the current settings: (lower, upper) of E[N_I] and E[N_S],
+    /// equal bounds for a value; with the refinement level d = a/r used.
+    fn theory(&self) -> panels::Theory {
+        panels::Theory::of(&self.settings, self.built.as_ref().map(|b| &b.1))
+    }
+
+    fn current_leaf(&self) -> Option<u32> {
+        let rec = self.record.as_ref()?;
+        rec.events[..self.cursor.min(rec.events.len())]
+            .iter()
+            .rev()
+            .find_map(|e| match e {
+                TraceEvent::Leaf { leaf, .. } => Some(*leaf),
+                _ => None,
+            })
+    }
+
+    fn advance_playback(&mut self, dt: f32) {
+        if !self.playing {
+            return;
+        }
+        let Some(n) = self.record.as_ref().map(|r| r.events.len()) else {
+            self.playing = false;
+            return;
+        };
+        self.play_accum += dt * self.settings.view.play_speed.max(0.01);
+        while self.play_accum >= 1.0 {
+            self.play_accum -= 1.0;
+            self.run_command(Command::Step(1));
+        }
+        if self.cursor >= n {
+            self.playing = false;
+        }
+        self.ctx.request_repaint();
+    }
+
+    fn maybe_request_heat(&mut self, dragging: bool) {
+        if !self.settings.view.heatmap || dragging {
+            return;
+        }
+        let Some((g, b)) = &self.built else { return };
+        let [w, h] = self.view_size_px;
+        // The heatmap is traced at up to 480 pixels across, then stretched over the view.
+        let scale = (480.0 / w.max(1) as f32).min(1.0);
+        let size = [
+            ((w as f32 * scale) as u32).max(1),
+            ((h as f32 * scale) as u32).max(1),
+        ];
+        let c = self.camera;
+        let cam_key = [
+            c.target.x.to_bits(),
+            c.target.y.to_bits(),
+            c.target.z.to_bits(),
+            c.yaw.to_bits(),
+            c.pitch.to_bits(),
+            c.distance.to_bits(),
+            c.fovy_deg.to_bits(),
+            self.settings.scheme.mailbox as u32,
+        ];
+        let key = (*g, size, cam_key, heatmap::HeatMetric::NI);
+        if self.heat_key == Some(key) {
+            return;
+        }
+        self.heat_key = Some(key);
+        self.heat_generation += 1;
+        let b = b.clone();
+        self.worker.heat(
+            self.heat_generation,
+            &b,
+            c,
+            size,
+            self.settings.scheme.mailbox,
+        );
+    }
+
+    fn handle_screenshot_exit(&mut self, ctx: &egui::Context) {
+        let ready = self.built.is_some() && self.results.is_some() && self.worker.idle();
+        let Some(s) = &mut self.screenshot_exit else {
+            return;
+        };
+        if !ready {
+            ctx.request_repaint();
+            return;
+        }
+        s.ready_frames += 1;
+        if s.ready_frames < 3 {
+            ctx.request_repaint();
+            return;
+        }
+        if !s.requested {
+            s.requested = true;
+            let path = s.path.clone();
+            let outcome = s.outcome.clone();
+            let ctx2 = ctx.clone();
+            ctx.request_screenshot(move |img| {
+                let res = export::write_color_image(&path, &img)
+                    .map(|()| path.clone())
+                    .map_err(|e| e.to_string());
+                if let Ok(mut g) = outcome.lock() {
+                    *g = Some(res);
+                }
+                ctx2.send_viewport_cmd(egui::ViewportCommand::Close);
+                ctx2.request_repaint();
+            });
+        }
+        ctx.request_repaint();
+    }
+}
+
+impl eframe::App for AccelApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        let dt = ctx.input(|i| i.unstable_dt);
+        self.frame_secs = 0.9 * self.frame_secs + 0.1 * dt;
+        self.handle_results();
+        // Files dropped on the window open as scenes.
+        let dropped: Vec<PathBuf> = ctx.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .filter(|p| !p.as_os_str().is_empty())
+                .collect()
+        });
+        let mut commands: Vec<Command> = dropped.into_iter().map(Command::OpenFile).collect();
+        let dragging = panels::app_ui(self, ui, &mut commands);
+        for c in commands {
+            self.run_command(c);
+        }
+        self.request_rebuild_if_changed();
+        self.advance_playback(dt);
+        self.maybe_request_heat(dragging);
+        if !self.worker.idle() {
+            ctx.request_repaint_after(std::time::Duration::from_millis(50));
+        }
+        self.handle_screenshot_exit(&ctx);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.persist {
+            let mut s = self.settings.clone();
+            s.camera = Some(self.camera);
+            eframe::set_value(storage, SETTINGS_KEY, &s);
+        }
+    }
 }

@@ -92,6 +92,7 @@ pub enum ColourMap {
 
 /// Which layers are drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Layers {
     /// Spheres and meshes.
     pub objects: bool,
@@ -113,7 +114,7 @@ impl Default for Layers {
     fn default() -> Self {
         Self {
             objects: true,
-            tested_only: false,
+            tested_only: true,
             cells: CellFilter::NonEmpty,
             visited_cells: true,
             ray: true,

@@ -1,0 +1,84 @@
+//! Exports: window screenshots, the current results and per-ray records as CSV.
+
+use super::render::offscreen::{write_png, RenderError};
+use super::worker::BatchResults;
+use eframe::egui;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes an egui screenshot as PNG.
+pub fn write_color_image(path: &Path, image: &egui::ColorImage) -> Result<(), RenderError> {
+    let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
+    write_png(path, [image.size[0] as u32, image.size[1] as u32], &rgba)
+}
+
+/// One row of the results table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResultRow {
+    /// Quantity.
+    pub quantity: String,
+    /// Measured mean.
+    pub mean: f64,
+    /// 95% half-width.
+    pub ci95: f64,
+    /// Theory lower bound or value.
+    pub theory_lower: Option<f64>,
+    /// Theory upper bound (same as lower for a value).
+    pub theory_upper: Option<f64>,
+}
+
+/// Writes `<stem>-results.csv` and `<stem>-rays.csv` in `dir`; returns both paths.
+pub fn write_stats(
+    dir: &Path,
+    stem: &str,
+    rows: &[ResultRow],
+    batch: &BatchResults,
+) -> Result<(PathBuf, PathBuf), String> {
+    let results = dir.join(format!("{stem}-results.csv"));
+    let rays = dir.join(format!("{stem}-rays.csv"));
+    let opt = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+    let mut text = String::from("quantity,mean,ci95,theory_lower,theory_upper\n");
+    for r in rows {
+        text.push_str(&format!(
+            "{},{},{},{},{}\n",
+            r.quantity,
+            r.mean,
+            r.ci95,
+            opt(r.theory_lower),
+            opt(r.theory_upper)
+        ));
+    }
+    std::fs::write(&results, text).map_err(|e| format!("{}: {e}", results.display()))?;
+    let file = std::fs::File::create(&rays).map_err(|e| format!("{}: {e}", rays.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    let io = |e: std::io::Error| format!("{}: {e}", rays.display());
+    writeln!(
+        w,
+        "ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner"
+    )
+    .map_err(io)?;
+    for (i, (r, o)) in batch.rays.iter().zip(batch.outcomes.iter()).enumerate() {
+        let (hit, obj, t) = match o.hit {
+            Some(h) => (1, h.object.to_string(), h.t.to_string()),
+            None => (0, String::new(), String::new()),
+        };
+        let c = o.counters;
+        writeln!(
+            w,
+            "{i},{},{},{},{},{},{},{hit},{obj},{t},{},{},{},{}",
+            r.origin.x,
+            r.origin.y,
+            r.origin.z,
+            r.dir.x,
+            r.dir.y,
+            r.dir.z,
+            c.n_i,
+            c.n_s,
+            c.n_empty,
+            c.n_inner
+        )
+        .map_err(io)?;
+    }
+    w.flush().map_err(io)?;
+    Ok((results, rays))
+}

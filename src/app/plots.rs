@@ -1,0 +1,268 @@
+//! The paper's figures, drawn with egui_plot: Figure 7 (E[N_I] against a/r),
+//! Figure 8 (E[N_S] against ρa³ at a/r = 2) and the histogram of n_i per ray against
+//! the geometric law of §4.
+
+use super::worker::{SweepPoint, SweepResults};
+use crate::engine::theory;
+use crate::engine::trace::TraceOutcome;
+use eframe::egui::{self, Color32};
+use egui_plot::{Bar, BarChart, Legend, Line, LineStyle, Plot, PlotPoints, Points};
+
+/// A measured point with its interval, for the plots.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measured {
+    /// The x value.
+    pub x: f64,
+    /// Mean.
+    pub mean: f64,
+    /// 95% half-width.
+    pub ci95: f64,
+}
+
+fn curve(name: &str, f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> Line<'static> {
+    let pts: Vec<[f64; 2]> = (0..=100)
+        .map(|i| lo + (hi - lo) * i as f64 / 100.0)
+        .map(|x| [x, f(x)])
+        .collect();
+    Line::new(name.to_string(), PlotPoints::from(pts))
+}
+
+fn error_bars<'a>(
+    plot_ui: &mut egui_plot::PlotUi<'a>,
+    name: &str,
+    pts: &[SweepPoint],
+    colour: Color32,
+) {
+    for p in pts {
+        plot_ui.line(
+            Line::new(
+                name.to_string(),
+                PlotPoints::from(vec![[p.x, p.mean - p.ci95], [p.x, p.mean + p.ci95]]),
+            )
+            .color(colour),
+        );
+    }
+    let xy: Vec<[f64; 2]> = pts.iter().map(|p| [p.x, p.mean]).collect();
+    plot_ui.points(
+        Points::new(name.to_string(), PlotPoints::from(xy))
+            .radius(3.5)
+            .color(colour),
+    );
+}
+
+/// Figure 7: E[N_I] against the refinement level a/r.
+pub fn figure7_ui(
+    ui: &mut egui::Ui,
+    current: Option<(&str, Measured)>,
+    sweep: Option<&SweepResults>,
+) {
+    ui.label("Figure 7 — E[N_I] against a/r (§4)").on_hover_text(
+        "Grid and octree: (1/π)d² + (4/π)d + 1 ≤ E[N_I] ≤ (√3/π)d² + (6/π)d + 1 with d = a/r (§4.1, §4.2).\nkd-tree: E[N_I] = 6/π (§4.3).",
+    );
+    Plot::new("figure7")
+        .legend(Legend::default())
+        .x_axis_label("a/r")
+        .y_axis_label("E[N_I]")
+        .height(ui.available_height().max(120.0))
+        .show(ui, |plot_ui| {
+            plot_ui.line(
+                curve("grid/octree lower bound", theory::grid_n_i_lower, 0.0, 8.0)
+                    .color(Color32::from_rgb(90, 160, 255)),
+            );
+            plot_ui.line(
+                curve("grid/octree upper bound", theory::grid_n_i_upper, 0.0, 8.0)
+                    .color(Color32::from_rgb(90, 160, 255))
+                    .style(LineStyle::dashed_loose()),
+            );
+            plot_ui.line(
+                curve("kd-tree 6/π", |_| theory::kdtree_n_i(), 0.0, 8.0)
+                    .color(Color32::from_rgb(80, 220, 120)),
+            );
+            if let Some(s) = sweep {
+                error_bars(
+                    plot_ui,
+                    "grid sweep (measured)",
+                    &s.grid_n_i,
+                    Color32::from_rgb(255, 170, 60),
+                );
+            }
+            if let Some((name, m)) = current {
+                error_bars(
+                    plot_ui,
+                    &format!("{name} now (measured)"),
+                    &[SweepPoint {
+                        x: m.x,
+                        mean: m.mean,
+                        ci95: m.ci95,
+                    }],
+                    Color32::from_rgb(255, 80, 200),
+                );
+            }
+        });
+}
+
+/// Figure 8: E[N_S] against ρa³ at a/r = 2 (r = `radius`).
+pub fn figure8_ui(
+    ui: &mut egui::Ui,
+    radius: f64,
+    current: Option<(&str, Measured)>,
+    sweep: Option<&SweepResults>,
+) {
+    ui.label("Figure 8 — E[N_S] against ρa³ at a/r = 2 (§5)").on_hover_text(
+        "Grid: E[N_S] = 1/(aρπr²) (§5.1).\nOctree: (1 − e^{−ρV₁})/(aρπr²) ≤ E[N_S] ≤ (1 − e^{−ρV₁}/2)/(aρπr²) (§5.2; the paper's ρ² is a typo for ρr²).\nkd-tree: E[N_S] ≈ (6ρ)^{1/3}/(ρπr²) (§5.3).",
+    );
+    let r = radius.max(1e-6);
+    let a = 2.0 * r;
+    let rho_of = move |x: f64| x / (a * a * a);
+    Plot::new("figure8")
+        .legend(Legend::default())
+        .x_axis_label("ρa³")
+        .y_axis_label("E[N_S]")
+        .height(ui.available_height().max(120.0))
+        .show(ui, |plot_ui| {
+            let (lo, hi) = (0.03, 1.0);
+            plot_ui.line(
+                curve("grid", |x| theory::grid_n_s(rho_of(x), a, r), lo, hi)
+                    .color(Color32::from_rgb(90, 160, 255)),
+            );
+            plot_ui.line(
+                curve(
+                    "octree lower",
+                    |x| theory::octree_n_s_lower(rho_of(x), a, r),
+                    lo,
+                    hi,
+                )
+                .color(Color32::from_rgb(255, 170, 60)),
+            );
+            plot_ui.line(
+                curve(
+                    "octree upper",
+                    |x| theory::octree_n_s_upper(rho_of(x), a, r),
+                    lo,
+                    hi,
+                )
+                .color(Color32::from_rgb(255, 170, 60))
+                .style(LineStyle::dashed_loose()),
+            );
+            plot_ui.line(
+                curve("kd-tree", |x| theory::kdtree_n_s(rho_of(x), r), lo, hi)
+                    .color(Color32::from_rgb(80, 220, 120)),
+            );
+            if let Some(s) = sweep {
+                error_bars(
+                    plot_ui,
+                    "grid (measured)",
+                    &s.grid_n_s,
+                    Color32::from_rgb(120, 190, 255),
+                );
+                error_bars(
+                    plot_ui,
+                    "kd-tree (measured)",
+                    &s.kd_n_s,
+                    Color32::from_rgb(140, 255, 160),
+                );
+            }
+            if let Some((name, m)) = current {
+                error_bars(
+                    plot_ui,
+                    &format!("{name} now (measured)"),
+                    &[SweepPoint {
+                        x: m.x,
+                        mean: m.mean,
+                        ci95: m.ci95,
+                    }],
+                    Color32::from_rgb(255, 80, 200),
+                );
+            }
+        });
+}
+
+/// Histogram of n_i over the rays that hit, against the geometric pmf `(1 − s)^{k−1} s`
+/// for each success probability in `s_values` (name, s).
+pub fn histogram_ui(ui: &mut egui::Ui, outcomes: &[TraceOutcome], s_values: &[(String, f64)]) {
+    ui.label("n_i per ray (rays that hit) against the geometric law of §4").on_hover_text(
+        "§4: with success probability s per non-empty cell, P(N_I = k) = (1 − s)^{k−1} s, so E[N_I] = 1/s.",
+    );
+    let hits: Vec<u32> = outcomes
+        .iter()
+        .filter(|o| o.hit.is_some())
+        .map(|o| o.counters.n_i)
+        .collect();
+    let kmax = hits.iter().copied().max().unwrap_or(1).clamp(1, 60);
+    let mut counts = vec![0usize; kmax as usize + 1];
+    for k in &hits {
+        counts[(*k).min(kmax) as usize] += 1;
+    }
+    let total = hits.len().max(1) as f64;
+    let bars: Vec<Bar> = counts
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, c)| Bar::new(k as f64, *c as f64 / total).width(0.8))
+        .collect();
+    Plot::new("histogram")
+        .legend(Legend::default())
+        .x_axis_label("n_i")
+        .y_axis_label("fraction of hitting rays")
+        .height(ui.available_height().max(120.0))
+        .show(ui, |plot_ui| {
+            plot_ui
+                .bar_chart(BarChart::new("measured", bars).color(Color32::from_rgb(120, 150, 220)));
+            let colours = [
+                Color32::from_rgb(255, 170, 60),
+                Color32::from_rgb(80, 220, 120),
+                Color32::from_rgb(255, 80, 200),
+            ];
+            for (i, (name, s)) in s_values.iter().enumerate() {
+                let pts: Vec<[f64; 2]> = (1..=kmax)
+                    .map(|k| [k as f64, theory::n_i_pmf(k, *s)])
+                    .collect();
+                plot_ui.line(
+                    Line::new(format!("{name}: s = {s:.3}"), PlotPoints::from(pts))
+                        .color(colours[i % colours.len()]),
+                );
+            }
+        });
+}
+
+/// A CPU copy of the shaders' colour maps, for legends.
+pub fn colour_map_rgb(map: super::render::ColourMap, x: f32) -> Color32 {
+    let t = x.clamp(0.0, 1.0);
+    let rgb = match map {
+        super::render::ColourMap::Turbo => {
+            let (t2, t3) = (t * t, t * t * t);
+            let (t4, t5) = (t3 * t, t3 * t2);
+            [
+                0.135_721_38 + 4.615_392_6 * t - 42.660_32 * t2 + 132.131_08 * t3 - 152.942_39 * t4
+                    + 59.286_38 * t5,
+                0.091_402_61 + 2.194_188_4 * t + 4.842_966_6 * t2 - 14.185_033 * t3
+                    + 4.277_298_6 * t4
+                    + 2.829_566 * t5,
+                0.106_673_3 + 12.641_946 * t - 60.582_05 * t2 + 110.362_77 * t3 - 89.903_11 * t4
+                    + 27.348_25 * t5,
+            ]
+        }
+        super::render::ColourMap::Viridis => {
+            let c = [
+                [0.277_727_3, 0.005_407_344, 0.334_099_8],
+                [0.105_093_04, 1.404_613_5, 1.384_590_2],
+                [-0.330_861_83, 0.214_847_56, 0.095_095_16],
+                [-4.634_230_5, -5.799_101, -19.332_441],
+                [6.228_27, 14.179_933, 56.690_55],
+                [4.776_385, -13.745_145, -65.353_03],
+                [-5.435_456, 4.645_852_6, 26.312_435],
+            ];
+            let mut out = [0.0f32; 3];
+            for (ch, o) in out.iter_mut().enumerate() {
+                let mut v = c[6][ch];
+                for k in (0..6).rev() {
+                    v = c[k][ch] + t * v;
+                }
+                *o = v;
+            }
+            out
+        }
+    };
+    let b = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    Color32::from_rgb(b(rgb[0]), b(rgb[1]), b(rgb[2]))
+}

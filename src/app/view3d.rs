@@ -1,0 +1,132 @@
+//! The 3D view inside egui: the paint callback and the GPU resources it keeps in
+//! egui_wgpu's `callback_resources`.
+//!
+//! The renderer draws into its own colour and depth targets (the same code path as the
+//! offscreen export), then the callback blits that target into egui's pass. This keeps
+//! MSAA and a depth buffer independent of how eframe configured the window.
+
+use super::render::draw_data::{RayDraw, SceneDraw};
+use super::render::{Blitter, FrameParams, HeatGpu, RayGpu, Renderer, SceneGpu, ViewTarget};
+use eframe::egui_wgpu::{self, wgpu, CallbackResources, CallbackTrait, ScreenDescriptor};
+use std::sync::Arc;
+
+/// Long-lived GPU state of the 3D view (stored once in `callback_resources`).
+pub struct ViewResources {
+    renderer: Renderer,
+    blitter: Blitter,
+    target: Option<(ViewTarget, wgpu::BindGroup)>,
+    scene: Option<(u64, SceneGpu)>,
+    ray: Option<(u64, RayGpu)>,
+    heat: Option<(u64, HeatGpu)>,
+}
+
+impl ViewResources {
+    /// Pipelines for a window whose egui pass writes `target_format`.
+    pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Self {
+        Self {
+            renderer: Renderer::new(device),
+            blitter: Blitter::new(device, target_format),
+            target: None,
+            scene: None,
+            ray: None,
+            heat: None,
+        }
+    }
+}
+
+/// Installs the view's resources into an eframe render state.
+pub fn install(rs: &egui_wgpu::RenderState) {
+    let res = ViewResources::new(&rs.device, rs.target_format);
+    rs.renderer.write().callback_resources.insert(res);
+}
+
+/// Heatmap values for upload.
+#[derive(Clone, Debug)]
+pub struct HeatUpload {
+    /// Values, row-major.
+    pub values: Arc<Vec<f32>>,
+    /// Size.
+    pub size_px: [u32; 2],
+}
+
+/// This frame's draw request. Static data comes as `Arc`s tagged with a generation;
+/// it is uploaded only when the generation changes.
+pub struct ViewCallback {
+    /// Per-frame parameters.
+    pub frame: FrameParams,
+    /// The scene's static draw data.
+    pub scene: Option<(u64, Arc<SceneDraw>)>,
+    /// The selected ray's draw data.
+    pub ray: Option<(u64, Arc<RayDraw>)>,
+    /// Heatmap values.
+    pub heat: Option<(u64, HeatUpload)>,
+}
+
+impl CallbackTrait for ViewCallback {
+    fn prepare(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        _screen: &ScreenDescriptor,
+        encoder: &mut wgpu::CommandEncoder,
+        resources: &mut CallbackResources,
+    ) -> Vec<wgpu::CommandBuffer> {
+        let Some(res) = resources.get_mut::<ViewResources>() else {
+            return Vec::new();
+        };
+        // Upload static data only when it changed.
+        match &self.scene {
+            Some((g, d)) if res.scene.as_ref().map(|s| s.0) != Some(*g) => {
+                res.scene = Some((*g, res.renderer.upload_scene(device, d)));
+            }
+            None => res.scene = None,
+            _ => {}
+        }
+        match &self.ray {
+            Some((g, d)) if res.ray.as_ref().map(|s| s.0) != Some(*g) => {
+                res.ray = Some((*g, res.renderer.upload_ray(device, Some(d))));
+            }
+            None => res.ray = None,
+            _ => {}
+        }
+        match &self.heat {
+            Some((g, h)) if res.heat.as_ref().map(|s| s.0) != Some(*g) => {
+                res.heat = Some((
+                    *g,
+                    res.renderer
+                        .upload_heat(device, queue, &h.values, h.size_px),
+                ));
+            }
+            None => res.heat = None,
+            _ => {}
+        }
+        let size = [self.frame.size_px[0].max(1), self.frame.size_px[1].max(1)];
+        if res.target.as_ref().map(|t| t.0.size_px) != Some(size) {
+            let t = ViewTarget::new(device, size);
+            let bg = res.blitter.bind(device, &t);
+            res.target = Some((t, bg));
+        }
+        let scene = res.scene.as_ref().map(|s| &s.1);
+        let ray = res.ray.as_ref().map(|s| &s.1);
+        let heat = res.heat.as_ref().map(|s| &s.1);
+        res.renderer.prepare(queue, &self.frame, scene, ray, heat);
+        if let Some((target, _)) = &res.target {
+            res.renderer
+                .draw(encoder, target, &self.frame, scene, ray, heat);
+        }
+        Vec::new()
+    }
+
+    fn paint(
+        &self,
+        _info: eframe::egui::PaintCallbackInfo,
+        pass: &mut wgpu::RenderPass<'static>,
+        resources: &CallbackResources,
+    ) {
+        if let Some(res) = resources.get::<ViewResources>() {
+            if let Some((_, bg)) = &res.target {
+                res.blitter.paint(pass, bg);
+            }
+        }
+    }
+}

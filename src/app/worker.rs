@@ -1,0 +1,424 @@
+//! Background jobs: loading a scene, building the structure, tracing the batch of
+//! random rays, the heatmap and the sweeps. Each job runs on its own thread, reports
+//! progress through an [`Progress`], and a newer job of the same kind cancels the
+//! older one. Results come back as plain data over a channel, tagged with the
+//! generation they were asked for, so stale ones are dropped.
+
+use super::camera::OrbitCamera;
+use super::heatmap::{self, HeatValues};
+use super::render::draw_data::SceneDraw;
+use crate::engine::batch::{Progress, RaySummary};
+use crate::engine::geom::Ray;
+use crate::engine::rays::random_rays;
+use crate::engine::scene::poisson::{generate, PoissonParams};
+use crate::engine::scene::{load_scene, Scene, SceneSpec};
+use crate::engine::schemes::{
+    Accel, BuildOptions, GridConfig, GridResolution, LeafCell, SchemeConfig,
+};
+use crate::engine::trace::{Mailbox, TraceEvent, TraceOutcome};
+use rayon::prelude::*;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Arc;
+
+/// A scene with its structure, ready to draw and trace.
+#[derive(Clone)]
+pub struct Built {
+    /// The scene.
+    pub scene: Arc<Scene>,
+    /// The structure.
+    pub accel: Arc<Accel>,
+    /// Its leaves.
+    pub leaves: Arc<Vec<LeafCell>>,
+    /// Static draw data.
+    pub draw: Arc<SceneDraw>,
+}
+
+/// The batch of random rays and what they did.
+#[derive(Clone, Debug, Default)]
+pub struct BatchResults {
+    /// The rays.
+    pub rays: Arc<Vec<Ray>>,
+    /// One outcome per ray.
+    pub outcomes: Arc<Vec<TraceOutcome>>,
+    /// Means with 95% intervals.
+    pub summary: RaySummary,
+    /// Per leaf: how many batch rays visit it.
+    pub leaf_rays: Arc<Vec<u32>>,
+}
+
+/// One measured point of a sweep.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepPoint {
+    /// The x value (a/r, or ρa³).
+    pub x: f64,
+    /// Measured mean.
+    pub mean: f64,
+    /// 95% half-width.
+    pub ci95: f64,
+}
+
+/// Measured points for Figures 7 and 8.
+#[derive(Clone, Debug, Default)]
+pub struct SweepResults {
+    /// Figure 7: grid E[N_I] against a/r.
+    pub grid_n_i: Vec<SweepPoint>,
+    /// Figure 8: grid E[N_S] against ρa³ at a/r = 2.
+    pub grid_n_s: Vec<SweepPoint>,
+    /// Figure 8: kd-tree E[N_S] against ρa³ (a = 2r).
+    pub kd_n_s: Vec<SweepPoint>,
+}
+
+/// What a job sends back.
+pub enum JobResult {
+    /// Scene loaded (or reused) and structure built.
+    Built(u64, Result<Built, String>),
+    /// The batch is done.
+    Batch(u64, BatchResults),
+    /// The heatmap is done.
+    Heat(u64, HeatValues),
+    /// The sweeps are done.
+    Sweep(u64, Result<SweepResults, String>),
+}
+
+/// Kinds of job; one of each runs at a time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum JobKind {
+    /// Scene, structure and batch.
+    Build,
+    /// Heatmap.
+    Heat,
+    /// Sweeps.
+    Sweep,
+}
+
+/// A running job's progress.
+pub struct Running {
+    /// The generation it computes.
+    pub generation: u64,
+    /// Progress and cancellation.
+    pub progress: Arc<Progress>,
+    /// Total units of work (rays), for the progress bar.
+    pub total: usize,
+    /// What it is doing, for the status line.
+    pub what: String,
+}
+
+/// Spawns jobs and collects their results.
+pub struct Worker {
+    tx: Sender<JobResult>,
+    rx: Receiver<JobResult>,
+    running: Vec<(JobKind, Running)>,
+    /// Called when a result is sent (egui's repaint request).
+    wake: Arc<dyn Fn() + Send + Sync>,
+}
+
+impl Worker {
+    /// A worker; `wake` is called from the job thread when a result is ready.
+    pub fn new(wake: Arc<dyn Fn() + Send + Sync>) -> Self {
+        let (tx, rx) = channel();
+        Self {
+            tx,
+            rx,
+            running: Vec::new(),
+            wake,
+        }
+    }
+
+    /// Cancels the running job of `kind`, if any.
+    pub fn cancel(&mut self, kind: JobKind) {
+        self.running.retain(|(k, r)| {
+            if *k == kind {
+                r.progress.cancel.store(true, Ordering::Relaxed);
+                false
+            } else {
+                true
+            }
+        });
+    }
+
+    /// The running job of `kind`.
+    pub fn running(&self, kind: JobKind) -> Option<&Running> {
+        self.running
+            .iter()
+            .find(|(k, _)| *k == kind)
+            .map(|(_, r)| r)
+    }
+
+    /// True when no job runs.
+    pub fn idle(&self) -> bool {
+        self.running.is_empty()
+    }
+
+    fn spawn(
+        &mut self,
+        kind: JobKind,
+        generation: u64,
+        total: usize,
+        what: String,
+        job: impl FnOnce(&Progress, &dyn Fn(JobResult)) + Send + 'static,
+    ) {
+        self.cancel(kind);
+        let progress = Arc::new(Progress::default());
+        self.running.push((
+            kind,
+            Running {
+                generation,
+                progress: progress.clone(),
+                total,
+                what,
+            },
+        ));
+        let tx = self.tx.clone();
+        let wake = self.wake.clone();
+        std::thread::spawn(move || {
+            let send = |r: JobResult| {
+                let _ = tx.send(r);
+                wake();
+            };
+            job(&progress, &send);
+        });
+    }
+
+    /// Results that arrived since the last call. A job is done when its final result
+    /// (`Batch`, `Heat`, `Sweep`, or a failed `Built`) arrives.
+    pub fn poll(&mut self) -> Vec<JobResult> {
+        let out: Vec<JobResult> = self.rx.try_iter().collect();
+        for r in &out {
+            let (kind, generation) = match r {
+                JobResult::Built(g, Err(_)) => (JobKind::Build, *g),
+                JobResult::Built(_, Ok(_)) => continue,
+                JobResult::Batch(g, _) => (JobKind::Build, *g),
+                JobResult::Heat(g, _) => (JobKind::Heat, *g),
+                JobResult::Sweep(g, _) => (JobKind::Sweep, *g),
+            };
+            self.running
+                .retain(|(k, run)| !(*k == kind && run.generation == generation));
+        }
+        out
+    }
+
+    /// Loads the scene (unless `reuse` is given), builds the structure, then traces
+    /// `n_rays` random rays.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        &mut self,
+        generation: u64,
+        spec: SceneSpec,
+        reuse: Option<Arc<Scene>>,
+        config: SchemeConfig,
+        opts: BuildOptions,
+        n_rays: usize,
+        seed: u64,
+        mailbox: bool,
+    ) {
+        let what = format!("building the {} and tracing {n_rays} rays", config.name());
+        self.spawn(
+            JobKind::Build,
+            generation,
+            n_rays,
+            what,
+            move |progress, send| {
+                let scene = match reuse {
+                    Some(s) => s,
+                    None => match load_scene(&spec) {
+                        Ok(s) => Arc::new(s),
+                        Err(e) => return send(JobResult::Built(generation, Err(e.to_string()))),
+                    },
+                };
+                if progress.cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                let accel = match Accel::build(&scene, &config, &opts) {
+                    Ok(a) => Arc::new(a),
+                    Err(e) => return send(JobResult::Built(generation, Err(e.to_string()))),
+                };
+                let leaves = Arc::new(accel.leaves());
+                let draw = Arc::new(SceneDraw::new(&scene, &leaves));
+                send(JobResult::Built(
+                    generation,
+                    Ok(Built {
+                        scene: scene.clone(),
+                        accel: accel.clone(),
+                        leaves: leaves.clone(),
+                        draw,
+                    }),
+                ));
+                if progress.cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                if let Some(b) = trace_batch(
+                    &scene,
+                    &accel,
+                    leaves.len(),
+                    n_rays,
+                    seed,
+                    mailbox,
+                    Some(progress),
+                ) {
+                    send(JobResult::Batch(generation, b));
+                }
+            },
+        );
+    }
+
+    /// Computes the heatmap for `camera` at `size_px`.
+    pub fn heat(
+        &mut self,
+        generation: u64,
+        built: &Built,
+        camera: OrbitCamera,
+        size_px: [u32; 2],
+        mailbox: bool,
+    ) {
+        let (scene, accel) = (built.scene.clone(), built.accel.clone());
+        let total = (size_px[0] * size_px[1]) as usize;
+        self.spawn(
+            JobKind::Heat,
+            generation,
+            total,
+            "computing the heatmap".into(),
+            move |progress, send| {
+                if let Some(h) =
+                    heatmap::compute(&scene, &accel, &camera, size_px, mailbox, Some(progress))
+                {
+                    send(JobResult::Heat(generation, h));
+                }
+            },
+        );
+    }
+
+    /// Runs the Figure 7 and Figure 8 sweeps with `n_rays` rays per point.
+    pub fn sweep(&mut self, generation: u64, scene: Arc<Scene>, radius: f64, n_rays: usize) {
+        const D: [f64; 8] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
+        const RHO_A3: [f64; 5] = [0.05, 0.1, 0.2, 0.4, 0.8];
+        let total = n_rays * (D.len() + 2 * RHO_A3.len());
+        self.spawn(
+            JobKind::Sweep,
+            generation,
+            total,
+            "running the sweeps".into(),
+            move |progress, send| {
+                let mut out = SweepResults::default();
+                let opts = BuildOptions::default();
+                let point = |scene: &Scene,
+                             cfg: &SchemeConfig,
+                             x: f64,
+                             n_s: bool|
+                 -> Result<Option<SweepPoint>, String> {
+                    let accel = Accel::build(scene, cfg, &opts).map_err(|e| e.to_string())?;
+                    let Some(b) = trace_batch(scene, &accel, 0, n_rays, 1, false, Some(progress))
+                    else {
+                        return Ok(None);
+                    };
+                    let m = if n_s { b.summary.n_s } else { b.summary.n_i };
+                    Ok(Some(SweepPoint {
+                        x,
+                        mean: m.mean,
+                        ci95: m.ci95,
+                    }))
+                };
+                let run = |out: &mut SweepResults| -> Result<bool, String> {
+                    for d in D {
+                        let cfg = SchemeConfig::Grid(GridConfig {
+                            resolution: GridResolution::Refinement(d),
+                        });
+                        match point(&scene, &cfg, d, false)? {
+                            Some(p) => out.grid_n_i.push(p),
+                            None => return Ok(false),
+                        }
+                    }
+                    // Figure 8: a = 2r, so ρa³ = 8ρr³; vary ρ at fixed r.
+                    for x in RHO_A3 {
+                        let a = 2.0 * radius.max(1e-6);
+                        let rho = x / (a * a * a);
+                        let s = generate(&PoissonParams {
+                            n: 3000,
+                            rho,
+                            radius,
+                            seed: 9,
+                        })
+                        .map_err(|e| e.to_string())?;
+                        let grid = SchemeConfig::Grid(GridConfig {
+                            resolution: GridResolution::Refinement(2.0),
+                        });
+                        match point(&s, &grid, x, true)? {
+                            Some(p) => out.grid_n_s.push(p),
+                            None => return Ok(false),
+                        }
+                        let kd = SchemeConfig::KdTree(Default::default());
+                        match point(&s, &kd, x, true)? {
+                            Some(p) => out.kd_n_s.push(p),
+                            None => return Ok(false),
+                        }
+                    }
+                    Ok(true)
+                };
+                match run(&mut out) {
+                    Ok(true) => send(JobResult::Sweep(generation, Ok(out))),
+                    Ok(false) => {}
+                    Err(e) => send(JobResult::Sweep(generation, Err(e))),
+                }
+            },
+        );
+    }
+}
+
+/// Traces `n_rays` random rays with their records, counting per leaf how many rays
+/// visit it. `None` when cancelled or when a trace fails.
+pub fn trace_batch(
+    scene: &Scene,
+    accel: &Accel,
+    n_leaves: usize,
+    n_rays: usize,
+    seed: u64,
+    mailbox: bool,
+    progress: Option<&Progress>,
+) -> Option<BatchResults> {
+    let rays = random_rays(scene, n_rays, seed);
+    let n = scene.objects.len();
+    let chunks: Vec<Option<(Vec<TraceOutcome>, Vec<u32>)>> = rays
+        .par_chunks(1024)
+        .map_init(
+            || mailbox.then(|| Mailbox::new(n)),
+            |mb, chunk| {
+                if progress.is_some_and(|p| p.cancel.load(Ordering::Relaxed)) {
+                    return None;
+                }
+                let mut visits = vec![0u32; n_leaves];
+                let mut outs = Vec::with_capacity(chunk.len());
+                for r in chunk {
+                    let rec = accel.trace_recorded(&scene.objects, r, mb.as_mut()).ok()?;
+                    for e in &rec.events {
+                        if let TraceEvent::Leaf { leaf, .. } = e {
+                            if let Some(v) = visits.get_mut(*leaf as usize) {
+                                *v += 1;
+                            }
+                        }
+                    }
+                    outs.push(rec.outcome);
+                }
+                if let Some(p) = progress {
+                    p.done.fetch_add(chunk.len(), Ordering::Relaxed);
+                }
+                Some((outs, visits))
+            },
+        )
+        .collect();
+    let mut outcomes = Vec::with_capacity(n_rays);
+    let mut leaf_rays = vec![0u32; n_leaves];
+    for c in chunks {
+        let (o, v) = c?;
+        outcomes.extend(o);
+        for (a, b) in leaf_rays.iter_mut().zip(v) {
+            *a += b;
+        }
+    }
+    let summary = RaySummary::of(&outcomes);
+    Some(BatchResults {
+        rays: Arc::new(rays),
+        outcomes: Arc::new(outcomes),
+        summary,
+        leaf_rays: Arc::new(leaf_rays),
+    })
+}
