@@ -1,6 +1,8 @@
 //! `accelscope`: the desktop laboratory (no subcommand) and the headless commands.
 
 mod cli;
+#[path = "cli/render.rs"]
+mod render_cmd;
 
 use clap::{Parser, Subcommand};
 use cli::args::{RayArgs, SchemeArgs};
@@ -27,6 +29,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Render the 3D view (scene, cells, a ray, or a heatmap) offscreen to a PNG.
+    Render(Box<render_cmd::RenderArgs>),
     /// The paper's closed forms (§4–5) for ρ, r and d = a/r.
     Theory {
         /// Intensity ρ of the Poisson process (centres per unit volume).
@@ -76,6 +80,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             preset: cli.preset,
             screenshot: cli.screenshot,
         }),
+        Some(Command::Render(a)) => render_cmd::render(&a),
         Some(Command::Theory {
             rho,
             radius,
