@@ -214,7 +214,7 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
 fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
     ui.horizontal_wrapped(|ui| {
         ui.strong("accelscope");
-        egui::ComboBox::from_id_salt("preset")
+        egui::ComboBox::from_label("preset")
             .selected_text(app.settings.preset.clone().unwrap_or_else(|| "Presets…".into()))
             .width(260.0)
             .show_ui(ui, |ui| {
@@ -225,8 +225,9 @@ fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                 }
             });
         ui.separator();
-        ui.label("Session:");
-        ui.add(egui::TextEdit::singleline(&mut app.ui.session_path).desired_width(170.0));
+        let l = ui.label("Session:");
+        ui.add(egui::TextEdit::singleline(&mut app.ui.session_path).desired_width(170.0))
+            .labelled_by(l.id);
         if ui.button("Save").on_hover_text("Write the settings and camera to this JSON file").clicked() {
             commands.push(Command::SaveSession(app.ui.session_path.clone().into()));
         }
@@ -234,8 +235,9 @@ fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
             commands.push(Command::LoadSession(app.ui.session_path.clone().into()));
         }
         ui.separator();
-        ui.label("Export to:");
-        ui.add(egui::TextEdit::singleline(&mut app.ui.export_dir).desired_width(120.0));
+        let l = ui.label("Export to:");
+        ui.add(egui::TextEdit::singleline(&mut app.ui.export_dir).desired_width(120.0))
+            .labelled_by(l.id);
         if ui.button("Save screenshot").on_hover_text("The whole window as PNG").clicked() {
             commands.push(Command::SaveScreenshot);
         }
@@ -399,9 +401,10 @@ fn scene_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) 
             ui.add(egui::DragValue::new(&mut s.seed).prefix("seed "));
         }
         SceneKind::File => {
-            ui.label("OBJ or NFF file (or drop one on the window):");
+            let l = ui.label("OBJ or NFF file (or drop one on the window):");
             ui.horizontal(|ui| {
-                ui.add(egui::TextEdit::singleline(&mut app.ui.path).desired_width(180.0));
+                ui.add(egui::TextEdit::singleline(&mut app.ui.path).desired_width(180.0))
+                    .labelled_by(l.id);
                 if ui.button("Open").clicked() {
                     commands.push(Command::OpenFile(app.ui.path.clone().into()));
                 }
@@ -491,18 +494,19 @@ fn ray_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
             commands.push(Command::ViewAlongRay);
         }
     });
-    egui::Grid::new("ray fields").num_columns(4).show(ui, |ui| {
-        for (row, name) in ["origin", "direction"].iter().enumerate() {
-            ui.label(*name);
-            for c in 0..3 {
+    for (row, name) in ["origin", "direction"].iter().enumerate() {
+        ui.label(*name);
+        ui.horizontal(|ui| {
+            for (c, axis) in ["x", "y", "z"].iter().enumerate() {
+                let l = ui.label(*axis);
                 ui.add(
                     egui::TextEdit::singleline(&mut app.ui.ray_text[row * 3 + c])
                         .desired_width(56.0),
-                );
+                )
+                .labelled_by(l.id);
             }
-            ui.end_row();
-        }
-    });
+        });
+    }
     if ui.button("Shoot typed ray").clicked() {
         let vals: Result<Vec<f32>, String> = app
             .ui

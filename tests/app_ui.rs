@@ -1,0 +1,309 @@
+//! The app driven through egui_kittest with the wgpu renderer (lavapipe in CI): sliders
+//! rebuild the scene and the results, choosing a scheme rebuilds the structure, the
+//! step-through advances, the screenshot command writes a file, and a seeded monkey
+//! test of 1000 random UI events does not panic.
+
+use accelscope::app::render::offscreen::Gpu;
+use accelscope::app::state::Settings;
+use accelscope::app::AccelApp;
+use accelscope::engine::rng::Pcg32;
+use eframe::egui::{self, accesskit::Role};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use std::time::{Duration, Instant};
+
+fn adapter_or_skip() -> bool {
+    match Gpu::new() {
+        Ok(_) => true,
+        Err(e) => {
+            if std::env::var("ACCELSCOPE_REQUIRE_ADAPTER").as_deref() == Ok("1") {
+                panic!("ACCELSCOPE_REQUIRE_ADAPTER=1 but: {e}");
+            }
+            eprintln!("skipping app test: {e}");
+            false
+        }
+    }
+}
+
+fn small_settings() -> Settings {
+    let mut s = Settings::default();
+    s.scene.n = 200;
+    s.scene.rho = 0.05;
+    s.batch_rays = 2000;
+    s
+}
+
+fn harness(s: Settings) -> Harness<'static, AccelApp> {
+    Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .wgpu()
+        .build_eframe(move |cc| AccelApp::new(cc, Some(s), false))
+}
+
+/// Steps until the background jobs are done and the batch results are in.
+fn settle(h: &mut Harness<'static, AccelApp>) {
+    let start = Instant::now();
+    loop {
+        h.step();
+        if h.state().idle() && h.state().results().is_some() && h.state().built().is_some() {
+            h.step();
+            return;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "background jobs did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn moving_the_rho_slider_changes_the_scene_and_the_results() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    let before_box = h.state().built().map(|b| b.scene.bounds).expect("built");
+    let before_ns = h
+        .state()
+        .results()
+        .map(|r| r.summary.n_s.mean)
+        .expect("results");
+    h.get_by_role_and_label(Role::Slider, "ρ")
+        .set_value_accesskit(0.01);
+    h.step();
+    settle(&mut h);
+    assert!((h.state().settings.scene.rho - 0.01).abs() < 1e-9);
+    let b = h.state().built().expect("built");
+    assert_ne!(
+        b.scene.bounds, before_box,
+        "a lower ρ spreads the same n over a larger box"
+    );
+    assert_eq!(b.scene.model.map(|m| m.rho), Some(0.01));
+    let after_ns = h
+        .state()
+        .results()
+        .map(|r| r.summary.n_s.mean)
+        .expect("results");
+    assert_ne!(before_ns, after_ns);
+    // The 3D view (paint callback) renders inside egui.
+    let img = h.render().expect("render");
+    let (w, hgt) = img.dimensions();
+    let centre = img.get_pixel(w / 2, hgt / 2 - 60);
+    let distinct = (0..200)
+        .map(|i| img.get_pixel(w / 4 + i * (w / 2) / 200, hgt / 3).0)
+        .collect::<std::collections::HashSet<_>>()
+        .len();
+    assert!(
+        distinct > 3,
+        "the view looks uniform (centre pixel {centre:?})"
+    );
+}
+
+#[test]
+fn choosing_a_scheme_rebuilds_it() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    assert_eq!(h.state().built().map(|b| b.accel.name()), Some("kdtree"));
+    h.get_by_role_and_label(Role::ComboBox, "scheme").click();
+    h.step();
+    h.step();
+    h.get_by_label("Uniform grid").click();
+    h.step();
+    settle(&mut h);
+    assert_eq!(h.state().built().map(|b| b.accel.name()), Some("grid"));
+    let rec = h.state().record().expect("the ray is traced again");
+    assert!(!rec.events.is_empty());
+}
+
+#[test]
+fn step_through_advances_one_cell_at_a_time() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = small_settings();
+    // A fine grid makes the ray cross several cells before its hit.
+    s.scheme.kind = accelscope::app::state::SchemeKind::Grid;
+    s.scheme.grid_d = 0.5;
+    let mut h = harness(s);
+    settle(&mut h);
+    let n = h
+        .state()
+        .record()
+        .map(|r| r.events.len())
+        .expect("a ray is selected at start");
+    assert!(n > 0);
+    assert_eq!(h.state().cursor(), n, "the whole trace is shown at first");
+    h.get_by_role_and_label(Role::Slider, "events")
+        .set_value_accesskit(0.0);
+    h.step();
+    assert_eq!(h.state().cursor(), 0);
+    h.get_by_label("Step").click();
+    h.step();
+    let c1 = h.state().cursor();
+    assert!(c1 > 0, "step moved the cursor");
+    h.get_by_label("Step").click();
+    h.step();
+    let c2 = h.state().cursor();
+    assert!(c2 > c1 || c2 == n);
+    h.get_by_label("Back").click();
+    h.step();
+    assert_eq!(h.state().cursor(), c1);
+}
+
+#[test]
+fn save_screenshot_writes_a_file() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("accelscope-kittest-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    h.state_mut().set_export_dir(dir.display().to_string());
+    h.get_by_label("Save screenshot").click();
+    let start = Instant::now();
+    let path = dir.join("accelscope-screenshot-1.png");
+    while !path.exists() {
+        h.step();
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no screenshot written"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    for _ in 0..5 {
+        h.step();
+    }
+    let bytes = std::fs::read(&path).expect("read screenshot");
+    assert!(bytes.starts_with(b"\x89PNG"));
+    assert!(h
+        .state()
+        .messages()
+        .iter()
+        .any(|m| !m.error && m.text.contains("accelscope-screenshot-1.png")));
+}
+
+#[test]
+fn export_to_an_unwritable_path_shows_the_error() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    h.state_mut()
+        .set_export_dir("/nonexistent/dir/for/accelscope");
+    h.get_by_label("Export stats").click();
+    h.step();
+    let m = h.state().messages().last().cloned().expect("a message");
+    assert!(m.error && m.text.contains("/nonexistent/dir"), "{m:?}");
+}
+
+#[test]
+fn monkey_1000_random_events_do_not_panic() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    let mut rng = Pcg32::new(20_261_213, 7);
+    let keys = [
+        egui::Key::ArrowLeft,
+        egui::Key::ArrowRight,
+        egui::Key::Tab,
+        egui::Key::Enter,
+        egui::Key::Escape,
+        egui::Key::Space,
+        egui::Key::Backspace,
+    ];
+    let mut pos = egui::pos2(640.0, 400.0);
+    for _ in 0..1000 {
+        let x = rng.next_f32() * 1280.0;
+        let y = rng.next_f32() * 800.0;
+        match rng.below(7) {
+            0 | 1 => {
+                pos = egui::pos2(x, y);
+                h.event(egui::Event::PointerMoved(pos));
+                h.event(egui::Event::PointerButton {
+                    pos,
+                    button: egui::PointerButton::Primary,
+                    pressed: true,
+                    modifiers: Default::default(),
+                });
+                h.event(egui::Event::PointerButton {
+                    pos,
+                    button: egui::PointerButton::Primary,
+                    pressed: false,
+                    modifiers: Default::default(),
+                });
+            }
+            2 => {
+                let to = egui::pos2(
+                    pos.x + rng.next_f32() * 80.0 - 40.0,
+                    pos.y + rng.next_f32() * 80.0 - 40.0,
+                );
+                let button = if rng.below(2) == 0 {
+                    egui::PointerButton::Primary
+                } else {
+                    egui::PointerButton::Secondary
+                };
+                h.event(egui::Event::PointerButton {
+                    pos,
+                    button,
+                    pressed: true,
+                    modifiers: Default::default(),
+                });
+                h.event(egui::Event::PointerMoved(to));
+                h.event(egui::Event::PointerButton {
+                    pos: to,
+                    button,
+                    pressed: false,
+                    modifiers: Default::default(),
+                });
+                pos = to;
+            }
+            3 => {
+                let key = keys[rng.below(keys.len() as u32) as usize];
+                h.event(egui::Event::Key {
+                    key,
+                    physical_key: None,
+                    pressed: true,
+                    repeat: false,
+                    modifiers: Default::default(),
+                });
+                h.event(egui::Event::Key {
+                    key,
+                    physical_key: None,
+                    pressed: false,
+                    repeat: false,
+                    modifiers: Default::default(),
+                });
+            }
+            4 => {
+                let text =
+                    ["-1", "NaN", "0", "1e9", "abc", "0.02", "inf", "3"][rng.below(8) as usize];
+                h.event(egui::Event::Text(text.into()));
+            }
+            5 => {
+                h.event(egui::Event::MouseWheel {
+                    unit: egui::MouseWheelUnit::Point,
+                    delta: egui::vec2(0.0, rng.next_f32() * 200.0 - 100.0),
+                    phase: egui::TouchPhase::Move,
+                    modifiers: Default::default(),
+                    source: egui::MouseWheelSource::Wheel,
+                });
+            }
+            _ => {
+                pos = egui::pos2(x, y);
+                h.event(egui::Event::PointerMoved(pos));
+            }
+        }
+        h.step();
+    }
+    // Still usable afterwards.
+    h.step();
+}
