@@ -49,6 +49,17 @@ fn leaf_colour(leaf: u32, depth: u32, objects: u32) -> vec4<f32> {
     return vec4<f32>(depth_colour(depth), alpha);
 }
 
+// Screen-space size in pixels of a box's diagonal (0 when it crosses the eye plane it counts as big).
+fn box_px(bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
+    let a = frame.clip_from_world * vec4<f32>(bmin, 1.0);
+    let b = frame.clip_from_world * vec4<f32>(bmax, 1.0);
+    if a.w <= 0.0 || b.w <= 0.0 {
+        return 1e9;
+    }
+    let d = (a.xy / a.w - b.xy / b.w) * 0.5 * frame.viewport.xy;
+    return length(d);
+}
+
 @vertex
 fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
     // The 12 edges as corner index pairs (bit 0 = x, bit 1 = y, bit 2 = z).
@@ -62,6 +73,11 @@ fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
     var out: BoxOut;
     out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
     out.colour = leaf_colour(leaf, inst.ids.y, inst.ids.z);
+    // Skip boxes under about a pixel and a half on screen: with 10⁵ leaves, line setup in a
+    // CPU rasteriser dominates the frame and such boxes only add noise.
+    if inst.ids.w == 0u && box_px(inst.min_leaf.xyz, inst.max_depth.xyz) < 1.5 {
+        out.clip = vec4<f32>(0.0, 0.0, -2.0, 1.0);
+    }
     // ids.w = 1: a visited-cell outline, which is shown once the step cursor reaches it.
     if inst.ids.w == 1u {
         let e = leaf_visit[leaf * 2u];

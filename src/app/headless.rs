@@ -116,8 +116,14 @@ pub fn render_rgba(
     let ray_draw = record
         .as_ref()
         .map(|r| RayDraw::new(r, &leaves, scene.objects.len(), &scene.bounds, radius));
+    // Heatmaps are traced at up to 1280 pixels across and stretched over the image.
+    let heat_scale = (1280.0 / req.size_px[0].max(1) as f32).min(1.0);
+    let heat_size = [
+        ((req.size_px[0] as f32 * heat_scale) as u32).max(1),
+        ((req.size_px[1] as f32 * heat_scale) as u32).max(1),
+    ];
     let heat = req.heatmap.and_then(|m| {
-        heatmap::compute(scene, accel, &camera, req.size_px, req.mailbox, None).map(|h| (m, h))
+        heatmap::compute(scene, accel, &camera, heat_size, req.mailbox, None).map(|h| (m, h))
     });
     let [w, h] = req.size_px;
     let frame = FrameParams {

@@ -151,6 +151,9 @@ pub struct Message {
 
 struct ScreenshotExit {
     path: PathBuf,
+    /// `ACCELSCOPE_FPS_FRAMES=N`: draw N more frames and report their rate first.
+    fps_frames: u32,
+    fps_start: Option<std::time::Instant>,
     outcome: Arc<Mutex<Option<Result<PathBuf, String>>>>,
     requested: bool,
     ready_frames: u32,
@@ -269,8 +272,14 @@ impl AccelApp {
         path: PathBuf,
         outcome: Arc<Mutex<Option<Result<PathBuf, String>>>>,
     ) {
+        let fps_frames = std::env::var("ACCELSCOPE_FPS_FRAMES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0);
         self.screenshot_exit = Some(ScreenshotExit {
             path,
+            fps_frames,
+            fps_start: None,
             outcome,
             requested: false,
             ready_frames: 0,
@@ -838,6 +847,24 @@ impl AccelApp {
         if s.ready_frames < 3 {
             ctx.request_repaint();
             return;
+        }
+        if s.fps_frames > 0 {
+            // Orbit a little every frame so that every frame really redraws the view.
+            self.camera.orbit(Vec2::new(2.0, 0.0));
+            let start = *s.fps_start.get_or_insert_with(std::time::Instant::now);
+            let n = s.ready_frames - 3;
+            if n < s.fps_frames {
+                ctx.request_repaint();
+                return;
+            }
+            let secs = start.elapsed().as_secs_f64();
+            eprintln!(
+                "{n} frames at {}×{} px in {secs:.2} s: {:.1} fps",
+                self.view_size_px[0],
+                self.view_size_px[1],
+                n as f64 / secs.max(1e-9)
+            );
+            s.fps_frames = 0;
         }
         if !s.requested {
             s.requested = true;

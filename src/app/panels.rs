@@ -549,21 +549,17 @@ fn view_settings_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Co
         }
         for (name, d) in [
             ("+x", Vec3::X),
-            ("+y", Vec3::NEG_Y * -1.0),
-            ("+z", Vec3::Z),
             ("−x", Vec3::NEG_X),
+            ("+z", Vec3::Z),
             ("−z", Vec3::NEG_Z),
+            ("top", Vec3::NEG_Y),
         ] {
             if ui
                 .button(name)
                 .on_hover_text(format!("Look along {name}"))
                 .clicked()
             {
-                commands.push(Command::ViewAlong(if name == "+y" {
-                    Vec3::NEG_Y
-                } else {
-                    d
-                }));
+                commands.push(Command::ViewAlong(d));
             }
         }
     });
@@ -1002,8 +998,7 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
 
 fn swatch(ui: &mut egui::Ui, c: Color32, text: &str) {
     ui.horizontal(|ui| {
-        ui.spacing_mut().item_spacing.y = 1.0;
-        let (r, _) = ui.allocate_exact_size(egui::vec2(10.0, 10.0), egui::Sense::hover());
+        let (r, _) = ui.allocate_exact_size(egui::vec2(9.0, 9.0), egui::Sense::hover());
         ui.painter().rect_filled(r, 2.0, c);
         ui.label(
             RichText::new(text)
@@ -1023,6 +1018,7 @@ fn legend_ui(app: &AccelApp, ui: &mut egui::Ui, rect: egui::Rect, heat_on: bool,
             .fill(Color32::from_rgba_unmultiplied(20, 22, 28, 210))
             .show(ui, |ui| {
                 ui.spacing_mut().item_spacing.y = 0.0;
+                ui.spacing_mut().interact_size.y = 13.0;
                 if heat_on {
                     let v = &app.settings.view;
                     ui.label(

@@ -287,7 +287,7 @@ impl Default for ViewSettings {
         Self {
             layers: Layers::default(),
             cell_colour: CellColour::Depth,
-            cell_alpha: 0.35,
+            cell_alpha: 0.15,
             heatmap: false,
             heat_metric: HeatMetric::NI,
             colour_map: ColourMap::Turbo,
@@ -370,6 +370,10 @@ pub const PRESETS: &[Preset] = &[
     Preset {
         name: "refinement level sweep",
         json: include_str!("../../assets/presets/refinement-sweep.json"),
+    },
+    Preset {
+        name: "100k spheres and every kd-tree leaf (stress)",
+        json: include_str!("../../assets/presets/stress-100k.json"),
     },
     Preset {
         name: "100k spheres, heatmap of N_I",

@@ -707,9 +707,13 @@ impl Renderer {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("3d view"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &target.msaa_view,
+                view: if SAMPLE_COUNT > 1 {
+                    &target.msaa_view
+                } else {
+                    &target.resolved_view
+                },
                 depth_slice: None,
-                resolve_target: Some(&target.resolved_view),
+                resolve_target: (SAMPLE_COUNT > 1).then_some(&target.resolved_view),
                 ops: wgpu::Operations {
                     load: wgpu::LoadOp::Clear(wgpu::Color {
                         r: r as f64,
@@ -717,7 +721,11 @@ impl Renderer {
                         b: b as f64,
                         a: 1.0,
                     }),
-                    store: wgpu::StoreOp::Discard,
+                    store: if SAMPLE_COUNT > 1 {
+                        wgpu::StoreOp::Discard
+                    } else {
+                        wgpu::StoreOp::Store
+                    },
                 },
             })],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
