@@ -7,7 +7,6 @@ use crate::engine::geom::Aabb;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{TraceError, TraceSink, Tracer};
-use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 /// The deepest kd-tree accepted; also the traversal stack's size bound.
@@ -35,7 +34,9 @@ pub struct KdConfig {
     pub traversal_cost: f32,
     /// SAH cost of one ray–object test.
     pub intersection_cost: f32,
-    /// Fraction of the cost saved when one child is empty (0..1).
+    /// Fraction of the intersection cost saved when one child is empty (0..1).
+    /// Large bonuses under a tight depth limit spend the depth on cutting off thin
+    /// slabs of empty space high in the tree; raise `max_depth` with them.
     pub empty_bonus: f32,
     /// Split strategy.
     pub split: KdSplit,
@@ -47,7 +48,7 @@ impl Default for KdConfig {
             max_depth: None,
             leaf_size: 0,
             traversal_cost: 1.0,
-            intersection_cost: 1.5,
+            intersection_cost: 4.0,
             empty_bonus: 0.2,
             split: KdSplit::Sah,
         }
@@ -209,9 +210,11 @@ impl Builder<'_> {
                     let mut rb = *nb;
                     rb.min[axis] = p;
                     let (pl, pr) = (lb.surface_area() / sa, rb.surface_area() / sa);
+                    // The bonus discounts the intersection term only (as pbrt does), so
+                    // cutting off a sliver of empty space is never free.
                     let cost = |l: usize, r: usize| {
                         let lambda = if l == 0 || r == 0 { 1.0 - eb } else { 1.0 };
-                        lambda * (ct + ci * (pl * l as f32 + pr * r as f32))
+                        ct + lambda * ci * (pl * l as f32 + pr * r as f32)
                     };
                     let (cl, cr) = (cost(nl + np, nr), cost(nl, nr + np));
                     let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
@@ -461,11 +464,7 @@ impl KdTree {
                 )));
             }
         }
-        let root = if scene.bounds.is_empty() {
-            Aabb::new(Vec3::ZERO, Vec3::ONE)
-        } else {
-            scene.bounds
-        };
+        let root = opts.root_box(scene);
         let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
         let mut ev: [Vec<Ev>; 3] = Default::default();
         for list in ev.iter_mut() {
@@ -545,13 +544,27 @@ impl Scheme for KdTree {
             return Ok(());
         };
         tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
+        // Rounding in t grows with the coordinates' magnitude and the origin's distance.
+        let r = self.root;
+        let slack = 2e-6
+            * (r.extent().max_element()
+                + r.min.abs().max(r.max.abs()).max_element()
+                + (ray.origin - r.center()).abs().max_element());
+        tr.set_stop_slack(slack);
         let mut stack = [(0u32, 0f32, 0f32); MAX_KD_DEPTH as usize + 4];
         let mut sp = 0usize;
         let mut node = 0u32;
         loop {
             tr.step()?;
-            if tmin > tr.t_best {
-                return Ok(());
+            // Entries are not in ray order once an in-plane ray has pushed a whole
+            // segment, so a node that starts past the closest hit is dropped on its own.
+            if tmin > tr.t_best + slack {
+                if sp == 0 {
+                    return Ok(());
+                }
+                sp -= 1;
+                (node, tmin, tmax) = stack[sp];
+                continue;
             }
             let n = self.nodes[node as usize];
             if !n.is_leaf() {
@@ -578,26 +591,39 @@ impl Scheme for KdTree {
                         (above, below, t)
                     }
                 };
-                if t_split > tmax {
+                // A split within `slack` of the segment's ends sends the ray to both
+                // children (one of them over a zero-length piece): an object that only
+                // touches the plane, or a corner shared by several cells, is then still
+                // tested when the ray passes through that point.
+                if t_split > tmax + slack {
                     node = near;
-                } else if t_split < tmin {
+                } else if t_split < tmin - slack {
                     node = far;
                 } else {
                     if sp >= stack.len() {
                         return Err(TraceError::StackOverflow(sp));
                     }
-                    // In-plane rays (NaN split) visit both halves over the whole segment.
-                    let ts = if t_split.is_nan() { tmin } else { t_split };
+                    // In-plane rays (NaN split) visit both halves over the whole segment,
+                    // one after the other: leaves of the first half beyond a hit found
+                    // in the second are visited too (the only exception to the leaf rule,
+                    // for rays exactly in a split plane).
+                    let ts = if t_split.is_nan() {
+                        tmin
+                    } else {
+                        t_split.clamp(tmin, tmax)
+                    };
                     stack[sp] = (far, ts, tmax);
                     sp += 1;
                     node = near;
                     if !t_split.is_nan() {
-                        tmax = t_split;
+                        tmax = ts;
                     }
                 }
             } else {
                 let leaf = n.a;
-                if tr.visit_leaf(leaf, tmin, tmax, self.leaf_objects(leaf)) || sp == 0 {
+                // Whether to stop is decided when the next entry is popped.
+                tr.visit_leaf(leaf, tmin, tmax, self.leaf_objects(leaf));
+                if sp == 0 {
                     return Ok(());
                 }
                 sp -= 1;

@@ -134,6 +134,41 @@ pub struct BuildOptions {
     pub inclusion: Inclusion,
     /// Memory limit for the structure in bytes.
     pub memory_limit: u64,
+    /// The grid's, octree's and kd-tree's root box is the scene box grown by this
+    /// fraction of its extent on every side. A small margin keeps cell planes off
+    /// the dyadic vertex coordinates of scenes like SPD tetra, where objects would
+    /// otherwise merely touch cells; with 1e-5 the octree reproduces Havran's
+    /// published tetra counts exactly.
+    pub root_margin: f32,
+}
+
+impl BuildOptions {
+    /// The root box for `scene` (a unit box for an empty scene).
+    pub fn root_box(&self, scene: &Scene) -> Aabb {
+        let b = if scene.bounds.is_empty() {
+            Aabb::new(glam::Vec3::ZERO, glam::Vec3::ONE)
+        } else {
+            scene.bounds
+        };
+        // An axis thinner than a thousandth of the scene (a flat or point-like scene)
+        // is padded to a ten-thousandth of it on each side: rays are then never
+        // clipped against a zero-thickness slab, where rounding decides, and an octree
+        // can halve it several times before its planes run into f32 resolution.
+        let scale = b
+            .extent()
+            .max_element()
+            .max(b.min.abs().max(b.max.abs()).max_element());
+        let scale = scale.max(1e-3);
+        let e = b.extent();
+        let m = glam::Vec3::from_array(std::array::from_fn(|a| {
+            if e[a] < 1e-3 * scale {
+                1e-4 * scale
+            } else {
+                e[a] * self.root_margin
+            }
+        }));
+        Aabb::new(b.min - m, b.max + m)
+    }
 }
 
 impl Default for BuildOptions {
@@ -141,6 +176,7 @@ impl Default for BuildOptions {
         Self {
             inclusion: Inclusion::BBox,
             memory_limit: default_memory_limit(),
+            root_margin: 1e-5,
         }
     }
 }
