@@ -187,6 +187,11 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         .default_size(320.0)
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
+                if !app.settings.note.is_empty() {
+                    egui::CollapsingHeader::new("About this preset")
+                        .default_open(true)
+                        .show(ui, |ui| ui.label(&app.settings.note));
+                }
                 egui::CollapsingHeader::new("Results")
                     .default_open(true)
                     .show(ui, |ui| results_ui(app, ui, commands));

@@ -23,7 +23,7 @@ pub const HIT_COLOUR: u32 = rgba(255, 40, 200, 255);
 /// Colour (with alpha) of the candidate space.
 pub const CANDIDATE_COLOUR: u32 = rgba(70, 140, 255, 40);
 /// Colour (with alpha) of the intersection space.
-pub const INTERSECTION_COLOUR: u32 = rgba(255, 200, 40, 70);
+pub const INTERSECTION_COLOUR: u32 = rgba(255, 200, 40, 120);
 
 /// Static draw data of a scene and a structure: uploaded once per change.
 #[derive(Clone, Debug, Default)]
