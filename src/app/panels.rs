@@ -589,6 +589,8 @@ fn view_settings_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Co
             ui.selectable_value(&mut v.cell_colour, CellColour::VisitOrder, "VisitOrder");
         });
     ui.add(egui::Slider::new(&mut v.cell_alpha, 0.02..=1.0).text("cell opacity"));
+    ui.add(egui::Slider::new(&mut v.moving_scale, 0.25..=1.0).text("resolution while moving"))
+        .on_hover_text("Scenes of more than 20 000 objects render at this fraction of the resolution while the camera moves");
     ui.checkbox(
         &mut v.layers.visited_cells,
         "visited cells (traversal order)",
@@ -948,6 +950,21 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
         }
     }
     let dragging = resp.dragged();
+    let scrolling = resp.hovered() && ui.input(|i| i.smooth_scroll_delta.y != 0.0);
+    // While the camera moves, a big scene renders at a lower resolution and the blit
+    // stretches it: a CPU rasteriser is fragment-bound with 10⁵ impostors.
+    let big = app
+        .built()
+        .is_some_and(|b| b.draw.spheres.len() + b.draw.mesh.len() / 3 > 20_000);
+    let scale = if big && (dragging || scrolling) {
+        app.settings.view.moving_scale.clamp(0.1, 1.0)
+    } else {
+        1.0
+    };
+    let render_px = [
+        ((size_px[0] as f32 * scale) as u32).max(1),
+        ((size_px[1] as f32 * scale) as u32).max(1),
+    ];
     let bounds = app.built().map(|b| b.scene.bounds).unwrap_or_default();
     let v = &app.settings.view;
     let heat_on = v.heatmap && app.heat_upload.is_some();
@@ -961,7 +978,7 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
             .camera
             .clip_from_world(size_px[0] as f32 / size_px[1] as f32, &bounds),
         eye_in_world: app.camera.eye_in_world(),
-        size_px,
+        size_px: render_px,
         cursor: app.cursor as u32,
         current_leaf: app.current_leaf(),
         layers: v.layers,

@@ -278,6 +278,8 @@ pub struct ViewSettings {
     pub heat_max: f32,
     /// Step-through speed in cells per second.
     pub play_speed: f32,
+    /// Fraction of the resolution used for big scenes while the camera moves.
+    pub moving_scale: f32,
     /// "Export view" size.
     pub export_size: [u32; 2],
 }
@@ -293,6 +295,7 @@ impl Default for ViewSettings {
             colour_map: ColourMap::Turbo,
             heat_max: 0.0,
             play_speed: 2.0,
+            moving_scale: 0.5,
             export_size: [3840, 2160],
         }
     }
