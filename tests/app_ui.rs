@@ -307,3 +307,62 @@ fn monkey_1000_random_events_do_not_panic() {
     // Still usable afterwards.
     h.step();
 }
+
+#[test]
+fn clicking_the_view_shoots_a_ray_from_the_eye() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    let before = h
+        .state()
+        .record()
+        .map(|r| (r.origin, r.dir))
+        .expect("a ray");
+    // The middle of the window lies in the 3D view.
+    let pos = egui::pos2(640.0, 250.0);
+    h.event(egui::Event::PointerMoved(pos));
+    h.step();
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: Default::default(),
+        });
+    }
+    h.step();
+    h.step();
+    let after = h
+        .state()
+        .record()
+        .map(|r| (r.origin, r.dir))
+        .expect("a ray");
+    assert_ne!(before, after, "the click selected a new ray");
+    assert!(after.1.is_normalized());
+}
+
+#[test]
+fn typing_nan_for_rho_marks_the_field_and_keeps_the_scene() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    let field = h.get_by_role_and_label(Role::TextInput, "ρ =");
+    field.focus();
+    h.step();
+    h.get_by_role_and_label(Role::TextInput, "ρ =")
+        .set_text_value_accesskit("NaN");
+    h.step();
+    h.step();
+    assert_eq!(
+        h.state().settings.scene.rho,
+        0.05,
+        "the last good value is kept"
+    );
+    assert!(h
+        .query_by_label_contains("keeping the last good scene")
+        .is_some());
+}

@@ -304,12 +304,12 @@ fn number_field_ui(
     allow_zero: bool,
 ) {
     ui.horizontal(|ui| {
-        ui.label(label).on_hover_text(tip);
+        let l = ui.label(label).on_hover_text(tip);
         let mut edit = egui::TextEdit::singleline(text).desired_width(80.0);
         if error.is_some() {
             edit = edit.text_color(Color32::from_rgb(255, 110, 110));
         }
-        let resp = ui.add(edit).on_hover_text(tip);
+        let resp = ui.add(edit).labelled_by(l.id).on_hover_text(tip);
         if resp.changed() {
             *error = match text.trim().parse::<f64>() {
                 Err(_) => Some(format!("{label}: '{text}' is not a number")),
