@@ -69,7 +69,7 @@ enum Command {
         #[arg(long, default_value = "1,2,3,4,5")]
         table: String,
         /// Rays per (n, ρ) cell.
-        #[arg(long, default_value_t = 20_000)]
+        #[arg(long, default_value_t = 50_000)]
         rays: usize,
         /// Seed for scenes and rays.
         #[arg(long, default_value_t = 1)]
@@ -80,6 +80,15 @@ enum Command {
         /// Only the rows n = 1000 and 10000 (a quick check).
         #[arg(long)]
         quick: bool,
+        /// Mailboxing (the paper does not say).
+        #[arg(long, value_enum, default_value_t = cli::args::OnOff::Off)]
+        mailbox: cli::args::OnOff,
+        /// The kd-tree's split strategy.
+        #[arg(long, value_enum, default_value_t = cli::args::SplitArg::Sah)]
+        kd_split: cli::args::SplitArg,
+        /// Tables 4–5 count interior nodes too (traversal steps, Havran's N_TS).
+        #[arg(long)]
+        all_steps: bool,
         /// Output format.
         #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
         format: cli::repro::ReproFormat,
@@ -100,6 +109,32 @@ enum Command {
         #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
         format: cli::repro::ReproFormat,
     },
+    /// Benchmark every scheme against obvhs's own BVH traversals in one process:
+    /// build time, rays/s on one and all threads, n_i, n_s, bytes per object, and the
+    /// fitted cost model T = T_o + N_I·T_I + N_S·T_S.
+    Bench {
+        /// Scene spec.
+        #[arg(long, default_value = "poisson:n=100000,rho=0.05,r=1,seed=1")]
+        scene: String,
+        /// Random rays.
+        #[arg(long, default_value_t = 100_000)]
+        rays: usize,
+        /// Seed for the rays.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Grid refinement levels to try; the fastest is reported as `grid`.
+        #[arg(long, value_delimiter = ',', default_value = "1,1.5,2,3")]
+        grid_d: Vec<f64>,
+        /// Only these schemes (grid, octree, kdtree, bvh), comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        schemes: Vec<String>,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Table)]
+        format: Format,
+    },
+    /// Draw the paper's Figure 7 (E[N_I] against d = a/r) or Figure 8 (E[N_S] against
+    /// ρa³ at a/r = 2) as a PNG: theory curves with points measured on Poisson scenes.
+    Figure(cli::figure::FigureArgs),
     /// Structure counters and per-ray means with 95% confidence intervals.
     Stats {
         #[command(flatten)]
@@ -137,14 +172,39 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             rays,
             format,
         }) => cli::stats(&scheme, &rays, format),
+        Some(Command::Bench {
+            scene,
+            rays,
+            seed,
+            grid_d,
+            schemes,
+            format,
+        }) => cli::bench::bench(&scene, rays, seed, &grid_d, &schemes, format),
+        Some(Command::Figure(args)) => cli::figure::figure(&args),
         Some(Command::Tables {
             table,
             rays,
             seed,
             ray_kind,
             quick,
+            mailbox,
+            kd_split,
+            all_steps,
             format,
-        }) => cli::repro::tables(&table, rays, seed, ray_kind, format, quick),
+        }) => {
+            let opts = accelscope::engine::tables::TableOptions {
+                rays,
+                seed,
+                mailbox: mailbox == cli::args::OnOff::On,
+                kd_split: match kd_split {
+                    cli::args::SplitArg::Sah => accelscope::engine::schemes::KdSplit::Sah,
+                    cli::args::SplitArg::Extrema => accelscope::engine::schemes::KdSplit::Extrema,
+                },
+                all_steps,
+                ..Default::default()
+            };
+            cli::repro::tables(&table, opts, ray_kind, format, quick)
+        }
         Some(Command::Spd {
             scene,
             grid,
