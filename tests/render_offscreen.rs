@@ -14,7 +14,7 @@ use accelscope::app::render::{CellColour, CellFilter, Layers};
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
 use accelscope::engine::scene::Scene;
 use accelscope::engine::schemes::{
-    Accel, BuildOptions, GridConfig, GridResolution, KdConfig, SchemeConfig,
+    Accel, BuildOptions, GridConfig, GridResolution, KdConfig, OctreeConfig, SchemeConfig,
 };
 use glam::Vec3;
 use std::path::PathBuf;
@@ -101,16 +101,18 @@ fn not_uniform(rgba: &[u8]) -> bool {
     rgba.chunks_exact(4).any(|p| p != &rgba[0..4])
 }
 
+// The references use the grid and the octree, whose cells follow from their parameters
+// alone, so that tuning the kd-tree's SAH does not invalidate the images.
 #[test]
-fn kdtree_ray_with_candidate_and_intersection_space() {
+fn octree_ray_with_candidate_and_intersection_space() {
     let Some(gpu) = gpu() else { return };
     let s = scene();
     let accel = Accel::build(
         &s,
-        &SchemeConfig::KdTree(KdConfig::default()),
+        &SchemeConfig::Octree(OctreeConfig::default()),
         &BuildOptions::default(),
     )
-    .expect("kd-tree");
+    .expect("octree");
     let req = RenderRequest {
         camera: Some(camera()),
         ray: Some(RAY),
@@ -119,7 +121,7 @@ fn kdtree_ray_with_candidate_and_intersection_space() {
     };
     let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
     assert!(not_uniform(&img));
-    check("kdtree_ray", req.size_px, &img);
+    check("octree_ray", req.size_px, &img);
 }
 
 #[test]
@@ -151,12 +153,10 @@ fn grid_all_cells_by_visit_order() {
 fn heatmap_of_n_i() {
     let Some(gpu) = gpu() else { return };
     let s = scene();
-    let accel = Accel::build(
-        &s,
-        &SchemeConfig::KdTree(KdConfig::default()),
-        &BuildOptions::default(),
-    )
-    .expect("kd-tree");
+    let cfg = SchemeConfig::Grid(GridConfig {
+        resolution: GridResolution::Refinement(2.0),
+    });
+    let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("grid");
     let req = RenderRequest {
         camera: Some(camera()),
         heatmap: Some(HeatMetric::NI),
