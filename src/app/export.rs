@@ -52,33 +52,8 @@ pub fn write_stats(
     let file = std::fs::File::create(&rays).map_err(|e| format!("{}: {e}", rays.display()))?;
     let mut w = std::io::BufWriter::new(file);
     let io = |e: std::io::Error| format!("{}: {e}", rays.display());
-    writeln!(
-        w,
-        "ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner"
-    )
-    .map_err(io)?;
-    for (i, (r, o)) in batch.rays.iter().zip(batch.outcomes.iter()).enumerate() {
-        let (hit, obj, t) = match o.hit {
-            Some(h) => (1, h.object.to_string(), h.t.to_string()),
-            None => (0, String::new(), String::new()),
-        };
-        let c = o.counters;
-        writeln!(
-            w,
-            "{i},{},{},{},{},{},{},{hit},{obj},{t},{},{},{},{}",
-            r.origin.x,
-            r.origin.y,
-            r.origin.z,
-            r.dir.x,
-            r.dir.y,
-            r.dir.z,
-            c.n_i,
-            c.n_s,
-            c.n_empty,
-            c.n_inner
-        )
-        .map_err(io)?;
-    }
+    // The same format as `accelscope trace --out`.
+    crate::engine::export::write_rays_csv(&mut w, &batch.rays, &batch.outcomes).map_err(io)?;
     w.flush().map_err(io)?;
     Ok((results, rays))
 }

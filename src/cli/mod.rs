@@ -6,10 +6,11 @@ pub mod figure;
 pub mod repro;
 
 use accelscope::engine::batch::{trace_all, RaySummary};
+use accelscope::engine::export::{write_cells_csv, write_objects_csv, write_rays_csv};
 use accelscope::engine::geom::Ray;
 use accelscope::engine::rays::{random_rays, read_rays_csv, scene_camera_rays, RayKind};
 use accelscope::engine::scene::{load_scene, Scene, SceneSpec};
-use accelscope::engine::schemes::{Accel, LeafCell, StructureStats};
+use accelscope::engine::schemes::{Accel, StructureStats};
 use accelscope::engine::spd::{path_rays, spd_rays, Invariants};
 use accelscope::engine::trace::TraceOutcome;
 use anyhow::{Context, Result};
@@ -170,71 +171,6 @@ pub fn write_file(
     f(&mut w)
         .and_then(|_| w.flush())
         .with_context(|| format!("{}: write failed", path.display()))
-}
-
-/// `rays.csv`: `ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner`.
-pub fn write_rays_csv(
-    w: &mut dyn Write,
-    rays: &[Ray],
-    res: &[TraceOutcome],
-) -> std::io::Result<()> {
-    writeln!(
-        w,
-        "ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner"
-    )?;
-    for (i, (r, o)) in rays.iter().zip(res).enumerate() {
-        let (hit, obj, t) = match o.hit {
-            Some(h) => (1, h.object as i64, h.t.to_string()),
-            None => (0, -1, String::new()),
-        };
-        let c = o.counters;
-        writeln!(
-            w,
-            "{i},{},{},{},{},{},{},{hit},{obj},{t},{},{},{},{}",
-            r.origin.x,
-            r.origin.y,
-            r.origin.z,
-            r.dir.x,
-            r.dir.y,
-            r.dir.z,
-            c.n_i,
-            c.n_s,
-            c.n_empty,
-            c.n_inner
-        )?;
-    }
-    Ok(())
-}
-
-/// `cells.csv`: `cell,min_x,min_y,min_z,max_x,max_y,max_z,objects`.
-pub fn write_cells_csv(w: &mut dyn Write, leaves: &[LeafCell]) -> std::io::Result<()> {
-    writeln!(w, "cell,min_x,min_y,min_z,max_x,max_y,max_z,objects")?;
-    for (i, l) in leaves.iter().enumerate() {
-        let (a, b) = (l.bounds.min, l.bounds.max);
-        let objs: Vec<String> = l.objects.iter().map(u32::to_string).collect();
-        writeln!(
-            w,
-            "{i},{},{},{},{},{},{},{}",
-            a.x,
-            a.y,
-            a.z,
-            b.x,
-            b.y,
-            b.z,
-            objs.join(" ")
-        )?;
-    }
-    Ok(())
-}
-
-/// `objects.csv`: `object,kind,data` with `cx cy cz r` or `x y z` per vertex.
-pub fn write_objects_csv(w: &mut dyn Write, scene: &Scene) -> std::io::Result<()> {
-    writeln!(w, "object,kind,data")?;
-    for (i, o) in scene.objects.iter().enumerate() {
-        let d: Vec<String> = o.data().iter().map(f32::to_string).collect();
-        writeln!(w, "{i},{},{}", o.kind_name(), d.join(" "))?;
-    }
-    Ok(())
 }
 
 #[derive(Serialize)]

@@ -270,11 +270,12 @@ mod tests {
     #[test]
     fn slab_handles_axis_parallel_rays() {
         let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        // The far distance is widened by 1 + 2γ₃ (conservative against rounding).
         let r = Ray::new(Vec3::new(-1.0, 0.5, 0.5), Vec3::X).expect("valid");
-        assert_eq!(b.clip(&r), Some((1.0, 2.0)));
+        assert_eq!(b.clip(&r), Some((1.0, 2.0 * ROBUST_FAR)));
         // On the face plane y = 1: closed box, still inside.
         let r = Ray::new(Vec3::new(-1.0, 1.0, 0.5), Vec3::X).expect("valid");
-        assert_eq!(b.clip(&r), Some((1.0, 2.0)));
+        assert_eq!(b.clip(&r), Some((1.0, 2.0 * ROBUST_FAR)));
         let r = Ray::new(Vec3::new(-1.0, 1.5, 0.5), Vec3::X).expect("valid");
         assert_eq!(b.clip(&r), None);
         let r = Ray::new(Vec3::new(-1.0, 0.5, 0.5), -Vec3::X).expect("valid");

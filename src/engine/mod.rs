@@ -2,6 +2,7 @@
 //! It knows nothing of pixels: no GPU or UI crate is used here.
 
 pub mod batch;
+pub mod export;
 pub mod geom;
 pub mod object;
 pub mod perf;
