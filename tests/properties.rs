@@ -9,6 +9,8 @@
 //! objects at one point, a single object and an empty scene. Every failure is
 //! collected and reported at once, each with the ray written out exactly.
 
+mod common;
+
 use accelscope::engine::geom::{Aabb, Ray};
 use accelscope::engine::object::{Object, Polygon};
 use accelscope::engine::rng::Pcg32;
@@ -136,63 +138,7 @@ fn height_field(rng: &mut Pcg32, k: usize, bump: f32) -> Vec<Object> {
 /// An icosphere: the icosahedron subdivided `levels` times, projected onto the sphere.
 /// Vertices are shared exactly between neighbouring triangles.
 fn icosphere(center: Vec3, radius: f32, levels: u32) -> Vec<Object> {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut verts: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut faces: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid = std::collections::HashMap::new();
-        let mut midpoint = |a: usize, b: usize, verts: &mut Vec<Vec3>| -> usize {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                verts.push(((verts[a] + verts[b]) * 0.5).normalize());
-                verts.len() - 1
-            })
-        };
-        let mut next = Vec::with_capacity(faces.len() * 4);
-        for [a, b, c] in faces {
-            let ab = midpoint(a, b, &mut verts);
-            let bc = midpoint(b, c, &mut verts);
-            let ca = midpoint(c, a, &mut verts);
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        faces = next;
-    }
+    let (verts, faces) = common::icosphere_mesh(levels);
     let world: Vec<Vec3> = verts.iter().map(|v| center + *v * radius).collect();
     faces
         .iter()

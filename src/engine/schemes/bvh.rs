@@ -452,30 +452,13 @@ impl Bvh {
         let Some((t0, t1)) = clip(root.aabb(), &ray, &lanes) else {
             return Ok(());
         };
-        let mut stack = Stack::new();
-        let mut next = Some(Entry {
+        let root = Entry {
             id: self.bvh2_id(root, 0),
             t0,
             t1,
-        });
-        loop {
-            tracer.step()?;
-            // Take the near child kept from the last step, else the top of the stack.
-            let Some(e) = next.take().or_else(|| stack.pop()) else {
-                return Ok(());
-            };
-            // Prune: a hit found since this entry was pushed lies before its box.
-            if e.t0 > tracer.t_best {
-                continue;
-            }
-            if e.id & LEAF_BIT != 0 {
-                // Test the leaf's objects; other leaves may overlap it, so do not stop here.
-                let leaf = e.id & !LEAF_BIT;
-                tracer.visit_leaf(leaf, e.t0, e.t1, self.leaf_ids(leaf));
-                continue;
-            }
-            tracer.enter_inner(e.id);
-            let first = tree.nodes[e.id as usize].first_index as usize;
+        };
+        self.walk(tracer, root, |id, tracer, stack, next| {
+            let first = tree.nodes[id as usize].first_index as usize;
             let mut near = self.bvh2_child(tree, first, &ray, &lanes, tracer.t_best);
             let mut far = self.bvh2_child(tree, first + 1, &ray, &lanes, tracer.t_best);
             // Order the children by entry distance so the nearer one goes first.
@@ -487,11 +470,48 @@ impl Bvh {
             match (near, far) {
                 (Some(a), Some(b)) => {
                     stack.push(b)?;
-                    next = Some(a);
+                    *next = Some(a);
                 }
-                (Some(a), None) | (None, Some(a)) => next = Some(a),
+                (Some(a), None) | (None, Some(a)) => *next = Some(a),
                 (None, None) => {}
             }
+            Ok(())
+        })
+    }
+
+    /// The loop both layouts share: take the near child kept from the last step (else
+    /// the top of the stack), prune it if a hit found since lies before its box, test a
+    /// leaf's objects (other leaves may overlap it, so a hit does not stop the walk), or
+    /// let `expand` push an interior node's children and pick the next one.
+    #[inline(always)]
+    fn walk<S: TraceSink>(
+        &self,
+        tracer: &mut Tracer<'_, S>,
+        root: Entry,
+        mut expand: impl FnMut(
+            u32,
+            &mut Tracer<'_, S>,
+            &mut Stack,
+            &mut Option<Entry>,
+        ) -> Result<(), TraceError>,
+    ) -> Result<(), TraceError> {
+        let mut stack = Stack::new();
+        let mut next = Some(root);
+        loop {
+            tracer.step()?;
+            let Some(e) = next.take().or_else(|| stack.pop()) else {
+                return Ok(());
+            };
+            if e.t0 > tracer.t_best {
+                continue;
+            }
+            if e.id & LEAF_BIT != 0 {
+                let leaf = e.id & !LEAF_BIT;
+                tracer.visit_leaf(leaf, e.t0, e.t1, self.leaf_ids(leaf));
+                continue;
+            }
+            tracer.enter_inner(e.id);
+            expand(e.id, tracer, &mut stack, &mut next)?;
         }
     }
 
@@ -536,64 +556,51 @@ impl Bvh {
         let Some((t0, t1)) = clip(&to_obvhs(&self.root), &ray, &lanes) else {
             return Ok(());
         };
-        let mut stack = Stack::new();
-        let mut next = Some(Entry { id: 0, t0, t1 });
-        loop {
-            tracer.step()?;
-            // Take the nearest child kept from the last step, else the top of the stack.
-            let Some(e) = next.take().or_else(|| stack.pop()) else {
-                return Ok(());
-            };
-            // Prune: a hit found since this entry was pushed lies before its box.
-            if e.t0 > tracer.t_best {
-                continue;
-            }
-            if e.id & LEAF_BIT != 0 {
-                // Test the leaf's objects; other leaves may overlap it, so do not stop here.
-                let leaf = e.id & !LEAF_BIT;
-                tracer.visit_leaf(leaf, e.t0, e.t1, self.leaf_ids(leaf));
-                continue;
-            }
-            tracer.enter_inner(e.id);
-            let node = &tree.nodes[e.id as usize];
-            // Decode all eight child boxes and clip the ray to them.
-            let (c0s, c1s) = cw_clip_children(node, &ray, &lanes);
-            let mut leaf = self.node_leaf[e.id as usize];
-            // Children hit before t_best, kept sorted by entry distance, farthest first.
-            let mut hits = [Entry::default(); 8];
-            let mut n_hits = 0;
-            for slot in 0..8 {
-                if node.is_child_empty(slot) {
-                    continue;
+        self.walk(
+            tracer,
+            Entry { id: 0, t0, t1 },
+            |id, tracer, stack, next| {
+                let node = &tree.nodes[id as usize];
+                // Decode all eight child boxes and clip the ray to them.
+                let (c0s, c1s) = cw_clip_children(node, &ray, &lanes);
+                let mut leaf = self.node_leaf[id as usize];
+                // Children hit before t_best, kept sorted by entry distance, farthest first.
+                let mut hits = [Entry::default(); 8];
+                let mut n_hits = 0;
+                for slot in 0..8 {
+                    if node.is_child_empty(slot) {
+                        continue;
+                    }
+                    let id = if cw_is_inner(node, slot) {
+                        node.child_node_index(slot)
+                    } else {
+                        // Leaf children are numbered in slot order from the node's first leaf.
+                        leaf += 1;
+                        (leaf - 1) | LEAF_BIT
+                    };
+                    let (c0, c1) = (c0s[slot], c1s[slot]);
+                    if c0 > c1 || c0 > tracer.t_best {
+                        continue;
+                    }
+                    // Insert by descending entry distance so the nearest ends up last.
+                    let mut k = n_hits;
+                    while k > 0 && hits[k - 1].t0 < c0 {
+                        hits[k] = hits[k - 1];
+                        k -= 1;
+                    }
+                    hits[k] = Entry { id, t0: c0, t1: c1 };
+                    n_hits += 1;
                 }
-                let id = if cw_is_inner(node, slot) {
-                    node.child_node_index(slot)
-                } else {
-                    // Leaf children are numbered in slot order from the node's first leaf.
-                    leaf += 1;
-                    (leaf - 1) | LEAF_BIT
-                };
-                let (c0, c1) = (c0s[slot], c1s[slot]);
-                if c0 > c1 || c0 > tracer.t_best {
-                    continue;
+                if let Some((nearest, rest)) = hits[..n_hits].split_last() {
+                    // Push the farther children; go on with the nearest one directly.
+                    for &h in rest {
+                        stack.push(h)?;
+                    }
+                    *next = Some(*nearest);
                 }
-                // Insert by descending entry distance so the nearest ends up last.
-                let mut k = n_hits;
-                while k > 0 && hits[k - 1].t0 < c0 {
-                    hits[k] = hits[k - 1];
-                    k -= 1;
-                }
-                hits[k] = Entry { id, t0: c0, t1: c1 };
-                n_hits += 1;
-            }
-            if let Some((nearest, rest)) = hits[..n_hits].split_last() {
-                // Push the farther children; go on with the nearest one directly.
-                for &h in rest {
-                    stack.push(h)?;
-                }
-                next = Some(*nearest);
-            }
-        }
+                Ok(())
+            },
+        )
     }
 }
 
