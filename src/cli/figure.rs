@@ -20,6 +20,8 @@ use accelscope::engine::schemes::{
 use accelscope::engine::theory;
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use plotters::chart::MeshStyle;
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -593,21 +595,43 @@ enum Marker {
 /// The drawing area every figure is drawn on.
 type Area<'a> = DrawingArea<TextBackend<'a>, Shift>;
 
-/// Draws a measured series: markers with vertical 95% error bars, labelled for the legend.
-#[allow(clippy::too_many_arguments)]
-fn draw_points<'a, 'b: 'a, X, Y>(
-    chart: &mut ChartContext<'a, TextBackend<'b>, Cartesian2d<X, Y>>,
-    points: &[(f64, MeanCi)],
+/// The plotters chart every figure draws on, whatever its axes' scales.
+type Chart<'a, 'b, X, Y> = ChartContext<'a, TextBackend<'b>, Cartesian2d<X, Y>>;
+
+/// A measured series as it is drawn and listed in the legend.
+struct Measured<'p> {
+    points: &'p [Point],
+    /// Which of a point's per-ray means is plotted.
+    value: fn(&Point) -> MeanCi,
     colour: RGBColor,
     marker: Marker,
+    /// Filled markers, or open ones (white inside).
     filled: bool,
-    label: &str,
+    label: &'static str,
+}
+
+/// Draws a measured series: markers with vertical 95% error bars, labelled for the legend.
+fn draw_points<'a, 'b: 'a, X, Y>(
+    chart: &mut Chart<'a, 'b, X, Y>,
+    series: &Measured<'_>,
     sz: &Sizes,
 ) -> Result<()>
 where
     X: Ranged<ValueType = f64>,
     Y: Ranged<ValueType = f64>,
 {
+    let Measured {
+        colour,
+        marker,
+        filled,
+        label,
+        ..
+    } = *series;
+    let points: Vec<(f64, MeanCi)> = series
+        .points
+        .iter()
+        .map(|p| (p.x, (series.value)(p)))
+        .collect();
     let m = sz.marker;
     let style = if filled {
         colour.filled()
@@ -701,19 +725,152 @@ where
     Ok(())
 }
 
-/// A short line segment for a curve's legend entry.
-fn legend_line(style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
-    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style)
+/// How a theory curve is stroked.
+#[derive(Clone, Copy)]
+enum Stroke {
+    Solid,
+    /// Dashes of 8 px with gaps of 5 px, for the lower of two bounds.
+    Dashed,
 }
 
-/// Draws one line of small text at a pixel position of `area`.
-fn note(area: &Area<'_>, text: &str, pos: (i32, i32), size: f64) -> Result<()> {
-    area.draw(&Text::new(
-        text.to_string(),
-        pos,
-        (FONT, size).into_font().color(&RGBColor(70, 70, 70)),
-    ))
-    .map_err(plot_error)
+/// A theory curve as it is drawn and listed in the legend.
+struct Curve {
+    points: Vec<(f64, f64)>,
+    style: ShapeStyle,
+    stroke: Stroke,
+    label: &'static str,
+}
+
+/// `f` sampled at every x of `xs`.
+fn sample(xs: &[f64], f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+    xs.iter().map(|&x| (x, f(x))).collect()
+}
+
+/// Draws a theory curve with a legend entry stroked like it.
+fn draw_curve<'a, 'b: 'a, X, Y>(chart: &mut Chart<'a, 'b, X, Y>, curve: Curve) -> Result<()>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let style = curve.style;
+    match curve.stroke {
+        Stroke::Solid => {
+            chart
+                .draw_series(LineSeries::new(curve.points, style))
+                .map_err(plot_error)?
+                .label(curve.label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
+        Stroke::Dashed => {
+            chart
+                .draw_series(DashedLineSeries::new(curve.points, 8, 5, style))
+                .map_err(plot_error)?
+                .label(curve.label)
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (8, 0)], style)
+                        + PathElement::new(vec![(13, 0), (20, 0)], style)
+                });
+        }
+    }
+    Ok(())
+}
+
+/// Fills the region between two theory curves sampled at `xs`, without a legend entry.
+fn draw_band<'a, 'b: 'a, X, Y>(
+    chart: &mut Chart<'a, 'b, X, Y>,
+    xs: &[f64],
+    upper: impl Fn(f64) -> f64,
+    lower: impl Fn(f64) -> f64,
+    fill: RGBAColor,
+) -> Result<()>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let band: Vec<(f64, f64)> = xs
+        .iter()
+        .map(|&x| (x, upper(x)))
+        .chain(xs.iter().rev().map(|&x| (x, lower(x))))
+        .collect();
+    chart
+        .draw_series(std::iter::once(Polygon::new(band, fill)))
+        .map_err(plot_error)?;
+    Ok(())
+}
+
+/// Starts a figure's chart on `plot`: the caption, the margin and the label areas.
+fn chart_builder<'a, 'b>(
+    plot: &'a Area<'b>,
+    caption: &str,
+    sz: &Sizes,
+    h: f64,
+) -> ChartBuilder<'a, 'static, TextBackend<'b>> {
+    let mut builder = ChartBuilder::on(plot);
+    builder
+        .caption(caption, (FONT, sz.caption))
+        .margin((h * 0.02) as u32)
+        .x_label_area_size((h * 0.08) as u32)
+        .y_label_area_size((h * 0.085) as u32);
+    builder
+}
+
+/// The mesh's look both figures share; the caller adds its own labels and draws it.
+fn mesh<'a, 'c, 'b, X, Y>(
+    chart: &'c mut Chart<'a, 'b, X, Y>,
+    x_desc: &str,
+    y_desc: &str,
+    sz: &Sizes,
+) -> MeshStyle<'a, 'c, X, Y, TextBackend<'b>>
+where
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_desc)
+        .y_desc(y_desc)
+        .axis_desc_style((FONT, sz.label))
+        .label_style((FONT, sz.tick))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215));
+    mesh
+}
+
+/// Draws the legend box of every labelled series at `position`.
+fn draw_legend<'a, 'b: 'a, X, Y>(
+    chart: &mut Chart<'a, 'b, X, Y>,
+    position: SeriesLabelPosition,
+    sz: &Sizes,
+    h: f64,
+) -> Result<()>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .margin((h * 0.015) as u32)
+        .label_font((FONT, sz.legend))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(plot_error)
+}
+
+/// Draws lines of small text under a figure, one below the other from its left margin.
+fn draw_notes(foot: &Area<'_>, lines: &[&str], sz: &Sizes, h: f64) -> Result<()> {
+    let x0 = (h * 0.02) as i32;
+    for (i, text) in lines.iter().enumerate() {
+        let y = (sz.note * (1.35 * i as f64)) as i32;
+        foot.draw(&Text::new(
+            text.to_string(),
+            (x0, y),
+            (FONT, sz.note).into_font().color(&RGBColor(70, 70, 70)),
+        ))
+        .map_err(plot_error)?;
+    }
+    Ok(())
 }
 
 /// Figure 7: E[N_I] against d = a/r.
@@ -731,140 +888,113 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
     let y_top = (measured_top * 1.08 / 5.0).ceil() * 5.0;
     let h = f64::from(args.height);
     let (plot, foot) = root.split_vertically((h * 0.93) as u32);
-    let mut chart = ChartBuilder::on(&plot)
-        .caption(
-            "Figure 7: expected ray–object tests E[N_I] against the refinement level d = a/r",
-            (FONT, sz.caption),
-        )
-        .margin((h * 0.02) as u32)
-        .x_label_area_size((h * 0.08) as u32)
-        .y_label_area_size((h * 0.085) as u32)
-        .build_cartesian_2d(0.0..hi + 0.25, 0.0..y_top)
-        .map_err(plot_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("refinement level d = a / r  (cell edge over sphere radius)")
-        .y_desc("ray–object tests per ray, N_I")
-        .axis_desc_style((FONT, sz.label))
-        .label_style((FONT, sz.tick))
-        .x_labels(14)
-        .y_labels(12)
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()
-        .map_err(plot_error)?;
+    let mut chart = chart_builder(
+        &plot,
+        "Figure 7: expected ray–object tests E[N_I] against the refinement level d = a/r",
+        &sz,
+        h,
+    )
+    .build_cartesian_2d(0.0..hi + 0.25, 0.0..y_top)
+    .map_err(plot_error)?;
+    mesh(
+        &mut chart,
+        "refinement level d = a / r  (cell edge over sphere radius)",
+        "ray–object tests per ray, N_I",
+        &sz,
+    )
+    .x_labels(14)
+    .y_labels(12)
+    .y_label_formatter(&|y| format!("{y:.0}"))
+    .draw()
+    .map_err(plot_error)?;
 
     // The grid's (and the fully refined octree's) band between the §4.1 bounds.
     let ds: Vec<f64> = linspace(lo, hi, 200).collect();
-    let band: Vec<(f64, f64)> = ds
-        .iter()
-        .map(|&d| (d, theory::grid_n_i_upper(d)))
-        .chain(ds.iter().rev().map(|&d| (d, theory::grid_n_i_lower(d))))
-        .collect();
-    chart
-        .draw_series(std::iter::once(Polygon::new(band, GRID_RGB.mix(0.12))))
-        .map_err(plot_error)?;
-    let upper = GRID_RGB.stroke_width(sz.line + 1);
-    chart
-        .draw_series(LineSeries::new(
-            ds.iter().map(|&d| (d, theory::grid_n_i_upper(d))),
-            upper,
-        ))
-        .map_err(plot_error)?
-        .label("grid = octree upper bound (§4.1–4.2): (√3/π)d² + (6/π)d + 1")
-        .legend(legend_line(upper));
-    let lower = GRID_RGB.stroke_width(sz.line);
-    chart
-        .draw_series(DashedLineSeries::new(
-            ds.iter().map(|&d| (d, theory::grid_n_i_lower(d))),
-            8,
-            5,
-            lower,
-        ))
-        .map_err(plot_error)?
-        .label("grid = octree lower bound (§4.1–4.2): (1/π)d² + (4/π)d + 1")
-        .legend(move |(x, y)| {
-            EmptyElement::at((x, y))
-                + PathElement::new(vec![(0, 0), (8, 0)], lower)
-                + PathElement::new(vec![(13, 0), (20, 0)], lower)
-        });
-    let kd = KD_RGB.stroke_width(sz.line + 1);
-    chart
-        .draw_series(LineSeries::new(
-            [(lo, theory::kdtree_n_i()), (hi, theory::kdtree_n_i())],
-            kd,
-        ))
-        .map_err(plot_error)?
-        .label("kd-tree (§4.3): 6/π ≈ 1.91")
-        .legend(legend_line(kd));
+    draw_band(
+        &mut chart,
+        &ds,
+        theory::grid_n_i_upper,
+        theory::grid_n_i_lower,
+        GRID_RGB.mix(0.12),
+    )?;
+    let curves = [
+        Curve {
+            points: sample(&ds, theory::grid_n_i_upper),
+            style: GRID_RGB.stroke_width(sz.line + 1),
+            stroke: Stroke::Solid,
+            label: "grid = octree upper bound (§4.1–4.2): (√3/π)d² + (6/π)d + 1",
+        },
+        Curve {
+            points: sample(&ds, theory::grid_n_i_lower),
+            style: GRID_RGB.stroke_width(sz.line),
+            stroke: Stroke::Dashed,
+            label: "grid = octree lower bound (§4.1–4.2): (1/π)d² + (4/π)d + 1",
+        },
+        Curve {
+            points: vec![(lo, theory::kdtree_n_i()), (hi, theory::kdtree_n_i())],
+            style: KD_RGB.stroke_width(sz.line + 1),
+            stroke: Stroke::Solid,
+            label: "kd-tree (§4.3): 6/π ≈ 1.91",
+        },
+    ];
+    for curve in curves {
+        draw_curve(&mut chart, curve)?;
+    }
 
-    let series = |ps: &[Point]| ps.iter().map(|p| (p.x, p.n_i)).collect::<Vec<_>>();
-    draw_points(
-        &mut chart,
-        &series(&data.grid_bbox),
-        GRID_RGB,
-        Marker::Circle,
-        true,
-        "measured grid (bbox inclusion)",
-        &sz,
-    )?;
-    draw_points(
-        &mut chart,
-        &series(&data.grid_exact),
-        EXACT_RGB,
-        Marker::Circle,
-        false,
-        "measured grid (exact inclusion)",
-        &sz,
-    )?;
-    draw_points(
-        &mut chart,
-        &series(&data.octree),
-        OCTREE_RGB,
-        Marker::Triangle,
-        true,
-        "measured octree, refined to minimum cells (depths 4–8)",
-        &sz,
-    )?;
-    draw_points(
-        &mut chart,
-        &series(std::slice::from_ref(&data.kdtree)),
-        KD_RGB,
-        Marker::Square,
-        true,
-        "measured kd-tree (SAH), at the paper's a = 2r",
-        &sz,
-    )?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .margin((h * 0.015) as u32)
-        .label_font((FONT, sz.legend))
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .map_err(plot_error)?;
+    let n_i = |p: &Point| p.n_i;
+    let measured = [
+        Measured {
+            points: &data.grid_bbox,
+            value: n_i,
+            colour: GRID_RGB,
+            marker: Marker::Circle,
+            filled: true,
+            label: "measured grid (bbox inclusion)",
+        },
+        Measured {
+            points: &data.grid_exact,
+            value: n_i,
+            colour: EXACT_RGB,
+            marker: Marker::Circle,
+            filled: false,
+            label: "measured grid (exact inclusion)",
+        },
+        Measured {
+            points: &data.octree,
+            value: n_i,
+            colour: OCTREE_RGB,
+            marker: Marker::Triangle,
+            filled: true,
+            label: "measured octree, refined to minimum cells (depths 4–8)",
+        },
+        Measured {
+            points: std::slice::from_ref(&data.kdtree),
+            value: n_i,
+            colour: KD_RGB,
+            marker: Marker::Square,
+            filled: true,
+            label: "measured kd-tree (SAH), at the paper's a = 2r",
+        },
+    ];
+    for series in &measured {
+        draw_points(&mut chart, series, &sz)?;
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, &sz, h)?;
 
-    let x0 = (h * 0.02) as i32;
-    note(
+    draw_notes(
         &foot,
-        &format!(
-            "Measured: Poisson spheres n = {SPHERES}, ρ = {FIG7_RHO}, r = {RADIUS}, seed {}; {} random rays per point; \
-             bbox inclusion unless noted, no mailbox; bars: 95% CI.",
-            args.seed, args.rays
-        ),
-        (x0, 0),
-        sz.note,
-    )?;
-    note(
-        &foot,
-        "Theory assumes one sphere per cell and each sphere tested once: small d repeats tests across cells, \
-         large d puts many spheres in a cell.",
-        (x0, (sz.note * 1.35) as i32),
-        sz.note,
-    )?;
-    Ok(())
+        &[
+            &format!(
+                "Measured: Poisson spheres n = {SPHERES}, ρ = {FIG7_RHO}, r = {RADIUS}, seed {}; {} random rays per point; \
+                 bbox inclusion unless noted, no mailbox; bars: 95% CI.",
+                args.seed, args.rays
+            ),
+            "Theory assumes one sphere per cell and each sphere tested once: small d repeats tests across cells, \
+             large d puts many spheres in a cell.",
+        ],
+        &sz,
+        h,
+    )
 }
 
 /// Figure 8: E[N_S] against ρa³ at a/r = 2, log–log.
@@ -888,187 +1018,148 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
         / 1.6;
     let h = f64::from(args.height);
     let (plot, foot) = root.split_vertically((h * 0.9) as u32);
-    let mut chart = ChartBuilder::on(&plot)
-        .caption(
-            "Figure 8: expected visited cells E[N_S] against ρa³ at normal refinement a/r = 2",
-            (FONT, sz.caption),
-        )
-        .margin((h * 0.02) as u32)
-        .x_label_area_size((h * 0.08) as u32)
-        .y_label_area_size((h * 0.085) as u32)
-        .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
-        .map_err(plot_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("ρa³  (expected sphere centres per grid cell), a = 2r, r = 1")
-        .y_desc("cells visited per ray, N_S")
-        .axis_desc_style((FONT, sz.label))
-        .label_style((FONT, sz.tick))
-        .x_label_formatter(&|x| format!("{x}"))
-        .y_label_formatter(&|y| format!("{y}"))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()
-        .map_err(plot_error)?;
+    let mut chart = chart_builder(
+        &plot,
+        "Figure 8: expected visited cells E[N_S] against ρa³ at normal refinement a/r = 2",
+        &sz,
+        h,
+    )
+    .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
+    .map_err(plot_error)?;
+    mesh(
+        &mut chart,
+        "ρa³  (expected sphere centres per grid cell), a = 2r, r = 1",
+        "cells visited per ray, N_S",
+        &sz,
+    )
+    .x_label_formatter(&|x| format!("{x}"))
+    .y_label_formatter(&|y| format!("{y}"))
+    .draw()
+    .map_err(plot_error)?;
 
     let xs: Vec<f64> = logspace(x_lo, x_hi, 200).collect();
-    let grid = GRID_RGB.stroke_width(sz.line + 1);
-    chart
-        .draw_series(LineSeries::new(
-            xs.iter()
-                .map(|&x| (x, theory::grid_n_s(rho_of(x), a, RADIUS))),
-            grid,
-        ))
-        .map_err(plot_error)?
-        .label("grid (§5.1): 1 / (aρπr²)")
-        .legend(legend_line(grid));
-    let band: Vec<(f64, f64)> = xs
-        .iter()
-        .map(|&x| (x, theory::octree_n_s_upper(rho_of(x), a, RADIUS)))
-        .chain(
-            xs.iter()
-                .rev()
-                .map(|&x| (x, theory::octree_n_s_lower(rho_of(x), a, RADIUS))),
-        )
-        .collect();
-    chart
-        .draw_series(std::iter::once(Polygon::new(band, OCTREE_RGB.mix(0.15))))
-        .map_err(plot_error)?;
-    let oct = OCTREE_RGB.stroke_width(sz.line + 1);
-    chart
-        .draw_series(LineSeries::new(
-            xs.iter()
-                .map(|&x| (x, theory::octree_n_s_upper(rho_of(x), a, RADIUS))),
-            oct,
-        ))
-        .map_err(plot_error)?
-        .label("octree upper bound (§5.2): (1 − e^(−ρV₁)/2) / (aρπr²)")
-        .legend(legend_line(oct));
-    let oct_lo = OCTREE_RGB.stroke_width(sz.line);
-    chart
-        .draw_series(DashedLineSeries::new(
-            xs.iter()
-                .map(|&x| (x, theory::octree_n_s_lower(rho_of(x), a, RADIUS))),
-            8,
-            5,
-            oct_lo,
-        ))
-        .map_err(plot_error)?
-        .label("octree lower bound (§5.2): (1 − e^(−ρV₁)) / (aρπr²)")
-        .legend(move |(x, y)| {
-            EmptyElement::at((x, y))
-                + PathElement::new(vec![(0, 0), (8, 0)], oct_lo)
-                + PathElement::new(vec![(13, 0), (20, 0)], oct_lo)
-        });
-    let kd = KD_RGB.stroke_width(sz.line + 1);
-    chart
-        .draw_series(LineSeries::new(
-            xs.iter()
-                .map(|&x| (x, theory::kdtree_n_s(rho_of(x), RADIUS))),
-            kd,
-        ))
-        .map_err(plot_error)?
-        .label("kd-tree (§5.3, approximate): (6ρ)^(1/3) / (ρπr²)")
-        .legend(legend_line(kd));
+    let grid = |x: f64| theory::grid_n_s(rho_of(x), a, RADIUS);
+    let octree_upper = |x: f64| theory::octree_n_s_upper(rho_of(x), a, RADIUS);
+    let octree_lower = |x: f64| theory::octree_n_s_lower(rho_of(x), a, RADIUS);
+    draw_curve(
+        &mut chart,
+        Curve {
+            points: sample(&xs, grid),
+            style: GRID_RGB.stroke_width(sz.line + 1),
+            stroke: Stroke::Solid,
+            label: "grid (§5.1): 1 / (aρπr²)",
+        },
+    )?;
+    draw_band(
+        &mut chart,
+        &xs,
+        octree_upper,
+        octree_lower,
+        OCTREE_RGB.mix(0.15),
+    )?;
+    let curves = [
+        Curve {
+            points: sample(&xs, octree_upper),
+            style: OCTREE_RGB.stroke_width(sz.line + 1),
+            stroke: Stroke::Solid,
+            label: "octree upper bound (§5.2): (1 − e^(−ρV₁)/2) / (aρπr²)",
+        },
+        Curve {
+            points: sample(&xs, octree_lower),
+            style: OCTREE_RGB.stroke_width(sz.line),
+            stroke: Stroke::Dashed,
+            label: "octree lower bound (§5.2): (1 − e^(−ρV₁)) / (aρπr²)",
+        },
+        Curve {
+            points: sample(&xs, |x| theory::kdtree_n_s(rho_of(x), RADIUS)),
+            style: KD_RGB.stroke_width(sz.line + 1),
+            stroke: Stroke::Solid,
+            label: "kd-tree (§5.3, approximate): (6ρ)^(1/3) / (ρπr²)",
+        },
+    ];
+    for curve in curves {
+        draw_curve(&mut chart, curve)?;
+    }
     // The grid's curve again, thinner, on top of the octree's upper bound it meets.
     chart
         .draw_series(LineSeries::new(
-            xs.iter()
-                .map(|&x| (x, theory::grid_n_s(rho_of(x), a, RADIUS))),
+            sample(&xs, grid),
             GRID_RGB.stroke_width(sz.line),
         ))
         .map_err(plot_error)?;
 
-    let leaves = |ps: &[Point]| ps.iter().map(|p| (p.x, p.n_s)).collect::<Vec<_>>();
-    let steps = |ps: &[Point]| ps.iter().map(|p| (p.x, p.steps)).collect::<Vec<_>>();
-    draw_points(
-        &mut chart,
-        &leaves(&data.grid),
-        GRID_RGB,
-        Marker::Circle,
-        true,
-        "measured grid, leaves n_s",
-        &sz,
-    )?;
-    draw_points(
-        &mut chart,
-        &leaves(&data.octree),
-        OCTREE_RGB,
-        Marker::Triangle,
-        true,
-        "measured octree (refined to a = 2r), leaves n_s",
-        &sz,
-    )?;
-    draw_points(
-        &mut chart,
-        &steps(&data.octree),
-        OCTREE_RGB,
-        Marker::Triangle,
-        false,
-        "measured octree, traversal steps n_s + n_inner",
-        &sz,
-    )?;
-    draw_points(
-        &mut chart,
-        &leaves(&data.kdtree),
-        KD_RGB,
-        Marker::Square,
-        true,
-        "measured kd-tree (SAH), leaves n_s",
-        &sz,
-    )?;
-    draw_points(
-        &mut chart,
-        &steps(&data.kdtree),
-        KD_RGB,
-        Marker::Square,
-        false,
-        "measured kd-tree, traversal steps n_s + n_inner",
-        &sz,
-    )?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .margin((h * 0.015) as u32)
-        .label_font((FONT, sz.legend))
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .map_err(plot_error)?;
+    let leaves = |p: &Point| p.n_s;
+    let steps = |p: &Point| p.steps;
+    let measured = [
+        Measured {
+            points: &data.grid,
+            value: leaves,
+            colour: GRID_RGB,
+            marker: Marker::Circle,
+            filled: true,
+            label: "measured grid, leaves n_s",
+        },
+        Measured {
+            points: &data.octree,
+            value: leaves,
+            colour: OCTREE_RGB,
+            marker: Marker::Triangle,
+            filled: true,
+            label: "measured octree (refined to a = 2r), leaves n_s",
+        },
+        Measured {
+            points: &data.octree,
+            value: steps,
+            colour: OCTREE_RGB,
+            marker: Marker::Triangle,
+            filled: false,
+            label: "measured octree, traversal steps n_s + n_inner",
+        },
+        Measured {
+            points: &data.kdtree,
+            value: leaves,
+            colour: KD_RGB,
+            marker: Marker::Square,
+            filled: true,
+            label: "measured kd-tree (SAH), leaves n_s",
+        },
+        Measured {
+            points: &data.kdtree,
+            value: steps,
+            colour: KD_RGB,
+            marker: Marker::Square,
+            filled: false,
+            label: "measured kd-tree, traversal steps n_s + n_inner",
+        },
+    ];
+    for series in &measured {
+        draw_points(&mut chart, series, &sz)?;
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, &sz, h)?;
 
-    let x0 = (h * 0.02) as i32;
-    note(
+    draw_notes(
         &foot,
-        &format!(
-            "Measured: Poisson spheres n = {SPHERES}, r = {RADIUS}, ρ from {} to {}, seed {}; {} random rays per scene; \
-             bbox inclusion, no mailbox; bars: 95% CI.",
-            FIG8_RHOS[0],
-            FIG8_RHOS[FIG8_RHOS.len() - 1],
-            args.seed,
-            args.rays
-        ),
-        (x0, 0),
-        sz.note,
-    )?;
-    note(
-        &foot,
-        "Theory: rays parallel to an axis; random directions cross about 3/2 as many cells per unit length. \
-         It also assumes an unbounded scene,",
-        (x0, (sz.note * 1.35) as i32),
-        sz.note,
-    )?;
-    note(
-        &foot,
-        &format!(
-            "but at small ρa³ the box of n spheres is only a few mean free paths 1/(ρπr²) wide ({:.1} at ρa³ = {:.2}), \
-             so rays leave it early.",
-            scene_width_in_free_paths(FIG8_RHOS[0]),
-            x_of(FIG8_RHOS[0])
-        ),
-        (x0, (sz.note * 2.7) as i32),
-        sz.note,
-    )?;
-    Ok(())
+        &[
+            &format!(
+                "Measured: Poisson spheres n = {SPHERES}, r = {RADIUS}, ρ from {} to {}, seed {}; {} random rays per scene; \
+                 bbox inclusion, no mailbox; bars: 95% CI.",
+                FIG8_RHOS[0],
+                FIG8_RHOS[FIG8_RHOS.len() - 1],
+                args.seed,
+                args.rays
+            ),
+            "Theory: rays parallel to an axis; random directions cross about 3/2 as many cells per unit length. \
+             It also assumes an unbounded scene,",
+            &format!(
+                "but at small ρa³ the box of n spheres is only a few mean free paths 1/(ρπr²) wide ({:.1} at ρa³ = {:.2}), \
+                 so rays leave it early.",
+                scene_width_in_free_paths(FIG8_RHOS[0]),
+                x_of(FIG8_RHOS[0])
+            ),
+        ],
+        &sz,
+        h,
+    )
 }
 
 /// The edge of the cube of `SPHERES` centres at intensity ρ, in mean free paths
