@@ -21,11 +21,12 @@ use eframe::egui;
 use glam::{Vec2, Vec3};
 use render::draw_data::{characteristic_radius, step_stops, RayDraw};
 use state::{RaySpec, SceneSettings, SchemeSettings, Settings};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use worker::{BatchResults, Built, JobKind, JobResult, SweepResults, Worker};
 
+use crate::engine::batch::MeanCi;
 use crate::engine::trace::{TraceEvent, TraceRecord};
 
 /// How the app is started.
@@ -147,6 +148,23 @@ pub struct Message {
     pub text: String,
     /// An error (shown in red).
     pub error: bool,
+}
+
+impl Message {
+    /// Whether a file written off the UI thread was written: `wrote PATH`, or the error
+    /// after `what`.
+    fn written<E: std::fmt::Display>(path: &Path, what: &str, result: Result<(), E>) -> Self {
+        match result {
+            Ok(()) => Message {
+                text: format!("wrote {}", path.display()),
+                error: false,
+            },
+            Err(e) => Message {
+                text: format!("{what}: {e}"),
+                error: true,
+            },
+        }
+    }
 }
 
 struct ScreenshotExit {
@@ -607,17 +625,8 @@ impl AccelApp {
                 let tx = self.msg_tx.clone();
                 let ctx = self.ctx.clone();
                 self.ctx.request_screenshot(move |img| {
-                    let m = match export::write_color_image(&path, &img) {
-                        Ok(()) => Message {
-                            text: format!("wrote {}", path.display()),
-                            error: false,
-                        },
-                        Err(e) => Message {
-                            text: format!("screenshot: {e}"),
-                            error: true,
-                        },
-                    };
-                    let _ = tx.send(m);
+                    let written = export::write_color_image(&path, &img);
+                    let _ = tx.send(Message::written(&path, "screenshot", written));
                     ctx.request_repaint();
                 });
             }
@@ -689,17 +698,8 @@ impl AccelApp {
         let ctx = self.ctx.clone();
         self.info(format!("rendering {}×{} offscreen…", size[0], size[1]));
         std::thread::spawn(move || {
-            let m = match headless::render_png(&scene, &accel, &req, &path) {
-                Ok(()) => Message {
-                    text: format!("wrote {}", path.display()),
-                    error: false,
-                },
-                Err(e) => Message {
-                    text: format!("export view: {e}"),
-                    error: true,
-                },
-            };
-            let _ = tx.send(m);
+            let written = headless::render_png(&scene, &accel, &req, &path);
+            let _ = tx.send(Message::written(&path, "export view", written));
             ctx.request_repaint();
         });
     }
@@ -710,12 +710,7 @@ impl AccelApp {
             return;
         };
         let rows = self.result_rows();
-        match export::write_stats(
-            std::path::Path::new(&self.ui.export_dir),
-            "accelscope",
-            &rows,
-            b,
-        ) {
+        match export::write_stats(Path::new(&self.ui.export_dir), "accelscope", &rows, b) {
             Ok((a, r)) => self.info(format!("wrote {} and {}", a.display(), r.display())),
             Err(e) => self.error(format!("export stats: {e}")),
         }
@@ -727,35 +722,18 @@ impl AccelApp {
         };
         let th = self.theory();
         let s = &b.summary;
+        let row = |quantity: &str, m: MeanCi, theory: Option<(f64, f64)>| export::ResultRow {
+            quantity: quantity.into(),
+            mean: m.mean,
+            ci95: m.ci95,
+            theory_lower: theory.map(|t| t.0),
+            theory_upper: theory.map(|t| t.1),
+        };
         vec![
-            export::ResultRow {
-                quantity: "N_I".into(),
-                mean: s.n_i.mean,
-                ci95: s.n_i.ci95,
-                theory_lower: th.n_i.map(|t| t.0),
-                theory_upper: th.n_i.map(|t| t.1),
-            },
-            export::ResultRow {
-                quantity: "N_S".into(),
-                mean: s.n_s.mean,
-                ci95: s.n_s.ci95,
-                theory_lower: th.n_s.map(|t| t.0),
-                theory_upper: th.n_s.map(|t| t.1),
-            },
-            export::ResultRow {
-                quantity: "N_empty".into(),
-                mean: s.n_empty.mean,
-                ci95: s.n_empty.ci95,
-                theory_lower: None,
-                theory_upper: None,
-            },
-            export::ResultRow {
-                quantity: "N_inner".into(),
-                mean: s.n_inner.mean,
-                ci95: s.n_inner.ci95,
-                theory_lower: None,
-                theory_upper: None,
-            },
+            row("N_I", s.n_i, th.n_i),
+            row("N_S", s.n_s, th.n_s),
+            row("N_empty", s.n_empty, None),
+            row("N_inner", s.n_inner, None),
         ]
     }
 

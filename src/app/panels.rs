@@ -5,6 +5,7 @@ use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams};
 use super::state::{RaySpec, SceneKind, SchemeKind, Settings, PRESETS};
 use super::worker::Built;
 use super::{AccelApp, Command};
+use crate::engine::batch::MeanCi;
 use crate::engine::schemes::{Inclusion, KdSplit, StructureStats};
 use crate::engine::theory;
 use crate::engine::trace::TraceEvent;
@@ -159,6 +160,13 @@ fn fmt_bounds(b: Option<(f64, f64)>) -> String {
     }
 }
 
+/// A collapsing section of a side panel, open at start.
+fn section_ui<R>(ui: &mut egui::Ui, title: &str, add_contents: impl FnOnce(&mut egui::Ui) -> R) {
+    egui::CollapsingHeader::new(title)
+        .default_open(true)
+        .show(ui, add_contents);
+}
+
 /// Draws the whole UI; returns whether the view is being dragged.
 pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -> bool {
     egui::Panel::top("top").show(ui, |ui| top_bar_ui(app, ui, commands));
@@ -168,18 +176,10 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         .default_size(290.0)
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
-                egui::CollapsingHeader::new("Scene")
-                    .default_open(true)
-                    .show(ui, |ui| scene_ui(app, ui, commands));
-                egui::CollapsingHeader::new("Scheme")
-                    .default_open(true)
-                    .show(ui, |ui| scheme_ui(app, ui));
-                egui::CollapsingHeader::new("Ray")
-                    .default_open(true)
-                    .show(ui, |ui| ray_ui(app, ui, commands));
-                egui::CollapsingHeader::new("View")
-                    .default_open(true)
-                    .show(ui, |ui| view_settings_ui(app, ui, commands));
+                section_ui(ui, "Scene", |ui| scene_ui(app, ui, commands));
+                section_ui(ui, "Scheme", |ui| scheme_ui(app, ui));
+                section_ui(ui, "Ray", |ui| ray_ui(app, ui, commands));
+                section_ui(ui, "View", |ui| view_settings_ui(app, ui, commands));
             });
         });
     egui::Panel::right("right")
@@ -188,19 +188,11 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 if !app.settings.note.is_empty() {
-                    egui::CollapsingHeader::new("About this preset")
-                        .default_open(true)
-                        .show(ui, |ui| ui.label(&app.settings.note));
+                    section_ui(ui, "About this preset", |ui| ui.label(&app.settings.note));
                 }
-                egui::CollapsingHeader::new("Results")
-                    .default_open(true)
-                    .show(ui, |ui| results_ui(app, ui, commands));
-                egui::CollapsingHeader::new("Step-through")
-                    .default_open(true)
-                    .show(ui, |ui| step_ui(app, ui, commands));
-                egui::CollapsingHeader::new("Cell inspector")
-                    .default_open(true)
-                    .show(ui, |ui| inspector_ui(app, ui));
+                section_ui(ui, "Results", |ui| results_ui(app, ui, commands));
+                section_ui(ui, "Step-through", |ui| step_ui(app, ui, commands));
+                section_ui(ui, "Cell inspector", |ui| inspector_ui(app, ui));
             });
         });
     if app.ui.plots_open {
@@ -292,17 +284,49 @@ fn status_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
     });
 }
 
+/// What a number field shows and accepts.
+struct NumberField<'a> {
+    /// The label before the field, also used in its error messages.
+    label: &'a str,
+    /// The hover text of the label and the field.
+    tip: &'a str,
+    /// Whether 0 is valid (otherwise the value must be > 0).
+    allow_zero: bool,
+}
+
+/// A slider (drawn by `slider_ui`) with a number field under it for typing the value:
+/// moving the slider rewrites the field's text and clears its error.
+fn slider_with_field_ui(
+    ui: &mut egui::Ui,
+    slider_ui: impl FnOnce(&mut egui::Ui, &mut f64),
+    field: NumberField<'_>,
+    text: &mut String,
+    error: &mut Option<String>,
+    target: &mut f64,
+) {
+    let before = *target;
+    slider_ui(ui, target);
+    if *target != before {
+        *text = target.to_string();
+        *error = None;
+    }
+    number_field_ui(ui, field, text, error, target);
+}
+
 /// A text field for a positive number: marks itself red and says why when the text is
 /// not a valid value, and writes `target` only when it is.
 fn number_field_ui(
     ui: &mut egui::Ui,
-    label: &str,
-    tip: &str,
+    field: NumberField<'_>,
     text: &mut String,
     error: &mut Option<String>,
     target: &mut f64,
-    allow_zero: bool,
 ) {
+    let NumberField {
+        label,
+        tip,
+        allow_zero,
+    } = field;
     ui.horizontal(|ui| {
         let l = ui.label(label).on_hover_text(tip);
         let mut edit = egui::TextEdit::singleline(text).desired_width(80.0);
@@ -352,37 +376,35 @@ fn scene_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) 
                     .text("n"),
             )
             .on_hover_text("Number of spheres n; the centres fill a cube of volume n/ρ");
-            let before = s.rho;
-            ui.add(egui::Slider::new(&mut s.rho, 1e-4..=1.0).logarithmic(true).text("ρ"))
-                .on_hover_text("Intensity ρ: expected sphere centres per unit volume (§3, Poisson law Pr{N(A)=k} = (ρV)^k e^{−ρV}/k!)");
-            if s.rho != before {
-                app.ui.rho = s.rho.to_string();
-                app.ui.rho_error = None;
-            }
-            number_field_ui(
+            slider_with_field_ui(
                 ui,
-                "ρ =",
-                "Type ρ (> 0)",
+                |ui, v| {
+                    ui.add(egui::Slider::new(v, 1e-4..=1.0).logarithmic(true).text("ρ"))
+                        .on_hover_text("Intensity ρ: expected sphere centres per unit volume (§3, Poisson law Pr{N(A)=k} = (ρV)^k e^{−ρV}/k!)");
+                },
+                NumberField {
+                    label: "ρ =",
+                    tip: "Type ρ (> 0)",
+                    allow_zero: false,
+                },
                 &mut app.ui.rho,
                 &mut app.ui.rho_error,
                 &mut s.rho,
-                false,
             );
-            let before = s.radius;
-            ui.add(egui::Slider::new(&mut s.radius, 0.0..=5.0).text("r"))
-                .on_hover_text("Sphere radius r");
-            if s.radius != before {
-                app.ui.radius = s.radius.to_string();
-                app.ui.radius_error = None;
-            }
-            number_field_ui(
+            slider_with_field_ui(
                 ui,
-                "r =",
-                "Type r (≥ 0)",
+                |ui, v| {
+                    ui.add(egui::Slider::new(v, 0.0..=5.0).text("r"))
+                        .on_hover_text("Sphere radius r");
+                },
+                NumberField {
+                    label: "r =",
+                    tip: "Type r (≥ 0)",
+                    allow_zero: true,
+                },
                 &mut app.ui.radius,
                 &mut app.ui.radius_error,
                 &mut s.radius,
-                true,
             );
             let side = (s.n as f64 / s.rho.max(1e-12)).cbrt();
             ui.label(format!("box edge (n/ρ)^(1/3) = {side:.2}"))
@@ -649,26 +671,36 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                 ui.strong("measured (95% CI)");
                 ui.strong("theory");
                 ui.end_row();
-                ui.label("E[N_I]").on_hover_text(
+                let mut row = |name: &str, tip: &str, m: MeanCi, theory: String| {
+                    ui.label(name).on_hover_text(tip);
+                    ui.label(format!("{:.3} ± {:.3}", m.mean, m.ci95));
+                    ui.label(theory);
+                    ui.end_row();
+                };
+                row(
+                    "E[N_I]",
                     "Ray–object tests per ray.\nGrid/octree §4.1–4.2: (1/π)d² + (4/π)d + 1 ≤ E[N_I] ≤ (√3/π)d² + (6/π)d + 1.\nkd-tree §4.3: 6/π.",
+                    s.n_i,
+                    fmt_bounds(th.n_i),
                 );
-                ui.label(format!("{:.3} ± {:.3}", s.n_i.mean, s.n_i.ci95));
-                ui.label(fmt_bounds(th.n_i));
-                ui.end_row();
-                ui.label("E[N_S]").on_hover_text(
+                row(
+                    "E[N_S]",
                     "Leaves visited per ray.\nGrid §5.1: 1/(aρπr²).\nOctree §5.2: (1 − e^{−ρV₁})/(aρπr²) … (1 − e^{−ρV₁}/2)/(aρπr²).\nkd-tree §5.3: (6ρ)^{1/3}/(ρπr²).",
+                    s.n_s,
+                    fmt_bounds(th.n_s),
                 );
-                ui.label(format!("{:.3} ± {:.3}", s.n_s.mean, s.n_s.ci95));
-                ui.label(fmt_bounds(th.n_s));
-                ui.end_row();
-                ui.label("empty leaves").on_hover_text("Empty leaves visited per ray (Havran's N_EETS)");
-                ui.label(format!("{:.3} ± {:.3}", s.n_empty.mean, s.n_empty.ci95));
-                ui.label("");
-                ui.end_row();
-                ui.label("inner nodes").on_hover_text("Interior nodes visited per ray; n_inner + N_S is Havran's N_TS");
-                ui.label(format!("{:.3} ± {:.3}", s.n_inner.mean, s.n_inner.ci95));
-                ui.label("");
-                ui.end_row();
+                row(
+                    "empty leaves",
+                    "Empty leaves visited per ray (Havran's N_EETS)",
+                    s.n_empty,
+                    String::new(),
+                );
+                row(
+                    "inner nodes",
+                    "Interior nodes visited per ray; n_inner + N_S is Havran's N_TS",
+                    s.n_inner,
+                    String::new(),
+                );
             });
             ui.label(format!("{} rays, {} hit", s.count, s.hits));
         }

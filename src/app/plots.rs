@@ -50,6 +50,31 @@ fn error_bars<'a>(
     );
 }
 
+/// The measured point of the scheme shown now, drawn the same way on both figures.
+fn current_point(plot_ui: &mut egui_plot::PlotUi<'_>, current: Option<(&str, Measured)>) {
+    if let Some((name, m)) = current {
+        error_bars(
+            plot_ui,
+            &format!("{name} now (measured)"),
+            &[SweepPoint {
+                x: m.x,
+                mean: m.mean,
+                ci95: m.ci95,
+            }],
+            Color32::from_rgb(255, 80, 200),
+        );
+    }
+}
+
+/// A plot with a legend and axis labels that fills the height left (at least 120 points).
+fn figure_plot<'a>(id: &str, x_label: &str, y_label: &str, ui: &egui::Ui) -> Plot<'a> {
+    Plot::new(id)
+        .legend(Legend::default())
+        .x_axis_label(x_label)
+        .y_axis_label(y_label)
+        .height(ui.available_height().max(120.0))
+}
+
 /// Figure 7: E[N_I] against the refinement level a/r.
 pub fn figure7_ui(
     ui: &mut egui::Ui,
@@ -59,46 +84,30 @@ pub fn figure7_ui(
     ui.label("Figure 7 — E[N_I] against a/r (§4)").on_hover_text(
         "Grid and octree: (1/π)d² + (4/π)d + 1 ≤ E[N_I] ≤ (√3/π)d² + (6/π)d + 1 with d = a/r (§4.1, §4.2).\nkd-tree: E[N_I] = 6/π (§4.3).",
     );
-    Plot::new("figure7")
-        .legend(Legend::default())
-        .x_axis_label("a/r")
-        .y_axis_label("E[N_I]")
-        .height(ui.available_height().max(120.0))
-        .show(ui, |plot_ui| {
-            plot_ui.line(
-                curve("grid/octree lower bound", theory::grid_n_i_lower, 0.0, 8.0)
-                    .color(Color32::from_rgb(90, 160, 255)),
+    figure_plot("figure7", "a/r", "E[N_I]", ui).show(ui, |plot_ui| {
+        plot_ui.line(
+            curve("grid/octree lower bound", theory::grid_n_i_lower, 0.0, 8.0)
+                .color(Color32::from_rgb(90, 160, 255)),
+        );
+        plot_ui.line(
+            curve("grid/octree upper bound", theory::grid_n_i_upper, 0.0, 8.0)
+                .color(Color32::from_rgb(90, 160, 255))
+                .style(LineStyle::dashed_loose()),
+        );
+        plot_ui.line(
+            curve("kd-tree 6/π", |_| theory::kdtree_n_i(), 0.0, 8.0)
+                .color(Color32::from_rgb(80, 220, 120)),
+        );
+        if let Some(s) = sweep {
+            error_bars(
+                plot_ui,
+                "grid sweep (measured)",
+                &s.grid_n_i,
+                Color32::from_rgb(255, 170, 60),
             );
-            plot_ui.line(
-                curve("grid/octree upper bound", theory::grid_n_i_upper, 0.0, 8.0)
-                    .color(Color32::from_rgb(90, 160, 255))
-                    .style(LineStyle::dashed_loose()),
-            );
-            plot_ui.line(
-                curve("kd-tree 6/π", |_| theory::kdtree_n_i(), 0.0, 8.0)
-                    .color(Color32::from_rgb(80, 220, 120)),
-            );
-            if let Some(s) = sweep {
-                error_bars(
-                    plot_ui,
-                    "grid sweep (measured)",
-                    &s.grid_n_i,
-                    Color32::from_rgb(255, 170, 60),
-                );
-            }
-            if let Some((name, m)) = current {
-                error_bars(
-                    plot_ui,
-                    &format!("{name} now (measured)"),
-                    &[SweepPoint {
-                        x: m.x,
-                        mean: m.mean,
-                        ci95: m.ci95,
-                    }],
-                    Color32::from_rgb(255, 80, 200),
-                );
-            }
-        });
+        }
+        current_point(plot_ui, current);
+    });
 }
 
 /// Figure 8: E[N_S] against ρa³ at a/r = 2 (r = `radius`).
@@ -114,67 +123,51 @@ pub fn figure8_ui(
     let r = radius.max(1e-6);
     let a = 2.0 * r;
     let rho_of = move |x: f64| x / (a * a * a);
-    Plot::new("figure8")
-        .legend(Legend::default())
-        .x_axis_label("ρa³")
-        .y_axis_label("E[N_S]")
-        .height(ui.available_height().max(120.0))
-        .show(ui, |plot_ui| {
-            let (lo, hi) = (0.03, 1.0);
-            plot_ui.line(
-                curve("grid", |x| theory::grid_n_s(rho_of(x), a, r), lo, hi)
-                    .color(Color32::from_rgb(90, 160, 255)),
+    figure_plot("figure8", "ρa³", "E[N_S]", ui).show(ui, |plot_ui| {
+        let (lo, hi) = (0.03, 1.0);
+        plot_ui.line(
+            curve("grid", |x| theory::grid_n_s(rho_of(x), a, r), lo, hi)
+                .color(Color32::from_rgb(90, 160, 255)),
+        );
+        plot_ui.line(
+            curve(
+                "octree lower",
+                |x| theory::octree_n_s_lower(rho_of(x), a, r),
+                lo,
+                hi,
+            )
+            .color(Color32::from_rgb(255, 170, 60)),
+        );
+        plot_ui.line(
+            curve(
+                "octree upper",
+                |x| theory::octree_n_s_upper(rho_of(x), a, r),
+                lo,
+                hi,
+            )
+            .color(Color32::from_rgb(255, 170, 60))
+            .style(LineStyle::dashed_loose()),
+        );
+        plot_ui.line(
+            curve("kd-tree", |x| theory::kdtree_n_s(rho_of(x), r), lo, hi)
+                .color(Color32::from_rgb(80, 220, 120)),
+        );
+        if let Some(s) = sweep {
+            error_bars(
+                plot_ui,
+                "grid (measured)",
+                &s.grid_n_s,
+                Color32::from_rgb(120, 190, 255),
             );
-            plot_ui.line(
-                curve(
-                    "octree lower",
-                    |x| theory::octree_n_s_lower(rho_of(x), a, r),
-                    lo,
-                    hi,
-                )
-                .color(Color32::from_rgb(255, 170, 60)),
+            error_bars(
+                plot_ui,
+                "kd-tree (measured)",
+                &s.kd_n_s,
+                Color32::from_rgb(140, 255, 160),
             );
-            plot_ui.line(
-                curve(
-                    "octree upper",
-                    |x| theory::octree_n_s_upper(rho_of(x), a, r),
-                    lo,
-                    hi,
-                )
-                .color(Color32::from_rgb(255, 170, 60))
-                .style(LineStyle::dashed_loose()),
-            );
-            plot_ui.line(
-                curve("kd-tree", |x| theory::kdtree_n_s(rho_of(x), r), lo, hi)
-                    .color(Color32::from_rgb(80, 220, 120)),
-            );
-            if let Some(s) = sweep {
-                error_bars(
-                    plot_ui,
-                    "grid (measured)",
-                    &s.grid_n_s,
-                    Color32::from_rgb(120, 190, 255),
-                );
-                error_bars(
-                    plot_ui,
-                    "kd-tree (measured)",
-                    &s.kd_n_s,
-                    Color32::from_rgb(140, 255, 160),
-                );
-            }
-            if let Some((name, m)) = current {
-                error_bars(
-                    plot_ui,
-                    &format!("{name} now (measured)"),
-                    &[SweepPoint {
-                        x: m.x,
-                        mean: m.mean,
-                        ci95: m.ci95,
-                    }],
-                    Color32::from_rgb(255, 80, 200),
-                );
-            }
-        });
+        }
+        current_point(plot_ui, current);
+    });
 }
 
 /// Histogram of n_i over the rays that hit, against the geometric pmf `(1 − s)^{k−1} s`
@@ -200,29 +193,23 @@ pub fn histogram_ui(ui: &mut egui::Ui, outcomes: &[TraceOutcome], s_values: &[(S
         .skip(1)
         .map(|(k, c)| Bar::new(k as f64, *c as f64 / total).width(0.8))
         .collect();
-    Plot::new("histogram")
-        .legend(Legend::default())
-        .x_axis_label("n_i")
-        .y_axis_label("fraction of hitting rays")
-        .height(ui.available_height().max(120.0))
-        .show(ui, |plot_ui| {
-            plot_ui
-                .bar_chart(BarChart::new("measured", bars).color(Color32::from_rgb(120, 150, 220)));
-            let colours = [
-                Color32::from_rgb(255, 170, 60),
-                Color32::from_rgb(80, 220, 120),
-                Color32::from_rgb(255, 80, 200),
-            ];
-            for (i, (name, s)) in s_values.iter().enumerate() {
-                let pts: Vec<[f64; 2]> = (1..=kmax)
-                    .map(|k| [k as f64, theory::n_i_pmf(k, *s)])
-                    .collect();
-                plot_ui.line(
-                    Line::new(format!("{name}: s = {s:.3}"), PlotPoints::from(pts))
-                        .color(colours[i % colours.len()]),
-                );
-            }
-        });
+    figure_plot("histogram", "n_i", "fraction of hitting rays", ui).show(ui, |plot_ui| {
+        plot_ui.bar_chart(BarChart::new("measured", bars).color(Color32::from_rgb(120, 150, 220)));
+        let colours = [
+            Color32::from_rgb(255, 170, 60),
+            Color32::from_rgb(80, 220, 120),
+            Color32::from_rgb(255, 80, 200),
+        ];
+        for (i, (name, s)) in s_values.iter().enumerate() {
+            let pts: Vec<[f64; 2]> = (1..=kmax)
+                .map(|k| [k as f64, theory::n_i_pmf(k, *s)])
+                .collect();
+            plot_ui.line(
+                Line::new(format!("{name}: s = {s:.3}"), PlotPoints::from(pts))
+                    .color(colours[i % colours.len()]),
+            );
+        }
+    });
 }
 
 /// A CPU copy of the shaders' colour maps, for legends.

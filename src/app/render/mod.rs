@@ -319,34 +319,43 @@ struct PipelineSpec<'a> {
     blend: bool,
 }
 
+impl<'a> PipelineSpec<'a> {
+    /// The common case: `vs_main` and `fs_main`, no vertex buffers, a triangle list with no
+    /// culling, depth tested but not written, alpha blended. Specs override what differs.
+    fn new(label: &'a str, module: &'a wgpu::ShaderModule) -> Self {
+        Self {
+            label,
+            module,
+            vs: "vs_main",
+            buffers: &[],
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull: None,
+            depth_write: false,
+            blend: true,
+        }
+    }
+}
+
 impl Renderer {
     /// Compiles the shaders and builds the pipelines.
     pub fn new(device: &wgpu::Device) -> Self {
-        let storage = |binding| wgpu::BindGroupLayoutEntry {
+        let buffer = |binding, ty| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
             ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                ty,
                 has_dynamic_offset: false,
                 min_binding_size: None,
             },
             count: None,
         };
+        let storage = wgpu::BufferBindingType::Storage { read_only: true };
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("frame"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                storage(1),
-                storage(2),
+                buffer(0, wgpu::BufferBindingType::Uniform),
+                buffer(1, storage),
+                buffer(2, storage),
             ],
         });
         let heat_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -389,7 +398,7 @@ impl Renderer {
                 source: wgpu::ShaderSource::Wgsl(shader_source(body).into()),
             })
         };
-        let make = |spec: PipelineSpec, layout: &wgpu::PipelineLayout, fs: &str| {
+        let make = |spec: PipelineSpec, layout: &wgpu::PipelineLayout| {
             let blend = if spec.blend {
                 Some(wgpu::BlendState::ALPHA_BLENDING)
             } else {
@@ -422,7 +431,7 @@ impl Renderer {
                 },
                 fragment: Some(wgpu::FragmentState {
                     module: spec.module,
-                    entry_point: Some(fs),
+                    entry_point: Some("fs_main"),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: COLOUR_FORMAT,
@@ -439,107 +448,67 @@ impl Renderer {
         let sphere_mod = module("spheres.wgsl");
         let spheres = make(
             PipelineSpec {
-                label: "spheres",
-                module: &sphere_mod,
-                vs: "vs_main",
                 buffers: &[Some(instance_layout(32, &SPHERE_ATTRS, inst))],
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull: None,
                 depth_write: true,
                 blend: false,
+                ..PipelineSpec::new("spheres", &sphere_mod)
             },
             &layout,
-            "fs_main",
         );
         let mesh_mod = module("mesh.wgsl");
         let mesh = make(
             PipelineSpec {
-                label: "mesh",
-                module: &mesh_mod,
-                vs: "vs_main",
                 buffers: &[Some(instance_layout(32, &MESH_ATTRS, vert))],
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull: None,
                 depth_write: true,
                 blend: false,
+                ..PipelineSpec::new("mesh", &mesh_mod)
             },
             &layout,
-            "fs_main",
         );
         let box_mod = module("boxes.wgsl");
         let wire = make(
             PipelineSpec {
-                label: "cell wireframes",
-                module: &box_mod,
                 vs: "vs_wire",
                 buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
                 topology: wgpu::PrimitiveTopology::LineList,
-                cull: None,
-                depth_write: false,
-                blend: true,
+                ..PipelineSpec::new("cell wireframes", &box_mod)
             },
             &layout,
-            "fs_main",
         );
         let fill = make(
             PipelineSpec {
-                label: "visited cells",
-                module: &box_mod,
                 vs: "vs_fill",
                 buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull: None,
-                depth_write: false,
-                blend: true,
+                ..PipelineSpec::new("visited cells", &box_mod)
             },
             &layout,
-            "fs_main",
         );
         let line_mod = module("lines.wgsl");
         let lines = make(
             PipelineSpec {
-                label: "lines",
-                module: &line_mod,
-                vs: "vs_main",
                 buffers: &[Some(instance_layout(32, &LINE_ATTRS, vert))],
                 topology: wgpu::PrimitiveTopology::LineList,
-                cull: None,
-                depth_write: false,
-                blend: true,
+                ..PipelineSpec::new("lines", &line_mod)
             },
             &layout,
-            "fs_main",
         );
         let vol_mod = module("volumes.wgsl");
         let volumes = make(
             PipelineSpec {
-                label: "volumes",
-                module: &vol_mod,
-                vs: "vs_main",
                 buffers: &[Some(instance_layout(48, &VOLUME_ATTRS, inst))],
-                topology: wgpu::PrimitiveTopology::TriangleList,
                 // Back faces only: the march runs from the eye (or the box) to them.
                 cull: Some(wgpu::Face::Front),
-                depth_write: false,
-                blend: true,
+                ..PipelineSpec::new("volumes", &vol_mod)
             },
             &layout,
-            "fs_main",
         );
         let heat_mod = module("heatmap.wgsl");
         let heatmap = make(
             PipelineSpec {
-                label: "heatmap",
-                module: &heat_mod,
-                vs: "vs_main",
-                buffers: &[],
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull: None,
-                depth_write: false,
                 blend: false,
+                ..PipelineSpec::new("heatmap", &heat_mod)
             },
             &heat_pipeline_layout,
-            "fs_main",
         );
         let no_ray = make_ray_gpu(device, &frame_layout, &frame_buffer, None);
         Self {
@@ -753,14 +722,10 @@ impl Renderer {
             _ => {
                 if let (Some(s), true) = (scene, layers.objects) {
                     if let Some(buf) = &s.spheres {
-                        pass.set_pipeline(&self.spheres);
-                        pass.set_vertex_buffer(0, buf.slice(..));
-                        pass.draw(0..6, 0..s.n_spheres);
+                        draw_buffer(&mut pass, &self.spheres, buf, 0..6, 0..s.n_spheres);
                     }
                     if let Some(buf) = &s.mesh {
-                        pass.set_pipeline(&self.mesh);
-                        pass.set_vertex_buffer(0, buf.slice(..));
-                        pass.draw(0..s.n_mesh, 0..1);
+                        draw_buffer(&mut pass, &self.mesh, buf, 0..s.n_mesh, 0..1);
                     }
                 }
             }
@@ -773,33 +738,23 @@ impl Renderer {
                 CellFilter::Visited => None,
             };
             if let Some((buf, n)) = cells {
-                pass.set_pipeline(&self.wire);
-                pass.set_vertex_buffer(0, buf.slice(..));
-                pass.draw(0..24, 0..n);
+                draw_buffer(&mut pass, &self.wire, buf, 0..24, 0..n);
             }
         }
         if selected {
             if let Some(m) = &ray.markers {
-                pass.set_pipeline(&self.spheres);
-                pass.set_vertex_buffer(0, m.slice(..));
-                pass.draw(0..6, 0..ray.n_markers);
+                draw_buffer(&mut pass, &self.spheres, m, 0..6, 0..ray.n_markers);
             }
             if let Some(v) = &ray.visited {
                 if layers.visited_cells || layers.cells == CellFilter::Visited {
-                    pass.set_pipeline(&self.wire);
-                    pass.set_vertex_buffer(0, v.slice(..));
-                    pass.draw(0..24, 0..ray.n_visited);
+                    draw_buffer(&mut pass, &self.wire, v, 0..24, 0..ray.n_visited);
                 }
                 if layers.visited_cells {
-                    pass.set_pipeline(&self.fill);
-                    pass.set_vertex_buffer(0, v.slice(..));
-                    pass.draw(0..36, 0..ray.n_visited);
+                    draw_buffer(&mut pass, &self.fill, v, 0..36, 0..ray.n_visited);
                 }
             }
             if let Some(l) = &ray.lines {
-                pass.set_pipeline(&self.lines);
-                pass.set_vertex_buffer(0, l.slice(..));
-                pass.draw(0..ray.n_lines, 0..1);
+                draw_buffer(&mut pass, &self.lines, l, 0..ray.n_lines, 0..1);
             }
             if let Some(v) = &ray.volumes {
                 // Instance 0 is the intersection space; the rest are candidate spaces.
@@ -810,13 +765,24 @@ impl Renderer {
                     1
                 };
                 if first < last {
-                    pass.set_pipeline(&self.volumes);
-                    pass.set_vertex_buffer(0, v.slice(..));
-                    pass.draw(0..36, first..last);
+                    draw_buffer(&mut pass, &self.volumes, v, 0..36, first..last);
                 }
             }
         }
     }
+}
+
+/// Draws `vertices` × `instances` with `pipeline`, reading vertex buffer slot 0 from `buffer`.
+fn draw_buffer(
+    pass: &mut wgpu::RenderPass<'_>,
+    pipeline: &wgpu::RenderPipeline,
+    buffer: &wgpu::Buffer,
+    vertices: std::ops::Range<u32>,
+    instances: std::ops::Range<u32>,
+) {
+    pass.set_pipeline(pipeline);
+    pass.set_vertex_buffer(0, buffer.slice(..));
+    pass.draw(vertices, instances);
 }
 
 fn make_ray_gpu(
