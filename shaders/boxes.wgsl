@@ -95,17 +95,8 @@ fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
 
 @vertex
 fn vs_fill(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
-    // Two triangles per face, faces -x +x -y +y -z +z.
-    var tris = array<u32, 36>(
-        0u, 4u, 6u, 0u, 6u, 2u,
-        1u, 3u, 7u, 1u, 7u, 5u,
-        0u, 1u, 5u, 0u, 5u, 4u,
-        2u, 6u, 7u, 2u, 7u, 3u,
-        0u, 2u, 3u, 0u, 3u, 1u,
-        4u, 5u, 7u, 4u, 7u, 6u,
-    );
     let leaf = inst.ids.x;
-    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, tris[vi]);
+    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, box_fill_corner(vi));
     var out: BoxOut;
     out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
     let e = leaf_visit[leaf * 2u];

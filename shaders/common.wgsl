@@ -103,3 +103,17 @@ fn depth_of(p_in_world: vec3<f32>) -> f32 {
     let c = frame.clip_from_world * vec4<f32>(p_in_world, 1.0);
     return c.z / c.w;
 }
+
+// The box corner (bit 0: upper x, bit 1: upper y, bit 2: upper z) of vertex `vi` when a
+// box is drawn as 12 triangles, two per face, faces -x +x -y +y -z +z.
+fn box_fill_corner(vi: u32) -> u32 {
+    var tris = array<u32, 36>(
+        0u, 4u, 6u, 0u, 6u, 2u,
+        1u, 3u, 7u, 1u, 7u, 5u,
+        0u, 1u, 5u, 0u, 5u, 4u,
+        2u, 6u, 7u, 2u, 7u, 3u,
+        0u, 2u, 3u, 0u, 3u, 1u,
+        4u, 5u, 7u, 4u, 7u, 6u,
+    );
+    return tris[vi];
+}

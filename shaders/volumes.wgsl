@@ -47,18 +47,10 @@ fn sdf(p: vec3<f32>, a: vec4<f32>, b: vec4<f32>, kind: u32) -> f32 {
 
 @vertex
 fn vs_main(@builtin(vertex_index) vi: u32, inst: VolumeIn) -> VolumeOut {
-    var tris = array<u32, 36>(
-        0u, 4u, 6u, 0u, 6u, 2u,
-        1u, 3u, 7u, 1u, 7u, 5u,
-        0u, 1u, 5u, 0u, 5u, 4u,
-        2u, 6u, 7u, 2u, 7u, 3u,
-        0u, 2u, 3u, 0u, 3u, 1u,
-        4u, 5u, 7u, 4u, 7u, 6u,
-    );
     let kind = inst.ids.y;
     let lo = bounds_min(inst.a, inst.b, kind);
     let hi = bounds_max(inst.a, inst.b, kind);
-    let i = tris[vi];
+    let i = box_fill_corner(vi);
     let p = vec3<f32>(
         select(lo.x, hi.x, (i & 1u) != 0u),
         select(lo.y, hi.y, (i & 2u) != 0u),

@@ -1,6 +1,5 @@
 //! Command-line arguments shared by the subcommands that build a scheme and shoot rays.
 
-use accelscope::engine::rays::RayKind;
 use accelscope::engine::schemes::{
     BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, Inclusion, KdConfig, KdSplit,
     OctreeConfig, SchemeConfig,
@@ -229,16 +228,5 @@ impl SchemeArgs {
     /// Whether mailboxing is on.
     pub fn mailbox(&self) -> bool {
         self.mailbox == OnOff::On
-    }
-}
-
-impl RayArgs {
-    /// The ray kind.
-    pub fn kind(&self) -> Option<RayKind> {
-        match self.ray_kind {
-            RayKindArg::Random => Some(RayKind::Random),
-            RayKindArg::Camera => Some(RayKind::Camera),
-            RayKindArg::Spd | RayKindArg::Path => None,
-        }
     }
 }

@@ -8,7 +8,7 @@ pub mod repro;
 use accelscope::engine::batch::{trace_all, RaySummary};
 use accelscope::engine::export::{write_cells_csv, write_objects_csv, write_rays_csv};
 use accelscope::engine::geom::Ray;
-use accelscope::engine::rays::{random_rays, read_rays_csv, scene_camera_rays, RayKind};
+use accelscope::engine::rays::{random_rays, read_rays_csv, scene_camera_rays};
 use accelscope::engine::scene::{load_scene, Scene, SceneSpec};
 use accelscope::engine::schemes::{Accel, StructureStats};
 use accelscope::engine::spd::{path_rays, spd_rays, Invariants};
@@ -60,10 +60,10 @@ pub fn shoot(scene: &Scene, accel: &Accel, ra: &RayArgs, mailbox: bool) -> Resul
     let rays = if let Some(f) = &ra.rays_file {
         read_rays_csv(f)?
     } else {
-        match (ra.kind(), ra.ray_kind) {
-            (Some(RayKind::Random), _) => random_rays(scene, ra.rays, ra.seed),
-            (Some(RayKind::Camera), _) => scene_camera_rays(scene, ra.rays),
-            (_, RayKindArg::Spd) => {
+        match ra.ray_kind {
+            RayKindArg::Random => random_rays(scene, ra.rays, ra.seed),
+            RayKindArg::Camera => scene_camera_rays(scene, ra.rays),
+            RayKindArg::Spd => {
                 let r = spd_rays(scene, accel, mailbox)?;
                 let (rays, outcomes) = r.rays.into_iter().map(|(ray, _, o)| (ray, o)).unzip();
                 return Ok(Shot {
@@ -72,7 +72,7 @@ pub fn shoot(scene: &Scene, accel: &Accel, ra: &RayArgs, mailbox: bool) -> Resul
                     invariants: Some(r.invariants),
                 });
             }
-            _ => path_rays(scene, accel, ra.rays, 8, ra.seed)?,
+            RayKindArg::Path => path_rays(scene, accel, ra.rays, 8, ra.seed)?,
         }
     };
     let outcomes =

@@ -77,56 +77,6 @@ fn time_1t(reps: usize, mut f: impl FnMut() -> Result<(), TraceError>) -> Result
     Ok(best)
 }
 
-/// Fits T = T_o + N_I·T_I + N_S·T_S to (N_I, N_S, T) samples by ordinary least
-/// squares in all three coefficients (for well-conditioned data; see
-/// [`measure_cost`] for the two-stage fit used on traversals).
-pub fn fit_cost(samples: &[(f64, f64, f64)]) -> Option<(f64, f64, f64)> {
-    // Normal equations for the design matrix [1, n_i, n_s].
-    let mut a = [[0.0f64; 3]; 3];
-    let mut b = [0.0f64; 3];
-    for &(ni, ns, t) in samples {
-        let x = [1.0, ni, ns];
-        for (row, bi) in a
-            .iter_mut()
-            .zip(b.iter_mut())
-            .zip(x)
-            .map(|((r, b), xi)| ((r, xi), b))
-        {
-            let (r, xi) = row;
-            for (aij, xj) in r.iter_mut().zip(x) {
-                *aij += xi * xj;
-            }
-            *bi += xi * t;
-        }
-    }
-    solve3(a, b)
-}
-
-fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<(f64, f64, f64)> {
-    for c in 0..3 {
-        let p = (c..3).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
-        if a[p][c].abs() < 1e-12 {
-            return None;
-        }
-        a.swap(c, p);
-        b.swap(c, p);
-        for r in c + 1..3 {
-            let f = a[r][c] / a[c][c];
-            let pivot = a[c];
-            for (ark, ack) in a[r].iter_mut().zip(pivot).skip(c) {
-                *ark -= f * ack;
-            }
-            b[r] -= f * b[c];
-        }
-    }
-    let mut x = [0.0; 3];
-    for c in (0..3).rev() {
-        let s: f64 = (c + 1..3).map(|k| a[c][k] * x[k]).sum();
-        x[c] = (b[c] - s) / a[c][c];
-    }
-    Some((x[0], x[1], x[2]))
-}
-
 /// T_I by a micro-benchmark: each ray of `rays` against 64 objects drawn at random
 /// (mostly misses, as most tests in a traversal are). Nanoseconds per test.
 pub fn measure_t_i(scene: &Scene, rays: &[Ray]) -> f64 {
@@ -378,20 +328,6 @@ pub fn live_update_secs(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn least_squares_recovers_a_known_model() {
-        // T = 100 + 20·N_I + 5·N_S exactly, on a grid of (N_I, N_S).
-        let mut s = Vec::new();
-        for i in 0..10 {
-            for j in 0..7 {
-                let (ni, ns) = (i as f64, (j * j) as f64);
-                s.push((ni, ns, 100.0 + 20.0 * ni + 5.0 * ns));
-            }
-        }
-        let (a, b, c) = fit_cost(&s).expect("well conditioned");
-        assert!((a - 100.0).abs() < 1e-6 && (b - 20.0).abs() < 1e-6 && (c - 5.0).abs() < 1e-6);
-    }
 
     #[test]
     fn optimal_d_balances_tests_and_steps() {

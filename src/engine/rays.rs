@@ -5,18 +5,7 @@ use crate::engine::geom::{Ray, RayError};
 use crate::engine::rng::Pcg32;
 use crate::engine::scene::{Scene, View};
 use glam::Vec3;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// Which rays to shoot.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum RayKind {
-    /// Origins uniform in the scene box, directions uniform on the sphere.
-    #[default]
-    Random,
-    /// Rays from the scene's NFF view (or a default view) through pixel corners.
-    Camera,
-}
 
 /// Why rays could not be read.
 #[derive(Debug, thiserror::Error)]
