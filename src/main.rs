@@ -125,6 +125,11 @@ enum Command {
         /// Grid refinement levels to try; the fastest is reported as `grid`.
         #[arg(long, value_delimiter = ',', default_value = "1,1.5,2,3")]
         grid_d: Vec<f64>,
+        /// kd-tree SAH intersection costs to try (traversal cost 1); the fastest is
+        /// reported as `kdtree`. 1.5 is the default tree; smaller costs give larger
+        /// leaves and shallower trees, which this machine traces faster.
+        #[arg(long, value_delimiter = ',', default_value = "1.5,0.5")]
+        kd_ci: Vec<f32>,
         /// Only these schemes (grid, octree, kdtree, bvh), comma-separated.
         #[arg(long, value_delimiter = ',')]
         schemes: Vec<String>,
@@ -177,9 +182,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             rays,
             seed,
             grid_d,
+            kd_ci,
             schemes,
             format,
-        }) => cli::bench::bench(&scene, rays, seed, &grid_d, &schemes, format),
+        }) => cli::bench::bench(&scene, rays, seed, &grid_d, &kd_ci, &schemes, format),
         Some(Command::Figure(args)) => cli::figure::figure(&args),
         Some(Command::Tables {
             table,

@@ -22,12 +22,40 @@ struct BenchJson<'a> {
     live_update_ms: Option<f64>,
 }
 
+/// Benchmarks one scheme at each of `cfgs` (config and setting label) and appends
+/// the rows fastest first; the slower ones are named `<scheme> (other)`.
+fn fastest_first(
+    scene: &accelscope::engine::scene::Scene,
+    rays: &[accelscope::engine::geom::Ray],
+    cost_rays: usize,
+    cfgs: impl Iterator<Item = (SchemeConfig, String)>,
+    rows: &mut Vec<BenchRow>,
+) -> Result<()> {
+    let mut found = Vec::new();
+    for (cfg, setting) in cfgs {
+        let (mut r, _) = bench_scheme(scene, &cfg, rays, cost_rays)?;
+        r.setting = setting;
+        found.push(r);
+    }
+    found.sort_by(|a, b| b.rays_per_sec_1t.total_cmp(&a.rays_per_sec_1t));
+    for (k, r) in found.into_iter().enumerate() {
+        let scheme = if k == 0 {
+            r.scheme.clone()
+        } else {
+            format!("{} (other)", r.scheme)
+        };
+        rows.push(BenchRow { scheme, ..r });
+    }
+    Ok(())
+}
+
 /// Runs the benchmark table.
 pub fn bench(
     scene_spec: &str,
     n_rays: usize,
     seed: u64,
     grid_ds: &[f64],
+    kd_cis: &[f32],
     schemes: &[String],
     format: Format,
 ) -> Result<()> {
@@ -36,41 +64,48 @@ pub fn bench(
     let rays = random_rays(&scene, n_rays, seed);
     let cost_rays = n_rays.min(50_000);
     let mut rows: Vec<BenchRow> = Vec::new();
-    // The grid at each refinement level asked for; the fastest is reported as `grid`.
-    let mut grid_rows = Vec::new();
-    for &d in grid_ds.iter().filter(|_| want("grid")) {
-        let cfg = SchemeConfig::Grid(GridConfig {
-            resolution: GridResolution::Refinement(d),
+    // The grid at each refinement level and the kd-tree at each intersection cost
+    // asked for; the fastest of each is reported under the scheme's name.
+    if want("grid") {
+        let cfgs = grid_ds.iter().map(|&d| {
+            let cfg = SchemeConfig::Grid(GridConfig {
+                resolution: GridResolution::Refinement(d),
+            });
+            (cfg, format!("d = {d}"))
         });
-        let (mut r, _) = bench_scheme(&scene, &cfg, &rays, cost_rays)?;
-        r.setting = format!("d = {d}");
-        grid_rows.push(r);
+        fastest_first(&scene, &rays, cost_rays, cfgs, &mut rows)?;
     }
-    grid_rows.sort_by(|a, b| b.rays_per_sec_1t.total_cmp(&a.rays_per_sec_1t));
-    let mut grid_rows = grid_rows.into_iter();
-    if let Some(best) = grid_rows.next() {
-        rows.push(best);
+    if want("octree") {
+        rows.push(
+            bench_scheme(
+                &scene,
+                &SchemeConfig::Octree(OctreeConfig::default()),
+                &rays,
+                cost_rays,
+            )?
+            .0,
+        );
     }
-    for r in grid_rows {
-        rows.push(BenchRow {
-            scheme: "grid (other d)".into(),
-            ..r
+    if want("kdtree") {
+        let cfgs = kd_cis.iter().map(|&ci| {
+            let cfg = SchemeConfig::KdTree(KdConfig {
+                intersection_cost: ci,
+                ..KdConfig::default()
+            });
+            (cfg, format!("ci = {ci}"))
         });
+        fastest_first(&scene, &rays, cost_rays, cfgs, &mut rows)?;
     }
-    for cfg in [
-        SchemeConfig::Octree(OctreeConfig::default()),
-        SchemeConfig::KdTree(KdConfig::default()),
-        SchemeConfig::Bvh(BvhConfig {
-            kind: BvhKind::CwBvh,
-        }),
-        SchemeConfig::Bvh(BvhConfig {
-            kind: BvhKind::Bvh2,
-        }),
-    ]
-    .into_iter()
-    .filter(|c| want(c.name()))
+    for kind in [BvhKind::CwBvh, BvhKind::Bvh2]
+        .into_iter()
+        .filter(|_| want("bvh"))
     {
-        let (r, peer) = bench_scheme(&scene, &cfg, &rays, cost_rays)?;
+        let (r, peer) = bench_scheme(
+            &scene,
+            &SchemeConfig::Bvh(BvhConfig { kind }),
+            &rays,
+            cost_rays,
+        )?;
         rows.push(r);
         rows.extend(peer);
     }

@@ -61,6 +61,9 @@ pub enum TraceEvent {
 /// Receives traversal events. The default methods do nothing, so the counting-only
 /// path compiles to nothing extra.
 pub trait TraceSink {
+    /// Whether [`TraceSink::event`] keeps anything. Schemes skip work that only feeds
+    /// events (such as looking up a leaf's index) when it is false.
+    const RECORDS: bool = false;
     /// See [`TraceEvent`].
     #[inline(always)]
     fn event(&mut self, _e: TraceEvent) {}
@@ -72,6 +75,7 @@ pub struct NoSink;
 impl TraceSink for NoSink {}
 
 impl TraceSink for Vec<TraceEvent> {
+    const RECORDS: bool = true;
     #[inline]
     fn event(&mut self, e: TraceEvent) {
         self.push(e);

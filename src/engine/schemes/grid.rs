@@ -135,16 +135,55 @@ impl Grid {
             refs: Vec::new(),
             build_secs: 0.0,
         };
-        // Two passes (count, then fill) keep the build O(N + cells) with one allocation.
-        let mut counts = vec![0u32; ncells as usize + 1];
-        let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
-        let mut total: u64 = 0;
+        // Each object's cell range, found once, then sorted slab by slab (z of the
+        // first cell; a counting sort) so that the counts and references being
+        // written stay in cache: in scene order every write would land in a random
+        // place of arrays of many MiB.
+        let nz = res.z as usize;
+        let mut slab_start = vec![0u32; nz + 1];
+        let mut n_in = 0usize;
+        for o in &scene.objects {
+            let b = o.bounds();
+            if let Some((z0, _)) = g.axis_range(2, b.min.z, b.max.z) {
+                slab_start[z0 as usize + 1] += 1;
+                n_in += 1;
+            }
+        }
+        for z in 0..nz {
+            slab_start[z + 1] += slab_start[z];
+        }
+        let mut sorted = vec![
+            Span {
+                lo: [0; 3],
+                hi: [0; 3],
+                id: 0
+            };
+            n_in
+        ];
+        for (i, o) in scene.objects.iter().enumerate() {
+            if let Some(r) = g.cell_range(&o.bounds()) {
+                let k = &mut slab_start[r[2].0 as usize];
+                // MAX_GRID_AXIS < 2^16, so cell coordinates fit in u16.
+                sorted[*k as usize] = Span {
+                    lo: r.map(|a| a.0 as u16),
+                    hi: r.map(|a| a.1 as u16),
+                    id: i as u32,
+                };
+                *k += 1;
+            }
+        }
+        drop(slab_start);
         let bbox = opts.inclusion == super::Inclusion::BBox;
-        for (i, ob) in boxes.iter().enumerate() {
-            g.for_each_cell(ob, |cell, cb| {
+        // Two passes (count, then fill) keep the build O(N + cells): `start[c + 1]`
+        // counts cell c's references, becomes cell c's first slot after the prefix
+        // sum, and is advanced past each reference filled, ending as cell c's end.
+        let mut start = vec![0u32; ncells as usize + 1];
+        let mut total: u64 = 0;
+        for sp in &sorted {
+            g.for_each_cell(sp, |cell, cb| {
                 // The cell range already overlaps the box; only exact inclusion tests more.
-                if bbox || scene.objects[i].overlaps_box_exact(&g.cell_box(cb)) {
-                    counts[cell as usize] += 1;
+                if bbox || scene.objects[sp.id as usize].overlaps_box_exact(&g.cell_box(cb)) {
+                    start[cell as usize + 1] += 1;
                     total += 1;
                 }
             });
@@ -157,22 +196,29 @@ impl Grid {
                 limit_mib: opts.memory_limit >> 20,
             });
         }
-        let mut start = vec![0u32; ncells as usize + 1];
+        // Exclusive prefix sum, shifted by one cell: start[c + 1] = first slot of c.
         let mut acc = 0u32;
-        for c in 0..ncells as usize {
-            start[c] = acc;
-            acc += counts[c];
+        for slot in &mut start[1..] {
+            let k = *slot;
+            *slot = acc;
+            acc += k;
         }
-        start[ncells as usize] = acc;
-        let mut fill = start.clone();
         let mut refs = vec![0u32; acc as usize];
-        for (i, ob) in boxes.iter().enumerate() {
-            g.for_each_cell(ob, |cell, cb| {
-                if bbox || scene.objects[i].overlaps_box_exact(&g.cell_box(cb)) {
-                    refs[fill[cell as usize] as usize] = i as u32;
-                    fill[cell as usize] += 1;
+        for sp in &sorted {
+            g.for_each_cell(sp, |cell, cb| {
+                if bbox || scene.objects[sp.id as usize].overlaps_box_exact(&g.cell_box(cb)) {
+                    let slot = &mut start[cell as usize + 1];
+                    refs[*slot as usize] = sp.id;
+                    *slot += 1;
                 }
             });
+        }
+        // Objects reach a cell in slab order; keep each cell's list in scene order.
+        for c in 0..ncells as usize {
+            let list = &mut refs[start[c] as usize..start[c + 1] as usize];
+            if !list.is_sorted() {
+                list.sort_unstable();
+            }
         }
         g.cell_start = start;
         g.refs = refs;
@@ -217,10 +263,10 @@ impl Grid {
             return None;
         }
         let n = self.res[a];
-        let guess = |x: f32| -> u32 {
-            let f = ((x - self.bounds.min[a]) / self.cell_size[a]).floor();
-            (f.max(0.0) as u32).min(n - 1)
-        };
+        // A guess that may be one off (the settling below is exact); `as` truncates
+        // and saturates (negatives and NaN to 0), which is floor, then clamp.
+        let inv = 1.0 / self.cell_size[a];
+        let guess = |x: f32| -> u32 { (((x - self.bounds.min[a]) * inv) as u32).min(n - 1) };
         let mut i0 = guess(lo);
         // Division may be one off at a boundary: settle against the exact floats.
         while i0 > 0 && self.boundary(a, i0) >= lo {
@@ -239,19 +285,24 @@ impl Grid {
         Some((i0, i1))
     }
 
-    fn for_each_cell(&self, b: &Aabb, mut f: impl FnMut(u32, UVec3)) {
-        let (Some(x), Some(y), Some(z)) = (
-            self.axis_range(0, b.min.x, b.max.x),
-            self.axis_range(1, b.min.y, b.max.y),
-            self.axis_range(2, b.min.z, b.max.z),
-        ) else {
-            return;
-        };
-        for k in z.0..=z.1 {
-            for j in y.0..=y.1 {
-                for i in x.0..=x.1 {
-                    let c = UVec3::new(i, j, k);
-                    f(self.linear(c), c);
+    /// The cells a box overlaps, as an inclusive range per axis.
+    fn cell_range(&self, b: &Aabb) -> Option<[(u32, u32); 3]> {
+        Some([
+            self.axis_range(0, b.min.x, b.max.x)?,
+            self.axis_range(1, b.min.y, b.max.y)?,
+            self.axis_range(2, b.min.z, b.max.z)?,
+        ])
+    }
+
+    #[inline]
+    fn for_each_cell(&self, sp: &Span, mut f: impl FnMut(u32, UVec3)) {
+        let [x0, y0, z0] = sp.lo.map(u32::from);
+        let [x1, y1, z1] = sp.hi.map(u32::from);
+        for k in z0..=z1 {
+            for j in y0..=y1 {
+                let row = self.res.x * (j + self.res.y * k);
+                for i in x0..=x1 {
+                    f(row + i, UVec3::new(i, j, k));
                 }
             }
         }
@@ -263,6 +314,14 @@ impl Grid {
         let e = self.cell_start[cell as usize + 1] as usize;
         &self.refs[s..e]
     }
+}
+
+/// An object's inclusive cell range, as the build carries it.
+#[derive(Clone, Copy, Debug)]
+struct Span {
+    lo: [u16; 3],
+    hi: [u16; 3],
+    id: u32,
 }
 
 fn check_axes(n: [f64; 3]) -> Result<(), BuildError> {

@@ -1,5 +1,5 @@
-//! kd-tree: an O(N log N) SAH builder with an empty-space bonus (Wald & Havran 2006),
-//! an "extrema" builder that cuts empty space off at the objects' extrema (the paper's
+//! kd-tree: an O(N log N) SAH builder with an empty-space bonus (binned on large nodes,
+//! the exact event sweep of Wald & Havran 2006 on small ones), an "extrema" builder that cuts empty space off at the objects' extrema (the paper's
 //! §4.3), 8-byte nodes as in pbrt, and a stack-based front-to-back traversal.
 
 use super::{BuildError, BuildOptions, Inclusion, LeafCell, Scheme, StructureStats};
@@ -7,6 +7,7 @@ use crate::engine::geom::Aabb;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 /// The deepest kd-tree accepted; also the traversal stack's size bound.
@@ -57,7 +58,8 @@ impl Default for KdConfig {
 }
 
 /// An 8-byte node. Interior: `a` holds the split position's bits, `b` holds
-/// `above_child << 2 | axis`. Leaf: `a` is the leaf index and `b` is 3.
+/// `above_child << 2 | axis`. Leaf: `a` is the first reference in `refs` and `b` is
+/// `count << 2 | 3`, so a leaf's objects are found without a second lookup.
 #[derive(Clone, Copy, Debug)]
 struct KdNode {
     a: u32,
@@ -81,6 +83,12 @@ impl KdNode {
     fn above(self) -> u32 {
         self.b >> 2
     }
+    /// A leaf's range in `refs`.
+    #[inline]
+    fn refs(self) -> std::ops::Range<usize> {
+        let s = self.a as usize;
+        s..s + (self.b >> 2) as usize
+    }
 }
 
 /// A kd-tree.
@@ -89,135 +97,236 @@ pub struct KdTree {
     /// The root box (the scene box).
     pub root: Aabb,
     nodes: Vec<KdNode>,
-    leaf_start: Vec<u32>,
+    /// Node index of each leaf, ascending: leaf `l` is the `l`-th leaf in depth-first
+    /// order. Only recording traces and the leaf listing look it up.
+    leaf_nodes: Vec<u32>,
     refs: Vec<u32>,
     max_depth: u32,
     /// Build time, set by [`super::Accel::build`].
     pub build_secs: f64,
 }
 
-/// A split candidate event; sorted by position, then End < Planar < Start.
+/// An object's bounding box clipped to the node being split, as the builder carries it.
 #[derive(Clone, Copy, Debug)]
-struct Ev {
-    pos: f32,
-    obj: u32,
-    kind: u8,
+struct Item {
+    lo: Vec3,
+    hi: Vec3,
+    id: u32,
 }
-const END: u8 = 0;
-const PLANAR: u8 = 1;
-const START: u8 = 2;
 
+/// Nodes with more objects than this choose a SAH split from [`BINS`] binned counts
+/// on their longest axis (one pass over the objects, as in Wald 2007's binned BVH
+/// builds); smaller nodes sweep their exact sorted event lists on all three axes
+/// (Wald & Havran 2006), so the leaves get the exact SAH planes. Measured on 10^6
+/// Poisson spheres: 1.3 s against 9.4 s for exact events at every node, with n_i
+/// and n_s within 1% (docs/PERFORMANCE.md).
+const EXACT_MAX: usize = 16;
+/// Bins on the longest axis for the binned SAH.
+const BINS: usize = 32;
+
+// Event kinds, in their order at equal positions: End < Planar < Start.
+const END: u64 = 0;
+const PLANAR: u64 = 1;
+const START: u64 = 2;
+
+/// An event as one sortable integer: the position's bits in total order, then the kind.
 #[inline]
-fn ev_order(x: &Ev, y: &Ev) -> std::cmp::Ordering {
-    x.pos.total_cmp(&y.pos).then(x.kind.cmp(&y.kind))
+fn ev_key(pos: f32, kind: u64) -> u64 {
+    let b = pos.to_bits();
+    let s = if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    };
+    (u64::from(s) << 2) | kind
 }
 
-fn push_events(out: &mut [Vec<Ev>; 3], obj: u32, b: &Aabb) {
-    for (a, list) in out.iter_mut().enumerate() {
-        if b.min[a] == b.max[a] {
-            list.push(Ev {
-                pos: b.min[a],
-                obj,
-                kind: PLANAR,
-            });
-        } else {
-            list.push(Ev {
-                pos: b.min[a],
-                obj,
-                kind: START,
-            });
-            list.push(Ev {
-                pos: b.max[a],
-                obj,
-                kind: END,
-            });
-        }
-    }
+/// The position of an event key.
+#[inline]
+fn ev_pos(k: u64) -> f32 {
+    let s = (k >> 2) as u32;
+    f32::from_bits(if s & 0x8000_0000 != 0 {
+        s & 0x7fff_ffff
+    } else {
+        !s
+    })
 }
 
-const BOTH: u8 = 0;
-const LEFT: u8 = 1;
-const RIGHT: u8 = 2;
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Side {
+    Left,
+    Right,
+    Both,
+}
 
+#[derive(Clone, Copy)]
 struct Split {
     axis: usize,
     pos: f32,
     planar_left: bool,
 }
 
+impl Split {
+    /// Which side of the plane an object clipped to `it` goes to: an object that
+    /// ends on the plane goes left, one that starts on it goes right, and one lying
+    /// in it goes to the side the SAH chose.
+    #[inline]
+    fn side(self, it: &Item) -> Side {
+        let (lo, hi) = (it.lo[self.axis], it.hi[self.axis]);
+        if lo == hi {
+            if lo < self.pos || (lo == self.pos && self.planar_left) {
+                Side::Left
+            } else {
+                Side::Right
+            }
+        } else if hi <= self.pos {
+            Side::Left
+        } else if lo >= self.pos {
+            Side::Right
+        } else {
+            Side::Both
+        }
+    }
+}
+
+/// The children's surface areas for planes across one axis of a node's box: each is
+/// linear in the plane's position, `2·(e1·e2 + l·(e1 + e2))` for a child of length `l`.
+struct AxisArea {
+    lo: f32,
+    hi: f32,
+    cap: f32,
+    side: f32,
+    inv_sa: f32,
+}
+
+impl AxisArea {
+    fn new(nb: &Aabb, axis: usize, sa: f32) -> Self {
+        let e = nb.extent();
+        let (e1, e2) = (e[(axis + 1) % 3], e[(axis + 2) % 3]);
+        Self {
+            lo: nb.min[axis],
+            hi: nb.max[axis],
+            cap: 2.0 * e1 * e2,
+            side: 2.0 * (e1 + e2),
+            inv_sa: 1.0 / sa,
+        }
+    }
+
+    /// The left and right children's surface areas over the node's.
+    #[inline]
+    fn ratios(&self, p: f32) -> (f32, f32) {
+        (
+            (self.cap + (p - self.lo) * self.side) * self.inv_sa,
+            (self.cap + (self.hi - p) * self.side) * self.inv_sa,
+        )
+    }
+}
+
 struct Builder<'a> {
     objects: &'a [Object],
-    boxes: Vec<Aabb>,
     cfg: KdConfig,
     max_depth: u32,
     inclusion: Inclusion,
     limit: u64,
-    side: Vec<u8>,
+    /// The items of every node still to be built, as a stack: a node's items are
+    /// `buf[s..]`, and building it leaves `buf` truncated to `s`.
+    buf: Vec<Item>,
+    keys: Vec<u64>,
+    /// Scratch for the right child's items during a split.
+    right: Vec<Item>,
     tree: KdTree,
 }
 
 impl Builder<'_> {
     fn bytes(&self) -> u64 {
-        (self.tree.nodes.len() * 8 + self.tree.leaf_start.len() * 4 + self.tree.refs.len() * 4)
+        (self.tree.nodes.len() * 8 + self.tree.leaf_nodes.len() * 4 + self.tree.refs.len() * 4)
             as u64
     }
 
-    fn make_leaf(&mut self, node: usize, objs: &[u32], depth: u32) {
-        let leaf = self.tree.leaf_start.len() as u32 - 1;
-        self.tree.nodes[node] = KdNode { a: leaf, b: 3 };
-        self.tree.refs.extend_from_slice(objs);
-        self.tree.leaf_start.push(self.tree.refs.len() as u32);
-        self.tree.max_depth = self.tree.max_depth.max(depth);
+    fn too_large(&self) -> BuildError {
+        BuildError::TooLarge {
+            scheme: "kd-tree",
+            needed_mib: self.bytes() >> 20,
+            limit_mib: self.limit >> 20,
+        }
     }
 
-    /// The SAH sweep over one axis's sorted events (Wald & Havran 2006, §4.2).
-    fn sah(&self, nb: &Aabb, ev: &[Vec<Ev>; 3], n: usize) -> Option<(Split, f32)> {
+    fn make_leaf(&mut self, node: usize, s: usize, depth: u32) -> Result<(), BuildError> {
+        let start = self.tree.refs.len();
+        let count = self.buf.len() - s;
+        if count >= 1 << 30 || start + count > u32::MAX as usize {
+            return Err(self.too_large());
+        }
+        self.tree.refs.extend(self.buf[s..].iter().map(|it| it.id));
+        self.buf.truncate(s);
+        self.tree.nodes[node] = KdNode {
+            a: start as u32,
+            b: ((count as u32) << 2) | 3,
+        };
+        self.tree.leaf_nodes.push(node as u32);
+        self.tree.max_depth = self.tree.max_depth.max(depth);
+        Ok(())
+    }
+
+    /// The SAH cost of a split with `l` objects below and `r` above, where `pl` and
+    /// `pr` are the children's surface-area ratios. The bonus discounts the
+    /// intersection term only (as pbrt does), so cutting off a sliver of empty space
+    /// is never free.
+    #[inline]
+    fn cost(&self, pl: f32, pr: f32, l: usize, r: usize) -> f32 {
+        let lambda = if l == 0 || r == 0 {
+            1.0 - self.cfg.empty_bonus
+        } else {
+            1.0
+        };
+        self.cfg.traversal_cost
+            + lambda * self.cfg.intersection_cost * (pl * l as f32 + pr * r as f32)
+    }
+
+    /// The exact SAH: a sweep over each axis's sorted events (Wald & Havran 2006, §4.2).
+    fn sah_exact(&mut self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
         let sa = nb.surface_area();
         if sa.is_nan() || sa <= 0.0 {
             return None;
         }
-        let (ct, ci, eb) = (
-            self.cfg.traversal_cost,
-            self.cfg.intersection_cost,
-            self.cfg.empty_bonus,
-        );
+        let n = self.buf.len() - s;
+        let mut keys = std::mem::take(&mut self.keys);
         let mut best: Option<(Split, f32)> = None;
-        for (axis, list) in ev.iter().enumerate() {
+        for axis in 0..3 {
             if nb.max[axis] <= nb.min[axis] {
                 continue;
             }
+            keys.clear();
+            // -0 and +0 are one position (`+ 0.0` turns -0 into +0).
+            for it in &self.buf[s..] {
+                let (lo, hi) = (it.lo[axis] + 0.0, it.hi[axis] + 0.0);
+                if lo == hi {
+                    keys.push(ev_key(lo, PLANAR));
+                } else {
+                    keys.push(ev_key(lo, START));
+                    keys.push(ev_key(hi, END));
+                }
+            }
+            keys.sort_unstable();
+            let area = AxisArea::new(nb, axis, sa);
             let (mut nl, mut nr) = (0usize, n);
             let mut i = 0;
-            while i < list.len() {
-                let p = list[i].pos;
-                let (mut pe, mut pp, mut ps) = (0, 0, 0);
-                while i < list.len() && list[i].pos == p && list[i].kind == END {
-                    pe += 1;
+            while i < keys.len() {
+                let at = keys[i] >> 2;
+                let mut count = [0usize; 3];
+                while i < keys.len() && keys[i] >> 2 == at {
+                    count[(keys[i] & 3) as usize] += 1;
                     i += 1;
                 }
-                while i < list.len() && list[i].pos == p && list[i].kind == PLANAR {
-                    pp += 1;
-                    i += 1;
-                }
-                while i < list.len() && list[i].pos == p && list[i].kind == START {
-                    ps += 1;
-                    i += 1;
-                }
-                let np = pp;
+                let p = ev_pos(at << 2);
+                let [pe, pp, ps] = count;
                 nr -= pp + pe;
                 if p > nb.min[axis] && p < nb.max[axis] {
-                    let mut lb = *nb;
-                    lb.max[axis] = p;
-                    let mut rb = *nb;
-                    rb.min[axis] = p;
-                    let (pl, pr) = (lb.surface_area() / sa, rb.surface_area() / sa);
-                    // The bonus discounts the intersection term only (as pbrt does), so
-                    // cutting off a sliver of empty space is never free.
-                    let cost = |l: usize, r: usize| {
-                        let lambda = if l == 0 || r == 0 { 1.0 - eb } else { 1.0 };
-                        ct + lambda * ci * (pl * l as f32 + pr * r as f32)
-                    };
-                    let (cl, cr) = (cost(nl + np, nr), cost(nl, nr + np));
+                    let (pl, pr) = area.ratios(p);
+                    let (cl, cr) = (
+                        self.cost(pl, pr, nl + pp, nr),
+                        self.cost(pl, pr, nl, nr + pp),
+                    );
                     let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
                     if best.as_ref().is_none_or(|b| c < b.1) {
                         best = Some((
@@ -233,20 +342,81 @@ impl Builder<'_> {
                 nl += ps + pp;
             }
         }
+        self.keys = keys;
+        best
+    }
+
+    /// The binned SAH: counts of box starts and ends in [`BINS`] equal bins per axis,
+    /// from one pass over the objects, and the cost at each bin boundary.
+    fn sah_binned(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
+        let sa = nb.surface_area();
+        if sa.is_nan() || sa <= 0.0 {
+            return None;
+        }
+        let items = &self.buf[s..];
+        let ext = nb.extent();
+        let scale = Vec3::splat(BINS as f32) / ext;
+        // Only the longest axis is binned: large nodes are split across it almost
+        // always, and one axis costs a third of three.
+        let axis = ext.max_position();
+        if nb.max[axis] <= nb.min[axis] {
+            return None;
+        }
+        let (lo, k) = (nb.min[axis], scale[axis]);
+        let bin = |x: f32| -> usize {
+            // `as` saturates: below the box is bin 0.
+            (((x - lo) * k) as usize).min(BINS - 1)
+        };
+        let mut starts = [0u32; BINS];
+        let mut ends = [0u32; BINS];
+        for it in items {
+            starts[bin(it.lo[axis])] += 1;
+            ends[bin(it.hi[axis])] += 1;
+        }
+        let mut best: Option<(Split, f32)> = None;
+        let area = AxisArea::new(nb, axis, sa);
+        let (mut nl, mut nr) = (0usize, items.len());
+        for j in 1..BINS {
+            nl += starts[j - 1] as usize;
+            nr -= ends[j - 1] as usize;
+            let p = nb.min[axis] + ext[axis] * (j as f32 / BINS as f32);
+            if !(p > nb.min[axis] && p < nb.max[axis]) {
+                continue;
+            }
+            let (pl, pr) = area.ratios(p);
+            let c = self.cost(pl, pr, nl, nr);
+            if best.as_ref().is_none_or(|b| c < b.1) {
+                best = Some((
+                    Split {
+                        axis,
+                        pos: p,
+                        planar_left: true,
+                    },
+                    c,
+                ));
+            }
+        }
         best
     }
 
     /// The §4.3 rule: cut the largest empty slab off, else split at the extremum
     /// nearest the spatial median of the longest axis.
-    fn extrema(&self, nb: &Aabb, ev: &[Vec<Ev>; 3], n: usize) -> Option<Split> {
+    fn extrema(&self, nb: &Aabb, s: usize) -> Option<Split> {
+        let items = &self.buf[s..];
         let ext = nb.extent();
         let mut best: Option<(f32, Split)> = None;
-        for (axis, list) in ev.iter().enumerate() {
-            if ext[axis] <= 0.0 || list.is_empty() {
+        for axis in 0..3 {
+            if ext[axis] <= 0.0 || items.is_empty() {
                 continue;
             }
-            let lo = list[0].pos;
-            let hi = list[list.len() - 1].pos;
+            let lo = items
+                .iter()
+                .map(|it| it.lo[axis])
+                .fold(f32::INFINITY, f32::min);
+            let hi = items
+                .iter()
+                .map(|it| it.hi[axis])
+                .fold(f32::NEG_INFINITY, f32::max);
             for (gap, pos, planar_left) in [
                 (lo - nb.min[axis], lo, false),
                 (nb.max[axis] - hi, hi, true),
@@ -271,159 +441,117 @@ impl Builder<'_> {
         if let Some((_, s)) = best {
             return Some(s);
         }
-        if n <= (self.cfg.leaf_size as usize).max(1) {
+        if items.len() <= (self.cfg.leaf_size as usize).max(1) {
             return None;
         }
         let axis = ext.max_position();
         let median = nb.center()[axis];
-        ev[axis]
+        // The extremum nearest the median; the lower one on a tie.
+        items
             .iter()
-            .filter(|e| e.pos > nb.min[axis] && e.pos < nb.max[axis])
-            .min_by(|x, y| (x.pos - median).abs().total_cmp(&(y.pos - median).abs()))
-            .map(|e| Split {
+            .flat_map(|it| [it.lo[axis], it.hi[axis]])
+            .filter(|&p| p > nb.min[axis] && p < nb.max[axis])
+            .min_by(|x, y| {
+                (x - median)
+                    .abs()
+                    .total_cmp(&(y - median).abs())
+                    .then(x.total_cmp(y))
+            })
+            .map(|pos| Split {
                 axis,
-                pos: e.pos,
+                pos,
                 planar_left: true,
             })
     }
 
-    fn build(
-        &mut self,
-        node: usize,
-        nb: Aabb,
-        objs: Vec<u32>,
-        ev: [Vec<Ev>; 3],
-        depth: u32,
-    ) -> Result<(), BuildError> {
-        let n = objs.len();
-        if n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth {
-            self.make_leaf(node, &objs, depth);
-            return Ok(());
-        }
-        let split = match self.cfg.split {
-            KdSplit::Sah => match self.sah(&nb, &ev, n) {
-                Some((s, c)) if c < self.cfg.intersection_cost * n as f32 => Some(s),
-                _ => None,
-            },
-            KdSplit::Extrema => self.extrema(&nb, &ev, n),
-        };
-        let Some(split) = split else {
-            self.make_leaf(node, &objs, depth);
-            return Ok(());
-        };
-        let Split {
-            axis,
-            pos,
-            planar_left,
-        } = split;
-        // Classify objects against the plane from the split axis's events.
-        for &o in &objs {
-            self.side[o as usize] = BOTH;
-        }
-        for e in &ev[axis] {
-            let s = &mut self.side[e.obj as usize];
-            match e.kind {
-                END if e.pos <= pos => *s = LEFT,
-                START if e.pos >= pos => *s = RIGHT,
-                PLANAR => {
-                    *s = if e.pos < pos || (e.pos == pos && planar_left) {
-                        LEFT
-                    } else {
-                        RIGHT
+    /// Splits the items of `buf[s..e]`: the left child's are pushed onto `buf`, the
+    /// right child's onto `right`. Straddling objects are clipped to each child; with
+    /// exact inclusion an object that misses a child's box is dropped from it.
+    fn partition(&mut self, s: usize, e: usize, split: Split, lb: &Aabb, rb: &Aabb) {
+        let exact = self.inclusion == Inclusion::Exact;
+        for i in s..e {
+            let it = self.buf[i];
+            match split.side(&it) {
+                Side::Left => self.buf.push(it),
+                Side::Right => self.right.push(it),
+                Side::Both => {
+                    let o = &self.objects[it.id as usize];
+                    if !exact || o.overlaps_box_exact(lb) {
+                        self.buf.push(Item {
+                            lo: it.lo,
+                            hi: it.hi.min(lb.max),
+                            id: it.id,
+                        });
+                    }
+                    if !exact || o.overlaps_box_exact(rb) {
+                        self.right.push(Item {
+                            lo: it.lo.max(rb.min),
+                            hi: it.hi,
+                            id: it.id,
+                        });
                     }
                 }
-                _ => {}
             }
         }
+    }
+
+    /// Builds node `node` over box `nb` from the items `buf[s..]`.
+    fn build(&mut self, node: usize, nb: Aabb, s: usize, depth: u32) -> Result<(), BuildError> {
+        let e = self.buf.len();
+        let n = e - s;
+        if n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth {
+            return self.make_leaf(node, s, depth);
+        }
+        let split = match self.cfg.split {
+            KdSplit::Sah => {
+                let found = if n > EXACT_MAX {
+                    self.sah_binned(&nb, s)
+                } else {
+                    self.sah_exact(&nb, s)
+                };
+                match found {
+                    Some((sp, c)) if c < self.cfg.intersection_cost * n as f32 => Some(sp),
+                    _ => None,
+                }
+            }
+            KdSplit::Extrema => self.extrema(&nb, s),
+        };
+        let Some(split) = split else {
+            return self.make_leaf(node, s, depth);
+        };
+        let (axis, pos) = (split.axis, split.pos);
         let mut lb = nb;
         lb.max[axis] = pos;
         let mut rb = nb;
         rb.min[axis] = pos;
-        // Straddling objects are clipped to each child; with exact inclusion an
-        // object that misses a child's box is dropped from it.
-        let mut lo = Vec::new();
-        let mut ro = Vec::new();
-        let mut lnew: [Vec<Ev>; 3] = Default::default();
-        let mut rnew: [Vec<Ev>; 3] = Default::default();
-        for &o in &objs {
-            let ob = self.boxes[o as usize];
-            match self.side[o as usize] {
-                LEFT => lo.push(o),
-                RIGHT => ro.push(o),
-                _ => {
-                    let obj = &self.objects[o as usize];
-                    if self.inclusion == Inclusion::BBox || obj.overlaps_box_exact(&lb) {
-                        lo.push(o);
-                        push_events(&mut lnew, o, &ob.intersection(lb));
-                    }
-                    if self.inclusion == Inclusion::BBox || obj.overlaps_box_exact(&rb) {
-                        ro.push(o);
-                        push_events(&mut rnew, o, &ob.intersection(rb));
-                    }
-                }
-            }
-        }
-        if lo.len() == n && ro.len() == n {
+        self.right.clear();
+        self.partition(s, e, split, &lb, &rb);
+        let nl = self.buf.len() - e;
+        let nr = self.right.len();
+        if nl == n && nr == n {
             // No object separated: splitting further cannot help.
-            self.make_leaf(node, &objs, depth);
-            return Ok(());
+            self.buf.truncate(e);
+            return self.make_leaf(node, s, depth);
         }
-        let mut lev: [Vec<Ev>; 3] = Default::default();
-        let mut rev: [Vec<Ev>; 3] = Default::default();
-        for a in 0..3 {
-            lnew[a].sort_unstable_by(ev_order);
-            rnew[a].sort_unstable_by(ev_order);
-            let (mut l, mut r) = (Vec::new(), Vec::new());
-            for e in &ev[a] {
-                match self.side[e.obj as usize] {
-                    LEFT => l.push(*e),
-                    RIGHT => r.push(*e),
-                    _ => {}
-                }
-            }
-            lev[a] = merge(l, std::mem::take(&mut lnew[a]));
-            rev[a] = merge(r, std::mem::take(&mut rnew[a]));
-        }
-        drop(ev);
-        drop(objs);
+        // The right items go over the node's own (there are at most as many), and the
+        // left ones on top of them, where the left child (built first) finds them.
+        self.buf.copy_within(e..e + nl, s + nr);
+        self.buf[s..s + nr].copy_from_slice(&self.right);
+        self.buf.truncate(s + nr + nl);
         let below = self.tree.nodes.len();
         self.tree.nodes.push(KdNode { a: 0, b: 3 });
-        self.build(below, lb, lo, lev, depth + 1)?;
+        self.build(below, lb, s + nr, depth + 1)?;
         let above = self.tree.nodes.len();
         if above >= (1 << 30) || self.bytes() > self.limit {
-            return Err(BuildError::TooLarge {
-                scheme: "kd-tree",
-                needed_mib: self.bytes() >> 20,
-                limit_mib: self.limit >> 20,
-            });
+            return Err(self.too_large());
         }
         self.tree.nodes.push(KdNode { a: 0, b: 3 });
         self.tree.nodes[node] = KdNode {
             a: pos.to_bits(),
             b: ((above as u32) << 2) | axis as u32,
         };
-        self.build(above, rb, ro, rev, depth + 1)
+        self.build(above, rb, s, depth + 1)
     }
-}
-
-fn merge(a: Vec<Ev>, b: Vec<Ev>) -> Vec<Ev> {
-    if b.is_empty() {
-        return a;
-    }
-    let mut out = Vec::with_capacity(a.len() + b.len());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if ev_order(&a[i], &b[j]).is_le() {
-            out.push(a[i]);
-            i += 1;
-        } else {
-            out.push(b[j]);
-            j += 1;
-        }
-    }
-    out.extend_from_slice(&a[i..]);
-    out.extend_from_slice(&b[j..]);
-    out
 }
 
 impl KdTree {
@@ -475,61 +603,65 @@ impl KdTree {
             }
         }
         let root = opts.root_box(scene);
-        let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
-        let mut ev: [Vec<Ev>; 3] = Default::default();
-        for list in ev.iter_mut() {
-            list.reserve(2 * n);
-        }
-        let mut objs = Vec::with_capacity(n);
-        for (i, b) in boxes.iter().enumerate() {
-            if opts.inclusion.includes(&scene.objects[i], b, &root) {
-                objs.push(i as u32);
-                push_events(&mut ev, i as u32, &b.intersection(root));
+        let mut buf = Vec::with_capacity(2 * n);
+        for (i, o) in scene.objects.iter().enumerate() {
+            let b = o.bounds();
+            if opts.inclusion.includes(o, &b, &root) {
+                let b = b.intersection(root);
+                buf.push(Item {
+                    lo: b.min,
+                    hi: b.max,
+                    id: i as u32,
+                });
             }
-        }
-        for list in ev.iter_mut() {
-            list.sort_unstable_by(ev_order);
         }
         let mut b = Builder {
             objects: &scene.objects,
-            boxes,
             cfg: *c,
             max_depth,
             inclusion: opts.inclusion,
             limit: opts.memory_limit,
-            side: vec![BOTH; n],
+            buf,
+            keys: Vec::new(),
+            right: Vec::new(),
             tree: KdTree {
                 root,
                 nodes: vec![KdNode { a: 0, b: 3 }],
-                leaf_start: vec![0],
+                leaf_nodes: Vec::new(),
                 refs: Vec::new(),
                 max_depth: 0,
                 build_secs: 0.0,
             },
         };
-        b.build(0, root, objs, ev, 0)?;
+        b.build(0, root, 0, 0)?;
         let mut t = b.tree;
         t.nodes.shrink_to_fit();
         t.refs.shrink_to_fit();
-        t.leaf_start.shrink_to_fit();
+        t.leaf_nodes.shrink_to_fit();
         Ok(t)
     }
 
+    /// The objects of leaf node `node`.
     #[inline]
-    fn leaf_objects(&self, leaf: u32) -> &[u32] {
-        let s = self.leaf_start[leaf as usize] as usize;
-        let e = self.leaf_start[leaf as usize + 1] as usize;
-        &self.refs[s..e]
+    fn node_objects(&self, node: KdNode) -> &[u32] {
+        &self.refs[node.refs()]
     }
 
-    /// Calls `f(leaf, box, depth)` for every leaf, in leaf-index order.
-    fn walk_leaves(&self, mut f: impl FnMut(u32, Aabb, u32)) {
+    /// The index of the leaf at node `node` (for events and the leaf listing).
+    fn leaf_index(&self, node: u32) -> u32 {
+        self.leaf_nodes
+            .binary_search(&node)
+            .map_or(u32::MAX, |l| l as u32)
+    }
+
+    /// Calls `f(leaf, node, box, depth)` for every leaf, in leaf-index order.
+    fn walk_leaves(&self, mut f: impl FnMut(u32, KdNode, Aabb, u32)) {
         let mut stack = vec![(0u32, self.root, 0u32)];
         let mut found = Vec::new();
         while let Some((n, b, d)) = stack.pop() {
             let node = self.nodes[n as usize];
             if node.is_leaf() {
-                found.push((node.a, b, d));
+                found.push((self.leaf_index(n), node, b, d));
                 continue;
             }
             let (axis, p) = (node.axis(), node.split());
@@ -541,8 +673,8 @@ impl KdTree {
             stack.push((n + 1, lb, d + 1));
         }
         found.sort_unstable_by_key(|x| x.0);
-        for (l, b, d) in found {
-            f(l, b, d);
+        for (l, node, b, d) in found {
+            f(l, node, b, d);
         }
     }
 }
@@ -630,9 +762,9 @@ impl Scheme for KdTree {
                     }
                 }
             } else {
-                let leaf = n.a;
+                let leaf = if S::RECORDS { self.leaf_index(node) } else { 0 };
                 // Whether to stop is decided when the next entry is popped.
-                tr.visit_leaf(leaf, tmin, tmax, self.leaf_objects(leaf));
+                tr.visit_leaf(leaf, tmin, tmax, self.node_objects(n));
                 if sp == 0 {
                     return Ok(());
                 }
@@ -643,28 +775,30 @@ impl Scheme for KdTree {
     }
 
     fn leaves(&self) -> Vec<LeafCell> {
-        let mut out = Vec::with_capacity(self.leaf_start.len() - 1);
-        self.walk_leaves(|l, b, d| {
+        let mut out = Vec::with_capacity(self.leaf_nodes.len());
+        self.walk_leaves(|_, node, b, d| {
             out.push(LeafCell {
                 bounds: b,
                 depth: d,
-                objects: self.leaf_objects(l).to_vec(),
+                objects: self.node_objects(node).to_vec(),
             })
         });
         out
     }
 
     fn stats(&self) -> StructureStats {
-        let leaves = self.leaf_start.len() as u64 - 1;
+        let leaves = self.leaf_nodes.len() as u64;
         StructureStats {
             interior: self.nodes.len() as u64 - leaves,
             leaves,
-            empty_leaves: (0..leaves as u32)
-                .filter(|&l| self.leaf_objects(l).is_empty())
+            empty_leaves: self
+                .leaf_nodes
+                .iter()
+                .filter(|&&n| self.nodes[n as usize].refs().is_empty())
                 .count() as u64,
             references: self.refs.len() as u64,
             max_depth: self.max_depth,
-            bytes: (self.nodes.len() * 8 + self.leaf_start.len() * 4 + self.refs.len() * 4) as u64,
+            bytes: (self.nodes.len() * 8 + self.leaf_nodes.len() * 4 + self.refs.len() * 4) as u64,
             build_secs: self.build_secs,
             resolution: None,
         }
@@ -674,10 +808,21 @@ impl Scheme for KdTree {
         if self.refs.iter().any(|&o| o as usize >= scene.objects.len()) {
             return Err("a leaf references an object that does not exist".into());
         }
-        let mut seen = vec![false; self.leaf_start.len() - 1];
+        if self
+            .nodes
+            .iter()
+            .any(|n| n.is_leaf() && n.refs().end > self.refs.len())
+        {
+            return Err("a leaf's reference range runs past the reference list".into());
+        }
+        let mut seen = vec![false; self.leaf_nodes.len()];
         let mut bad = None;
-        self.walk_leaves(|l, b, _| {
-            if std::mem::replace(&mut seen[l as usize], true) {
+        self.walk_leaves(|l, _, b, _| {
+            let Some(s) = seen.get_mut(l as usize) else {
+                bad = Some("a leaf node is missing from the leaf list".to_string());
+                return;
+            };
+            if std::mem::replace(s, true) {
                 bad = Some(format!("leaf {l} is reached twice"));
             }
             if b.is_empty() {

@@ -77,9 +77,16 @@ fn child_box(b: &Aabb, oct: usize) -> Aabb {
     Aabb::new(lo, hi)
 }
 
+/// An object and its bounding box, as the builder carries them (the boxes travel
+/// with the ids so that splitting a node reads memory in order).
+#[derive(Clone, Copy, Debug)]
+struct Item {
+    b: Aabb,
+    id: u32,
+}
+
 struct Builder<'a> {
     objects: &'a [Object],
-    boxes: Vec<Aabb>,
     cfg: OctreeConfig,
     inclusion: Inclusion,
     limit: u64,
@@ -99,7 +106,7 @@ impl Builder<'_> {
         node: usize,
         b: Aabb,
         depth: u32,
-        objs: Vec<u32>,
+        objs: Vec<Item>,
     ) -> Result<(), BuildError> {
         let n = objs.len() as u32;
         let split = depth < self.cfg.max_depth
@@ -108,7 +115,7 @@ impl Builder<'_> {
         if !split {
             let leaf = self.tree.leaf_box.len() as u32;
             self.tree.nodes[node].child = LEAF | leaf;
-            self.tree.refs.extend_from_slice(&objs);
+            self.tree.refs.extend(objs.iter().map(|it| it.id));
             self.tree.leaf_start.push(self.tree.refs.len() as u32);
             self.tree.leaf_depth.push(depth as u8);
             self.tree.leaf_box.push(b);
@@ -125,16 +132,28 @@ impl Builder<'_> {
                 limit_mib: self.limit >> 20,
             });
         }
-        for oct in 0..8 {
+        // One pass sorts the objects into the children they overlap. Every object
+        // here overlaps `b`, so against a child only the centre planes can fail:
+        // the lower half on axis a needs min ≤ c, the upper half needs max ≥ c.
+        let c = b.center();
+        let mut subs: [Vec<Item>; 8] = Default::default();
+        for it in &objs {
+            let lo = it.b.min.cmple(c).bitmask();
+            let hi = it.b.max.cmpge(c).bitmask();
+            for (oct, sub) in subs.iter_mut().enumerate() {
+                // Bit a of `oct` picks the upper half on axis a.
+                let o = oct as u32;
+                if (!o & 7) & !lo == 0 && o & !hi == 0 {
+                    sub.push(*it);
+                }
+            }
+        }
+        drop(objs);
+        for (oct, mut sub) in subs.into_iter().enumerate() {
             let cb = child_box(&b, oct);
-            let sub: Vec<u32> = objs
-                .iter()
-                .copied()
-                .filter(|&o| {
-                    self.inclusion
-                        .includes(&self.objects[o as usize], &self.boxes[o as usize], &cb)
-                })
-                .collect();
+            if self.inclusion == Inclusion::Exact {
+                sub.retain(|it| self.objects[it.id as usize].overlaps_box_exact(&cb));
+            }
             self.build(first + oct, cb, depth + 1, sub)?;
         }
         Ok(())
@@ -155,16 +174,19 @@ impl Octree {
             let e = root.extent().max_element();
             root = Aabb::new(root.min, root.min + Vec3::splat(e));
         }
-        let boxes: Vec<Aabb> = scene.objects.iter().map(|o| o.bounds()).collect();
-        let all: Vec<u32> = (0..scene.objects.len() as u32)
-            .filter(|&o| {
+        let all: Vec<Item> = scene
+            .objects
+            .iter()
+            .enumerate()
+            .filter_map(|(i, o)| {
+                let b = o.bounds();
                 opts.inclusion
-                    .includes(&scene.objects[o as usize], &boxes[o as usize], &root)
+                    .includes(o, &b, &root)
+                    .then_some(Item { b, id: i as u32 })
             })
             .collect();
         let mut b = Builder {
             objects: &scene.objects,
-            boxes,
             cfg: *c,
             inclusion: opts.inclusion,
             limit: opts.memory_limit,
