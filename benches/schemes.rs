@@ -215,12 +215,15 @@ mod traverse {
     }
 }
 
-/// The app's live-update path: rebuild the kd-tree and trace 10k rays on all threads.
+/// The app's live-update path (`app::worker::build_structure` then `trace_batch`):
+/// rebuild the default kd-tree, its leaves and draw data, then trace 10k recorded rays
+/// on all threads.
 #[divan::bench(consts = [10_000, 100_000], sample_count = 5, sample_size = 1)]
 fn live_update<const N: usize>(bencher: Bencher) {
-    let scene = poisson(N);
+    let scene = std::sync::Arc::new(poisson(N));
     let cfg = SchemeConfig::KdTree(KdConfig::default());
     bencher.bench(|| {
-        accelscope::engine::perf::live_update_secs(&scene, &cfg, 10_000, 3).expect("live update")
+        accelscope::app::worker::live_update_secs(scene.clone(), &cfg, 10_000, 3)
+            .expect("live update")
     });
 }

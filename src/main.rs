@@ -123,12 +123,12 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Grid refinement levels to try; the fastest is reported as `grid`.
-        #[arg(long, value_delimiter = ',', default_value = "1,1.5,2,3")]
+        #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5")]
         grid_d: Vec<f64>,
         /// kd-tree SAH intersection costs to try (traversal cost 1); the fastest is
         /// reported as `kdtree`. 1.5 is the default tree; smaller costs give larger
         /// leaves and shallower trees, which this machine traces faster.
-        #[arg(long, value_delimiter = ',', default_value = "1.5,0.5")]
+        #[arg(long, value_delimiter = ',', default_value = "1.5,0.5,0.3")]
         kd_ci: Vec<f32>,
         /// Only these schemes (grid, octree, kdtree, bvh), comma-separated.
         #[arg(long, value_delimiter = ',')]

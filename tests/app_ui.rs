@@ -121,6 +121,40 @@ fn choosing_a_scheme_rebuilds_it() {
 }
 
 #[test]
+fn results_show_the_cost_model_and_its_optimal_grid() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    let start = Instant::now();
+    while h.state().cost().is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the cost model did not arrive"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    h.step();
+    let c = h.state().cost().expect("cost");
+    // The model's intercept makes the prediction at the mean N_I and N_S equal to
+    // the measured mean, and the kd-tree's fit comes with a grid fit for the optimum.
+    assert!(c.fit.t_i_ns > 0.0 && c.fit.measured_ns > 0.0, "{c:?}");
+    assert!((c.fit.predicted_ns - c.fit.measured_ns).abs() < 1e-6 * c.fit.measured_ns);
+    let d = c.optimal_d.expect("a Poisson scene gets a recommended a/r");
+    assert!((0.1..=16.0).contains(&d), "{d}");
+    h.get_by_label_contains("optimal a/r ≈");
+    h.get_by_label_contains("time per ray: predicted");
+    h.get_by_label("use it").click();
+    h.step();
+    settle(&mut h);
+    assert_eq!(h.state().built().map(|b| b.accel.name()), Some("grid"));
+    let want = ((d * 100.0).round() / 100.0).clamp(0.25, 8.0);
+    assert_eq!(h.state().settings.scheme.grid_d, want);
+}
+
+#[test]
 fn step_through_advances_one_cell_at_a_time() {
     if !adapter_or_skip() {
         return;

@@ -188,6 +188,8 @@ pub struct AccelApp {
     scene_of_built: Option<SceneSettings>,
     built: Option<(u64, Built)>,
     results: Option<BatchResults>,
+    /// The cost model for the current structure, once measured.
+    cost: Option<worker::CostResults>,
     record: Option<TraceRecord>,
     ray_draw: Option<(u64, Arc<RayDraw>)>,
     ray_generation: u64,
@@ -253,6 +255,7 @@ impl AccelApp {
             scene_of_built: None,
             built: None,
             results: None,
+            cost: None,
             record: None,
             ray_draw: None,
             ray_generation: 0,
@@ -314,6 +317,11 @@ impl AccelApp {
         self.results.as_ref()
     }
 
+    /// The cost model measured for the current structure, once it is in.
+    pub fn cost(&self) -> Option<worker::CostResults> {
+        self.cost
+    }
+
     /// The built scene and structure.
     pub fn built(&self) -> Option<&Built> {
         self.built.as_ref().map(|b| &b.1)
@@ -371,6 +379,7 @@ impl AccelApp {
         };
         self.generation += 1;
         self.results = None;
+        self.cost = None;
         let sch = &self.settings.scheme;
         self.worker.build(
             self.generation,
@@ -421,6 +430,7 @@ impl AccelApp {
                     }
                 },
                 JobResult::Batch(g, b) if g == self.generation => self.results = Some(b),
+                JobResult::Cost(g, c) if g == self.generation => self.cost = Some(c),
                 JobResult::Heat(g, h) if g == self.heat_generation => {
                     self.heat = Some((g, h));
                     self.update_heat_upload();

@@ -705,6 +705,7 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
             ui.label(format!("{} rays, {} hit", s.count, s.hits));
         }
     }
+    cost_ui(app, ui);
     if let Some(b) = app.built() {
         let st: StructureStats = b.accel.stats();
         ui.separator();
@@ -733,6 +734,55 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                 format!("{:.2} MiB", st.bytes as f64 / (1 << 20) as f64),
             );
             row("build time", "", format!("{:.1} ms", st.build_secs * 1e3));
+        });
+    }
+}
+
+/// The paper's cost model T = T_o + N_I·T_I + N_S·T_S as measured for the current
+/// structure, its prediction against the measured time per ray, and the grid a/r it
+/// recommends.
+fn cost_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
+    if app.results.is_none() {
+        return;
+    }
+    ui.separator();
+    let Some(c) = app.cost else {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("measuring the cost model…");
+        });
+        return;
+    };
+    let f = c.fit;
+    ui.label(format!(
+        "cost model (ns): T_o {:.0}, T_I {:.1}, T_S {:.1}",
+        f.t_o_ns, f.t_i_ns, f.t_s_ns
+    ))
+    .on_hover_text(
+        "The paper's §1 model T = T_o + N_I·T_I + N_S·T_S, measured on this machine on one \
+         thread: T_I by timing object tests, T_o and T_S by least squares over the batch's \
+         rays grouped by N_S (interior steps of the trees are folded into T_S)",
+    );
+    ui.label(format!(
+        "time per ray: predicted {:.0} ns, measured {:.0} ns",
+        f.predicted_ns, f.measured_ns
+    ))
+    .on_hover_text("The model at the batch's mean N_I and N_S against the mean measured time");
+    if let Some(d) = c.optimal_d {
+        ui.horizontal(|ui| {
+            ui.strong(format!("optimal a/r ≈ {d:.2}")).on_hover_text(
+                "The grid refinement d = a/r that minimises T_o + E[N_I](d)·T_I + \
+                     E[N_S](d)·T_S, with the grid's measured costs and the theory's E[N_I] \
+                     (§4.1, midpoint of the bounds) and E[N_S] (§5.1) at this ρ and r",
+            );
+            if ui
+                .button("use it")
+                .on_hover_text("Switch to the grid at this a/r")
+                .clicked()
+            {
+                app.settings.scheme.kind = SchemeKind::Grid;
+                app.settings.scheme.grid_d = ((d * 100.0).round() / 100.0).clamp(0.25, 8.0);
+            }
         });
     }
 }

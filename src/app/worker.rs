@@ -9,6 +9,7 @@ use super::heatmap::{self, HeatValues};
 use super::render::draw_data::SceneDraw;
 use crate::engine::batch::{Progress, RaySummary};
 use crate::engine::geom::Ray;
+use crate::engine::perf::{measure_cost, optimal_grid_d, CostFit};
 use crate::engine::rays::random_rays;
 use crate::engine::scene::poisson::{generate, PoissonParams};
 use crate::engine::scene::{load_scene, Scene, SceneSpec};
@@ -69,12 +70,27 @@ pub struct SweepResults {
     pub kd_n_s: Vec<SweepPoint>,
 }
 
+/// The paper's cost model T = T_o + N_I·T_I + N_S·T_S measured on this machine for
+/// the current structure, and the grid refinement it recommends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CostResults {
+    /// The fit for the current structure, over the batch's rays on one thread.
+    pub fit: CostFit,
+    /// The fit for a grid over the same scene (the current structure when it is
+    /// one, else a grid at a/r = 2), for Poisson scenes.
+    pub grid: Option<CostFit>,
+    /// The a/r that minimises the grid's predicted time per ray at the scene's ρ and r.
+    pub optimal_d: Option<f64>,
+}
+
 /// What a job sends back.
 pub enum JobResult {
     /// Scene loaded (or reused) and structure built.
     Built(u64, Result<Built, String>),
     /// The batch is done.
     Batch(u64, BatchResults),
+    /// The cost model, measured after the batch.
+    Cost(u64, CostResults),
     /// The heatmap is done.
     Heat(u64, HeatValues),
     /// The sweeps are done.
@@ -191,6 +207,7 @@ impl Worker {
                 JobResult::Batch(g, _) => (JobKind::Build, *g),
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
                 JobResult::Sweep(g, _) => (JobKind::Sweep, *g),
+                JobResult::Cost(..) => continue,
             };
             self.running
                 .retain(|(k, run)| !(*k == kind && run.generation == generation));
@@ -229,34 +246,36 @@ impl Worker {
                 if progress.cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                let accel = match Accel::build(&scene, &config, &opts) {
-                    Ok(a) => Arc::new(a),
-                    Err(e) => return send(JobResult::Built(generation, Err(e.to_string()))),
+                let built = match build_structure(scene.clone(), &config, &opts) {
+                    Ok(b) => b,
+                    Err(e) => return send(JobResult::Built(generation, Err(e))),
                 };
-                let leaves = Arc::new(accel.leaves());
-                let draw = Arc::new(SceneDraw::new(&scene, &leaves));
-                send(JobResult::Built(
-                    generation,
-                    Ok(Built {
-                        scene: scene.clone(),
-                        accel: accel.clone(),
-                        leaves: leaves.clone(),
-                        draw,
-                    }),
-                ));
+                let accel = built.accel.clone();
+                let n_leaves = built.leaves.len();
+                send(JobResult::Built(generation, Ok(built)));
                 if progress.cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                if let Some(b) = trace_batch(
+                let Some(b) = trace_batch(
                     &scene,
                     &accel,
-                    leaves.len(),
+                    n_leaves,
                     n_rays,
                     seed,
                     mailbox,
                     Some(progress),
-                ) {
-                    send(JobResult::Batch(generation, b));
+                ) else {
+                    return;
+                };
+                let rays = b.rays.clone();
+                send(JobResult::Batch(generation, b));
+                // The cost model comes after the results are on screen: it times the
+                // batch again on one thread, which the live update need not wait for.
+                if progress.cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                if let Some(c) = measure_costs(&scene, &accel, &config, &opts, &rays) {
+                    send(JobResult::Cost(generation, c));
                 }
             },
         );
@@ -362,6 +381,81 @@ impl Worker {
             },
         );
     }
+}
+
+/// Builds the structure and what the view draws of it: the live-update path's first
+/// half (the second is [`trace_batch`]).
+pub fn build_structure(
+    scene: Arc<Scene>,
+    config: &SchemeConfig,
+    opts: &BuildOptions,
+) -> Result<Built, String> {
+    let accel = Arc::new(Accel::build(&scene, config, opts).map_err(|e| e.to_string())?);
+    let leaves = Arc::new(accel.leaves());
+    let draw = Arc::new(SceneDraw::new(&scene, &leaves));
+    Ok(Built {
+        scene,
+        accel,
+        leaves,
+        draw,
+    })
+}
+
+/// The app's live update, timed: [`build_structure`] then [`trace_batch`] with
+/// `n_rays` recorded rays, exactly as a parameter change runs them. Seconds.
+pub fn live_update_secs(
+    scene: Arc<Scene>,
+    config: &SchemeConfig,
+    n_rays: usize,
+    seed: u64,
+) -> Result<f64, String> {
+    let t = std::time::Instant::now();
+    let built = build_structure(scene, config, &BuildOptions::default())?;
+    let batch = trace_batch(
+        &built.scene,
+        &built.accel,
+        built.leaves.len(),
+        n_rays,
+        seed,
+        false,
+        None,
+    )
+    .ok_or("a trace failed")?;
+    std::hint::black_box(batch.summary);
+    Ok(t.elapsed().as_secs_f64())
+}
+
+/// The cost model for `accel` over `rays` and, for Poisson scenes, the grid's model
+/// and its optimal a/r. `None` when there are too few rays to fit.
+pub fn measure_costs(
+    scene: &Scene,
+    accel: &Accel,
+    config: &SchemeConfig,
+    opts: &BuildOptions,
+    rays: &[Ray],
+) -> Option<CostResults> {
+    let fit = measure_cost(scene, accel, rays).ok()??;
+    let (grid, optimal_d) = match scene.model {
+        Some(m) => {
+            let grid = if matches!(config, SchemeConfig::Grid(_)) {
+                Some(fit)
+            } else {
+                let cfg = SchemeConfig::Grid(GridConfig {
+                    resolution: GridResolution::Refinement(2.0),
+                });
+                Accel::build(scene, &cfg, opts)
+                    .ok()
+                    .and_then(|g| measure_cost(scene, &g, rays).ok().flatten())
+            };
+            (grid, grid.map(|g| optimal_grid_d(&g, m.rho, m.radius)))
+        }
+        None => (None, None),
+    };
+    Some(CostResults {
+        fit,
+        grid,
+        optimal_d,
+    })
 }
 
 /// Traces `n_rays` random rays with their records, counting per leaf how many rays

@@ -2,7 +2,8 @@
 //! on the same scene and rays.
 
 use super::Format;
-use accelscope::engine::perf::{bench_scheme, live_update_secs, optimal_grid_d, BenchRow};
+use accelscope::app::worker::live_update_secs;
+use accelscope::engine::perf::{bench_scheme, optimal_grid_d, BenchRow};
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::schemes::{
     BvhConfig, BvhKind, GridConfig, GridResolution, KdConfig, OctreeConfig, SchemeConfig,
@@ -19,7 +20,7 @@ struct BenchJson<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     optimal_grid_d: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    live_update_ms: Option<f64>,
+    live_update_ms: Option<std::collections::BTreeMap<&'static str, f64>>,
 }
 
 /// Benchmarks one scheme at each of `cfgs` (config and setting label) and appends
@@ -123,15 +124,22 @@ pub fn bench(
             .and_then(|r| r.cost_model)
             .map(|fit| optimal_grid_d(&fit, m.rho, m.radius))
     });
+    // The app's live update (rebuild, leaves and draw data, then 10k recorded rays on
+    // all threads) for each scheme at its default settings, as the app runs it.
     let live = if scene.objects.len() <= 100_000 {
-        Some(
-            live_update_secs(
-                &scene,
-                &SchemeConfig::KdTree(KdConfig::default()),
-                10_000,
-                seed,
-            )? * 1e3,
-        )
+        let shared = std::sync::Arc::new(scene.clone());
+        let mut m = std::collections::BTreeMap::new();
+        for cfg in [
+            SchemeConfig::Grid(GridConfig::default()),
+            SchemeConfig::Octree(OctreeConfig::default()),
+            SchemeConfig::KdTree(KdConfig::default()),
+            SchemeConfig::Bvh(BvhConfig::default()),
+        ] {
+            let secs =
+                live_update_secs(shared.clone(), &cfg, 10_000, seed).map_err(anyhow::Error::msg)?;
+            m.insert(cfg.name(), secs * 1e3);
+        }
+        Some(m)
     } else {
         None
     };
@@ -195,8 +203,12 @@ pub fn bench(
             if let Some(d) = optimal {
                 println!("optimal grid a/r ≈ {d:.2} (the cost model with the grid's measured T_o, T_I, T_S and the §4.1/§5.1 theory)");
             }
-            if let Some(ms) = live {
-                println!("live update (kd-tree rebuild + 10k rays, all threads): {ms:.1} ms");
+            if let Some(m) = &live {
+                let each: Vec<String> = m.iter().map(|(k, v)| format!("{k} {v:.1}")).collect();
+                println!(
+                    "live update (the app's rebuild + 10k recorded rays, all threads), ms: {}",
+                    each.join(", ")
+                );
             }
         }
     }

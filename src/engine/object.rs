@@ -235,8 +235,10 @@ impl Object {
 
 /// Ray–sphere test in the numerically careful form of Haines et al.,
 /// "Precision Improvements for Ray/Sphere Intersection" (Ray Tracing Gems, ch. 7).
+/// The nearest hit of `ray` with a sphere in `[ray.t_min, t_max]`, if any: the test
+/// [`Object::intersect`] runs for spheres, shared with the schemes' packed leaves.
 #[inline]
-fn intersect_sphere(center: Vec3, radius: f32, ray: &Ray, t_max: f32) -> Option<f32> {
+pub fn intersect_sphere(center: Vec3, radius: f32, ray: &Ray, t_max: f32) -> Option<f32> {
     let f = ray.origin - center;
     let b = -f.dot(ray.dir);
     let l = f + ray.dir * b;

@@ -4,11 +4,12 @@
 
 use crate::engine::batch::{trace_all, RaySummary};
 use crate::engine::geom::Ray;
+use crate::engine::object::intersect_sphere;
 use crate::engine::scene::Scene;
 use crate::engine::schemes::bvh::BvhTree;
 use crate::engine::schemes::{Accel, BuildError, BuildOptions, SchemeConfig};
 use crate::engine::theory;
-use crate::engine::trace::TraceError;
+use crate::engine::trace::{PackedSpheres, TraceError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::hint::black_box;
@@ -251,14 +252,25 @@ fn peer_row(
     bpo: f64,
 ) -> Option<BenchRow> {
     let objects = &scene.objects;
+    // Spheres packed in the tree's primitive order, as our schemes pack their leaves:
+    // the closure then reads them in traversal order, as an obvhs user would arrange.
+    let order = match &b.tree {
+        BvhTree::Bvh2(t) => &t.primitive_indices[..],
+        BvhTree::CwBvh(t) => &t.primitive_indices[..],
+        BvhTree::Empty => &[][..],
+    };
+    let packed = PackedSpheres::new(objects, order);
+    let packed = packed.get(0..order.len());
     let run = |r: &Ray, tests: &mut u64| -> Option<u32> {
         let ray = obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.t_min, r.t_max);
         let mut hit = obvhs::ray::RayHit::none();
         let mut f = |ray: &obvhs::ray::Ray, id: usize, idx: &[u32]| {
             *tests += 1;
-            objects[idx[id] as usize]
-                .intersect(r, ray.tmax)
-                .unwrap_or(f32::INFINITY)
+            match packed {
+                Some(p) => intersect_sphere(p[id].truncate(), p[id].w, r, ray.tmax),
+                None => objects[idx[id] as usize].intersect(r, ray.tmax),
+            }
+            .unwrap_or(f32::INFINITY)
         };
         let found = match &b.tree {
             BvhTree::Bvh2(t) => {
@@ -307,22 +319,6 @@ fn peer_row(
         ratio_vs_obvhs_cwbvh: f64::NAN,
         cost_model: None,
     })
-}
-
-/// The live-update path of the app: rebuild, then trace `n_rays` random rays on all
-/// threads. Returns seconds.
-pub fn live_update_secs(
-    scene: &Scene,
-    cfg: &SchemeConfig,
-    n_rays: usize,
-    seed: u64,
-) -> Result<f64, BenchError> {
-    let t = Instant::now();
-    let accel = Accel::build(scene, cfg, &BuildOptions::default())?;
-    let rays = crate::engine::rays::random_rays(scene, n_rays, seed);
-    let out = trace_all(scene, &accel, &rays, false, None)?;
-    black_box(out.map(|o| RaySummary::of(&o)));
-    Ok(t.elapsed().as_secs_f64())
 }
 
 #[cfg(test)]

@@ -2,7 +2,8 @@
 //! object-testing step that every scheme calls so that counting is identical everywhere.
 
 use crate::engine::geom::Ray;
-use crate::engine::object::Object;
+use crate::engine::object::{intersect_sphere, Object};
+use glam::Vec4;
 use serde::{Deserialize, Serialize};
 
 /// The closest hit of a ray.
@@ -124,6 +125,41 @@ impl Mailbox {
     }
 }
 
+/// The spheres of a leaf-ordered reference list, copied next to each other (centre
+/// and radius, 16 bytes each) so that testing a leaf reads consecutive memory instead
+/// of one scattered [`Object`] per reference. Built only when every object is a
+/// sphere; the test itself is [`Object::intersect`]'s, so results are identical.
+#[derive(Clone, Debug, Default)]
+pub struct PackedSpheres(Option<Vec<Vec4>>);
+
+impl PackedSpheres {
+    /// Packs `refs` when all of `objects` are spheres.
+    pub fn new(objects: &[Object], refs: &[u32]) -> Self {
+        if objects.is_empty() || !objects.iter().all(|o| matches!(o, Object::Sphere { .. })) {
+            return Self(None);
+        }
+        Self(Some(
+            refs.iter()
+                .map(|&o| match objects[o as usize] {
+                    Object::Sphere { center, radius } => center.extend(radius),
+                    _ => Vec4::ZERO,
+                })
+                .collect(),
+        ))
+    }
+
+    /// The packed data of `refs[range]`, if packed.
+    #[inline]
+    pub fn get(&self, range: std::ops::Range<usize>) -> Option<&[Vec4]> {
+        self.0.as_deref().map(|p| &p[range])
+    }
+
+    /// Bytes used.
+    pub fn bytes(&self) -> u64 {
+        self.0.as_ref().map_or(0, |p| p.len() as u64 * 16)
+    }
+}
+
 /// Why a trace stopped without an answer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum TraceError {
@@ -216,6 +252,20 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
     /// the closest hit lies within this leaf's extent (`t_best <= t_exit`).
     #[inline]
     pub fn visit_leaf(&mut self, leaf: u32, t_enter: f32, t_exit: f32, objects: &[u32]) -> bool {
+        self.visit_leaf_packed(leaf, t_enter, t_exit, objects, None)
+    }
+
+    /// [`Tracer::visit_leaf`] for a leaf that may carry its spheres' data inline
+    /// (`packed[k]` = centre and radius of `objects[k]`), as [`PackedSpheres`] keeps it.
+    #[inline]
+    pub fn visit_leaf_packed(
+        &mut self,
+        leaf: u32,
+        t_enter: f32,
+        t_exit: f32,
+        objects: &[u32],
+        packed: Option<&[Vec4]>,
+    ) -> bool {
         self.counters.n_s += 1;
         if objects.is_empty() {
             self.counters.n_empty += 1;
@@ -225,14 +275,28 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             t_enter,
             t_exit,
         });
-        self.test_objects(objects);
+        match packed {
+            Some(p) => self.test_with(objects, |ray, k, _, t_max| {
+                intersect_sphere(p[k].truncate(), p[k].w, ray, t_max)
+            }),
+            None => self.test_objects(objects),
+        }
         self.t_best + self.stop_slack <= t_exit
     }
 
     /// Tests each object (skipping mailboxed ones) and keeps the closest hit.
     #[inline]
     pub fn test_objects(&mut self, objects: &[u32]) {
-        for &o in objects {
+        let all = self.objects;
+        self.test_with(objects, |ray, _, o, t_max| {
+            all[o as usize].intersect(ray, t_max)
+        });
+    }
+
+    /// The one testing loop: `isect(ray, k, object, t_max)` tests `objects[k]`.
+    #[inline(always)]
+    fn test_with(&mut self, objects: &[u32], isect: impl Fn(&Ray, usize, u32, f32) -> Option<f32>) {
+        for (k, &o) in objects.iter().enumerate() {
             if let Some(m) = self.mailbox.as_deref_mut() {
                 if m.seen(o) {
                     self.sink.event(TraceEvent::MailboxSkip { object: o });
@@ -240,7 +304,7 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
                 }
             }
             self.counters.n_i += 1;
-            let t = self.objects[o as usize].intersect(&self.ray, self.t_best);
+            let t = isect(&self.ray, k, o, self.t_best);
             self.sink.event(TraceEvent::Test { object: o, t });
             if let Some(t) = t {
                 // Ties keep the lower object index so that every scheme agrees.

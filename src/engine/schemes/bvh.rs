@@ -10,7 +10,7 @@
 use crate::engine::geom::{Aabb, Ray, ROBUST_FAR};
 use crate::engine::scene::Scene;
 use crate::engine::schemes::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
-use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
 use glam::{Vec3, Vec3A};
 use obvhs::bvh2::builder::build_bvh2;
 use obvhs::bvh2::node::Bvh2Node;
@@ -65,6 +65,8 @@ pub struct Bvh {
     leaf_objects: Vec<u32>,
     /// Start of each leaf's ids in `leaf_objects`, plus the end.
     leaf_offsets: Vec<u32>,
+    /// The spheres of `leaf_objects`, packed in the same order (sphere scenes only).
+    packed: PackedSpheres,
     /// BVH2: the leaf index of each node (`NO_LEAF` for interior nodes).
     /// CWBVH: the leaf index of each node's first leaf child; its other leaf children
     /// follow in slot order. This mapping defines the dense leaf numbering.
@@ -326,6 +328,7 @@ impl Bvh {
             tree: BvhTree::Empty,
             leaf_objects: Vec::with_capacity(n),
             leaf_offsets: vec![0],
+            packed: PackedSpheres::default(),
             node_leaf: Vec::new(),
             root: Aabb::EMPTY,
             interior: 0,
@@ -353,6 +356,7 @@ impl Bvh {
                 bvh.tree = BvhTree::CwBvh(tree);
             }
         }
+        bvh.packed = PackedSpheres::new(&scene.objects, &bvh.leaf_objects);
         Ok(bvh)
     }
 
@@ -507,7 +511,10 @@ impl Bvh {
             }
             if e.id & LEAF_BIT != 0 {
                 let leaf = e.id & !LEAF_BIT;
-                tracer.visit_leaf(leaf, e.t0, e.t1, self.leaf_ids(leaf));
+                let l = leaf as usize;
+                let range = self.leaf_offsets[l] as usize..self.leaf_offsets[l + 1] as usize;
+                let packed = self.packed.get(range.clone());
+                tracer.visit_leaf_packed(leaf, e.t0, e.t1, &self.leaf_objects[range], packed);
                 continue;
             }
             tracer.enter_inner(e.id);
@@ -729,7 +736,7 @@ impl Scheme for Bvh {
             empty_leaves: 0,
             references: self.leaf_objects.len() as u64,
             max_depth: self.max_depth,
-            bytes: (node_bytes + index_bytes + table_bytes) as u64,
+            bytes: (node_bytes + index_bytes + table_bytes) as u64 + self.packed.bytes(),
             build_secs: self.build_secs,
             resolution: None,
         }

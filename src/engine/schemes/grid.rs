@@ -3,7 +3,7 @@
 use super::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
 use crate::engine::scene::Scene;
-use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
 use glam::{UVec3, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -51,6 +51,7 @@ pub struct Grid {
     /// `cell_start[c]..cell_start[c+1]` indexes `refs` for cell `c`.
     cell_start: Vec<u32>,
     refs: Vec<u32>,
+    packed: PackedSpheres,
     /// Build time, set by [`super::Accel::build`].
     pub build_secs: f64,
 }
@@ -133,6 +134,7 @@ impl Grid {
             cell_size,
             cell_start: Vec::new(),
             refs: Vec::new(),
+            packed: PackedSpheres::default(),
             build_secs: 0.0,
         };
         // Each object's cell range, found once, then sorted slab by slab (z of the
@@ -220,6 +222,7 @@ impl Grid {
                 list.sort_unstable();
             }
         }
+        g.packed = PackedSpheres::new(&scene.objects, &refs);
         g.cell_start = start;
         g.refs = refs;
         Ok(g)
@@ -308,11 +311,45 @@ impl Grid {
         }
     }
 
+    /// Reads the first packed sphere of the cell the ray enters next, so that its
+    /// cache miss overlaps the tests of the current cell (a prefetch in safe Rust:
+    /// the value only goes to `black_box`, so nothing waits for it).
+    #[inline]
+    fn touch_next(&self, lin: u32, cell: &[u32; 3], step: &[i32; 3], t_next: &[f32; 3], t1: f32) {
+        let a = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
+            0
+        } else if t_next[1] <= t_next[2] {
+            1
+        } else {
+            2
+        };
+        if t_next[a] >= t1 || t_next[a].is_nan() {
+            return;
+        }
+        let c = cell[a] as i64 + step[a] as i64;
+        if c < 0 || c >= self.res[a] as i64 {
+            return;
+        }
+        let stride = [1, self.res.x, self.res.x * self.res.y][a];
+        let next = if step[a] > 0 {
+            lin + stride
+        } else {
+            lin - stride
+        };
+        let r = self.ref_range(next);
+        if let Some(p) = self.packed.get(r.start..r.end.min(r.start + 1)) {
+            std::hint::black_box(p.first().copied());
+        }
+    }
+
+    #[inline]
+    fn ref_range(&self, cell: u32) -> std::ops::Range<usize> {
+        self.cell_start[cell as usize] as usize..self.cell_start[cell as usize + 1] as usize
+    }
+
     #[inline]
     fn cell_objects(&self, cell: u32) -> &[u32] {
-        let s = self.cell_start[cell as usize] as usize;
-        let e = self.cell_start[cell as usize + 1] as usize;
-        &self.refs[s..e]
+        &self.refs[self.ref_range(cell)]
     }
 }
 
@@ -373,7 +410,11 @@ impl Scheme for Grid {
             let t_exit = t_next[0].min(t_next[1]).min(t_next[2]).min(t1);
             let lin = self.linear(UVec3::from(cell));
             // Test this cell's objects; stop once the closest hit lies in it.
-            if tr.visit_leaf(lin, t_enter, t_exit, self.cell_objects(lin)) || t_exit >= t1 {
+            let range = self.ref_range(lin);
+            let packed = self.packed.get(range.clone());
+            self.touch_next(lin, &cell, &step, &t_next, t1);
+            if tr.visit_leaf_packed(lin, t_enter, t_exit, &self.refs[range], packed) || t_exit >= t1
+            {
                 return Ok(());
             }
             // Advance every axis whose boundary is crossed at t_exit (several at an
@@ -421,7 +462,7 @@ impl Scheme for Grid {
             empty_leaves: empty,
             references: self.refs.len() as u64,
             max_depth: 0,
-            bytes: (self.cell_start.len() * 4 + self.refs.len() * 4) as u64,
+            bytes: (self.cell_start.len() * 4 + self.refs.len() * 4) as u64 + self.packed.bytes(),
             build_secs: self.build_secs,
             resolution: Some(self.res.to_array()),
         }

@@ -6,7 +6,7 @@ use super::{BuildError, BuildOptions, Inclusion, LeafCell, Scheme, StructureStat
 use crate::engine::geom::Aabb;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
-use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -101,6 +101,7 @@ pub struct KdTree {
     /// order. Only recording traces and the leaf listing look it up.
     leaf_nodes: Vec<u32>,
     refs: Vec<u32>,
+    packed: PackedSpheres,
     max_depth: u32,
     /// Build time, set by [`super::Accel::build`].
     pub build_secs: f64,
@@ -603,7 +604,9 @@ impl KdTree {
             }
         }
         let root = opts.root_box(scene);
-        let mut buf = Vec::with_capacity(2 * n);
+        // Generous capacities: untouched pages cost nothing, while growing by
+        // reallocation copies and faults in fresh pages at every doubling.
+        let mut buf = Vec::with_capacity(4 * n);
         for (i, o) in scene.objects.iter().enumerate() {
             let b = o.bounds();
             if opts.inclusion.includes(o, &b, &root) {
@@ -626,18 +629,21 @@ impl KdTree {
             right: Vec::new(),
             tree: KdTree {
                 root,
-                nodes: vec![KdNode { a: 0, b: 3 }],
-                leaf_nodes: Vec::new(),
-                refs: Vec::new(),
+                nodes: Vec::with_capacity(6 * n + 1),
+                leaf_nodes: Vec::with_capacity(3 * n),
+                refs: Vec::with_capacity(4 * n),
+                packed: PackedSpheres::default(),
                 max_depth: 0,
                 build_secs: 0.0,
             },
         };
+        b.tree.nodes.push(KdNode { a: 0, b: 3 });
         b.build(0, root, 0, 0)?;
         let mut t = b.tree;
         t.nodes.shrink_to_fit();
         t.refs.shrink_to_fit();
         t.leaf_nodes.shrink_to_fit();
+        t.packed = PackedSpheres::new(&scene.objects, &t.refs);
         Ok(t)
     }
 
@@ -764,7 +770,14 @@ impl Scheme for KdTree {
             } else {
                 let leaf = if S::RECORDS { self.leaf_index(node) } else { 0 };
                 // Whether to stop is decided when the next entry is popped.
-                tr.visit_leaf(leaf, tmin, tmax, self.node_objects(n));
+                let range = n.refs();
+                let packed = self.packed.get(range.clone());
+                // Read the node popped next, so that its cache miss overlaps this
+                // leaf's tests (a prefetch in safe Rust: nothing waits for the value).
+                if sp > 0 {
+                    std::hint::black_box(self.nodes[stack[sp - 1].0 as usize].b);
+                }
+                tr.visit_leaf_packed(leaf, tmin, tmax, &self.refs[range], packed);
                 if sp == 0 {
                     return Ok(());
                 }
@@ -798,7 +811,8 @@ impl Scheme for KdTree {
                 .count() as u64,
             references: self.refs.len() as u64,
             max_depth: self.max_depth,
-            bytes: (self.nodes.len() * 8 + self.leaf_nodes.len() * 4 + self.refs.len() * 4) as u64,
+            bytes: (self.nodes.len() * 8 + self.leaf_nodes.len() * 4 + self.refs.len() * 4) as u64
+                + self.packed.bytes(),
             build_secs: self.build_secs,
             resolution: None,
         }
