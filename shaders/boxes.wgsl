@@ -1,5 +1,6 @@
-// Leaf cells as instanced boxes: wireframe (line list, 24 vertices) or translucent
-// fill (triangle list, 36 vertices) for the cells the selected ray visits.
+// Leaf cells as instanced boxes over their 8 corners, drawn indexed: wireframe (line
+// list, 24 indices) or translucent fill (triangle list, 36 indices) for the cells the
+// selected ray visits.
 
 struct BoxIn {
     @location(0) min_leaf: vec4<f32>,
@@ -62,14 +63,10 @@ fn box_px(bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
 
 @vertex
 fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
-    // The 12 edges as corner index pairs (bit 0 = x, bit 1 = y, bit 2 = z).
-    var edges = array<u32, 24>(
-        0u, 1u, 2u, 3u, 4u, 5u, 6u, 7u,
-        0u, 2u, 1u, 3u, 4u, 6u, 5u, 7u,
-        0u, 4u, 1u, 5u, 2u, 6u, 3u, 7u,
-    );
+    // Drawn indexed: `vi` is the corner (bit 0 = x, bit 1 = y, bit 2 = z); the
+    // renderer's index list pairs corners into the 12 edges.
     let leaf = inst.ids.x;
-    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, edges[vi]);
+    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, vi);
     var out: BoxOut;
     out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
     out.colour = leaf_colour(leaf, inst.ids.y, inst.ids.z);
@@ -96,7 +93,8 @@ fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
 @vertex
 fn vs_fill(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
     let leaf = inst.ids.x;
-    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, box_fill_corner(vi));
+    // Drawn indexed: `vi` is the corner; the index list makes the 12 triangles.
+    let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, vi);
     var out: BoxOut;
     out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
     let e = leaf_visit[leaf * 2u];

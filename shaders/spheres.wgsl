@@ -15,9 +15,9 @@ struct SphereOut {
 
 @vertex
 fn vs_main(@builtin(vertex_index) vi: u32, inst: SphereIn) -> SphereOut {
-    var corners = array<vec2<f32>, 6>(
-        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
-        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
+    // Drawn indexed: the quad's 4 corners, two triangles from the index list.
+    var corners = array<vec2<f32>, 4>(
+        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
     );
     var out: SphereOut;
     let c = inst.center_radius.xyz;

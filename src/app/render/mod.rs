@@ -268,7 +268,28 @@ pub struct Renderer {
     volumes: wgpu::RenderPipeline,
     heatmap: wgpu::RenderPipeline,
     no_ray: RayGpu,
+    /// The static index lists of the instanced primitives (see [`INDICES`]).
+    indices: wgpu::Buffer,
 }
+
+/// Index lists of the instanced primitives, one after another: a sphere impostor's
+/// quad over its 4 corners, a box's 12 edges and its 12 triangles over its 8 corners
+/// (bit 0: upper x, bit 1: upper y, bit 2: upper z). Indexed draws let the vertex
+/// shader run once per corner instead of once per use: a CPU rasteriser such as
+/// lavapipe shades vertices on one thread, and 10⁵ boxes × 24 line ends dominate its
+/// frame.
+const INDICES: [u16; 66] = [
+    // Sphere quad (6).
+    0, 1, 2, 0, 2, 3, //
+    // Box edges along x, y, z (24).
+    0, 1, 2, 3, 4, 5, 6, 7, 0, 2, 1, 3, 4, 6, 5, 7, 0, 4, 1, 5, 2, 6, 3, 7, //
+    // Box faces -x +x -y +y -z +z, two triangles each (36).
+    0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 2, 3, 0, 3, 1, 4, 5,
+    7, 4, 7, 6,
+];
+const QUAD: std::ops::Range<u32> = 0..6;
+const EDGES: std::ops::Range<u32> = 6..30;
+const FACES: std::ops::Range<u32> = 30..66;
 
 fn buffer_init<T: bytemuck::Pod>(
     device: &wgpu::Device,
@@ -511,8 +532,14 @@ impl Renderer {
             &heat_pipeline_layout,
         );
         let no_ray = make_ray_gpu(device, &frame_layout, &frame_buffer, None);
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("primitive indices"),
+            contents: bytemuck::cast_slice(&INDICES),
+            usage: wgpu::BufferUsages::INDEX,
+        });
         Self {
             no_ray,
+            indices,
             frame_buffer,
             frame_layout,
             heat_layout,
@@ -722,7 +749,7 @@ impl Renderer {
             _ => {
                 if let (Some(s), true) = (scene, layers.objects) {
                     if let Some(buf) = &s.spheres {
-                        draw_buffer(&mut pass, &self.spheres, buf, 0..6, 0..s.n_spheres);
+                        self.draw_indexed(&mut pass, &self.spheres, buf, QUAD, 0..s.n_spheres);
                     }
                     if let Some(buf) = &s.mesh {
                         draw_buffer(&mut pass, &self.mesh, buf, 0..s.n_mesh, 0..1);
@@ -738,19 +765,19 @@ impl Renderer {
                 CellFilter::Visited => None,
             };
             if let Some((buf, n)) = cells {
-                draw_buffer(&mut pass, &self.wire, buf, 0..24, 0..n);
+                self.draw_indexed(&mut pass, &self.wire, buf, EDGES, 0..n);
             }
         }
         if selected {
             if let Some(m) = &ray.markers {
-                draw_buffer(&mut pass, &self.spheres, m, 0..6, 0..ray.n_markers);
+                self.draw_indexed(&mut pass, &self.spheres, m, QUAD, 0..ray.n_markers);
             }
             if let Some(v) = &ray.visited {
                 if layers.visited_cells || layers.cells == CellFilter::Visited {
-                    draw_buffer(&mut pass, &self.wire, v, 0..24, 0..ray.n_visited);
+                    self.draw_indexed(&mut pass, &self.wire, v, EDGES, 0..ray.n_visited);
                 }
                 if layers.visited_cells {
-                    draw_buffer(&mut pass, &self.fill, v, 0..36, 0..ray.n_visited);
+                    self.draw_indexed(&mut pass, &self.fill, v, FACES, 0..ray.n_visited);
                 }
             }
             if let Some(l) = &ray.lines {
@@ -769,6 +796,24 @@ impl Renderer {
                 }
             }
         }
+    }
+}
+
+impl Renderer {
+    /// Draws the index range `indices` of [`INDICES`] × `instances` with `pipeline`,
+    /// reading per-instance data from `buffer`.
+    fn draw_indexed(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        pipeline: &wgpu::RenderPipeline,
+        buffer: &wgpu::Buffer,
+        indices: std::ops::Range<u32>,
+        instances: std::ops::Range<u32>,
+    ) {
+        pass.set_pipeline(pipeline);
+        pass.set_vertex_buffer(0, buffer.slice(..));
+        pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint16);
+        pass.draw_indexed(indices, 0, instances);
     }
 }
 
