@@ -135,17 +135,25 @@ pub struct PackedSpheres(Option<Vec<Vec4>>);
 impl PackedSpheres {
     /// Packs `refs` when all of `objects` are spheres.
     pub fn new(objects: &[Object], refs: &[u32]) -> Self {
-        if objects.is_empty() || !objects.iter().all(|o| matches!(o, Object::Sphere { .. })) {
-            return Self(None);
-        }
-        Self(Some(
+        Self(Self::all_spheres(objects).then(|| {
             refs.iter()
-                .map(|&o| match objects[o as usize] {
-                    Object::Sphere { center, radius } => center.extend(radius),
-                    _ => Vec4::ZERO,
-                })
-                .collect(),
-        ))
+                .map(|&o| Self::data(&objects[o as usize]))
+                .collect()
+        }))
+    }
+
+    /// Whether a scene's objects can be packed: all spheres, and at least one.
+    pub fn all_spheres(objects: &[Object]) -> bool {
+        !objects.is_empty() && objects.iter().all(|o| matches!(o, Object::Sphere { .. }))
+    }
+
+    /// A sphere's packed data: centre and radius (zero for other objects).
+    #[inline]
+    pub fn data(o: &Object) -> Vec4 {
+        match o {
+            Object::Sphere { center, radius } => center.extend(*radius),
+            _ => Vec4::ZERO,
+        }
     }
 
     /// The packed data of `refs[range]`, if packed.
@@ -157,6 +165,13 @@ impl PackedSpheres {
     /// Bytes used.
     pub fn bytes(&self) -> u64 {
         self.0.as_ref().map_or(0, |p| p.len() as u64 * 16)
+    }
+}
+
+impl From<Option<Vec<Vec4>>> for PackedSpheres {
+    /// Data packed by a scheme's own build, in its reference order.
+    fn from(p: Option<Vec<Vec4>>) -> Self {
+        Self(p)
     }
 }
 

@@ -4,7 +4,7 @@ use super::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
-use glam::{UVec3, Vec3};
+use glam::{UVec3, Vec3, Vec4};
 use serde::{Deserialize, Serialize};
 
 /// How the grid resolution is chosen.
@@ -190,7 +190,9 @@ impl Grid {
                 }
             });
         }
-        let needed = (ncells + 1) * 4 + total * 4;
+        // Each reference takes 4 bytes, plus 16 for its packed sphere in sphere scenes.
+        let pack = PackedSpheres::all_spheres(&scene.objects);
+        let needed = (ncells + 1) * 4 + total * if pack { 20 } else { 4 };
         if needed > opts.memory_limit || total >= u32::MAX as u64 {
             return Err(BuildError::TooLarge {
                 scheme: "grid",
@@ -206,23 +208,26 @@ impl Grid {
             acc += k;
         }
         let mut refs = vec![0u32; acc as usize];
+        // Sphere scenes get their spheres packed in reference order as they are filled
+        // (each object's data is read once, not once per reference).
+        let mut packed = pack.then(|| vec![Vec4::ZERO; acc as usize]);
         for sp in &sorted {
+            let o = &scene.objects[sp.id as usize];
+            let data = PackedSpheres::data(o);
             g.for_each_cell(sp, |cell, cb| {
-                if bbox || scene.objects[sp.id as usize].overlaps_box_exact(&g.cell_box(cb)) {
+                if bbox || o.overlaps_box_exact(&g.cell_box(cb)) {
                     let slot = &mut start[cell as usize + 1];
                     refs[*slot as usize] = sp.id;
+                    if let Some(p) = packed.as_mut() {
+                        p[*slot as usize] = data;
+                    }
                     *slot += 1;
                 }
             });
         }
-        // Objects reach a cell in slab order; keep each cell's list in scene order.
-        for c in 0..ncells as usize {
-            let list = &mut refs[start[c] as usize..start[c + 1] as usize];
-            if !list.is_sorted() {
-                list.sort_unstable();
-            }
-        }
-        g.packed = PackedSpheres::new(&scene.objects, &refs);
+        // Within a cell, objects are in slab order (the z of their first cell), then
+        // in scene order.
+        g.packed = PackedSpheres::from(packed);
         g.cell_start = start;
         g.refs = refs;
         Ok(g)
@@ -388,8 +393,9 @@ impl Scheme for Grid {
         let mut t_next = [f32::INFINITY; 3];
         for a in 0..3 {
             let n = self.res[a];
-            let f = ((p[a] - self.bounds.min[a]) / self.cell_size[a]).floor();
-            let mut c = (f.max(0.0) as u32).min(n - 1);
+            // `as` truncates and saturates (negatives and NaN to 0): floor, then
+            // clamp, without a call to libm's floorf.
+            let mut c = (((p[a] - self.bounds.min[a]) / self.cell_size[a]) as u32).min(n - 1);
             if ray.dir[a] < 0.0 && c > 0 && p[a] <= self.boundary(a, c) {
                 c -= 1;
             } else if ray.dir[a] > 0.0 && c + 1 < n && p[a] >= self.boundary(a, c + 1) {

@@ -235,13 +235,18 @@ struct Builder<'a> {
     keys: Vec<u64>,
     /// Scratch for the right child's items during a split.
     right: Vec<Item>,
+    /// Whether the leaves' spheres will be packed (counted in the memory limit).
+    pack: bool,
     tree: KdTree,
 }
 
 impl Builder<'_> {
     fn bytes(&self) -> u64 {
-        (self.tree.nodes.len() * 8 + self.tree.leaf_nodes.len() * 4 + self.tree.refs.len() * 4)
-            as u64
+        // References take 4 bytes, plus 16 for their packed spheres in sphere scenes.
+        let per_ref = if self.pack { 20 } else { 4 };
+        (self.tree.nodes.len() * 8
+            + self.tree.leaf_nodes.len() * 4
+            + self.tree.refs.len() * per_ref) as u64
     }
 
     fn too_large(&self) -> BuildError {
@@ -324,10 +329,13 @@ impl Builder<'_> {
                 nr -= pp + pe;
                 if p > nb.min[axis] && p < nb.max[axis] {
                     let (pl, pr) = area.ratios(p);
-                    let (cl, cr) = (
-                        self.cost(pl, pr, nl + pp, nr),
-                        self.cost(pl, pr, nl, nr + pp),
-                    );
+                    let cl = self.cost(pl, pr, nl + pp, nr);
+                    // Planar objects go to the cheaper side; without any, both are one.
+                    let cr = if pp == 0 {
+                        cl
+                    } else {
+                        self.cost(pl, pr, nl, nr + pp)
+                    };
                     let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
                     if best.as_ref().is_none_or(|b| c < b.1) {
                         best = Some((
@@ -627,6 +635,7 @@ impl KdTree {
             buf,
             keys: Vec::new(),
             right: Vec::new(),
+            pack: PackedSpheres::all_spheres(&scene.objects),
             tree: KdTree {
                 root,
                 nodes: Vec::with_capacity(6 * n + 1),
