@@ -357,7 +357,7 @@ impl Builder<'_> {
 
     /// The binned SAH: counts of box starts and ends in [`BINS`] equal bins per axis,
     /// from one pass over the objects, and the cost at each bin boundary.
-    fn sah_binned(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
+    fn sah_binned(&self, nb: &Aabb, s: usize, axis: usize) -> Option<(Split, f32)> {
         let sa = nb.surface_area();
         if sa.is_nan() || sa <= 0.0 {
             return None;
@@ -365,9 +365,6 @@ impl Builder<'_> {
         let items = &self.buf[s..];
         let ext = nb.extent();
         let scale = Vec3::splat(BINS as f32) / ext;
-        // Only the longest axis is binned: large nodes are split across it almost
-        // always, and one axis costs a third of three.
-        let axis = ext.max_position();
         if nb.max[axis] <= nb.min[axis] {
             return None;
         }
@@ -513,13 +510,30 @@ impl Builder<'_> {
         }
         let split = match self.cfg.split {
             KdSplit::Sah => {
+                let leaf_cost = self.cfg.intersection_cost * n as f32;
                 let found = if n > EXACT_MAX {
-                    self.sah_binned(&nb, s)
+                    // The longest axis first: large nodes are split across it almost
+                    // always, at a third of the cost of binning all three. When it has
+                    // no split worth making (objects that all span it, such as long
+                    // thin triangles or walls), the other two axes are binned too.
+                    let long = nb.extent().max_position();
+                    let mut best = self.sah_binned(&nb, s, long);
+                    if best.as_ref().is_none_or(|b| b.1 >= leaf_cost) {
+                        for axis in (0..3).filter(|&a| a != long) {
+                            let other = self.sah_binned(&nb, s, axis);
+                            if let Some(o) = other {
+                                if best.as_ref().is_none_or(|b| o.1 < b.1) {
+                                    best = Some(o);
+                                }
+                            }
+                        }
+                    }
+                    best
                 } else {
                     self.sah_exact(&nb, s)
                 };
                 match found {
-                    Some((sp, c)) if c < self.cfg.intersection_cost * n as f32 => Some(sp),
+                    Some((sp, c)) if c < leaf_cost => Some(sp),
                     _ => None,
                 }
             }
