@@ -430,7 +430,7 @@ impl AccelApp {
                     }
                 },
                 JobResult::Batch(g, b) if g == self.generation => self.results = Some(b),
-                JobResult::Cost(g, c) if g == self.generation => self.cost = Some(c),
+                JobResult::Cost(g, c) if g == self.generation => self.cost = c,
                 JobResult::Heat(g, h) if g == self.heat_generation => {
                     self.heat = Some((g, h));
                     self.update_heat_upload();

@@ -747,10 +747,14 @@ fn cost_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
     }
     ui.separator();
     let Some(c) = app.cost else {
-        ui.horizontal(|ui| {
-            ui.spinner();
-            ui.label("measuring the cost model…");
-        });
+        if app.worker.idle() {
+            ui.label("cost model: too few rays to fit");
+        } else {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("measuring the cost model…");
+            });
+        }
         return;
     };
     let f = c.fit;

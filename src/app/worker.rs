@@ -89,8 +89,8 @@ pub enum JobResult {
     Built(u64, Result<Built, String>),
     /// The batch is done.
     Batch(u64, BatchResults),
-    /// The cost model, measured after the batch.
-    Cost(u64, CostResults),
+    /// The cost model, measured after the batch (`None` when it could not be fitted).
+    Cost(u64, Option<CostResults>),
     /// The heatmap is done.
     Heat(u64, HeatValues),
     /// The sweeps are done.
@@ -197,17 +197,17 @@ impl Worker {
     }
 
     /// Results that arrived since the last call. A job is done when its final result
-    /// (`Batch`, `Heat`, `Sweep`, or a failed `Built`) arrives.
+    /// (`Cost`, `Heat`, `Sweep`, or a failed `Built`) arrives.
     pub fn poll(&mut self) -> Vec<JobResult> {
         let out: Vec<JobResult> = self.rx.try_iter().collect();
         for r in &out {
             let (kind, generation) = match r {
                 JobResult::Built(g, Err(_)) => (JobKind::Build, *g),
                 JobResult::Built(_, Ok(_)) => continue,
-                JobResult::Batch(g, _) => (JobKind::Build, *g),
+                JobResult::Batch(..) => continue,
+                JobResult::Cost(g, _) => (JobKind::Build, *g),
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
                 JobResult::Sweep(g, _) => (JobKind::Sweep, *g),
-                JobResult::Cost(..) => continue,
             };
             self.running
                 .retain(|(k, run)| !(*k == kind && run.generation == generation));
@@ -274,9 +274,8 @@ impl Worker {
                 if progress.cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                if let Some(c) = measure_costs(&scene, &accel, &config, &opts, &rays) {
-                    send(JobResult::Cost(generation, c));
-                }
+                let c = measure_costs(&scene, &accel, &config, &opts, &rays);
+                send(JobResult::Cost(generation, c));
             },
         );
     }

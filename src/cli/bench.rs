@@ -135,9 +135,14 @@ pub fn bench(
             SchemeConfig::KdTree(KdConfig::default()),
             SchemeConfig::Bvh(BvhConfig::default()),
         ] {
-            let secs =
-                live_update_secs(shared.clone(), &cfg, 10_000, seed).map_err(anyhow::Error::msg)?;
-            m.insert(cfg.name(), secs * 1e3);
+            // Best of three, as for the traversal timings.
+            let mut best = f64::INFINITY;
+            for _ in 0..3 {
+                let secs = live_update_secs(shared.clone(), &cfg, 10_000, seed)
+                    .map_err(anyhow::Error::msg)?;
+                best = best.min(secs);
+            }
+            m.insert(cfg.name(), best * 1e3);
         }
         Some(m)
     } else {
@@ -206,7 +211,7 @@ pub fn bench(
             if let Some(m) = &live {
                 let each: Vec<String> = m.iter().map(|(k, v)| format!("{k} {v:.1}")).collect();
                 println!(
-                    "live update (the app's rebuild + 10k recorded rays, all threads), ms: {}",
+                    "live update (the app's rebuild + 10k recorded rays, all threads, best of 3), ms: {}",
                     each.join(", ")
                 );
             }

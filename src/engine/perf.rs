@@ -26,7 +26,7 @@ pub struct BenchRow {
     pub build_secs: f64,
     /// Rays per second on one thread (best of three runs).
     pub rays_per_sec_1t: f64,
-    /// Rays per second on all threads.
+    /// Rays per second on all threads (best of three runs).
     pub rays_per_sec_mt: f64,
     /// Mean ray–object tests per ray.
     pub n_i: f64,
@@ -67,8 +67,8 @@ impl CostFit {
     }
 }
 
-/// Seconds for one single-threaded pass over `rays` (best of `reps`).
-fn time_1t(reps: usize, mut f: impl FnMut() -> Result<(), TraceError>) -> Result<f64, TraceError> {
+/// Seconds for one pass of `f` (best of `reps`).
+fn best_of(reps: usize, mut f: impl FnMut() -> Result<(), TraceError>) -> Result<f64, TraceError> {
     let mut best = f64::INFINITY;
     for _ in 0..reps {
         let t = Instant::now();
@@ -125,7 +125,7 @@ pub fn measure_cost(
     let groups = 16;
     let mut pts = Vec::with_capacity(groups);
     for g in order.chunks(order.len().div_ceil(groups)) {
-        let secs = time_1t(3, || {
+        let secs = best_of(3, || {
             for &(_, _, k) in g {
                 black_box(accel.trace(&scene.objects, black_box(&rays[k]), None)?);
             }
@@ -205,15 +205,17 @@ pub fn bench_scheme(
     let accel = Accel::build(scene, cfg, &BuildOptions::default())?;
     let st = accel.stats();
     let n_obj = scene.objects.len().max(1) as f64;
-    let secs = time_1t(3, || {
+    let secs = best_of(3, || {
         for r in rays {
             black_box(accel.trace(&scene.objects, black_box(r), None)?);
         }
         Ok(())
     })?;
-    let t = Instant::now();
-    let out = trace_all(scene, &accel, rays, false, None)?.unwrap_or_default();
-    let mt = t.elapsed().as_secs_f64();
+    let mut out = Vec::new();
+    let mt = best_of(3, || {
+        out = trace_all(scene, &accel, rays, false, None)?.unwrap_or_default();
+        Ok(())
+    })?;
     let s = RaySummary::of(&out);
     let name = match cfg {
         SchemeConfig::Bvh(b) => match b.kind {
@@ -289,7 +291,7 @@ fn peer_row(
         BvhTree::Empty => return None,
     };
     let mut tests = 0u64;
-    let secs = time_1t(3, || {
+    let secs = best_of(3, || {
         tests = 0;
         for r in rays {
             black_box(run(black_box(r), &mut tests));
@@ -297,16 +299,18 @@ fn peer_row(
         Ok(())
     })
     .ok()?;
-    let t = Instant::now();
-    let _: u64 = rays
-        .par_iter()
-        .map(|r| {
-            let mut k = 0;
-            black_box(run(r, &mut k));
-            k
-        })
-        .sum();
-    let mt = t.elapsed().as_secs_f64();
+    let mt = best_of(3, || {
+        let _: u64 = rays
+            .par_iter()
+            .map(|r| {
+                let mut k = 0;
+                black_box(run(r, &mut k));
+                k
+            })
+            .sum();
+        Ok(())
+    })
+    .ok()?;
     Some(BenchRow {
         scheme: name.to_string(),
         setting: "medium_build".to_string(),
