@@ -158,7 +158,8 @@ impl Grid {
             Span {
                 lo: [0; 3],
                 hi: [0; 3],
-                id: 0
+                id: 0,
+                data: Vec4::ZERO,
             };
             n_in
         ];
@@ -170,6 +171,7 @@ impl Grid {
                     lo: r.map(|a| a.0 as u16),
                     hi: r.map(|a| a.1 as u16),
                     id: i as u32,
+                    data: PackedSpheres::data(o),
                 };
                 *k += 1;
             }
@@ -212,14 +214,12 @@ impl Grid {
         // (each object's data is read once, not once per reference).
         let mut packed = pack.then(|| vec![Vec4::ZERO; acc as usize]);
         for sp in &sorted {
-            let o = &scene.objects[sp.id as usize];
-            let data = PackedSpheres::data(o);
             g.for_each_cell(sp, |cell, cb| {
-                if bbox || o.overlaps_box_exact(&g.cell_box(cb)) {
+                if bbox || scene.objects[sp.id as usize].overlaps_box_exact(&g.cell_box(cb)) {
                     let slot = &mut start[cell as usize + 1];
                     refs[*slot as usize] = sp.id;
                     if let Some(p) = packed.as_mut() {
-                        p[*slot as usize] = data;
+                        p[*slot as usize] = sp.data;
                     }
                     *slot += 1;
                 }
@@ -364,6 +364,9 @@ struct Span {
     lo: [u16; 3],
     hi: [u16; 3],
     id: u32,
+    /// The packed sphere (centre and radius), carried along so that the fill pass reads
+    /// nothing scattered.
+    data: Vec4,
 }
 
 fn check_axes(n: [f64; 3]) -> Result<(), BuildError> {
