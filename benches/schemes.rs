@@ -9,7 +9,6 @@ use accelscope::engine::geom::Ray;
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
 use accelscope::engine::scene::{load_scene, spec::shared_dir, Scene, SceneSpec};
-use accelscope::engine::schemes::bvh::BvhTree;
 use accelscope::engine::schemes::{
     Accel, BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, KdConfig, OctreeConfig,
     SchemeConfig,
@@ -21,15 +20,32 @@ fn main() {
     divan::main();
 }
 
-const SCHEMES: [&str; 5] = ["grid", "octree", "kdtree", "bvh2", "cwbvh"];
+/// Each scheme at its default settings, plus the settings `accelscope bench` finds
+/// fastest on this machine (grid d = 5, kd-tree with SAH intersection cost 0.3).
+const SCHEMES: [&str; 7] = [
+    "grid",
+    "grid-d5",
+    "octree",
+    "kdtree",
+    "kdtree-ci0.3",
+    "bvh2",
+    "cwbvh",
+];
 
 fn config(name: &str) -> SchemeConfig {
     match name {
         "grid" => SchemeConfig::Grid(GridConfig {
             resolution: GridResolution::Refinement(2.0),
         }),
+        "grid-d5" => SchemeConfig::Grid(GridConfig {
+            resolution: GridResolution::Refinement(5.0),
+        }),
         "octree" => SchemeConfig::Octree(OctreeConfig::default()),
         "kdtree" => SchemeConfig::KdTree(KdConfig::default()),
+        "kdtree-ci0.3" => SchemeConfig::KdTree(KdConfig {
+            intersection_cost: 0.3,
+            ..KdConfig::default()
+        }),
         "bvh2" => SchemeConfig::Bvh(BvhConfig {
             kind: BvhKind::Bvh2,
         }),
@@ -121,7 +137,8 @@ fn traverse_ours(bencher: Bencher, scene: &Scene, scheme: &str) {
 }
 
 /// obvhs's own `ray_traverse` on the tree our `bvh` scheme built (medium_build preset),
-/// with our object intersector as the closure.
+/// with our object test as the closure (`engine::perf::PeerTracer`, as `accelscope
+/// bench` uses it).
 fn traverse_peer(bencher: Bencher, scene: &Scene, kind: BvhKind) {
     let accel = Accel::build(
         scene,
@@ -132,29 +149,16 @@ fn traverse_peer(bencher: Bencher, scene: &Scene, kind: BvhKind) {
     let Accel::Bvh(bvh) = accel else {
         unreachable!("a BVH config builds a BVH")
     };
+    let peer = accelscope::engine::perf::PeerTracer::new(scene, &bvh);
     let rays: Vec<Ray> = random_rays(scene, 100_000, 2);
-    let objects = &scene.objects;
     bencher
         .counter(divan::counter::ItemsCount::new(rays.len()))
         .bench(|| {
+            let mut tests = 0;
             for r in &rays {
-                let ray = obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.t_min, r.t_max);
-                let mut hit = obvhs::ray::RayHit::none();
-                let f = |ray: &obvhs::ray::Ray, id: usize, idx: &[u32]| {
-                    objects[idx[id] as usize]
-                        .intersect(r, ray.tmax)
-                        .unwrap_or(f32::INFINITY)
-                };
-                black_box(match &bvh.tree {
-                    BvhTree::Bvh2(t) => {
-                        t.ray_traverse(ray, &mut hit, |ray, id| f(ray, id, &t.primitive_indices))
-                    }
-                    BvhTree::CwBvh(t) => {
-                        t.ray_traverse(ray, &mut hit, |ray, id| f(ray, id, &t.primitive_indices))
-                    }
-                    BvhTree::Empty => false,
-                });
+                black_box(peer.trace(black_box(r), &mut tests));
             }
+            tests
         });
 }
 

@@ -244,37 +244,47 @@ pub fn bench_scheme(
     Ok((row, peer))
 }
 
-/// obvhs's own `ray_traverse` over the tree our BVH scheme built, with our object
-/// intersector as the closure.
-fn peer_row(
-    scene: &Scene,
-    b: &crate::engine::schemes::Bvh,
-    rays: &[Ray],
-    build_secs: f64,
-    bpo: f64,
-) -> Option<BenchRow> {
-    let objects = &scene.objects;
-    // Spheres packed in the tree's primitive order, as our schemes pack their leaves:
-    // the closure then reads them in traversal order, as an obvhs user would arrange.
-    let order = match &b.tree {
-        BvhTree::Bvh2(t) => &t.primitive_indices[..],
-        BvhTree::CwBvh(t) => &t.primitive_indices[..],
-        BvhTree::Empty => &[][..],
-    };
-    let packed = PackedSpheres::new(objects, order);
-    let packed = packed.get(0..order.len());
-    let run = |r: &Ray, tests: &mut u64| -> Option<u32> {
+/// obvhs's own `ray_traverse` over a tree our BVH scheme built, with our object test
+/// as the closure. In sphere scenes the closure reads the spheres packed in the tree's
+/// primitive order, as our schemes pack their leaves and as an obvhs user would arrange
+/// them.
+pub struct PeerTracer<'a> {
+    bvh: &'a crate::engine::schemes::Bvh,
+    objects: &'a [crate::engine::object::Object],
+    packed: PackedSpheres,
+}
+
+impl<'a> PeerTracer<'a> {
+    /// The peer over `bvh`, built from `scene`.
+    pub fn new(scene: &'a Scene, bvh: &'a crate::engine::schemes::Bvh) -> Self {
+        let order = match &bvh.tree {
+            BvhTree::Bvh2(t) => &t.primitive_indices[..],
+            BvhTree::CwBvh(t) => &t.primitive_indices[..],
+            BvhTree::Empty => &[][..],
+        };
+        Self {
+            bvh,
+            objects: &scene.objects,
+            packed: PackedSpheres::new(&scene.objects, order),
+        }
+    }
+
+    /// Traces `r`, adding the closure's calls to `tests`; returns the hit object's
+    /// position in the tree's primitive order.
+    #[inline]
+    pub fn trace(&self, r: &Ray, tests: &mut u64) -> Option<u32> {
         let ray = obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.t_min, r.t_max);
         let mut hit = obvhs::ray::RayHit::none();
+        let (objects, packed) = (self.objects, &self.packed);
         let mut f = |ray: &obvhs::ray::Ray, id: usize, idx: &[u32]| {
             *tests += 1;
-            match packed {
-                Some(p) => intersect_sphere(p[id].truncate(), p[id].w, r, ray.tmax),
+            match packed.get(id..id + 1) {
+                Some(p) => intersect_sphere(p[0].truncate(), p[0].w, r, ray.tmax),
                 None => objects[idx[id] as usize].intersect(r, ray.tmax),
             }
             .unwrap_or(f32::INFINITY)
         };
-        let found = match &b.tree {
+        let found = match &self.bvh.tree {
             BvhTree::Bvh2(t) => {
                 t.ray_traverse(ray, &mut hit, |ray, id| f(ray, id, &t.primitive_indices))
             }
@@ -284,7 +294,19 @@ fn peer_row(
             BvhTree::Empty => false,
         };
         found.then_some(hit.primitive_id)
-    };
+    }
+}
+
+/// The peer's row: [`PeerTracer`] timed on one and on all threads.
+fn peer_row(
+    scene: &Scene,
+    b: &crate::engine::schemes::Bvh,
+    rays: &[Ray],
+    build_secs: f64,
+    bpo: f64,
+) -> Option<BenchRow> {
+    let peer = PeerTracer::new(scene, b);
+    let run = |r: &Ray, tests: &mut u64| peer.trace(r, tests);
     let name = match &b.tree {
         BvhTree::Bvh2(_) => "obvhs-bvh2",
         BvhTree::CwBvh(_) => "obvhs-cwbvh",
