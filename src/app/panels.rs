@@ -3,7 +3,7 @@
 
 use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams};
 use super::state::{RaySpec, SceneKind, SchemeKind, Settings, PRESETS};
-use super::worker::Built;
+use super::worker::{Built, JobKind};
 use super::{AccelApp, Command};
 use crate::engine::batch::MeanCi;
 use crate::engine::schemes::{Inclusion, KdSplit, StructureStats};
@@ -655,6 +655,9 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         .on_hover_text("The model's parameters and the refinement level d = a/r the theory uses");
     }
     match &app.results {
+        None if app.worker.running(JobKind::Build).is_none() => {
+            ui.label("no batch results (cancelled, or a trace failed); change a parameter to run it again");
+        }
         None => {
             ui.horizontal(|ui| {
                 ui.spinner();
@@ -747,8 +750,8 @@ fn cost_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
     }
     ui.separator();
     let Some(c) = app.cost else {
-        if app.worker.idle() {
-            ui.label("cost model: too few rays to fit");
+        if app.worker.running(JobKind::Build).is_none() {
+            ui.label("cost model: could not be fitted (too few rays)");
         } else {
             ui.horizontal(|ui| {
                 ui.spinner();

@@ -265,16 +265,17 @@ impl Worker {
                     mailbox,
                     Some(progress),
                 ) else {
-                    return;
+                    // Cancelled or failed: end the job (the panel says there are no
+                    // results) unless a newer one has replaced it.
+                    return send(JobResult::Cost(generation, None));
                 };
                 let rays = b.rays.clone();
                 send(JobResult::Batch(generation, b));
-                // The cost model comes after the results are on screen: it times the
-                // batch again on one thread, which the live update need not wait for.
-                if progress.cancel.load(Ordering::Relaxed) {
-                    return;
-                }
-                let c = measure_costs(&scene, &accel, &config, &opts, &rays);
+                // The cost model comes after the results are on screen: it times (at
+                // most 20k of) the batch's rays again on one thread, which the live
+                // update need not wait for.
+                let rays = &rays[..rays.len().min(20_000)];
+                let c = measure_costs(&scene, &accel, &config, &opts, rays, &progress.cancel);
                 send(JobResult::Cost(generation, c));
             },
         );
@@ -425,15 +426,24 @@ pub fn live_update_secs(
 }
 
 /// The cost model for `accel` over `rays` and, for Poisson scenes, the grid's model
-/// and its optimal a/r. `None` when there are too few rays to fit.
+/// and its optimal a/r. `None` when there are too few rays to fit, a trace fails, or
+/// `cancel` is set (checked between the fits).
 pub fn measure_costs(
     scene: &Scene,
     accel: &Accel,
     config: &SchemeConfig,
     opts: &BuildOptions,
     rays: &[Ray],
+    cancel: &std::sync::atomic::AtomicBool,
 ) -> Option<CostResults> {
+    let cancelled = || cancel.load(Ordering::Relaxed);
+    if cancelled() {
+        return None;
+    }
     let fit = measure_cost(scene, accel, rays).ok()??;
+    if cancelled() {
+        return None;
+    }
     let (grid, optimal_d) = match scene.model {
         Some(m) => {
             let grid = if matches!(config, SchemeConfig::Grid(_)) {

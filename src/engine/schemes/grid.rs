@@ -118,7 +118,9 @@ impl Grid {
             }
         };
         let ncells = res.x as u64 * res.y as u64 * res.z as u64;
-        let bounds = Aabb::new(sb.min, sb.min + cell_size * res.as_vec3());
+        // `min + (extent / n) · n` can round an ulp short of the scene box's max; the
+        // last cell then reaches the max itself, so nothing on that face is lost.
+        let bounds = Aabb::new(sb.min, (sb.min + cell_size * res.as_vec3()).max(sb.max));
         // Memory guard before any allocation: offsets plus at least one reference per object.
         let needed = (ncells + 1) * 4 + scene.objects.len() as u64 * 4;
         if needed > opts.memory_limit || ncells >= u32::MAX as u64 {
@@ -137,16 +139,16 @@ impl Grid {
             packed: PackedSpheres::default(),
             build_secs: 0.0,
         };
-        // Each object's cell range, found once, then sorted slab by slab (z of the
-        // first cell; a counting sort) so that the counts and references being
-        // written stay in cache: in scene order every write would land in a random
-        // place of arrays of many MiB.
+        // Objects are sorted slab by slab (the z of their first cell; a counting sort)
+        // with their cell ranges, so that the counts and references being written
+        // stay in cache: in scene order every write would land in a random place of
+        // arrays of many MiB.
         let nz = res.z as usize;
         let mut slab_start = vec![0u32; nz + 1];
         let mut n_in = 0usize;
+        // The same test as the placing pass below, so that the counts agree.
         for o in &scene.objects {
-            let b = o.bounds();
-            if let Some((z0, _)) = g.axis_range(2, b.min.z, b.max.z) {
+            if let Some([_, _, (z0, _)]) = g.cell_range(&o.bounds()) {
                 slab_start[z0 as usize + 1] += 1;
                 n_in += 1;
             }

@@ -369,15 +369,31 @@ impl Builder<'_> {
             return None;
         }
         let (lo, k) = (nb.min[axis], scale[axis]);
-        let bin = |x: f32| -> usize {
+        // Candidate plane j (0 < j < BINS), computed exactly as below.
+        let plane = |j: usize| nb.min[axis] + ext[axis] * (j as f32 / BINS as f32);
+        // The bin b with plane(b) <= x < plane(b + 1) (`upper`: plane(b) < x <=
+        // plane(b + 1)), settled against the exact planes, so that the counts at every
+        // candidate agree with how `Split::side` will send the objects: a box that
+        // starts on a plane goes right, one that ends on it or lies in it goes left.
+        let bin = |x: f32, upper: bool| -> usize {
             // `as` saturates: below the box is bin 0.
-            (((x - lo) * k) as usize).min(BINS - 1)
+            let mut b = (((x - lo) * k) as usize).min(BINS - 1);
+            let below = |b: usize| if upper { x <= plane(b) } else { x < plane(b) };
+            while b > 0 && below(b) {
+                b -= 1;
+            }
+            while b + 1 < BINS && !below(b + 1) {
+                b += 1;
+            }
+            b
         };
         let mut starts = [0u32; BINS];
         let mut ends = [0u32; BINS];
         for it in items {
-            starts[bin(it.lo[axis])] += 1;
-            ends[bin(it.hi[axis])] += 1;
+            let (a, z) = (it.lo[axis], it.hi[axis]);
+            // A planar object at a plane goes left (`planar_left`), like an end.
+            starts[bin(a, a == z)] += 1;
+            ends[bin(z, true)] += 1;
         }
         let mut best: Option<(Split, f32)> = None;
         let area = AxisArea::new(nb, axis, sa);
@@ -385,7 +401,7 @@ impl Builder<'_> {
         for j in 1..BINS {
             nl += starts[j - 1] as usize;
             nr -= ends[j - 1] as usize;
-            let p = nb.min[axis] + ext[axis] * (j as f32 / BINS as f32);
+            let p = plane(j);
             if !(p > nb.min[axis] && p < nb.max[axis]) {
                 continue;
             }
