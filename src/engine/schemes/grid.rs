@@ -493,3 +493,52 @@ impl Scheme for Grid {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::object::Object;
+    use crate::engine::schemes::{Accel, Inclusion, SchemeConfig};
+
+    /// `min + (extent / n) · n` can round below the scene's max (here on y at 19 and
+    /// 38 cells). With no root margin, objects lying in the max faces must still be
+    /// in the last cells, or rays would miss them.
+    #[test]
+    fn objects_on_the_max_faces_are_kept_at_any_resolution() {
+        let (lo, hi) = (Vec3::new(0.1, -0.3, 0.7), Vec3::new(0.7, 0.9, 1.3));
+        let mut objects = vec![Object::Sphere {
+            center: (lo + hi) * 0.5,
+            radius: 0.1,
+        }];
+        // A triangle in each max face (x, y, z), reaching the box's max corner.
+        for a in 0..3 {
+            let mut p = [hi; 3];
+            p[1][(a + 1) % 3] = lo[(a + 1) % 3];
+            p[2][(a + 2) % 3] = lo[(a + 2) % 3];
+            objects.push(Object::Triangle(p));
+        }
+        let scene = Scene::from_objects("faces", objects);
+        let opts = BuildOptions {
+            root_margin: 0.0,
+            ..BuildOptions::default()
+        };
+        for n in 1..=40 {
+            let cfg = SchemeConfig::Grid(GridConfig {
+                resolution: GridResolution::Explicit([n, n + 1, n + 2]),
+            });
+            let g = Accel::build(&scene, &cfg, &opts).expect("build");
+            g.validate(&scene, Inclusion::BBox)
+                .unwrap_or_else(|e| panic!("resolution {n}: {e}"));
+            let mut seen = vec![false; scene.objects.len()];
+            for l in g.leaves() {
+                for o in l.objects {
+                    seen[o as usize] = true;
+                }
+            }
+            assert!(
+                seen.iter().all(|&s| s),
+                "resolution {n}: an object is in no cell"
+            );
+        }
+    }
+}
