@@ -369,8 +369,10 @@ impl Builder<'_> {
             return None;
         }
         let (lo, k) = (nb.min[axis], scale[axis]);
-        // Candidate plane j (0 < j < BINS), computed exactly as below.
-        let plane = |j: usize| nb.min[axis] + ext[axis] * (j as f32 / BINS as f32);
+        // Candidate plane j (0 < j < BINS); computed once, and used as is below.
+        let planes: [f32; BINS] =
+            std::array::from_fn(|j| nb.min[axis] + ext[axis] * (j as f32 / BINS as f32));
+        let plane = |j: usize| planes[j];
         // The bin b with plane(b) <= x < plane(b + 1) (`upper`: plane(b) < x <=
         // plane(b + 1)), settled against the exact planes, so that the counts at every
         // candidate agree with how `Split::side` will send the objects: a box that
