@@ -223,6 +223,53 @@ impl AxisArea {
     }
 }
 
+/// Box starts and ends counted into [`BINS`] bins on one axis of a node: at candidate
+/// plane `planes[j]` (0 < j < BINS), the objects left of it are those counted in
+/// `starts[..j]` and those right of it all but the ones in `ends[..j]`.
+struct Bins {
+    planes: [f32; BINS],
+    starts: [u32; BINS],
+    ends: [u32; BINS],
+}
+
+impl Bins {
+    fn count(nb: &Aabb, axis: usize, items: &[Item]) -> Self {
+        let (lo, ext) = (nb.min[axis], nb.extent()[axis]);
+        let k = BINS as f32 / ext;
+        // Computed once; `sah_binned` splits at exactly these values.
+        let planes: [f32; BINS] = std::array::from_fn(|j| lo + ext * (j as f32 / BINS as f32));
+        // The bin b with planes[b] <= x < planes[b + 1] (`upper`: planes[b] < x <=
+        // planes[b + 1]), settled against the exact planes, so that the counts at every
+        // candidate agree with how `Split::side` will send the objects: a box that
+        // starts on a plane goes right, one that ends on it or lies in it goes left.
+        let bin = |x: f32, upper: bool| -> usize {
+            // `as` saturates: below the box is bin 0.
+            let mut b = (((x - lo) * k) as usize).min(BINS - 1);
+            let below = |b: usize| if upper { x <= planes[b] } else { x < planes[b] };
+            while b > 0 && below(b) {
+                b -= 1;
+            }
+            while b + 1 < BINS && !below(b + 1) {
+                b += 1;
+            }
+            b
+        };
+        let mut starts = [0u32; BINS];
+        let mut ends = [0u32; BINS];
+        for it in items {
+            let (a, z) = (it.lo[axis], it.hi[axis]);
+            // A planar object at a plane goes left (`planar_left`), like an end.
+            starts[bin(a, a == z)] += 1;
+            ends[bin(z, true)] += 1;
+        }
+        Self {
+            planes,
+            starts,
+            ends,
+        }
+    }
+}
+
 struct Builder<'a> {
     objects: &'a [Object],
     cfg: KdConfig,
@@ -363,47 +410,21 @@ impl Builder<'_> {
             return None;
         }
         let items = &self.buf[s..];
-        let ext = nb.extent();
-        let scale = Vec3::splat(BINS as f32) / ext;
         if nb.max[axis] <= nb.min[axis] {
             return None;
         }
-        let (lo, k) = (nb.min[axis], scale[axis]);
-        // Candidate plane j (0 < j < BINS); computed once, and used as is below.
-        let planes: [f32; BINS] =
-            std::array::from_fn(|j| nb.min[axis] + ext[axis] * (j as f32 / BINS as f32));
-        let plane = |j: usize| planes[j];
-        // The bin b with plane(b) <= x < plane(b + 1) (`upper`: plane(b) < x <=
-        // plane(b + 1)), settled against the exact planes, so that the counts at every
-        // candidate agree with how `Split::side` will send the objects: a box that
-        // starts on a plane goes right, one that ends on it or lies in it goes left.
-        let bin = |x: f32, upper: bool| -> usize {
-            // `as` saturates: below the box is bin 0.
-            let mut b = (((x - lo) * k) as usize).min(BINS - 1);
-            let below = |b: usize| if upper { x <= plane(b) } else { x < plane(b) };
-            while b > 0 && below(b) {
-                b -= 1;
-            }
-            while b + 1 < BINS && !below(b + 1) {
-                b += 1;
-            }
-            b
-        };
-        let mut starts = [0u32; BINS];
-        let mut ends = [0u32; BINS];
-        for it in items {
-            let (a, z) = (it.lo[axis], it.hi[axis]);
-            // A planar object at a plane goes left (`planar_left`), like an end.
-            starts[bin(a, a == z)] += 1;
-            ends[bin(z, true)] += 1;
-        }
+        let Bins {
+            planes,
+            starts,
+            ends,
+        } = Bins::count(nb, axis, items);
         let mut best: Option<(Split, f32)> = None;
         let area = AxisArea::new(nb, axis, sa);
         let (mut nl, mut nr) = (0usize, items.len());
         for j in 1..BINS {
             nl += starts[j - 1] as usize;
             nr -= ends[j - 1] as usize;
-            let p = plane(j);
+            let p = planes[j];
             if !(p > nb.min[axis] && p < nb.max[axis]) {
                 continue;
             }
@@ -891,5 +912,58 @@ impl Scheme for KdTree {
             return Err("a leaf is not reachable from the root".into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The binned counts at every candidate plane equal what the partition then does,
+    /// for boxes that start, end or lie exactly on the planes and boxes between them.
+    #[test]
+    fn binned_counts_match_the_partition_at_every_plane() {
+        let nb = Aabb::new(Vec3::new(-0.7, 0.0, 0.0), Vec3::new(2.3, 1.0, 1.0));
+        let axis = 0;
+        let planes = Bins::count(&nb, axis, &[]).planes;
+        let mut items = Vec::new();
+        let item = |a: f32, b: f32| Item {
+            lo: Vec3::new(a, 0.0, 0.0),
+            hi: Vec3::new(b, 1.0, 1.0),
+            id: 0,
+        };
+        for j in 0..BINS {
+            let p = planes[j];
+            let q = if j + 1 < BINS {
+                planes[j + 1]
+            } else {
+                nb.max.x
+            };
+            let mid = 0.5 * (p + q);
+            items.extend([
+                item(p, p),
+                item(mid, mid),
+                item(p, q),
+                item(p, mid),
+                item(mid, q),
+                item(nb.min.x, p.max(nb.min.x)),
+                item(p.next_down().max(nb.min.x), p.next_up().min(nb.max.x)),
+            ]);
+        }
+        let bins = Bins::count(&nb, axis, &items);
+        let (mut nl, mut nr) = (0usize, items.len());
+        for j in 1..BINS {
+            nl += bins.starts[j - 1] as usize;
+            nr -= bins.ends[j - 1] as usize;
+            let split = Split {
+                axis,
+                pos: bins.planes[j],
+                planar_left: true,
+            };
+            let sides: Vec<Side> = items.iter().map(|it| split.side(it)).collect();
+            let left = sides.iter().filter(|&&s| s != Side::Right).count();
+            let right = sides.iter().filter(|&&s| s != Side::Left).count();
+            assert_eq!((nl, nr), (left, right), "plane {j} at {}", bins.planes[j]);
+        }
     }
 }
