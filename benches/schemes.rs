@@ -139,7 +139,12 @@ fn traverse_ours(bencher: Bencher, scene: &Scene, scheme: &str) {
 /// obvhs's own `ray_traverse` on the tree our `bvh` scheme built (medium_build preset),
 /// with our object test as the closure (`engine::perf::PeerTracer`, as `accelscope
 /// bench` uses it).
-fn traverse_peer(bencher: Bencher, scene: &Scene, kind: BvhKind) {
+fn traverse_peer(bencher: Bencher, scene: &Scene, peer: &str) {
+    let kind = if peer == "obvhs-bvh2" {
+        BvhKind::Bvh2
+    } else {
+        BvhKind::CwBvh
+    };
     let accel = Accel::build(
         scene,
         &SchemeConfig::Bvh(BvhConfig { kind }),
@@ -172,12 +177,7 @@ mod traverse {
 
     #[divan::bench(args = ["obvhs-bvh2", "obvhs-cwbvh"], consts = [1_000, 10_000, 100_000, 1_000_000], sample_count = 5)]
     fn poisson_spheres_obvhs<const N: usize>(bencher: Bencher, peer: &str) {
-        let kind = if peer == "obvhs-bvh2" {
-            BvhKind::Bvh2
-        } else {
-            BvhKind::CwBvh
-        };
-        traverse_peer(bencher, &poisson(N), kind);
+        traverse_peer(bencher, &poisson(N), peer);
     }
 
     #[divan::bench(args = SCHEMES, sample_count = 5)]
@@ -189,13 +189,8 @@ mod traverse {
 
     #[divan::bench(args = ["obvhs-bvh2", "obvhs-cwbvh"], sample_count = 5)]
     fn bunny_obvhs(bencher: Bencher, peer: &str) {
-        let kind = if peer == "obvhs-bvh2" {
-            BvhKind::Bvh2
-        } else {
-            BvhKind::CwBvh
-        };
         if let Some(scene) = shared_scene("stanford-bunny.obj") {
-            traverse_peer(bencher, scene, kind);
+            traverse_peer(bencher, scene, peer);
         }
     }
 
@@ -208,13 +203,8 @@ mod traverse {
 
     #[divan::bench(args = ["obvhs-bvh2", "obvhs-cwbvh"], sample_count = 5)]
     fn kitchen_obvhs(bencher: Bencher, peer: &str) {
-        let kind = if peer == "obvhs-bvh2" {
-            BvhKind::Bvh2
-        } else {
-            BvhKind::CwBvh
-        };
         if let Some(scene) = shared_scene("kitchen.obj") {
-            traverse_peer(bencher, scene, kind);
+            traverse_peer(bencher, scene, peer);
         }
     }
 }

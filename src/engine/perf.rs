@@ -275,11 +275,12 @@ impl<'a> PeerTracer<'a> {
     pub fn trace(&self, r: &Ray, tests: &mut u64) -> Option<u32> {
         let ray = obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.t_min, r.t_max);
         let mut hit = obvhs::ray::RayHit::none();
-        let (objects, packed) = (self.objects, &self.packed);
+        let objects = self.objects;
+        let packed = self.packed.as_slice();
         let mut f = |ray: &obvhs::ray::Ray, id: usize, idx: &[u32]| {
             *tests += 1;
-            match packed.get(id..id + 1) {
-                Some(p) => intersect_sphere(p[0].truncate(), p[0].w, r, ray.tmax),
+            match packed {
+                Some(p) => intersect_sphere(p[id].truncate(), p[id].w, r, ray.tmax),
                 None => objects[idx[id] as usize].intersect(r, ray.tmax),
             }
             .unwrap_or(f32::INFINITY)

@@ -162,6 +162,12 @@ impl PackedSpheres {
         self.0.as_deref().map(|p| &p[range])
     }
 
+    /// All the packed data, if packed.
+    #[inline]
+    pub fn as_slice(&self) -> Option<&[Vec4]> {
+        self.0.as_deref()
+    }
+
     /// Bytes used.
     pub fn bytes(&self) -> u64 {
         self.0.as_ref().map_or(0, |p| p.len() as u64 * 16)

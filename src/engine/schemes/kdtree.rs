@@ -107,6 +107,14 @@ pub struct KdTree {
     pub build_secs: f64,
 }
 
+/// Bytes of a kd-tree: 8 per node, 4 per leaf (its node index), 4 per reference plus
+/// 16 for its packed sphere when the leaves are packed. The builder's memory limit and
+/// the stats count the same.
+fn structure_bytes(nodes: usize, leaves: usize, refs: usize, packed: bool) -> u64 {
+    let per_ref = if packed { 20 } else { 4 };
+    (nodes * 8 + leaves * 4 + refs * per_ref) as u64
+}
+
 /// An object's bounding box clipped to the node being split, as the builder carries it.
 #[derive(Clone, Copy, Debug)]
 struct Item {
@@ -289,11 +297,8 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     fn bytes(&self) -> u64 {
-        // References take 4 bytes, plus 16 for their packed spheres in sphere scenes.
-        let per_ref = if self.pack { 20 } else { 4 };
-        (self.tree.nodes.len() * 8
-            + self.tree.leaf_nodes.len() * 4
-            + self.tree.refs.len() * per_ref) as u64
+        let t = &self.tree;
+        structure_bytes(t.nodes.len(), t.leaf_nodes.len(), t.refs.len(), self.pack)
     }
 
     fn too_large(&self) -> BuildError {
@@ -873,8 +878,12 @@ impl Scheme for KdTree {
                 .count() as u64,
             references: self.refs.len() as u64,
             max_depth: self.max_depth,
-            bytes: (self.nodes.len() * 8 + self.leaf_nodes.len() * 4 + self.refs.len() * 4) as u64
-                + self.packed.bytes(),
+            bytes: structure_bytes(
+                self.nodes.len(),
+                self.leaf_nodes.len(),
+                self.refs.len(),
+                self.packed.bytes() > 0,
+            ),
             build_secs: self.build_secs,
             resolution: None,
         }
