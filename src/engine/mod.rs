@@ -4,6 +4,7 @@
 pub mod batch;
 pub mod export;
 pub mod geom;
+pub mod mem;
 pub mod object;
 pub mod perf;
 pub mod rays;

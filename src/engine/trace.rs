@@ -297,6 +297,16 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             t_exit,
         });
         match packed {
+            // Nothing to record or skip: the ids are read only for hits, so that
+            // the leaf's id list costs no cache misses.
+            Some(p) if !S::RECORDS && self.mailbox.is_none() => {
+                self.counters.n_i += p.len() as u32;
+                for (k, s) in p.iter().enumerate() {
+                    if let Some(t) = intersect_sphere(s.truncate(), s.w, &self.ray, self.t_best) {
+                        self.offer(objects[k], t);
+                    }
+                }
+            }
             Some(p) => self.test_with(objects, |ray, k, _, t_max| {
                 intersect_sphere(p[k].truncate(), p[k].w, ray, t_max)
             }),
@@ -328,16 +338,22 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             let t = isect(&self.ray, k, o, self.t_best);
             self.sink.event(TraceEvent::Test { object: o, t });
             if let Some(t) = t {
-                // Ties keep the lower object index so that every scheme agrees.
-                let better = match self.hit {
-                    Some(h) => t < h.t || (t == h.t && o < h.object),
-                    None => true,
-                };
-                if better {
-                    self.t_best = t;
-                    self.hit = Some(Hit { object: o, t });
-                }
+                self.offer(o, t);
             }
+        }
+    }
+
+    /// Keeps a hit of object `o` at `t` if it is the closest so far. Ties keep the
+    /// lower object index so that every scheme agrees.
+    #[inline(always)]
+    fn offer(&mut self, o: u32, t: f32) {
+        let better = match self.hit {
+            Some(h) => t < h.t || (t == h.t && o < h.object),
+            None => true,
+        };
+        if better {
+            self.t_best = t;
+            self.hit = Some(Hit { object: o, t });
         }
     }
 

@@ -4,6 +4,7 @@
 
 use super::{BuildError, BuildOptions, Inclusion, LeafCell, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
+use crate::engine::mem::{prefetch, with_capacity};
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
@@ -672,7 +673,7 @@ impl KdTree {
         let root = opts.root_box(scene);
         // Generous capacities: untouched pages cost nothing, while growing by
         // reallocation copies and faults in fresh pages at every doubling.
-        let mut buf = Vec::with_capacity(4 * n);
+        let mut buf = with_capacity(4 * n);
         for (i, o) in scene.objects.iter().enumerate() {
             let b = o.bounds();
             if opts.inclusion.includes(o, &b, &root) {
@@ -696,9 +697,9 @@ impl KdTree {
             pack: PackedSpheres::all_spheres(&scene.objects),
             tree: KdTree {
                 root,
-                nodes: Vec::with_capacity(6 * n + 1),
-                leaf_nodes: Vec::with_capacity(3 * n),
-                refs: Vec::with_capacity(4 * n),
+                nodes: with_capacity(6 * n + 1),
+                leaf_nodes: with_capacity(3 * n),
+                refs: with_capacity(4 * n),
                 packed: PackedSpheres::default(),
                 max_depth: 0,
                 build_secs: 0.0,
@@ -839,10 +840,10 @@ impl Scheme for KdTree {
                 // Whether to stop is decided when the next entry is popped.
                 let range = n.refs();
                 let packed = self.packed.get(range.clone());
-                // Read the node popped next, so that its cache miss overlaps this
-                // leaf's tests (a prefetch in safe Rust: nothing waits for the value).
+                // Prefetch the node popped next, so that its cache miss overlaps
+                // this leaf's tests.
                 if sp > 0 {
-                    std::hint::black_box(self.nodes[stack[sp - 1].0 as usize].b);
+                    prefetch(&self.nodes[stack[sp - 1].0 as usize]);
                 }
                 tr.visit_leaf_packed(leaf, tmin, tmax, &self.refs[range], packed);
                 if sp == 0 {
