@@ -2,9 +2,10 @@
 
 use super::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
+use crate::engine::mem::{prefetch, zeroed_vec};
 use crate::engine::scene::Scene;
 use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
-use glam::{UVec3, Vec3, Vec4};
+use glam::{IVec3, UVec3, Vec3, Vec4};
 use serde::{Deserialize, Serialize};
 
 /// How the grid resolution is chosen.
@@ -145,45 +146,43 @@ impl Grid {
         // arrays of many MiB.
         let nz = res.z as usize;
         let mut slab_start = vec![0u32; nz + 1];
-        let mut n_in = 0usize;
-        // The same test as the placing pass below, so that the counts agree.
-        for o in &scene.objects {
-            if let Some([_, _, (z0, _)]) = g.cell_range(&o.bounds()) {
-                slab_start[z0 as usize + 1] += 1;
-                n_in += 1;
-            }
-        }
+        // Each object's cell range, computed once (the same test as the placing pass
+        // below, so that the counts agree); objects outside the grid get none.
+        // MAX_GRID_AXIS < 2^16, so cell coordinates fit in u16.
+        let axes = g.axes();
+        let ranges: Vec<Option<[[u16; 3]; 2]>> = scene
+            .objects
+            .iter()
+            .map(|o| {
+                let r = axes.cell_range(&o.bounds())?;
+                slab_start[r[2].0 as usize + 1] += 1;
+                Some([r.map(|a| a.0 as u16), r.map(|a| a.1 as u16)])
+            })
+            .collect();
         for z in 0..nz {
             slab_start[z + 1] += slab_start[z];
         }
-        let mut sorted = vec![
-            Span {
-                lo: [0; 3],
-                hi: [0; 3],
-                id: 0,
-                data: Vec4::ZERO,
-            };
-            n_in
-        ];
-        for (i, o) in scene.objects.iter().enumerate() {
-            if let Some(r) = g.cell_range(&o.bounds()) {
-                let k = &mut slab_start[r[2].0 as usize];
-                // MAX_GRID_AXIS < 2^16, so cell coordinates fit in u16.
+        // Zeroed by the allocator (fresh pages), not by a pass of stores.
+        let mut sorted: Vec<Span> = zeroed_vec(slab_start[nz] as usize);
+        for (i, (o, r)) in scene.objects.iter().zip(&ranges).enumerate() {
+            if let Some([lo, hi]) = *r {
+                let k = &mut slab_start[lo[2] as usize];
                 sorted[*k as usize] = Span {
-                    lo: r.map(|a| a.0 as u16),
-                    hi: r.map(|a| a.1 as u16),
+                    lo,
+                    hi,
                     id: i as u32,
-                    data: PackedSpheres::data(o),
+                    data: PackedSpheres::data(o).to_array(),
                 };
                 *k += 1;
             }
         }
+        drop(ranges);
         drop(slab_start);
         let bbox = opts.inclusion == super::Inclusion::BBox;
         // Two passes (count, then fill) keep the build O(N + cells): `start[c + 1]`
         // counts cell c's references, becomes cell c's first slot after the prefix
         // sum, and is advanced past each reference filled, ending as cell c's end.
-        let mut start = vec![0u32; ncells as usize + 1];
+        let mut start: Vec<u32> = zeroed_vec(ncells as usize + 1);
         let mut total: u64 = 0;
         for sp in &sorted {
             g.for_each_cell(sp, |cell, cb| {
@@ -211,17 +210,17 @@ impl Grid {
             *slot = acc;
             acc += k;
         }
-        let mut refs = vec![0u32; acc as usize];
+        let mut refs: Vec<u32> = zeroed_vec(acc as usize);
         // Sphere scenes get their spheres packed in reference order as they are filled
         // (each object's data is read once, not once per reference).
-        let mut packed = pack.then(|| vec![Vec4::ZERO; acc as usize]);
+        let mut packed = pack.then(|| zeroed_vec::<Vec4>(acc as usize));
         for sp in &sorted {
             g.for_each_cell(sp, |cell, cb| {
                 if bbox || scene.objects[sp.id as usize].overlaps_box_exact(&g.cell_box(cb)) {
                     let slot = &mut start[cell as usize + 1];
                     refs[*slot as usize] = sp.id;
                     if let Some(p) = packed.as_mut() {
-                        p[*slot as usize] = sp.data;
+                        p[*slot as usize] = Vec4::from_array(sp.data);
                     }
                     *slot += 1;
                 }
@@ -239,11 +238,13 @@ impl Grid {
     /// `[boundary(a, k), boundary(a, k + 1)]`, so neighbours share exact floats.
     #[inline]
     fn boundary(&self, a: usize, k: u32) -> f32 {
-        if k >= self.res[a] {
-            self.bounds.max[a]
-        } else {
-            self.bounds.min[a] + k as f32 * self.cell_size[a]
-        }
+        cell_boundary(
+            self.bounds.min[a],
+            self.bounds.max[a],
+            self.cell_size[a],
+            self.res[a],
+            k,
+        )
     }
 
     /// The box of the cell at integer coordinates `c`.
@@ -267,41 +268,28 @@ impl Grid {
         c.x + self.res.x * (c.y + self.res.y * c.z)
     }
 
-    /// The range of cells on axis `a` whose closed extent meets `[lo, hi]`.
-    fn axis_range(&self, a: usize, lo: f32, hi: f32) -> Option<(u32, u32)> {
-        if hi < self.bounds.min[a] || lo > self.bounds.max[a] {
-            return None;
+    /// Axis `a` of the grid as plain numbers, for the build's inner loops.
+    #[inline]
+    fn axis(&self, a: usize) -> Axis {
+        Axis {
+            min: self.bounds.min[a],
+            max: self.bounds.max[a],
+            size: self.cell_size[a],
+            inv: 1.0 / self.cell_size[a],
+            n: self.res[a],
         }
-        let n = self.res[a];
-        // A guess that may be one off (the settling below is exact); `as` truncates
-        // and saturates (negatives and NaN to 0), which is floor, then clamp.
-        let inv = 1.0 / self.cell_size[a];
-        let guess = |x: f32| -> u32 { (((x - self.bounds.min[a]) * inv) as u32).min(n - 1) };
-        let mut i0 = guess(lo);
-        // Division may be one off at a boundary: settle against the exact floats.
-        while i0 > 0 && self.boundary(a, i0) >= lo {
-            i0 -= 1;
-        }
-        while i0 + 1 < n && self.boundary(a, i0 + 1) < lo {
-            i0 += 1;
-        }
-        let mut i1 = guess(hi);
-        while i1 + 1 < n && self.boundary(a, i1 + 1) <= hi {
-            i1 += 1;
-        }
-        while i1 > i0 && self.boundary(a, i1) > hi {
-            i1 -= 1;
-        }
-        Some((i0, i1))
     }
 
-    /// The cells a box overlaps, as an inclusive range per axis.
-    fn cell_range(&self, b: &Aabb) -> Option<[(u32, u32); 3]> {
-        Some([
-            self.axis_range(0, b.min.x, b.max.x)?,
-            self.axis_range(1, b.min.y, b.max.y)?,
-            self.axis_range(2, b.min.z, b.max.z)?,
-        ])
+    /// The three axes, for [`Axes::cell_range`].
+    fn axes(&self) -> Axes {
+        Axes {
+            min: self.bounds.min,
+            max: self.bounds.max,
+            size: self.cell_size,
+            inv: self.cell_size.recip(),
+            n: self.res.as_ivec3(),
+            each: [self.axis(0), self.axis(1), self.axis(2)],
+        }
     }
 
     #[inline]
@@ -318,9 +306,8 @@ impl Grid {
         }
     }
 
-    /// Reads the first packed sphere of the cell the ray enters next, so that its
-    /// cache miss overlaps the tests of the current cell (a prefetch in safe Rust:
-    /// the value only goes to `black_box`, so nothing waits for it).
+    /// Prefetches the first packed sphere of the cell the ray enters next, so that its
+    /// cache miss overlaps the tests of the current cell.
     #[inline]
     fn touch_next(&self, lin: u32, cell: &[u32; 3], step: &[i32; 3], t_next: &[f32; 3], t1: f32) {
         let a = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
@@ -345,7 +332,9 @@ impl Grid {
         };
         let r = self.ref_range(next);
         if let Some(p) = self.packed.get(r.start..r.end.min(r.start + 1)) {
-            std::hint::black_box(p.first().copied());
+            if let Some(first) = p.first() {
+                prefetch(first);
+            }
         }
     }
 
@@ -360,15 +349,123 @@ impl Grid {
     }
 }
 
-/// An object's inclusive cell range, as the build carries it.
+/// Lower boundary of cell `k` on an axis from `min` to `max` with `n` cells of length
+/// `size` (`max` itself for `k = n`), so that neighbours share exact floats. The
+/// traversal and the build both use it.
+#[inline]
+fn cell_boundary(min: f32, max: f32, size: f32, n: u32, k: u32) -> f32 {
+    if k >= n {
+        max
+    } else {
+        min + k as f32 * size
+    }
+}
+
+/// One axis of a grid: cell `k` spans `[boundary(k), boundary(k + 1)]`.
 #[derive(Clone, Copy, Debug)]
+struct Axis {
+    min: f32,
+    max: f32,
+    size: f32,
+    /// `1 / size`, for first guesses only.
+    inv: f32,
+    n: u32,
+}
+
+impl Axis {
+    #[inline]
+    fn boundary(self, k: u32) -> f32 {
+        cell_boundary(self.min, self.max, self.size, self.n, k)
+    }
+
+    /// The range of cells whose closed extent meets `[lo, hi]`.
+    #[inline]
+    fn range(self, lo: f32, hi: f32) -> Option<(u32, u32)> {
+        if hi < self.min || lo > self.max {
+            return None;
+        }
+        let n = self.n;
+        // A guess that may be one off (the settling below is exact); `as` truncates
+        // and saturates (negatives and NaN to 0), which is floor, then clamp.
+        let guess = |x: f32| -> u32 { (((x - self.min) * self.inv) as u32).min(n - 1) };
+        let mut i0 = guess(lo);
+        // The guess may be one off at a boundary: settle against the exact floats.
+        while i0 > 0 && self.boundary(i0) >= lo {
+            i0 -= 1;
+        }
+        while i0 + 1 < n && self.boundary(i0 + 1) < lo {
+            i0 += 1;
+        }
+        let mut i1 = guess(hi);
+        while i1 + 1 < n && self.boundary(i1 + 1) <= hi {
+            i1 += 1;
+        }
+        while i1 > i0 && self.boundary(i1) > hi {
+            i1 -= 1;
+        }
+        Some((i0, i1))
+    }
+}
+
+/// A grid's axes, for computing many cell ranges.
+struct Axes {
+    min: Vec3,
+    max: Vec3,
+    size: Vec3,
+    inv: Vec3,
+    n: IVec3,
+    each: [Axis; 3],
+}
+
+impl Axes {
+    /// The cells a box overlaps, as an inclusive range per axis: [`Axis::range`] on
+    /// each axis. The first guesses are checked on all three axes at once; when one
+    /// needs settling (a box face on or near a cell boundary), the exact per-axis
+    /// search runs. Both give the same ranges.
+    #[inline]
+    fn cell_range(&self, b: &Aabb) -> Option<[(u32, u32); 3]> {
+        if (b.max.cmplt(self.min) | b.min.cmpgt(self.max)).any() {
+            return None;
+        }
+        let one = IVec3::ONE;
+        // `as` saturates (NaN to 0), as in `Axis::range`'s guess.
+        let guess = |x: Vec3| {
+            ((x - self.min) * self.inv)
+                .as_ivec3()
+                .clamp(IVec3::ZERO, self.n - one)
+        };
+        let (i0, i1) = (guess(b.min), guess(b.max));
+        // Axis::boundary(k) for k <= n - 1 and for k + 1 <= n.
+        let at = |k: IVec3| self.min + k.as_vec3() * self.size;
+        let above = |k: IVec3| Vec3::select((k + one).cmpge(self.n), self.max, at(k + one));
+        // The first checks of `Axis::range`'s four settling loops.
+        let settle = (i0.cmpgt(IVec3::ZERO) & at(i0).cmpge(b.min))
+            | ((i0 + one).cmplt(self.n) & above(i0).cmplt(b.min))
+            | ((i1 + one).cmplt(self.n) & above(i1).cmple(b.max))
+            | (i1.cmpgt(i0) & at(i1).cmpgt(b.max));
+        if settle.any() {
+            let [x, y, z] = &self.each;
+            return Some([
+                x.range(b.min.x, b.max.x)?,
+                y.range(b.min.y, b.max.y)?,
+                z.range(b.min.z, b.max.z)?,
+            ]);
+        }
+        let (i0, i1) = (i0.as_uvec3(), i1.as_uvec3());
+        Some([(i0.x, i1.x), (i0.y, i1.y), (i0.z, i1.z)])
+    }
+}
+
+/// An object's inclusive cell range, as the build carries it.
+#[derive(Clone, Copy, Debug, bytemuck::Zeroable)]
+#[repr(C)]
 struct Span {
     lo: [u16; 3],
     hi: [u16; 3],
     id: u32,
     /// The packed sphere (centre and radius), carried along so that the fill pass reads
     /// nothing scattered.
-    data: Vec4,
+    data: [f32; 4],
 }
 
 fn check_axes(n: [f64; 3]) -> Result<(), BuildError> {
@@ -499,6 +596,65 @@ mod tests {
     use super::*;
     use crate::engine::object::Object;
     use crate::engine::schemes::{Accel, Inclusion, SchemeConfig};
+
+    /// The three-axis cell range equals the exact per-axis search, for boxes with faces
+    /// on, an ulp either side of, and between cell boundaries, inside and outside the
+    /// grid, and degenerate (a point or a plane).
+    #[test]
+    fn cell_ranges_agree_with_the_per_axis_search() {
+        let scene = Scene::from_objects(
+            "box",
+            vec![Object::Sphere {
+                center: Vec3::new(0.3, -1.1, 2.0),
+                radius: 3.7,
+            }],
+        );
+        let mut rng = crate::engine::rng::Pcg32::new(7, 1);
+        let mut checked = [0usize; 2];
+        for res in [[1, 1, 1], [3, 5, 7], [16, 9, 40], [200, 1, 3]] {
+            let g = Grid::build(
+                &scene,
+                &GridConfig {
+                    resolution: GridResolution::Explicit(res),
+                },
+                &BuildOptions::default(),
+            )
+            .unwrap();
+            let axes = g.axes();
+            // A coordinate on axis a: a boundary, an ulp off one, a random point, or
+            // beyond the grid.
+            let coord = |a: usize, rng: &mut crate::engine::rng::Pcg32| -> f32 {
+                let k = (rng.next_u32() % (g.res[a] + 3)) as i64 - 1;
+                let b = g.bounds.min[a] + k as f32 * g.cell_size[a];
+                match rng.next_u32() % 4 {
+                    0 => b,
+                    1 => b.next_up(),
+                    2 => b.next_down(),
+                    _ => b + g.cell_size[a] * rng.next_f64() as f32,
+                }
+            };
+            for _ in 0..20_000 {
+                let (mut lo, mut hi) = (Vec3::ZERO, Vec3::ZERO);
+                for a in 0..3 {
+                    let (x, y) = (coord(a, &mut rng), coord(a, &mut rng));
+                    let y = if rng.next_u32() % 8 == 0 { x } else { y };
+                    (lo[a], hi[a]) = (x.min(y), x.max(y));
+                }
+                let b = Aabb::new(lo, hi);
+                let exact = (|| {
+                    Some([
+                        g.axis(0).range(lo.x, hi.x)?,
+                        g.axis(1).range(lo.y, hi.y)?,
+                        g.axis(2).range(lo.z, hi.z)?,
+                    ])
+                })();
+                assert_eq!(axes.cell_range(&b), exact, "box {b:?} in grid {res:?}");
+                checked[usize::from(exact.is_some())] += 1;
+            }
+        }
+        // Both outcomes were exercised.
+        assert!(checked[0] > 1000 && checked[1] > 1000, "{checked:?}");
+    }
 
     /// `min + (extent / n) · n` can round below the scene's max (here on y at 19 and
     /// 38 cells). With no root margin, objects lying in the max faces must still be
