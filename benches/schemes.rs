@@ -6,6 +6,7 @@
 //! `../shared` is present, the Stanford bunny and the kitchen.
 
 use accelscope::engine::geom::Ray;
+use accelscope::engine::perf::build_one_thread;
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
 use accelscope::engine::scene::{load_scene, spec::shared_dir, Scene, SceneSpec};
@@ -92,7 +93,7 @@ mod build {
         let scene = poisson(N);
         let cfg = config(scheme);
         bencher.bench(|| {
-            Accel::build(black_box(&scene), &cfg, &BuildOptions::default()).expect("build")
+            build_one_thread(black_box(&scene), &cfg, &BuildOptions::default()).expect("build")
         });
     }
 
@@ -103,7 +104,7 @@ mod build {
         };
         let cfg = config(scheme);
         bencher.bench(|| {
-            Accel::build(black_box(scene), &cfg, &BuildOptions::default()).expect("build")
+            build_one_thread(black_box(scene), &cfg, &BuildOptions::default()).expect("build")
         });
     }
 
@@ -114,7 +115,7 @@ mod build {
         };
         let cfg = config(scheme);
         bencher.bench(|| {
-            Accel::build(black_box(scene), &cfg, &BuildOptions::default()).expect("build")
+            build_one_thread(black_box(scene), &cfg, &BuildOptions::default()).expect("build")
         });
     }
 }
@@ -209,9 +210,9 @@ mod traverse {
     }
 }
 
-/// The app's live-update path (`app::worker::build_structure` then `trace_batch`):
-/// rebuild the default kd-tree, its leaves and draw data, then trace 10k recorded rays
-/// on all threads.
+/// The app's live-update path (`app::worker::build_and_trace`):
+/// rebuild the default kd-tree, then its leaves and draw data while 10k recorded rays
+/// are traced, on all threads.
 #[divan::bench(consts = [10_000, 100_000], sample_count = 5, sample_size = 1)]
 fn live_update<const N: usize>(bencher: Bencher) {
     let scene = std::sync::Arc::new(poisson(N));

@@ -110,8 +110,9 @@ enum Command {
         format: cli::repro::ReproFormat,
     },
     /// Benchmark every scheme against obvhs's own BVH traversals in one process:
-    /// build time, rays/s on one and all threads, n_i, n_s, bytes per object, and the
-    /// fitted cost model T = T_o + N_I·T_I + N_S·T_S.
+    /// build time (on one thread), rays/s on one and all threads, n_i, n_s, bytes per
+    /// object, the fitted cost model T = T_o + N_I·T_I + N_S·T_S, and the app's live
+    /// update time per scheme.
     Bench {
         /// Scene spec.
         #[arg(long, default_value = "poisson:n=100000,rho=0.05,r=1,seed=1")]

@@ -246,25 +246,21 @@ impl Worker {
                 if progress.cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                let built = match build_structure(scene.clone(), &config, &opts) {
-                    Ok(b) => b,
-                    Err(e) => return send(JobResult::Built(generation, Err(e))),
-                };
-                let accel = built.accel.clone();
-                let n_leaves = built.leaves.len();
-                send(JobResult::Built(generation, Ok(built)));
-                if progress.cancel.load(Ordering::Relaxed) {
-                    return;
-                }
-                let Some(b) = trace_batch(
-                    &scene,
-                    &accel,
-                    n_leaves,
+                let (built, batch) = match build_and_trace(
+                    scene.clone(),
+                    &config,
+                    &opts,
                     n_rays,
                     seed,
                     mailbox,
                     Some(progress),
-                ) else {
+                ) {
+                    Ok(b) => b,
+                    Err(e) => return send(JobResult::Built(generation, Err(e))),
+                };
+                let accel = built.accel.clone();
+                send(JobResult::Built(generation, Ok(built)));
+                let Some(b) = batch else {
                     // Cancelled or failed: end the job (the panel says there are no
                     // results) unless a newer one has replaced it.
                     return send(JobResult::Cost(generation, None));
@@ -383,26 +379,39 @@ impl Worker {
     }
 }
 
-/// Builds the structure and what the view draws of it: the live-update path's first
-/// half (the second is [`trace_batch`]).
-pub fn build_structure(
+/// The app's live update after a parameter change: builds the structure, then makes
+/// what the view draws of it while `n_rays` recorded rays are traced (the two at once,
+/// on rayon's threads). The batch is `None` when cancelled or when a trace failed.
+pub fn build_and_trace(
     scene: Arc<Scene>,
     config: &SchemeConfig,
     opts: &BuildOptions,
-) -> Result<Built, String> {
+    n_rays: usize,
+    seed: u64,
+    mailbox: bool,
+    progress: Option<&Progress>,
+) -> Result<(Built, Option<BatchResults>), String> {
     let accel = Arc::new(Accel::build(&scene, config, opts).map_err(|e| e.to_string())?);
-    let leaves = Arc::new(accel.leaves());
-    let draw = Arc::new(SceneDraw::new(&scene, &leaves));
-    Ok(Built {
+    let n_leaves = accel.stats().leaves as usize;
+    let ((leaves, draw), batch) = rayon::join(
+        || {
+            let leaves = accel.leaves();
+            let draw = SceneDraw::new(&scene, &leaves);
+            (Arc::new(leaves), Arc::new(draw))
+        },
+        || trace_batch(&scene, &accel, n_leaves, n_rays, seed, mailbox, progress),
+    );
+    let built = Built {
         scene,
         accel,
         leaves,
         draw,
-    })
+    };
+    Ok((built, batch))
 }
 
-/// The app's live update, timed: [`build_structure`] then [`trace_batch`] with
-/// `n_rays` recorded rays, exactly as a parameter change runs them. Seconds.
+/// The app's live update, timed: [`build_and_trace`] with `n_rays` recorded rays,
+/// exactly as a parameter change runs it. Seconds.
 pub fn live_update_secs(
     scene: Arc<Scene>,
     config: &SchemeConfig,
@@ -410,18 +419,17 @@ pub fn live_update_secs(
     seed: u64,
 ) -> Result<f64, String> {
     let t = std::time::Instant::now();
-    let built = build_structure(scene, config, &BuildOptions::default())?;
-    let batch = trace_batch(
-        &built.scene,
-        &built.accel,
-        built.leaves.len(),
+    let (built, batch) = build_and_trace(
+        scene,
+        config,
+        &BuildOptions::default(),
         n_rays,
         seed,
         false,
         None,
-    )
-    .ok_or("a trace failed")?;
-    std::hint::black_box(batch.summary);
+    )?;
+    let batch = batch.ok_or("a trace failed")?;
+    std::hint::black_box((built.leaves.len(), batch.summary));
     Ok(t.elapsed().as_secs_f64())
 }
 

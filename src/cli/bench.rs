@@ -124,8 +124,8 @@ pub fn bench(
             .and_then(|r| r.cost_model)
             .map(|fit| optimal_grid_d(&fit, m.rho, m.radius))
     });
-    // The app's live update (rebuild, leaves and draw data, then 10k recorded rays on
-    // all threads) for each scheme at its default settings, as the app runs it.
+    // The app's live update (rebuild, then leaves and draw data while 10k recorded rays
+    // are traced, on all threads) for each scheme at its default settings, as the app runs it.
     let live = if scene.objects.len() <= 100_000 {
         let shared = std::sync::Arc::new(scene.clone());
         let mut m = std::collections::BTreeMap::new();
@@ -171,7 +171,7 @@ pub fn bench(
                 "{:<16} {:<14} {:>9} {:>11} {:>11} {:>7} {:>7} {:>8} {:>7}  {:>22}",
                 "scheme",
                 "setting",
-                "build ms",
+                "build 1t",
                 "rays/s 1t",
                 "rays/s mt",
                 "n_i",

@@ -22,7 +22,8 @@ pub struct BenchRow {
     pub scheme: String,
     /// The parameters measured (for the grid, its refinement level).
     pub setting: String,
-    /// Build time in seconds (the peers share the `bvh` build of their layout).
+    /// Build time in seconds on one thread (the peers share the `bvh` build of their
+    /// layout).
     pub build_secs: f64,
     /// Rays per second on one thread (best of three runs).
     pub rays_per_sec_1t: f64,
@@ -194,6 +195,22 @@ pub enum BenchError {
     Trace(#[from] TraceError),
 }
 
+/// Builds `cfg` over `scene` on one thread, as the build targets are stated: the
+/// kd-tree's builder and obvhs's (which the BVH uses) otherwise run on all of rayon's
+/// threads. Falls back to the global pool if a one-thread pool cannot be made.
+pub fn build_one_thread(
+    scene: &Scene,
+    cfg: &SchemeConfig,
+    opts: &BuildOptions,
+) -> Result<Accel, BuildError> {
+    static POOL: std::sync::OnceLock<Option<rayon::ThreadPool>> = std::sync::OnceLock::new();
+    let pool = POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok());
+    match pool {
+        Some(p) => p.install(|| Accel::build(scene, cfg, opts)),
+        None => Accel::build(scene, cfg, opts),
+    }
+}
+
 /// Measures our scheme `cfg` and, for BVH layouts, obvhs's own traversal of the same
 /// tree with the same intersection closure as the peer.
 pub fn bench_scheme(
@@ -202,7 +219,7 @@ pub fn bench_scheme(
     rays: &[Ray],
     cost_rays: usize,
 ) -> Result<(BenchRow, Option<BenchRow>), BenchError> {
-    let accel = Accel::build(scene, cfg, &BuildOptions::default())?;
+    let accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
     let st = accel.stats();
     let n_obj = scene.objects.len().max(1) as f64;
     let secs = best_of(3, || {

@@ -61,7 +61,7 @@ impl Default for KdConfig {
 /// An 8-byte node. Interior: `a` holds the split position's bits, `b` holds
 /// `above_child << 2 | axis`. Leaf: `a` is the first reference in `refs` and `b` is
 /// `count << 2 | 3`, so a leaf's objects are found without a second lookup.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct KdNode {
     a: u32,
     b: u32,
@@ -131,6 +131,9 @@ struct Item {
 /// Poisson spheres: 1.3 s against 9.4 s for exact events at every node, with n_i
 /// and n_s within 1% (docs/PERFORMANCE.md).
 const EXACT_MAX: usize = 16;
+/// Nodes with at least this many objects build their two children in parallel (on
+/// rayon's pool, when it has more than one thread).
+const PARALLEL_MIN: usize = 8192;
 /// Bins on the longest axis for the binned SAH.
 const BINS: usize = 32;
 
@@ -546,6 +549,61 @@ impl Builder<'_> {
         }
     }
 
+    /// A builder for a subtree over `items`, with this one's settings.
+    fn child(&self, items: Vec<Item>) -> Self {
+        Builder {
+            objects: self.objects,
+            cfg: self.cfg,
+            max_depth: self.max_depth,
+            inclusion: self.inclusion,
+            limit: self.limit,
+            buf: items,
+            keys: Vec::new(),
+            right: Vec::new(),
+            pack: self.pack,
+            tree: KdTree::empty(self.tree.root),
+        }
+    }
+
+    /// Builds the whole tree over box `nb` from `buf`, its root at depth `depth`.
+    fn run(mut self, nb: Aabb, depth: u32) -> Result<KdTree, BuildError> {
+        self.tree.nodes.push(KdNode { a: 0, b: 3 });
+        self.build(0, nb, 0, depth)?;
+        Ok(self.tree)
+    }
+
+    /// Appends a subtree built by [`Self::child`] after the nodes so far, shifting its
+    /// node and reference indices; returns the index of its root.
+    fn append(&mut self, sub: KdTree) -> Result<usize, BuildError> {
+        let t = &mut self.tree;
+        let base = t.nodes.len();
+        let refs_base = t.refs.len();
+        if base + sub.nodes.len() >= 1 << 30 || refs_base + sub.refs.len() > u32::MAX as usize {
+            return Err(self.too_large());
+        }
+        t.nodes.extend(sub.nodes.iter().map(|&n| {
+            if n.is_leaf() {
+                KdNode {
+                    a: n.a + refs_base as u32,
+                    b: n.b,
+                }
+            } else {
+                KdNode {
+                    a: n.a,
+                    b: ((n.above() + base as u32) << 2) | n.axis() as u32,
+                }
+            }
+        }));
+        t.leaf_nodes
+            .extend(sub.leaf_nodes.iter().map(|&l| l + base as u32));
+        t.refs.extend_from_slice(&sub.refs);
+        t.max_depth = t.max_depth.max(sub.max_depth);
+        if self.bytes() > self.limit {
+            return Err(self.too_large());
+        }
+        Ok(base)
+    }
+
     /// Builds node `node` over box `nb` from the items `buf[s..]`.
     fn build(&mut self, node: usize, nb: Aabb, s: usize, depth: u32) -> Result<(), BuildError> {
         let e = self.buf.len();
@@ -600,6 +658,23 @@ impl Builder<'_> {
             // No object separated: splitting further cannot help.
             self.buf.truncate(e);
             return self.make_leaf(node, s, depth);
+        }
+        if n >= PARALLEL_MIN && rayon::current_num_threads() > 1 {
+            // Both children at once, each by a builder of its own, then stitched in
+            // the sequential order: the tree is the same bit for bit.
+            let left = self.child(self.buf[e..].to_vec());
+            let right_items = std::mem::take(&mut self.right);
+            let right = self.child(right_items);
+            self.buf.truncate(s);
+            let (lt, rt) = rayon::join(|| left.run(lb, depth + 1), || right.run(rb, depth + 1));
+            let below = self.append(lt?)?;
+            let above = self.append(rt?)?;
+            debug_assert_eq!(below, node + 1);
+            self.tree.nodes[node] = KdNode {
+                a: pos.to_bits(),
+                b: ((above as u32) << 2) | axis as u32,
+            };
+            return Ok(());
         }
         // The right items go over the node's own (there are at most as many), and the
         // left ones on top of them, where the left child (built first) finds them.
@@ -685,7 +760,7 @@ impl KdTree {
                 });
             }
         }
-        let mut b = Builder {
+        let b = Builder {
             objects: &scene.objects,
             cfg: *c,
             max_depth,
@@ -696,23 +771,31 @@ impl KdTree {
             right: Vec::new(),
             pack: PackedSpheres::all_spheres(&scene.objects),
             tree: KdTree {
-                root,
                 nodes: with_capacity(6 * n + 1),
                 leaf_nodes: with_capacity(3 * n),
                 refs: with_capacity(4 * n),
-                packed: PackedSpheres::default(),
-                max_depth: 0,
-                build_secs: 0.0,
+                ..KdTree::empty(root)
             },
         };
-        b.tree.nodes.push(KdNode { a: 0, b: 3 });
-        b.build(0, root, 0, 0)?;
-        let mut t = b.tree;
+        let mut t = b.run(root, 0)?;
         t.nodes.shrink_to_fit();
         t.refs.shrink_to_fit();
         t.leaf_nodes.shrink_to_fit();
         t.packed = PackedSpheres::new(&scene.objects, &t.refs);
         Ok(t)
+    }
+
+    /// A tree with no nodes yet, over `root`.
+    fn empty(root: Aabb) -> Self {
+        KdTree {
+            root,
+            nodes: Vec::new(),
+            leaf_nodes: Vec::new(),
+            refs: Vec::new(),
+            packed: PackedSpheres::default(),
+            max_depth: 0,
+            build_secs: 0.0,
+        }
     }
 
     /// The objects of leaf node `node`.
@@ -830,6 +913,7 @@ impl Scheme for KdTree {
                     };
                     stack[sp] = (far, ts, tmax);
                     sp += 1;
+                    prefetch(&self.nodes[far as usize]);
                     node = near;
                     if !t_split.is_nan() {
                         tmax = ts;
@@ -928,6 +1012,49 @@ impl Scheme for KdTree {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Built on several threads, the tree is the one-thread tree bit for bit: nodes,
+    /// references, leaf order, depth and packed spheres, for both inclusion rules and
+    /// two cost settings.
+    #[test]
+    fn parallel_builds_equal_the_sequential_tree() {
+        use crate::engine::scene::poisson::{generate, PoissonParams};
+        let scene = generate(&PoissonParams {
+            n: 40_000,
+            rho: 0.05,
+            radius: 1.0,
+            seed: 3,
+        })
+        .unwrap();
+        let pool = |n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        };
+        let (one, four) = (pool(1), pool(4));
+        for inclusion in [Inclusion::BBox, Inclusion::Exact] {
+            for ci in [1.5, 0.3] {
+                let cfg = KdConfig {
+                    intersection_cost: ci,
+                    ..KdConfig::default()
+                };
+                let opts = BuildOptions {
+                    inclusion,
+                    ..BuildOptions::default()
+                };
+                let build =
+                    |p: &rayon::ThreadPool| p.install(|| KdTree::build(&scene, &cfg, &opts));
+                let (a, b) = (build(&one).unwrap(), build(&four).unwrap());
+                assert!(a.nodes.len() > 2 * PARALLEL_MIN, "{}", a.nodes.len());
+                assert!(a.nodes == b.nodes, "{inclusion:?} ci {ci}: nodes differ");
+                assert_eq!(a.refs, b.refs);
+                assert_eq!(a.leaf_nodes, b.leaf_nodes);
+                assert_eq!(a.max_depth, b.max_depth);
+                assert_eq!(a.packed.as_slice(), b.packed.as_slice());
+            }
+        }
+    }
 
     /// The binned counts at every candidate plane equal what the partition then does,
     /// for boxes that start, end or lie exactly on the planes and boxes between them.
