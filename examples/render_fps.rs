@@ -1,11 +1,14 @@
 //! Frame rate of the renderer offscreen (no UI): `cargo run --release --example render_fps
-//! [n_spheres] [WxH] [frames]`. Prints frames per second for a few layer settings.
+//! [n_spheres] [WxH] [frames]`. Prints frames per second for a few layer settings, with
+//! the exports' 4× MSAA and with the single sample of the view on a CPU adapter.
 //! A measurement, not a test.
 
 use accelscope::app::camera::OrbitCamera;
 use accelscope::app::headless::BACKGROUND;
 use accelscope::app::render::draw_data::SceneDraw;
-use accelscope::app::render::{CellColour, CellFilter, FrameParams, Layers, Renderer, ViewTarget};
+use accelscope::app::render::{
+    CellColour, CellFilter, FrameParams, Layers, Renderer, ViewTarget, SAMPLE_COUNT,
+};
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
 use accelscope::engine::schemes::{Accel, BuildOptions, KdConfig, SchemeConfig};
 use eframe::egui_wgpu::wgpu;
@@ -41,49 +44,52 @@ fn main() -> anyhow::Result<()> {
         size[1],
         gpu.adapter
     );
-    let r: &Renderer = &gpu.renderer;
     let draw = SceneDraw::new(&scene, &leaves);
-    let scene_gpu = r.upload_scene(&gpu.device, &draw);
-    let target = ViewTarget::new(&gpu.device, size);
     let mut cam = OrbitCamera::default();
     cam.fit(&scene.bounds);
-    for (name, cells) in [
-        ("spheres only", CellFilter::Off),
-        ("spheres + non-empty leaves", CellFilter::NonEmpty),
-        ("spheres + all leaves", CellFilter::All),
-    ] {
-        let start = Instant::now();
-        for i in 0..frames {
-            cam.orbit(glam::Vec2::new(3.0 * i as f32, 0.0));
-            let frame = FrameParams {
-                clip_from_world: cam
-                    .clip_from_world(size[0] as f32 / size[1] as f32, &scene.bounds),
-                eye_in_world: cam.eye_in_world(),
-                size_px: size,
-                cursor: 0,
-                current_leaf: None,
-                layers: Layers {
-                    cells,
-                    tested_only: false,
-                    ..Default::default()
-                },
-                cell_colour: CellColour::Depth,
-                cell_alpha: 0.15,
-                heat: None,
-                background: BACKGROUND,
-            };
-            r.prepare(&gpu.queue, &frame, Some(&scene_gpu), None, None);
-            let mut enc = gpu.device.create_command_encoder(&Default::default());
-            r.draw(&mut enc, &target, &frame, Some(&scene_gpu), None, None);
-            gpu.queue.submit([enc.finish()]);
-            gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+    // The exports' multisampling, then the single sample the view uses on a CPU adapter.
+    for samples in [SAMPLE_COUNT, 1] {
+        let r = Renderer::new(&gpu.device, samples);
+        let scene_gpu = r.upload_scene(&gpu.device, &draw);
+        let target = ViewTarget::new(&gpu.device, size, r.samples());
+        for (name, cells) in [
+            ("spheres only", CellFilter::Off),
+            ("spheres + non-empty leaves", CellFilter::NonEmpty),
+            ("spheres + all leaves", CellFilter::All),
+        ] {
+            let start = Instant::now();
+            for i in 0..frames {
+                cam.orbit(glam::Vec2::new(3.0 * i as f32, 0.0));
+                let frame = FrameParams {
+                    clip_from_world: cam
+                        .clip_from_world(size[0] as f32 / size[1] as f32, &scene.bounds),
+                    eye_in_world: cam.eye_in_world(),
+                    size_px: size,
+                    cursor: 0,
+                    current_leaf: None,
+                    layers: Layers {
+                        cells,
+                        tested_only: false,
+                        ..Default::default()
+                    },
+                    cell_colour: CellColour::Depth,
+                    cell_alpha: 0.15,
+                    heat: None,
+                    background: BACKGROUND,
+                };
+                r.prepare(&gpu.queue, &frame, Some(&scene_gpu), None, None);
+                let mut enc = gpu.device.create_command_encoder(&Default::default());
+                r.draw(&mut enc, &target, &frame, Some(&scene_gpu), None, None);
+                gpu.queue.submit([enc.finish()]);
+                gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+            }
+            let secs = start.elapsed().as_secs_f64();
+            println!(
+                "{samples}× MSAA, {name}: {:.1} fps ({:.0} ms/frame)",
+                frames as f64 / secs,
+                1e3 * secs / frames as f64
+            );
         }
-        let secs = start.elapsed().as_secs_f64();
-        println!(
-            "{name}: {:.1} fps ({:.0} ms/frame)",
-            frames as f64 / secs,
-            1e3 * secs / frames as f64
-        );
     }
     Ok(())
 }

@@ -1,4 +1,5 @@
-// Sphere impostors: one camera-facing quad per sphere, ray-cast per fragment.
+// Sphere impostors: one camera-facing triangle per sphere (its inscribed circle is
+// the sphere's silhouette), ray-cast per fragment.
 
 struct SphereIn {
     @location(0) center_radius: vec4<f32>,
@@ -15,9 +16,10 @@ struct SphereOut {
 
 @vertex
 fn vs_main(@builtin(vertex_index) vi: u32, inst: SphereIn) -> SphereOut {
-    // Drawn indexed: the quad's 4 corners, two triangles from the index list.
-    var corners = array<vec2<f32>, 4>(
-        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
+    // Drawn indexed: the 3 corners of an equilateral triangle whose inscribed circle
+    // has radius 1.
+    var corners = array<vec2<f32>, 3>(
+        vec2<f32>(0.0, 2.0), vec2<f32>(-1.7320508, -1.0), vec2<f32>(1.7320508, -1.0),
     );
     var out: SphereOut;
     let c = inst.center_radius.xyz;

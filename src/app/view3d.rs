@@ -3,10 +3,13 @@
 //!
 //! The renderer draws into its own colour and depth targets (the same code path as the
 //! offscreen export), then the callback blits that target into egui's pass. This keeps
-//! MSAA and a depth buffer independent of how eframe configured the window.
+//! MSAA and a depth buffer independent of how eframe configured the window. On a CPU
+//! adapter the view draws with 1 sample instead of 4 ([`view_samples`]).
 
 use super::render::draw_data::{RayDraw, SceneDraw};
-use super::render::{Blitter, FrameParams, HeatGpu, RayGpu, Renderer, SceneGpu, ViewTarget};
+use super::render::{
+    view_samples, Blitter, FrameParams, HeatGpu, RayGpu, Renderer, SceneGpu, ViewTarget,
+};
 use eframe::egui_wgpu::{self, wgpu, CallbackResources, CallbackTrait, ScreenDescriptor};
 use std::sync::Arc;
 
@@ -21,10 +24,11 @@ pub struct ViewResources {
 }
 
 impl ViewResources {
-    /// Pipelines for a window whose egui pass writes `target_format`.
-    pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Self {
+    /// Pipelines for a window whose egui pass writes `target_format`, drawing with
+    /// `samples` samples per pixel.
+    pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat, samples: u32) -> Self {
         Self {
-            renderer: Renderer::new(device),
+            renderer: Renderer::new(device, samples),
             blitter: Blitter::new(device, target_format),
             target: None,
             scene: None,
@@ -36,7 +40,8 @@ impl ViewResources {
 
 /// Installs the view's resources into an eframe render state.
 pub fn install(rs: &egui_wgpu::RenderState) {
-    let res = ViewResources::new(&rs.device, rs.target_format);
+    let samples = view_samples(&rs.adapter.get_info());
+    let res = ViewResources::new(&rs.device, rs.target_format, samples);
     rs.renderer.write().callback_resources.insert(res);
 }
 
@@ -102,7 +107,7 @@ impl CallbackTrait for ViewCallback {
         }
         let size = [self.frame.size_px[0].max(1), self.frame.size_px[1].max(1)];
         if res.target.as_ref().map(|t| t.0.size_px) != Some(size) {
-            let t = ViewTarget::new(device, size);
+            let t = ViewTarget::new(device, size, res.renderer.samples());
             let bg = res.blitter.bind(device, &t);
             res.target = Some((t, bg));
         }

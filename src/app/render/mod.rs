@@ -21,8 +21,25 @@ use wgpu::util::DeviceExt;
 pub const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Depth format.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// MSAA sample count of the 3D pass.
+/// MSAA sample count of the 3D pass on a GPU, and for offscreen exports.
 pub const SAMPLE_COUNT: u32 = 4;
+
+/// The sample count for an interactive view on `adapter`: [`SAMPLE_COUNT`], except on
+/// a CPU rasteriser (lavapipe, llvmpipe), where multisampling halves the frame rate of
+/// a wireframe-heavy view (docs/PERFORMANCE.md) and the view runs with 1 sample.
+/// `ACCELSCOPE_MSAA=1` or `=4` overrides the choice.
+pub fn view_samples(adapter: &wgpu::AdapterInfo) -> u32 {
+    match std::env::var("ACCELSCOPE_MSAA")
+        .ok()
+        .as_deref()
+        .map(str::trim)
+    {
+        Some("1") => 1,
+        Some("4") => 4,
+        _ if adapter.device_type == wgpu::DeviceType::Cpu => 1,
+        _ => SAMPLE_COUNT,
+    }
+}
 
 /// Shared WGSL prepended to every shader except the standalone ones.
 pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
@@ -162,7 +179,9 @@ pub struct FrameParams {
 pub struct ViewTarget {
     /// Size in pixels.
     pub size_px: [u32; 2],
-    msaa_view: wgpu::TextureView,
+    /// The multisampled colour target (none with 1 sample: the pass draws straight
+    /// into [`ViewTarget::resolved`]).
+    msaa_view: Option<wgpu::TextureView>,
     depth_view: wgpu::TextureView,
     /// The resolved colour (single sample), to blit or read back.
     pub resolved: wgpu::Texture,
@@ -171,8 +190,9 @@ pub struct ViewTarget {
 }
 
 impl ViewTarget {
-    /// Textures of `size_px` (each side at least 1).
-    pub fn new(device: &wgpu::Device, size_px: [u32; 2]) -> Self {
+    /// Textures of `size_px` (each side at least 1) with `samples` samples per pixel,
+    /// which must be the [`Renderer::samples`] of the renderer that draws into them.
+    pub fn new(device: &wgpu::Device, size_px: [u32; 2], samples: u32) -> Self {
         let size = wgpu::Extent3d {
             width: size_px[0].max(1),
             height: size_px[1].max(1),
@@ -190,16 +210,18 @@ impl ViewTarget {
                 view_formats: &[],
             })
         };
-        let msaa = tex(
-            "view msaa colour",
-            COLOUR_FORMAT,
-            SAMPLE_COUNT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        );
+        let msaa = (samples > 1).then(|| {
+            tex(
+                "view msaa colour",
+                COLOUR_FORMAT,
+                samples,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            )
+        });
         let depth = tex(
             "view depth",
             DEPTH_FORMAT,
-            SAMPLE_COUNT,
+            samples,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
         );
         let resolved = tex(
@@ -212,7 +234,7 @@ impl ViewTarget {
         );
         Self {
             size_px: [size.width, size.height],
-            msaa_view: msaa.create_view(&Default::default()),
+            msaa_view: msaa.map(|t| t.create_view(&Default::default())),
             depth_view: depth.create_view(&Default::default()),
             resolved_view: resolved.create_view(&Default::default()),
             resolved,
@@ -270,26 +292,28 @@ pub struct Renderer {
     no_ray: RayGpu,
     /// The static index lists of the instanced primitives (see [`INDICES`]).
     indices: wgpu::Buffer,
+    samples: u32,
 }
 
 /// Index lists of the instanced primitives, one after another: a sphere impostor's
-/// quad over its 4 corners, a box's 12 edges and its 12 triangles over its 8 corners
-/// (bit 0: upper x, bit 1: upper y, bit 2: upper z). Indexed draws let the vertex
-/// shader run once per corner instead of once per use: a CPU rasteriser such as
-/// lavapipe shades vertices on one thread, and 10⁵ boxes × 24 line ends dominate its
-/// frame.
-const INDICES: [u16; 66] = [
-    // Sphere quad (6).
-    0, 1, 2, 0, 2, 3, //
+/// triangle over its 3 corners, a box's 12 edges and its 12 triangles over its 8
+/// corners (bit 0: upper x, bit 1: upper y, bit 2: upper z). Indexed draws let the
+/// vertex shader run once per corner instead of once per use: a CPU rasteriser such
+/// as lavapipe shades vertices on one thread, and 10⁵ boxes × 24 line ends dominate
+/// its frame. An impostor is one triangle around the sphere's disc rather than a
+/// two-triangle quad: per-primitive setup, not fill, limits such a rasteriser.
+const INDICES: [u16; 63] = [
+    // Sphere impostor triangle (3).
+    0, 1, 2, //
     // Box edges along x, y, z (24).
     0, 1, 2, 3, 4, 5, 6, 7, 0, 2, 1, 3, 4, 6, 5, 7, 0, 4, 1, 5, 2, 6, 3, 7, //
     // Box faces -x +x -y +y -z +z, two triangles each (36).
     0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 2, 3, 0, 3, 1, 4, 5,
     7, 4, 7, 6,
 ];
-const QUAD: std::ops::Range<u32> = 0..6;
-const EDGES: std::ops::Range<u32> = 6..30;
-const FACES: std::ops::Range<u32> = 30..66;
+const IMPOSTOR: std::ops::Range<u32> = 0..3;
+const EDGES: std::ops::Range<u32> = 3..27;
+const FACES: std::ops::Range<u32> = 27..63;
 
 fn buffer_init<T: bytemuck::Pod>(
     device: &wgpu::Device,
@@ -358,8 +382,9 @@ impl<'a> PipelineSpec<'a> {
 }
 
 impl Renderer {
-    /// Compiles the shaders and builds the pipelines.
-    pub fn new(device: &wgpu::Device) -> Self {
+    /// Compiles the shaders and builds the pipelines for `samples` samples per pixel
+    /// ([`SAMPLE_COUNT`] or 1).
+    pub fn new(device: &wgpu::Device, samples: u32) -> Self {
         let buffer = |binding, ty| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
@@ -447,7 +472,7 @@ impl Renderer {
                     bias: Default::default(),
                 }),
                 multisample: wgpu::MultisampleState {
-                    count: SAMPLE_COUNT,
+                    count: samples,
                     ..Default::default()
                 },
                 fragment: Some(wgpu::FragmentState {
@@ -540,6 +565,7 @@ impl Renderer {
         Self {
             no_ray,
             indices,
+            samples,
             frame_buffer,
             frame_layout,
             heat_layout,
@@ -551,6 +577,11 @@ impl Renderer {
             volumes,
             heatmap,
         }
+    }
+
+    /// Samples per pixel of the pipelines (and of the targets they draw into).
+    pub fn samples(&self) -> u32 {
+        self.samples
     }
 
     /// Uploads a scene's static draw data.
@@ -703,13 +734,9 @@ impl Renderer {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("3d view"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: if SAMPLE_COUNT > 1 {
-                    &target.msaa_view
-                } else {
-                    &target.resolved_view
-                },
+                view: target.msaa_view.as_ref().unwrap_or(&target.resolved_view),
                 depth_slice: None,
-                resolve_target: (SAMPLE_COUNT > 1).then_some(&target.resolved_view),
+                resolve_target: target.msaa_view.as_ref().map(|_| &target.resolved_view),
                 ops: wgpu::Operations {
                     load: wgpu::LoadOp::Clear(wgpu::Color {
                         r: r as f64,
@@ -717,7 +744,7 @@ impl Renderer {
                         b: b as f64,
                         a: 1.0,
                     }),
-                    store: if SAMPLE_COUNT > 1 {
+                    store: if target.msaa_view.is_some() {
                         wgpu::StoreOp::Discard
                     } else {
                         wgpu::StoreOp::Store
@@ -749,7 +776,7 @@ impl Renderer {
             _ => {
                 if let (Some(s), true) = (scene, layers.objects) {
                     if let Some(buf) = &s.spheres {
-                        self.draw_indexed(&mut pass, &self.spheres, buf, QUAD, 0..s.n_spheres);
+                        self.draw_indexed(&mut pass, &self.spheres, buf, IMPOSTOR, 0..s.n_spheres);
                     }
                     if let Some(buf) = &s.mesh {
                         draw_buffer(&mut pass, &self.mesh, buf, 0..s.n_mesh, 0..1);
@@ -770,7 +797,7 @@ impl Renderer {
         }
         if selected {
             if let Some(m) = &ray.markers {
-                self.draw_indexed(&mut pass, &self.spheres, m, QUAD, 0..ray.n_markers);
+                self.draw_indexed(&mut pass, &self.spheres, m, IMPOSTOR, 0..ray.n_markers);
             }
             if let Some(v) = &ray.visited {
                 if layers.visited_cells || layers.cells == CellFilter::Visited {

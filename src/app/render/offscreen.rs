@@ -2,7 +2,7 @@
 //! to RGBA8 or PNG. Used by `accelscope render`, "Export view" and the render tests.
 
 use super::draw_data::{RayDraw, SceneDraw};
-use super::{FrameParams, Renderer, ViewTarget};
+use super::{FrameParams, Renderer, ViewTarget, SAMPLE_COUNT};
 use eframe::egui_wgpu::wgpu;
 use std::path::Path;
 
@@ -67,7 +67,8 @@ impl Gpu {
             ..Default::default()
         }))
         .map_err(|e| RenderError::Device(e.to_string()))?;
-        let renderer = Renderer::new(&device);
+        // Exports are not interactive: they always get the full multisampling.
+        let renderer = Renderer::new(&device, SAMPLE_COUNT);
         Ok(Self {
             device,
             queue,
@@ -92,7 +93,7 @@ impl Gpu {
         let scene_gpu = r.upload_scene(&self.device, scene);
         let ray_gpu = ray.map(|d| r.upload_ray(&self.device, Some(d)));
         let heat_gpu = heat.map(|(v, s)| r.upload_heat(&self.device, &self.queue, v, s));
-        let target = ViewTarget::new(&self.device, [w, h]);
+        let target = ViewTarget::new(&self.device, [w, h], r.samples());
         r.prepare(
             &self.queue,
             frame,
