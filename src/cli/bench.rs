@@ -3,10 +3,13 @@
 
 use super::Format;
 use accelscope::app::worker::live_update_secs;
-use accelscope::engine::perf::{bench_scheme, optimal_grid_d, BenchRow};
+use accelscope::engine::perf::{
+    bench_scheme, interleaved_ratios, optimal_grid_d, BenchRow, PeerTracer,
+};
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::schemes::{
-    BvhConfig, BvhKind, GridConfig, GridResolution, KdConfig, OctreeConfig, SchemeConfig,
+    Accel, BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, KdConfig, OctreeConfig,
+    SchemeConfig,
 };
 use anyhow::Result;
 use serde::Serialize;
@@ -21,25 +24,30 @@ struct BenchJson<'a> {
     optimal_grid_d: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     live_update_ms: Option<std::collections::BTreeMap<&'static str, f64>>,
+    /// Each reported scheme's ratio to obvhs CWBVH, timed in alternating rounds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ratio_vs_obvhs_cwbvh_interleaved: Option<std::collections::BTreeMap<&'static str, f64>>,
 }
 
 /// Benchmarks one scheme at each of `cfgs` (config and setting label) and appends
-/// the rows fastest first; the slower ones are named `<scheme> (other)`.
+/// the rows fastest first; the slower ones are named `<scheme> (other)`. Returns the
+/// fastest config.
 fn fastest_first(
     scene: &accelscope::engine::scene::Scene,
     rays: &[accelscope::engine::geom::Ray],
     cost_rays: usize,
     cfgs: impl Iterator<Item = (SchemeConfig, String)>,
     rows: &mut Vec<BenchRow>,
-) -> Result<()> {
+) -> Result<Option<SchemeConfig>> {
     let mut found = Vec::new();
     for (cfg, setting) in cfgs {
         let (mut r, _) = bench_scheme(scene, &cfg, rays, cost_rays)?;
         r.setting = setting;
-        found.push(r);
+        found.push((r, cfg));
     }
-    found.sort_by(|a, b| b.rays_per_sec_1t.total_cmp(&a.rays_per_sec_1t));
-    for (k, r) in found.into_iter().enumerate() {
+    found.sort_by(|a, b| b.0.rays_per_sec_1t.total_cmp(&a.0.rays_per_sec_1t));
+    let best = found.first().map(|f| f.1.clone());
+    for (k, (r, _)) in found.into_iter().enumerate() {
         let scheme = if k == 0 {
             r.scheme.clone()
         } else {
@@ -47,7 +55,37 @@ fn fastest_first(
         };
         rows.push(BenchRow { scheme, ..r });
     }
-    Ok(())
+    Ok(best)
+}
+
+/// Rounds of the interleaved ratio measurement.
+const ROUNDS: usize = 5;
+
+/// The schemes at `cfgs` against the obvhs CWBVH peer, timed in alternation
+/// ([`interleaved_ratios`]), by scheme name; `None` when there is nothing to compare.
+fn interleaved(
+    scene: &accelscope::engine::scene::Scene,
+    rays: &[accelscope::engine::geom::Ray],
+    cfgs: &[SchemeConfig],
+) -> Result<Option<std::collections::BTreeMap<&'static str, f64>>> {
+    if cfgs.is_empty() {
+        return Ok(None);
+    }
+    let opts = BuildOptions::default();
+    let cw = Accel::build(scene, &SchemeConfig::Bvh(BvhConfig::default()), &opts)?;
+    let Accel::Bvh(b) = &cw else {
+        return Ok(None);
+    };
+    let peer = PeerTracer::new(scene, b);
+    let accels = cfgs
+        .iter()
+        .map(|c| Accel::build(scene, c, &opts))
+        .collect::<Result<Vec<_>, _>>()?;
+    let refs: Vec<&Accel> = accels.iter().collect();
+    let ratios = interleaved_ratios(scene, rays, &refs, &peer, ROUNDS)?;
+    Ok(Some(
+        cfgs.iter().map(SchemeConfig::name).zip(ratios).collect(),
+    ))
 }
 
 /// Runs the benchmark table.
@@ -65,6 +103,8 @@ pub fn bench(
     let rays = random_rays(&scene, n_rays, seed);
     let cost_rays = n_rays.min(50_000);
     let mut rows: Vec<BenchRow> = Vec::new();
+    // The config reported under each scheme's name, for the interleaved ratios.
+    let mut best: Vec<SchemeConfig> = Vec::new();
     // The grid at each refinement level and the kd-tree at each intersection cost
     // asked for; the fastest of each is reported under the scheme's name.
     if want("grid") {
@@ -74,9 +114,10 @@ pub fn bench(
             });
             (cfg, format!("d = {d}"))
         });
-        fastest_first(&scene, &rays, cost_rays, cfgs, &mut rows)?;
+        best.extend(fastest_first(&scene, &rays, cost_rays, cfgs, &mut rows)?);
     }
     if want("octree") {
+        best.push(SchemeConfig::Octree(OctreeConfig::default()));
         rows.push(
             bench_scheme(
                 &scene,
@@ -95,7 +136,7 @@ pub fn bench(
             });
             (cfg, format!("ci = {ci}"))
         });
-        fastest_first(&scene, &rays, cost_rays, cfgs, &mut rows)?;
+        best.extend(fastest_first(&scene, &rays, cost_rays, cfgs, &mut rows)?);
     }
     for kind in [BvhKind::CwBvh, BvhKind::Bvh2]
         .into_iter()
@@ -118,6 +159,10 @@ pub fn bench(
     for r in &mut rows {
         r.ratio_vs_obvhs_cwbvh = r.rays_per_sec_1t / cw;
     }
+    if want("bvh") {
+        best.push(SchemeConfig::Bvh(BvhConfig::default()));
+    }
+    let interleaved = interleaved(&scene, &rays, &best)?;
     let optimal = scene.model.and_then(|m| {
         rows.iter()
             .find(|r| r.scheme == "grid")
@@ -157,6 +202,7 @@ pub fn bench(
                 results: &rows,
                 optimal_grid_d: optimal,
                 live_update_ms: live,
+                ratio_vs_obvhs_cwbvh_interleaved: interleaved,
             };
             // NaN ratios (no CWBVH row) serialise as null.
             println!("{}", serde_json::to_string_pretty(&j)?);
@@ -203,6 +249,13 @@ pub fn bench(
                         .unwrap_or_else(|| "-".into()),
                     r.bytes_per_object,
                     r.ratio_vs_obvhs_cwbvh
+                );
+            }
+            if let Some(m) = &interleaved {
+                let each: Vec<String> = m.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
+                println!(
+                    "vs cw, interleaved (median of {ROUNDS} rounds timing obvhs-cwbvh then each scheme, one thread): {}",
+                    each.join(", ")
                 );
             }
             if let Some(d) = optimal {

@@ -315,6 +315,42 @@ impl<'a> PeerTracer<'a> {
     }
 }
 
+/// Each of `accels`' one-thread rays/s over the obvhs CWBVH peer's on the same rays,
+/// measured in `rounds` rounds that time the peer and then every scheme: the median of
+/// the per-round ratios. On a machine whose speed drifts (a shared VM), this is
+/// steadier than the ratio of best times taken seconds apart.
+pub fn interleaved_ratios(
+    scene: &Scene,
+    rays: &[Ray],
+    accels: &[&Accel],
+    peer: &PeerTracer,
+    rounds: usize,
+) -> Result<Vec<f64>, TraceError> {
+    let mut ratios = vec![Vec::with_capacity(rounds); accels.len()];
+    for _ in 0..rounds.max(1) {
+        let t = Instant::now();
+        let mut tests = 0u64;
+        for r in rays {
+            black_box(peer.trace(black_box(r), &mut tests));
+        }
+        let peer_secs = t.elapsed().as_secs_f64();
+        for (a, out) in accels.iter().zip(&mut ratios) {
+            let t = Instant::now();
+            for r in rays {
+                black_box(a.trace(&scene.objects, black_box(r), None)?);
+            }
+            out.push(peer_secs / t.elapsed().as_secs_f64());
+        }
+    }
+    Ok(ratios
+        .into_iter()
+        .map(|mut r| {
+            r.sort_by(f64::total_cmp);
+            r[r.len() / 2]
+        })
+        .collect())
+}
+
 /// The peer's row: [`PeerTracer`] timed on one and on all threads.
 fn peer_row(
     scene: &Scene,
