@@ -811,14 +811,19 @@ impl KdTree {
             .map_or(u32::MAX, |l| l as u32)
     }
 
-    /// Calls `f(leaf, node, box, depth)` for every leaf, in leaf-index order.
+    /// Calls `f(leaf, node, box, depth)` for every leaf, in leaf-index order. Nodes
+    /// are stored depth first with the lower child next to its parent, so this walk
+    /// (lower child first) meets the leaves in ascending node order: the order of
+    /// `leaf_nodes`, whose position is the leaf index.
     fn walk_leaves(&self, mut f: impl FnMut(u32, KdNode, Aabb, u32)) {
         let mut stack = vec![(0u32, self.root, 0u32)];
-        let mut found = Vec::new();
+        let mut leaf = 0u32;
         while let Some((n, b, d)) = stack.pop() {
             let node = self.nodes[n as usize];
             if node.is_leaf() {
-                found.push((self.leaf_index(n), node, b, d));
+                debug_assert_eq!(self.leaf_nodes.get(leaf as usize), Some(&n));
+                f(leaf, node, b, d);
+                leaf += 1;
                 continue;
             }
             let (axis, p) = (node.axis(), node.split());
@@ -828,10 +833,6 @@ impl KdTree {
             rb.min[axis] = p;
             stack.push((node.above(), rb, d + 1));
             stack.push((n + 1, lb, d + 1));
-        }
-        found.sort_unstable_by_key(|x| x.0);
-        for (l, node, b, d) in found {
-            f(l, node, b, d);
         }
     }
 }
@@ -1054,6 +1055,29 @@ mod tests {
                 assert_eq!(a.packed.as_slice(), b.packed.as_slice());
             }
         }
+    }
+
+    /// The leaf walk meets every leaf once, in `leaf_nodes` order, with the box its
+    /// splits make, so the leaf listing needs no sort or search.
+    #[test]
+    fn the_leaf_walk_follows_leaf_order() {
+        use crate::engine::scene::poisson::{generate, PoissonParams};
+        let scene = generate(&PoissonParams {
+            n: 5000,
+            rho: 0.05,
+            radius: 1.0,
+            seed: 4,
+        })
+        .unwrap();
+        let t = KdTree::build(&scene, &KdConfig::default(), &BuildOptions::default()).unwrap();
+        let mut seen = 0;
+        t.walk_leaves(|l, node, b, _| {
+            assert_eq!(l, seen);
+            assert_eq!(t.nodes[t.leaf_nodes[l as usize] as usize], node);
+            assert!(t.root.contains(b.min) && t.root.contains(b.max), "{b:?}");
+            seen += 1;
+        });
+        assert_eq!(seen as usize, t.leaf_nodes.len());
     }
 
     /// The binned counts at every candidate plane equal what the partition then does,
