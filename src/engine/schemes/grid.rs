@@ -2,9 +2,10 @@
 
 use super::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
-use crate::engine::mem::{prefetch, zeroed_vec};
+use crate::engine::mem::prefetch;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
+use bytemuck::zeroed_vec;
 use glam::{IVec3, UVec3, Vec3, Vec4};
 use serde::{Deserialize, Serialize};
 

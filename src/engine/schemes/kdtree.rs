@@ -4,7 +4,7 @@
 
 use super::{BuildError, BuildOptions, Inclusion, LeafCell, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
-use crate::engine::mem::{prefetch, with_capacity};
+use crate::engine::mem::prefetch;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
@@ -748,7 +748,7 @@ impl KdTree {
         let root = opts.root_box(scene);
         // Generous capacities: untouched pages cost nothing, while growing by
         // reallocation copies and faults in fresh pages at every doubling.
-        let mut buf = with_capacity(4 * n);
+        let mut buf = Vec::with_capacity(4 * n);
         for (i, o) in scene.objects.iter().enumerate() {
             let b = o.bounds();
             if opts.inclusion.includes(o, &b, &root) {
@@ -771,9 +771,9 @@ impl KdTree {
             right: Vec::new(),
             pack: PackedSpheres::all_spheres(&scene.objects),
             tree: KdTree {
-                nodes: with_capacity(6 * n + 1),
-                leaf_nodes: with_capacity(3 * n),
-                refs: with_capacity(4 * n),
+                nodes: Vec::with_capacity(6 * n + 1),
+                leaf_nodes: Vec::with_capacity(3 * n),
+                refs: Vec::with_capacity(4 * n),
                 ..KdTree::empty(root)
             },
         };
