@@ -316,9 +316,10 @@ impl<'a> PeerTracer<'a> {
 }
 
 /// Each of `accels`' one-thread rays/s over the obvhs CWBVH peer's on the same rays,
-/// measured in `rounds` rounds that time the peer and then every scheme: the median of
-/// the per-round ratios. On a machine whose speed drifts (a shared VM), this is
-/// steadier than the ratio of best times taken seconds apart.
+/// measured in `rounds` rounds that time the peer and then every scheme (each after a
+/// warm-up on a tenth of the rays): the median of the per-round ratios. On a machine
+/// whose speed drifts (a shared VM), this is steadier than the ratio of best times
+/// taken seconds apart.
 pub fn interleaved_ratios(
     scene: &Scene,
     rays: &[Ray],
@@ -327,14 +328,23 @@ pub fn interleaved_ratios(
     rounds: usize,
 ) -> Result<Vec<f64>, TraceError> {
     let mut ratios = vec![Vec::with_capacity(rounds); accels.len()];
+    // Each timed run follows an untimed tenth of the rays, so that every scheme starts
+    // with its own data in cache rather than the previous one's.
+    let warm = &rays[..rays.len() / 10];
     for _ in 0..rounds.max(1) {
-        let t = Instant::now();
         let mut tests = 0u64;
+        for r in warm {
+            black_box(peer.trace(black_box(r), &mut tests));
+        }
+        let t = Instant::now();
         for r in rays {
             black_box(peer.trace(black_box(r), &mut tests));
         }
         let peer_secs = t.elapsed().as_secs_f64();
         for (a, out) in accels.iter().zip(&mut ratios) {
+            for r in warm {
+                black_box(a.trace(&scene.objects, black_box(r), None)?);
+            }
             let t = Instant::now();
             for r in rays {
                 black_box(a.trace(&scene.objects, black_box(r), None)?);
