@@ -11,6 +11,8 @@ use accelscope::engine::schemes::{
 use serde_json::Value;
 use std::process::Command;
 
+mod common;
+
 const SCENE: &str = "poisson:n=3000,rho=0.05,r=1,seed=2";
 const RAYS: usize = 4000;
 
@@ -46,17 +48,13 @@ fn setting(row: &Value) -> f64 {
 
 #[test]
 fn bench_json_rows_match_the_library_and_compare_with_the_peer() {
-    let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))
-        .args(["bench", "--scene", SCENE, "--rays", &RAYS.to_string()])
-        .args(["--grid-d", "2,4", "--kd-ci", "1.5,0.3", "--format", "json"])
-        .output()
-        .expect("run accelscope");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = common::stdout_of(
+        Command::new(env!("CARGO_BIN_EXE_accelscope"))
+            .args(["bench", "--scene", SCENE, "--rays", &RAYS.to_string()])
+            .args(["--grid-d", "2,4", "--kd-ci", "1.5,0.3", "--format", "json"]),
+        "accelscope bench",
     );
-    let j: Value = serde_json::from_slice(&out.stdout).expect("json");
+    let j: Value = serde_json::from_slice(&stdout).expect("json");
     assert_eq!(j["rays"], RAYS);
     let rows = j["results"].as_array().expect("results");
     let row = |name: &str| {

@@ -15,19 +15,17 @@
 use std::path::Path;
 use std::process::Command;
 
+mod common;
+
 fn run(args: &str) -> String {
     let argv: Vec<&str> = args.split_whitespace().collect();
-    let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))
-        .args(&argv)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run accelscope");
-    assert!(
-        out.status.success(),
-        "accelscope {args}: {}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = common::stdout_of(
+        Command::new(env!("CARGO_BIN_EXE_accelscope"))
+            .args(&argv)
+            .current_dir(env!("CARGO_MANIFEST_DIR")),
+        &format!("accelscope {args}"),
     );
-    String::from_utf8(out.stdout).expect("utf-8 output")
+    String::from_utf8(stdout).expect("utf-8 output")
 }
 
 /// Returns the doc with every block refreshed, and the stale `run:` blocks.

@@ -11,6 +11,8 @@ use std::collections::HashSet;
 use std::path::Path;
 use std::process::Command;
 
+mod common;
+
 struct RayRow {
     ray: Ray,
     hit: Option<(u32, f32)>,
@@ -121,22 +123,18 @@ fn check(scheme: &[&str], scene: &str, mailbox: bool) {
         dir.join("cells.csv"),
         dir.join("objects.csv"),
     );
-    let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))
-        .args(["trace", "--scene", scene, "--rays", "3000", "--seed", "5"])
-        .args(scheme)
-        .args(["--mailbox", if mailbox { "on" } else { "off" }])
-        .arg("--out")
-        .arg(&rays)
-        .arg("--cells")
-        .arg(&cells)
-        .arg("--objects")
-        .arg(&objects)
-        .output()
-        .expect("run accelscope");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    common::stdout_of(
+        Command::new(env!("CARGO_BIN_EXE_accelscope"))
+            .args(["trace", "--scene", scene, "--rays", "3000", "--seed", "5"])
+            .args(scheme)
+            .args(["--mailbox", if mailbox { "on" } else { "off" }])
+            .arg("--out")
+            .arg(&rays)
+            .arg("--cells")
+            .arg(&cells)
+            .arg("--objects")
+            .arg(&objects),
+        "accelscope trace",
     );
     let objs = read_objects(&objects);
     let cells = read_cells(&cells);

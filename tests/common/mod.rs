@@ -190,3 +190,16 @@ pub fn icosphere_mesh(levels: u32) -> (Vec<Vec3>, Vec<[usize; 3]>) {
     }
     (verts, faces)
 }
+
+/// Runs `cmd` (the `accelscope` binary with its arguments) and returns its standard
+/// output, failing the test with `what` and the command's standard error if it exits
+/// with an error.
+pub fn stdout_of(cmd: &mut std::process::Command, what: &str) -> Vec<u8> {
+    let out = cmd.output().expect("run accelscope");
+    assert!(
+        out.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
