@@ -5,6 +5,7 @@
 //!   no GPU or UI crate.
 //! - [`app`]: the interactive wgpu + egui view, which draws what the engine records.
 #![warn(missing_docs)]
+#![deny(unsafe_code)]
 
 pub mod app;
 pub mod engine;

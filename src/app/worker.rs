@@ -246,7 +246,8 @@ impl Worker {
                 if progress.cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                let (built, batch) = match build_and_trace(
+                let mut accel = None;
+                let batch = match build_and_trace(
                     scene.clone(),
                     &config,
                     &opts,
@@ -254,12 +255,15 @@ impl Worker {
                     seed,
                     mailbox,
                     Some(progress),
+                    |built| {
+                        accel = Some(built.accel.clone());
+                        send(JobResult::Built(generation, Ok(built)));
+                    },
                 ) {
                     Ok(b) => b,
                     Err(e) => return send(JobResult::Built(generation, Err(e))),
                 };
-                let accel = built.accel.clone();
-                send(JobResult::Built(generation, Ok(built)));
+                let Some(accel) = accel else { return };
                 let Some(b) = batch else {
                     // Cancelled or failed: end the job (the panel says there are no
                     // results) unless a newer one has replaced it.
@@ -381,7 +385,9 @@ impl Worker {
 
 /// The app's live update after a parameter change: builds the structure, then makes
 /// what the view draws of it while `n_rays` recorded rays are traced (the two at once,
-/// on rayon's threads). The batch is `None` when cancelled or when a trace failed.
+/// on rayon's threads). `on_built` gets the structure as soon as the view can draw it,
+/// before the batch ends; the batch is `None` when cancelled or when a trace failed.
+#[allow(clippy::too_many_arguments)]
 pub fn build_and_trace(
     scene: Arc<Scene>,
     config: &SchemeConfig,
@@ -390,24 +396,27 @@ pub fn build_and_trace(
     seed: u64,
     mailbox: bool,
     progress: Option<&Progress>,
-) -> Result<(Built, Option<BatchResults>), String> {
+    on_built: impl FnOnce(Built),
+) -> Result<Option<BatchResults>, String> {
     let accel = Arc::new(Accel::build(&scene, config, opts).map_err(|e| e.to_string())?);
     let n_leaves = accel.stats().leaves as usize;
-    let ((leaves, draw), batch) = rayon::join(
-        || {
-            let leaves = accel.leaves();
-            let draw = SceneDraw::new(&scene, &leaves);
-            (Arc::new(leaves), Arc::new(draw))
-        },
-        || trace_batch(&scene, &accel, n_leaves, n_rays, seed, mailbox, progress),
-    );
-    let built = Built {
-        scene,
-        accel,
-        leaves,
-        draw,
-    };
-    Ok((built, batch))
+    let mut batch = None;
+    // In place: `on_built` runs on this thread, while the batch runs on the pool.
+    rayon::in_place_scope(|s| {
+        let (scene, accel, batch) = (&scene, &accel, &mut batch);
+        s.spawn(move |_| {
+            *batch = trace_batch(scene, accel, n_leaves, n_rays, seed, mailbox, progress);
+        });
+        let leaves = Arc::new(accel.leaves());
+        let draw = Arc::new(SceneDraw::new(scene, &leaves));
+        on_built(Built {
+            scene: scene.clone(),
+            accel: accel.clone(),
+            leaves,
+            draw,
+        });
+    });
+    Ok(batch)
 }
 
 /// The app's live update, timed: [`build_and_trace`] with `n_rays` recorded rays,
@@ -419,7 +428,8 @@ pub fn live_update_secs(
     seed: u64,
 ) -> Result<f64, String> {
     let t = std::time::Instant::now();
-    let (built, batch) = build_and_trace(
+    let mut leaves = 0;
+    let batch = build_and_trace(
         scene,
         config,
         &BuildOptions::default(),
@@ -427,9 +437,10 @@ pub fn live_update_secs(
         seed,
         false,
         None,
+        |b| leaves = b.leaves.len(),
     )?;
     let batch = batch.ok_or("a trace failed")?;
-    std::hint::black_box((built.leaves.len(), batch.summary));
+    std::hint::black_box((leaves, batch.summary));
     Ok(t.elapsed().as_secs_f64())
 }
 

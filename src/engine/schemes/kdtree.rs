@@ -549,19 +549,33 @@ impl Builder<'_> {
         }
     }
 
-    /// A builder for a subtree over `items`, with this one's settings.
-    fn child(&self, items: Vec<Item>) -> Self {
+    /// A builder for a subtree over `items`, with this one's settings and `limit`
+    /// bytes of room.
+    fn child(&self, items: Vec<Item>, limit: u64) -> Self {
         Builder {
             objects: self.objects,
             cfg: self.cfg,
             max_depth: self.max_depth,
             inclusion: self.inclusion,
-            limit: self.limit,
+            limit,
             buf: items,
             keys: Vec::new(),
             right: Vec::new(),
             pack: self.pack,
             tree: KdTree::empty(self.tree.root),
+        }
+    }
+
+    /// A subtree's error as this builder reports it: a subtree that outgrew its share
+    /// of the memory limit counts this builder's bytes too, against this one's limit.
+    fn in_whole(&self, e: BuildError) -> BuildError {
+        match e {
+            BuildError::TooLarge { needed_mib, .. } => BuildError::TooLarge {
+                scheme: "kd-tree",
+                needed_mib: needed_mib + (self.bytes() >> 20),
+                limit_mib: self.limit >> 20,
+            },
+            e => e,
         }
     }
 
@@ -575,12 +589,22 @@ impl Builder<'_> {
     /// Appends a subtree built by [`Self::child`] after the nodes so far, shifting its
     /// node and reference indices; returns the index of its root.
     fn append(&mut self, sub: KdTree) -> Result<usize, BuildError> {
-        let t = &mut self.tree;
+        let t = &self.tree;
         let base = t.nodes.len();
         let refs_base = t.refs.len();
-        if base + sub.nodes.len() >= 1 << 30 || refs_base + sub.refs.len() > u32::MAX as usize {
+        let (nodes, refs) = (base + sub.nodes.len(), refs_base + sub.refs.len());
+        // The sequential build's checks: node indices below 2^30, reference starts in
+        // u32, and the bytes within the limit (checked before anything is copied).
+        let bytes = structure_bytes(
+            nodes,
+            t.leaf_nodes.len() + sub.leaf_nodes.len(),
+            refs,
+            self.pack,
+        );
+        if nodes > 1 << 30 || refs > u32::MAX as usize || bytes > self.limit {
             return Err(self.too_large());
         }
+        let t = &mut self.tree;
         t.nodes.extend(sub.nodes.iter().map(|&n| {
             if n.is_leaf() {
                 KdNode {
@@ -598,9 +622,6 @@ impl Builder<'_> {
             .extend(sub.leaf_nodes.iter().map(|&l| l + base as u32));
         t.refs.extend_from_slice(&sub.refs);
         t.max_depth = t.max_depth.max(sub.max_depth);
-        if self.bytes() > self.limit {
-            return Err(self.too_large());
-        }
         Ok(base)
     }
 
@@ -662,13 +683,20 @@ impl Builder<'_> {
         if n >= PARALLEL_MIN && rayon::current_num_threads() > 1 {
             // Both children at once, each by a builder of its own, then stitched in
             // the sequential order: the tree is the same bit for bit.
-            let left = self.child(self.buf[e..].to_vec());
+            // What is left of the memory limit is shared by the children in
+            // proportion to their objects, so that together they stay within it (near
+            // the limit, a lopsided split may stop where a sequential build would just
+            // fit).
+            let left_share = nl as f64 / (nl + nr) as f64;
+            let room = self.limit.saturating_sub(self.bytes());
+            let left_room = (room as f64 * left_share) as u64;
+            let left = self.child(self.buf[e..].to_vec(), left_room);
             let right_items = std::mem::take(&mut self.right);
-            let right = self.child(right_items);
+            let right = self.child(right_items, room - left_room);
             self.buf.truncate(s);
             let (lt, rt) = rayon::join(|| left.run(lb, depth + 1), || right.run(rb, depth + 1));
-            let below = self.append(lt?)?;
-            let above = self.append(rt?)?;
+            let below = self.append(lt.map_err(|e| self.in_whole(e))?)?;
+            let above = self.append(rt.map_err(|e| self.in_whole(e))?)?;
             debug_assert_eq!(below, node + 1);
             self.tree.nodes[node] = KdNode {
                 a: pos.to_bits(),
@@ -811,18 +839,17 @@ impl KdTree {
             .map_or(u32::MAX, |l| l as u32)
     }
 
-    /// Calls `f(leaf, node, box, depth)` for every leaf, in leaf-index order. Nodes
-    /// are stored depth first with the lower child next to its parent, so this walk
-    /// (lower child first) meets the leaves in ascending node order: the order of
-    /// `leaf_nodes`, whose position is the leaf index.
-    fn walk_leaves(&self, mut f: impl FnMut(u32, KdNode, Aabb, u32)) {
+    /// Calls `f(leaf, node index, node, box, depth)` for every leaf, in leaf-index
+    /// order. Nodes are stored depth first with the lower child next to its parent, so
+    /// this walk (lower child first) meets the leaves in ascending node order: the
+    /// order of `leaf_nodes`, whose position is the leaf index (`validate` checks it).
+    fn walk_leaves(&self, mut f: impl FnMut(u32, u32, KdNode, Aabb, u32)) {
         let mut stack = vec![(0u32, self.root, 0u32)];
         let mut leaf = 0u32;
         while let Some((n, b, d)) = stack.pop() {
             let node = self.nodes[n as usize];
             if node.is_leaf() {
-                debug_assert_eq!(self.leaf_nodes.get(leaf as usize), Some(&n));
-                f(leaf, node, b, d);
+                f(leaf, n, node, b, d);
                 leaf += 1;
                 continue;
             }
@@ -942,7 +969,7 @@ impl Scheme for KdTree {
 
     fn leaves(&self) -> Vec<LeafCell> {
         let mut out = Vec::with_capacity(self.leaf_nodes.len());
-        self.walk_leaves(|_, node, b, d| {
+        self.walk_leaves(|_, _, node, b, d| {
             out.push(LeafCell {
                 bounds: b,
                 depth: d,
@@ -988,13 +1015,17 @@ impl Scheme for KdTree {
         }
         let mut seen = vec![false; self.leaf_nodes.len()];
         let mut bad = None;
-        self.walk_leaves(|l, _, b, _| {
+        self.walk_leaves(|l, n, _, b, _| {
             let Some(s) = seen.get_mut(l as usize) else {
                 bad = Some("a leaf node is missing from the leaf list".to_string());
                 return;
             };
             if std::mem::replace(s, true) {
                 bad = Some(format!("leaf {l} is reached twice"));
+            }
+            // The leaf index the walk gives is the one traces report.
+            if self.leaf_nodes[l as usize] != n || self.leaf_index(n) != l {
+                bad = Some(format!("leaf {l} (node {n}) is out of leaf order"));
             }
             if b.is_empty() {
                 bad = Some(format!("leaf {l} has an inverted box"));
@@ -1055,6 +1086,19 @@ mod tests {
                 assert_eq!(a.packed.as_slice(), b.packed.as_slice());
             }
         }
+        // Over the memory limit, both stop with the same kind of error.
+        let small = BuildOptions {
+            memory_limit: 1 << 20,
+            ..BuildOptions::default()
+        };
+        for p in [&one, &four] {
+            let r = p.install(|| KdTree::build(&scene, &KdConfig::default(), &small));
+            assert!(
+                matches!(r, Err(BuildError::TooLarge { limit_mib: 1, .. })),
+                "{:?}",
+                r.map(|t| t.nodes.len())
+            );
+        }
     }
 
     /// The leaf walk meets every leaf once, in `leaf_nodes` order, with the box its
@@ -1071,9 +1115,10 @@ mod tests {
         .unwrap();
         let t = KdTree::build(&scene, &KdConfig::default(), &BuildOptions::default()).unwrap();
         let mut seen = 0;
-        t.walk_leaves(|l, node, b, _| {
+        t.walk_leaves(|l, n, node, b, _| {
             assert_eq!(l, seen);
-            assert_eq!(t.nodes[t.leaf_nodes[l as usize] as usize], node);
+            assert_eq!(t.leaf_nodes[l as usize], n);
+            assert_eq!(t.nodes[n as usize], node);
             assert!(t.root.contains(b.min) && t.root.contains(b.max), "{b:?}");
             seen += 1;
         });
