@@ -211,6 +211,15 @@ pub fn build_one_thread(
     }
 }
 
+/// Traces every ray of `rays` through `accel` on this thread, keeping nothing: the
+/// timed loop of the one-thread measurements.
+fn trace_each(scene: &Scene, accel: &Accel, rays: &[Ray]) -> Result<(), TraceError> {
+    for r in rays {
+        black_box(accel.trace(&scene.objects, black_box(r), None)?);
+    }
+    Ok(())
+}
+
 /// Measures our scheme `cfg` and, for BVH layouts, obvhs's own traversal of the same
 /// tree with the same intersection closure as the peer.
 pub fn bench_scheme(
@@ -222,12 +231,7 @@ pub fn bench_scheme(
     let accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
     let st = accel.stats();
     let n_obj = scene.objects.len().max(1) as f64;
-    let secs = best_of(3, || {
-        for r in rays {
-            black_box(accel.trace(&scene.objects, black_box(r), None)?);
-        }
-        Ok(())
-    })?;
+    let secs = best_of(3, || Ok(trace_each(scene, &accel, rays)?))?;
     let mut out = Vec::new();
     let mt = best_of(3, || {
         out = trace_all(scene, &accel, rays, false, None)?.unwrap_or_default();
@@ -286,6 +290,14 @@ impl<'a> PeerTracer<'a> {
         }
     }
 
+    /// Traces every ray of `rays` on this thread, keeping nothing but the count of
+    /// closure calls in `tests`: the timed loop of the one-thread measurements.
+    pub fn trace_each(&self, rays: &[Ray], tests: &mut u64) {
+        for r in rays {
+            black_box(self.trace(black_box(r), tests));
+        }
+    }
+
     /// Traces `r`, adding the closure's calls to `tests`; returns the hit object's
     /// position in the tree's primitive order.
     #[inline]
@@ -333,22 +345,14 @@ pub fn interleaved_ratios(
     let warm = &rays[..rays.len() / 10];
     for _ in 0..rounds.max(1) {
         let mut tests = 0u64;
-        for r in warm {
-            black_box(peer.trace(black_box(r), &mut tests));
-        }
+        peer.trace_each(warm, &mut tests);
         let t = Instant::now();
-        for r in rays {
-            black_box(peer.trace(black_box(r), &mut tests));
-        }
+        peer.trace_each(rays, &mut tests);
         let peer_secs = t.elapsed().as_secs_f64();
         for (a, out) in accels.iter().zip(&mut ratios) {
-            for r in warm {
-                black_box(a.trace(&scene.objects, black_box(r), None)?);
-            }
+            trace_each(scene, a, warm)?;
             let t = Instant::now();
-            for r in rays {
-                black_box(a.trace(&scene.objects, black_box(r), None)?);
-            }
+            trace_each(scene, a, rays)?;
             out.push(peer_secs / t.elapsed().as_secs_f64());
         }
     }
@@ -370,7 +374,6 @@ fn peer_row(
     bpo: f64,
 ) -> Option<BenchRow> {
     let peer = PeerTracer::new(scene, b);
-    let run = |r: &Ray, tests: &mut u64| peer.trace(r, tests);
     let name = match &b.tree {
         BvhTree::Bvh2(_) => "obvhs-bvh2",
         BvhTree::CwBvh(_) => "obvhs-cwbvh",
@@ -379,9 +382,7 @@ fn peer_row(
     let mut tests = 0u64;
     let secs = best_of(3, || {
         tests = 0;
-        for r in rays {
-            black_box(run(black_box(r), &mut tests));
-        }
+        peer.trace_each(rays, &mut tests);
         Ok(())
     })
     .ok()?;
@@ -390,7 +391,7 @@ fn peer_row(
             .par_iter()
             .map(|r| {
                 let mut k = 0;
-                black_box(run(r, &mut k));
+                black_box(peer.trace(r, &mut k));
                 k
             })
             .sum();

@@ -239,13 +239,7 @@ impl Grid {
     /// `[boundary(a, k), boundary(a, k + 1)]`, so neighbours share exact floats.
     #[inline]
     fn boundary(&self, a: usize, k: u32) -> f32 {
-        cell_boundary(
-            self.bounds.min[a],
-            self.bounds.max[a],
-            self.cell_size[a],
-            self.res[a],
-            k,
-        )
+        self.axis(a).boundary(k)
     }
 
     /// The box of the cell at integer coordinates `c`.
@@ -269,14 +263,13 @@ impl Grid {
         c.x + self.res.x * (c.y + self.res.y * c.z)
     }
 
-    /// Axis `a` of the grid as plain numbers, for the build's inner loops.
+    /// Axis `a` of the grid as plain numbers.
     #[inline]
     fn axis(&self, a: usize) -> Axis {
         Axis {
             min: self.bounds.min[a],
             max: self.bounds.max[a],
             size: self.cell_size[a],
-            inv: 1.0 / self.cell_size[a],
             n: self.res[a],
         }
     }
@@ -350,33 +343,25 @@ impl Grid {
     }
 }
 
-/// Lower boundary of cell `k` on an axis from `min` to `max` with `n` cells of length
-/// `size` (`max` itself for `k = n`), so that neighbours share exact floats. The
-/// traversal and the build both use it.
-#[inline]
-fn cell_boundary(min: f32, max: f32, size: f32, n: u32, k: u32) -> f32 {
-    if k >= n {
-        max
-    } else {
-        min + k as f32 * size
-    }
-}
-
 /// One axis of a grid: cell `k` spans `[boundary(k), boundary(k + 1)]`.
 #[derive(Clone, Copy, Debug)]
 struct Axis {
     min: f32,
     max: f32,
     size: f32,
-    /// `1 / size`, for first guesses only.
-    inv: f32,
     n: u32,
 }
 
 impl Axis {
+    /// Lower boundary of cell `k` (`max` itself for `k = n`), so that neighbours share
+    /// exact floats. The traversal and the build both use it.
     #[inline]
     fn boundary(self, k: u32) -> f32 {
-        cell_boundary(self.min, self.max, self.size, self.n, k)
+        if k >= self.n {
+            self.max
+        } else {
+            self.min + k as f32 * self.size
+        }
     }
 
     /// The range of cells whose closed extent meets `[lo, hi]`.
@@ -388,7 +373,8 @@ impl Axis {
         let n = self.n;
         // A guess that may be one off (the settling below is exact); `as` truncates
         // and saturates (negatives and NaN to 0), which is floor, then clamp.
-        let guess = |x: f32| -> u32 { (((x - self.min) * self.inv) as u32).min(n - 1) };
+        let inv = 1.0 / self.size;
+        let guess = |x: f32| -> u32 { (((x - self.min) * inv) as u32).min(n - 1) };
         let mut i0 = guess(lo);
         // The guess may be one off at a boundary: settle against the exact floats.
         while i0 > 0 && self.boundary(i0) >= lo {
