@@ -941,7 +941,6 @@ impl Scheme for KdTree {
                     };
                     stack[sp] = (far, ts, tmax);
                     sp += 1;
-                    prefetch(&self.nodes[far as usize]);
                     node = near;
                     if !t_split.is_nan() {
                         tmax = ts;
@@ -1013,18 +1012,17 @@ impl Scheme for KdTree {
         {
             return Err("a leaf's reference range runs past the reference list".into());
         }
-        let mut seen = vec![false; self.leaf_nodes.len()];
+        // Traces report a leaf's position in `leaf_nodes` (a binary search), and the
+        // walk counts leaves in the order it meets them: both agree only if the list
+        // ascends and the walk meets exactly its nodes in that order.
+        if self.leaf_nodes.windows(2).any(|w| w[0] >= w[1]) {
+            return Err("the leaf list is not in ascending node order".into());
+        }
+        let mut count = 0usize;
         let mut bad = None;
         self.walk_leaves(|l, n, _, b, _| {
-            let Some(s) = seen.get_mut(l as usize) else {
-                bad = Some("a leaf node is missing from the leaf list".to_string());
-                return;
-            };
-            if std::mem::replace(s, true) {
-                bad = Some(format!("leaf {l} is reached twice"));
-            }
-            // The leaf index the walk gives is the one traces report.
-            if self.leaf_nodes[l as usize] != n || self.leaf_index(n) != l {
+            count += 1;
+            if self.leaf_nodes.get(l as usize) != Some(&n) {
                 bad = Some(format!("leaf {l} (node {n}) is out of leaf order"));
             }
             if b.is_empty() {
@@ -1034,8 +1032,11 @@ impl Scheme for KdTree {
         if let Some(e) = bad {
             return Err(e);
         }
-        if seen.iter().any(|s| !s) {
-            return Err("a leaf is not reachable from the root".into());
+        if count != self.leaf_nodes.len() {
+            return Err(format!(
+                "{count} leaves are reachable from the root, the leaf list has {}",
+                self.leaf_nodes.len()
+            ));
         }
         Ok(())
     }
