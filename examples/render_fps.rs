@@ -51,7 +51,7 @@ fn main() -> anyhow::Result<()> {
     for samples in [SAMPLE_COUNT, 1] {
         let r = Renderer::new(&gpu.device, samples);
         let scene_gpu = r.upload_scene(&gpu.device, &draw);
-        let target = ViewTarget::new(&gpu.device, size, r.samples());
+        let target = ViewTarget::new(&gpu.device, &r, size);
         for (name, cells) in [
             ("spheres only", CellFilter::Off),
             ("spheres + non-empty leaves", CellFilter::NonEmpty),

@@ -107,7 +107,7 @@ impl CallbackTrait for ViewCallback {
         }
         let size = [self.frame.size_px[0].max(1), self.frame.size_px[1].max(1)];
         if res.target.as_ref().map(|t| t.0.size_px) != Some(size) {
-            let t = ViewTarget::new(device, size, res.renderer.samples());
+            let t = ViewTarget::new(device, &res.renderer, size);
             let bg = res.blitter.bind(device, &t);
             res.target = Some((t, bg));
         }

@@ -246,8 +246,7 @@ impl Worker {
                 if progress.cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                let mut accel = None;
-                let batch = match build_and_trace(
+                let (accel, batch) = match build_and_trace(
                     scene.clone(),
                     &config,
                     &opts,
@@ -255,15 +254,11 @@ impl Worker {
                     seed,
                     mailbox,
                     Some(progress),
-                    |built| {
-                        accel = Some(built.accel.clone());
-                        send(JobResult::Built(generation, Ok(built)));
-                    },
+                    |built| send(JobResult::Built(generation, Ok(built))),
                 ) {
                     Ok(b) => b,
                     Err(e) => return send(JobResult::Built(generation, Err(e))),
                 };
-                let Some(accel) = accel else { return };
                 let Some(b) = batch else {
                     // Cancelled or failed: end the job (the panel says there are no
                     // results) unless a newer one has replaced it.
@@ -386,7 +381,8 @@ impl Worker {
 /// The app's live update after a parameter change: builds the structure, then makes
 /// what the view draws of it while `n_rays` recorded rays are traced (the two at once,
 /// on rayon's threads). `on_built` gets the structure as soon as the view can draw it,
-/// before the batch ends; the batch is `None` when cancelled or when a trace failed.
+/// before the batch ends. Returns the structure and the batch, which is `None` when
+/// cancelled or when a trace failed.
 #[allow(clippy::too_many_arguments)]
 pub fn build_and_trace(
     scene: Arc<Scene>,
@@ -397,7 +393,7 @@ pub fn build_and_trace(
     mailbox: bool,
     progress: Option<&Progress>,
     on_built: impl FnOnce(Built),
-) -> Result<Option<BatchResults>, String> {
+) -> Result<(Arc<Accel>, Option<BatchResults>), String> {
     let accel = Arc::new(Accel::build(&scene, config, opts).map_err(|e| e.to_string())?);
     let n_leaves = accel.stats().leaves as usize;
     let mut batch = None;
@@ -416,7 +412,7 @@ pub fn build_and_trace(
             draw,
         });
     });
-    Ok(batch)
+    Ok((accel, batch))
 }
 
 /// The app's live update, timed: [`build_and_trace`] with `n_rays` recorded rays,
@@ -429,7 +425,7 @@ pub fn live_update_secs(
 ) -> Result<f64, String> {
     let t = std::time::Instant::now();
     let mut leaves = 0;
-    let batch = build_and_trace(
+    let (_, batch) = build_and_trace(
         scene,
         config,
         &BuildOptions::default(),

@@ -71,6 +71,8 @@ fn interleaved(
     if cfgs.is_empty() {
         return Ok(None);
     }
+    // Built again rather than kept from the rows above, so that the bench holds
+    // these few structures, not every one it measured (at 10⁶, several GiB).
     let opts = BuildOptions::default();
     let cw = Accel::build(scene, &SchemeConfig::Bvh(BvhConfig::default()), &opts)?;
     let Accel::Bvh(b) = &cw else {

@@ -231,7 +231,7 @@ pub fn bench_scheme(
     let accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
     let st = accel.stats();
     let n_obj = scene.objects.len().max(1) as f64;
-    let secs = best_of(3, || Ok(trace_each(scene, &accel, rays)?))?;
+    let secs = best_of(3, || trace_each(scene, &accel, rays))?;
     let mut out = Vec::new();
     let mt = best_of(3, || {
         out = trace_all(scene, &accel, rays, false, None)?.unwrap_or_default();

@@ -190,9 +190,10 @@ pub struct ViewTarget {
 }
 
 impl ViewTarget {
-    /// Textures of `size_px` (each side at least 1) with `samples` samples per pixel,
-    /// which must be the [`Renderer::samples`] of the renderer that draws into them.
-    pub fn new(device: &wgpu::Device, size_px: [u32; 2], samples: u32) -> Self {
+    /// Textures of `size_px` (each side at least 1) for `renderer` to draw into, with
+    /// its sample count.
+    pub fn new(device: &wgpu::Device, renderer: &Renderer, size_px: [u32; 2]) -> Self {
+        let samples = renderer.samples;
         let size = wgpu::Extent3d {
             width: size_px[0].max(1),
             height: size_px[1].max(1),

@@ -93,7 +93,7 @@ impl Gpu {
         let scene_gpu = r.upload_scene(&self.device, scene);
         let ray_gpu = ray.map(|d| r.upload_ray(&self.device, Some(d)));
         let heat_gpu = heat.map(|(v, s)| r.upload_heat(&self.device, &self.queue, v, s));
-        let target = ViewTarget::new(&self.device, [w, h], r.samples());
+        let target = ViewTarget::new(&self.device, r, [w, h]);
         r.prepare(
             &self.queue,
             frame,
