@@ -16,7 +16,7 @@ use crate::engine::scene::{load_scene, Scene, SceneSpec};
 use crate::engine::schemes::{
     Accel, BuildOptions, GridConfig, GridResolution, LeafCell, SchemeConfig,
 };
-use crate::engine::trace::{Mailbox, TraceEvent, TraceOutcome};
+use crate::engine::trace::{LeafSink, Mailbox, TraceOutcome};
 use rayon::prelude::*;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -495,6 +495,8 @@ pub fn trace_batch(
 ) -> Option<BatchResults> {
     let rays = random_rays(scene, n_rays, seed);
     let n = scene.objects.len();
+    // Each chunk lists the leaves its rays enter, in one vector for all its rays;
+    // the counts are made once at the end, instead of a zeroed array per chunk.
     let chunks: Vec<Option<(Vec<TraceOutcome>, Vec<u32>)>> = rays
         .par_chunks(1024)
         .map_init(
@@ -503,33 +505,31 @@ pub fn trace_batch(
                 if progress.is_some_and(|p| p.cancel.load(Ordering::Relaxed)) {
                     return None;
                 }
-                let mut visits = vec![0u32; n_leaves];
+                let mut entered = Vec::new();
                 let mut outs = Vec::with_capacity(chunk.len());
                 for r in chunk {
-                    let rec = accel.trace_recorded(&scene.objects, r, mb.as_mut()).ok()?;
-                    for e in &rec.events {
-                        if let TraceEvent::Leaf { leaf, .. } = e {
-                            if let Some(v) = visits.get_mut(*leaf as usize) {
-                                *v += 1;
-                            }
-                        }
-                    }
-                    outs.push(rec.outcome);
+                    let sink = LeafSink(&mut entered);
+                    let (outcome, _) = accel
+                        .trace_into(&scene.objects, r, mb.as_mut(), sink)
+                        .ok()?;
+                    outs.push(outcome);
                 }
                 if let Some(p) = progress {
                     p.done.fetch_add(chunk.len(), Ordering::Relaxed);
                 }
-                Some((outs, visits))
+                Some((outs, entered))
             },
         )
         .collect();
     let mut outcomes = Vec::with_capacity(n_rays);
     let mut leaf_rays = vec![0u32; n_leaves];
     for c in chunks {
-        let (o, v) = c?;
+        let (o, entered) = c?;
         outcomes.extend(o);
-        for (a, b) in leaf_rays.iter_mut().zip(v) {
-            *a += b;
+        for l in entered {
+            if let Some(v) = leaf_rays.get_mut(l as usize) {
+                *v += 1;
+            }
         }
     }
     let summary = RaySummary::of(&outcomes);
@@ -539,4 +539,46 @@ pub fn trace_batch(
         summary,
         leaf_rays: Arc::new(leaf_rays),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::schemes::KdConfig;
+    use crate::engine::trace::TraceEvent;
+
+    /// The batch's per-leaf ray counts are those of the recorded traces of the same
+    /// rays, and its outcomes are theirs too.
+    #[test]
+    fn batch_leaf_counts_match_the_recorded_traces() {
+        let scene = generate(&PoissonParams {
+            n: 400,
+            rho: 0.05,
+            radius: 1.0,
+            seed: 3,
+        })
+        .expect("scene");
+        for cfg in [
+            SchemeConfig::Grid(GridConfig::default()),
+            SchemeConfig::KdTree(KdConfig::default()),
+        ] {
+            let accel = Accel::build(&scene, &cfg, &BuildOptions::default()).expect("build");
+            let n_leaves = accel.stats().leaves as usize;
+            let b = trace_batch(&scene, &accel, n_leaves, 3000, 5, false, None).expect("batch");
+            let mut want = vec![0u32; n_leaves];
+            for (r, out) in b.rays.iter().zip(b.outcomes.iter()) {
+                let rec = accel
+                    .trace_recorded(&scene.objects, r, None)
+                    .expect("trace");
+                assert_eq!(rec.outcome, *out);
+                for e in &rec.events {
+                    if let TraceEvent::Leaf { leaf, .. } = e {
+                        want[*leaf as usize] += 1;
+                    }
+                }
+            }
+            assert_eq!(*b.leaf_rays, want, "{}", cfg.name());
+            assert!(want.iter().sum::<u32>() > 3000, "{}", cfg.name());
+        }
+    }
 }

@@ -75,6 +75,20 @@ pub trait TraceSink {
 pub struct NoSink;
 impl TraceSink for NoSink {}
 
+/// A sink that keeps only the leaves entered, in order (as [`TraceEvent::Leaf`]'s
+/// `leaf`), appended to the vector it borrows: many rays can share one.
+#[derive(Debug)]
+pub struct LeafSink<'a>(pub &'a mut Vec<u32>);
+impl TraceSink for LeafSink<'_> {
+    const RECORDS: bool = true;
+    #[inline]
+    fn event(&mut self, e: TraceEvent) {
+        if let TraceEvent::Leaf { leaf, .. } = e {
+            self.0.push(leaf);
+        }
+    }
+}
+
 impl TraceSink for Vec<TraceEvent> {
     const RECORDS: bool = true;
     #[inline]

@@ -11,7 +11,7 @@ use crate::engine::geom::{Aabb, Ray};
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{
-    Mailbox, NoSink, TraceError, TraceEvent, TraceOutcome, TraceRecord, TraceSink, Tracer,
+    Mailbox, NoSink, TraceError, TraceOutcome, TraceRecord, TraceSink, Tracer,
 };
 use serde::{Deserialize, Serialize};
 
@@ -252,9 +252,20 @@ impl Accel {
         ray: &Ray,
         mailbox: Option<&mut Mailbox>,
     ) -> Result<TraceOutcome, TraceError> {
-        let mut tracer = Tracer::new(objects, *ray, mailbox, NoSink);
+        Ok(self.trace_into(objects, ray, mailbox, NoSink)?.0)
+    }
+
+    /// Traces one ray, handing its events to `sink`; returns the outcome and the sink.
+    pub fn trace_into<S: TraceSink>(
+        &self,
+        objects: &[Object],
+        ray: &Ray,
+        mailbox: Option<&mut Mailbox>,
+        sink: S,
+    ) -> Result<(TraceOutcome, S), TraceError> {
+        let mut tracer = Tracer::new(objects, *ray, mailbox, sink);
         dispatch!(self, s => s.trace(&mut tracer))?;
-        Ok(tracer.finish().0)
+        Ok(tracer.finish())
     }
 
     /// Traces one ray and records every event.
@@ -264,9 +275,7 @@ impl Accel {
         ray: &Ray,
         mailbox: Option<&mut Mailbox>,
     ) -> Result<TraceRecord, TraceError> {
-        let mut tracer = Tracer::new(objects, *ray, mailbox, Vec::<TraceEvent>::new());
-        dispatch!(self, s => s.trace(&mut tracer))?;
-        let (outcome, events) = tracer.finish();
+        let (outcome, events) = self.trace_into(objects, ray, mailbox, Vec::new())?;
         Ok(TraceRecord {
             origin: ray.origin,
             dir: ray.dir,
