@@ -138,10 +138,18 @@ fn results_show_the_cost_model_and_its_optimal_grid() {
     }
     h.step();
     let c = h.state().cost().expect("cost");
-    // The model's intercept makes the prediction at the mean N_I and N_S equal to
-    // the measured mean, and the kd-tree's fit comes with a grid fit for the optimum.
+    // The held-out prediction and its groups' time are real numbers (how close they are
+    // is timing, not checked here), and the kd-tree's fit comes with a grid fit for the
+    // optimum.
     assert!(c.fit.t_i_ns > 0.0 && c.fit.measured_ns > 0.0, "{c:?}");
-    assert!((c.fit.predicted_ns - c.fit.measured_ns).abs() < 1e-6 * c.fit.measured_ns);
+    assert!(
+        c.fit.predicted_ns.is_finite() && c.fit.heldout_measured_ns > 0.0,
+        "{c:?}"
+    );
+    assert!(
+        c.fit.rms_error.is_finite() && c.fit.rms_error >= 0.0,
+        "{c:?}"
+    );
     let d = c.optimal_d.expect("a Poisson scene gets a recommended a/r");
     assert!((0.1..=16.0).contains(&d), "{d}");
     h.get_by_label_contains("optimal a/r ≈");

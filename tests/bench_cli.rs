@@ -1,6 +1,7 @@
 //! `accelscope bench --format json` on a small Poisson scene: every scheme and peer is
 //! there, our rows' per-ray counters are what the library measures on the same rays,
-//! and the ratios, live-update times and interleaved ratios are real numbers.
+//! the ratios, live-update times and interleaved ratios are real numbers, and the
+//! grid's cost model is carried across its settings.
 
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::scene::spec::{load_scene, SceneSpec};
@@ -120,6 +121,34 @@ fn bench_json_rows_match_the_library_and_compare_with_the_peer() {
             (got - want).abs() < 1e-9,
             "{name}: bench n_i {got}, library {want}"
         );
+    }
+    // The grid's cost model across d: one entry per grid setting, in order of d; at the
+    // reported grid's own setting the prediction is its fit at its mean N_I and N_S,
+    // which the intercept makes equal to its measured mean.
+    let across = j["grid_model_across_d"]
+        .as_array()
+        .expect("grid_model_across_d");
+    let settings: Vec<&str> = across
+        .iter()
+        .map(|a| a["setting"].as_str().expect("setting"))
+        .collect();
+    assert_eq!(settings, ["d = 2", "d = 4"]);
+    let own = across
+        .iter()
+        .find(|a| a["setting"] == grid["setting"])
+        .expect("the reported grid's entry");
+    let (p, m) = (
+        own["predicted_ns"].as_f64().expect("p"),
+        own["measured_ns"].as_f64().expect("m"),
+    );
+    assert!(m > 0.0 && (p - m).abs() < 1e-6 * m, "{p} vs {m}");
+    let fit = &grid["cost_model"];
+    assert!((fit["measured_ns"].as_f64().expect("measured") - m).abs() < 1e-9 * m);
+    for key in ["predicted_ns", "heldout_measured_ns", "rms_error"] {
+        let v = fit[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("grid cost_model {key}"));
+        assert!(v.is_finite() && v >= 0.0, "{key} = {v}");
     }
     // The interleaved ratios and the live update cover the four schemes.
     for key in ["ratio_vs_obvhs_cwbvh_interleaved", "live_update_ms"] {

@@ -771,10 +771,18 @@ fn cost_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
          rays grouped by N_S (interior steps of the trees are folded into T_S)",
     );
     ui.label(format!(
-        "time per ray: predicted {:.0} ns, measured {:.0} ns",
-        f.predicted_ns, f.measured_ns
+        "time per ray: predicted {:.0} ns, measured {:.0} ns (fit error {:.1}%)",
+        f.predicted_ns,
+        f.heldout_measured_ns,
+        f.rms_error * 100.0
     ))
-    .on_hover_text("The model at the batch's mean N_I and N_S against the mean measured time");
+    .on_hover_text(format!(
+        "Held out: the model fitted to every other group of rays (sorted by N_S) predicts \
+         the mean time of the groups it did not see, from their N_I and N_S. The fit error \
+         is the RMS relative error of the full fit over all the groups. Measured over all \
+         the rays: {:.0} ns.",
+        f.measured_ns
+    ));
     if let Some(d) = c.optimal_d {
         ui.horizontal(|ui| {
             ui.strong(format!("optimal a/r ≈ {d:.2}")).on_hover_text(

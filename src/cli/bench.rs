@@ -27,6 +27,54 @@ struct BenchJson<'a> {
     /// Each reported scheme's ratio to obvhs CWBVH, timed in alternating rounds.
     #[serde(skip_serializing_if = "Option::is_none")]
     ratio_vs_obvhs_cwbvh_interleaved: Option<std::collections::BTreeMap<&'static str, f64>>,
+    /// Every grid row's time per ray as the reported grid's cost model predicts it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    grid_model_across_d: Vec<AcrossD>,
+}
+
+/// One grid setting's time per ray, predicted by another setting's cost model.
+#[derive(Serialize)]
+struct AcrossD {
+    setting: String,
+    predicted_ns: f64,
+    measured_ns: f64,
+}
+
+/// Each grid row's time per ray as the fastest grid's cost model predicts it from the
+/// row's own N_I and N_S, against the row's measured time: a check of the paper's
+/// assumption, behind the optimal a/r, that T_o, T_I and T_S do not depend on d.
+fn grid_across_d(rows: &[BenchRow]) -> Vec<AcrossD> {
+    let is_grid = |r: &&BenchRow| r.scheme == "grid" || r.scheme == "grid (other)";
+    let Some(fit) = rows
+        .iter()
+        .find(|r| r.scheme == "grid")
+        .and_then(|r| r.cost_model)
+    else {
+        return Vec::new();
+    };
+    let mut out: Vec<(f64, AcrossD)> = rows
+        .iter()
+        .filter(is_grid)
+        .filter_map(|r| {
+            let own = r.cost_model?;
+            let n_s = r.n_s?;
+            let d = r
+                .setting
+                .trim_start_matches("d = ")
+                .parse()
+                .unwrap_or(f64::NAN);
+            Some((
+                d,
+                AcrossD {
+                    setting: r.setting.clone(),
+                    predicted_ns: fit.t_o_ns + r.n_i * fit.t_i_ns + n_s * fit.t_s_ns,
+                    measured_ns: own.measured_ns,
+                },
+            ))
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out.into_iter().map(|(_, a)| a).collect()
 }
 
 /// Benchmarks one scheme at each of `cfgs` (config and setting label) and appends
@@ -165,6 +213,7 @@ pub fn bench(
         best.push(SchemeConfig::Bvh(BvhConfig::default()));
     }
     let interleaved = interleaved(&scene, &rays, &best)?;
+    let across_d = grid_across_d(&rows);
     let optimal = scene.model.and_then(|m| {
         rows.iter()
             .find(|r| r.scheme == "grid")
@@ -205,6 +254,7 @@ pub fn bench(
                 optimal_grid_d: optimal,
                 live_update_ms: live,
                 ratio_vs_obvhs_cwbvh_interleaved: interleaved,
+                grid_model_across_d: across_d,
             };
             // NaN ratios (no CWBVH row) serialise as null.
             println!("{}", serde_json::to_string_pretty(&j)?);
@@ -216,7 +266,7 @@ pub fn bench(
                 rayon::current_num_threads()
             );
             println!(
-                "{:<16} {:<14} {:>9} {:>11} {:>11} {:>7} {:>7} {:>8} {:>7}  {:>22}",
+                "{:<16} {:<14} {:>9} {:>11} {:>11} {:>7} {:>7} {:>8} {:>7}  {}",
                 "scheme",
                 "setting",
                 "build 1t",
@@ -226,15 +276,20 @@ pub fn bench(
                 "n_s",
                 "B/object",
                 "vs cw",
-                "T_o/T_I/T_S ns (pred/meas)"
+                "T_o/T_I/T_S ns (held-out pred/meas, fit rms)"
             );
             for r in &rows {
                 let cm = r
                     .cost_model
                     .map(|c| {
                         format!(
-                            "{:.0}/{:.1}/{:.1} ({:.0}/{:.0})",
-                            c.t_o_ns, c.t_i_ns, c.t_s_ns, c.predicted_ns, c.measured_ns
+                            "{:.0}/{:.1}/{:.1} ({:.0}/{:.0}, {:.1}%)",
+                            c.t_o_ns,
+                            c.t_i_ns,
+                            c.t_s_ns,
+                            c.predicted_ns,
+                            c.heldout_measured_ns,
+                            c.rms_error * 100.0
                         )
                     })
                     .unwrap_or_default();
@@ -257,6 +312,20 @@ pub fn bench(
                 let each: Vec<String> = m.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
                 println!(
                     "vs cw, interleaved (median of {ROUNDS} rounds timing obvhs-cwbvh then each scheme, one thread): {}",
+                    each.join(", ")
+                );
+            }
+            if let (Some(g), false) = (
+                rows.iter().find(|r| r.scheme == "grid"),
+                across_d.is_empty(),
+            ) {
+                let each: Vec<String> = across_d
+                    .iter()
+                    .map(|a| format!("{} {:.0}/{:.0}", a.setting, a.predicted_ns, a.measured_ns))
+                    .collect();
+                println!(
+                    "grid model across d (T_o, T_I, T_S of {}; pred/meas ns per ray): {}",
+                    g.setting,
                     each.join(", ")
                 );
             }

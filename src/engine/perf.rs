@@ -53,8 +53,78 @@ pub struct CostFit {
     pub t_s_ns: f64,
     /// Mean measured time per ray.
     pub measured_ns: f64,
-    /// The model's prediction at the mean N_I and N_S.
+    /// The held-out check: the model fitted to every other group of rays (sorted by
+    /// N_S) predicts the mean time per ray of the groups it did not see, from their
+    /// N_I and N_S. NaN when too few groups remain to fit.
     pub predicted_ns: f64,
+    /// The held-out groups' measured mean time per ray.
+    pub heldout_measured_ns: f64,
+    /// Root-mean-square relative error of the full fit over the groups: how far the
+    /// linear model is from the group times it was fitted to.
+    pub rms_error: f64,
+}
+
+/// One timed group of rays: mean N_I, mean N_S, mean nanoseconds per ray, and weight
+/// (the number of rays).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Group {
+    n_i: f64,
+    n_s: f64,
+    ns: f64,
+    w: f64,
+}
+
+/// T_o and T_S by weighted least squares of the time left after N_I·T_I against N_S
+/// (`None` when the groups' N_S do not vary).
+fn fit_groups(groups: &[Group], t_i: f64) -> Option<(f64, f64)> {
+    let w: f64 = groups.iter().map(|g| g.w).sum();
+    let y = |g: &Group| g.ns - g.n_i * t_i;
+    let mx = groups.iter().map(|g| g.w * g.n_s).sum::<f64>() / w;
+    let my = groups.iter().map(|g| g.w * y(g)).sum::<f64>() / w;
+    let (sxx, sxy) = groups.iter().fold((0.0, 0.0), |a, g| {
+        let (dx, dy) = (g.n_s - mx, y(g) - my);
+        (a.0 + g.w * dx * dx, a.1 + g.w * dx * dy)
+    });
+    if !(sxx > 1e-12) {
+        return None;
+    }
+    let t_s = sxy / sxx;
+    Some((my - t_s * mx, t_s))
+}
+
+/// The weighted mean of `f` over `groups`.
+fn mean_over(groups: &[Group], f: impl Fn(&Group) -> f64) -> f64 {
+    groups.iter().map(|g| g.w * f(g)).sum::<f64>() / groups.iter().map(|g| g.w).sum::<f64>()
+}
+
+/// The cost model from timed groups: the fit over all of them, its RMS relative
+/// error, and the held-out prediction (fitted to the even-numbered groups, checked on
+/// the odd-numbered ones, which span the same range of N_S).
+fn fit_cost(groups: &[Group], t_i: f64) -> Option<CostFit> {
+    let (t_o, t_s) = fit_groups(groups, t_i)?;
+    let model = |g: &Group, t_o: f64, t_s: f64| t_o + g.n_i * t_i + g.n_s * t_s;
+    let rms = mean_over(groups, |g| ((model(g, t_o, t_s) - g.ns) / g.ns).powi(2)).sqrt();
+    let (even, odd): (Vec<(usize, &Group)>, Vec<(usize, &Group)>) =
+        groups.iter().enumerate().partition(|(k, _)| k % 2 == 0);
+    let even: Vec<Group> = even.into_iter().map(|(_, g)| *g).collect();
+    let odd: Vec<Group> = odd.into_iter().map(|(_, g)| *g).collect();
+    let predicted = match fit_groups(&even, t_i) {
+        Some((ho, hs)) if !odd.is_empty() => mean_over(&odd, |g| model(g, ho, hs)),
+        _ => f64::NAN,
+    };
+    Some(CostFit {
+        t_o_ns: t_o,
+        t_i_ns: t_i,
+        t_s_ns: t_s,
+        measured_ns: mean_over(groups, |g| g.ns),
+        predicted_ns: predicted,
+        heldout_measured_ns: if odd.is_empty() {
+            f64::NAN
+        } else {
+            mean_over(&odd, |g| g.ns)
+        },
+        rms_error: rms,
+    })
 }
 
 impl CostFit {
@@ -107,7 +177,9 @@ pub fn measure_t_i(scene: &Scene, rays: &[Ray]) -> f64 {
 /// Rays are sorted by N_S into 16 groups and each group is timed as a whole (best of
 /// three), because a clock read per ray costs more than a short traversal on some
 /// machines. N_I and N_S are correlated across rays, so fitting all three at once
-/// would trade T_I against T_S.
+/// would trade T_I against T_S. The fit's intercept makes its prediction at the mean
+/// N_I and N_S equal the measured mean, so the check it reports is held out: a fit to
+/// half the groups predicting the other half ([`CostFit::predicted_ns`]).
 pub fn measure_cost(
     scene: &Scene,
     accel: &Accel,
@@ -123,9 +195,8 @@ pub fn measure_cost(
         order.push((o.counters.n_s, o.counters.n_i, k));
     }
     order.sort_unstable();
-    let groups = 16;
-    let mut pts = Vec::with_capacity(groups);
-    for g in order.chunks(order.len().div_ceil(groups)) {
+    let mut groups = Vec::with_capacity(16);
+    for g in order.chunks(order.len().div_ceil(16)) {
         let secs = best_of(3, || {
             for &(_, _, k) in g {
                 black_box(accel.trace(&scene.objects, black_box(&rays[k]), None)?);
@@ -133,34 +204,14 @@ pub fn measure_cost(
             Ok(())
         })?;
         let m = g.len() as f64;
-        let ns_mean = g.iter().map(|x| x.0 as f64).sum::<f64>() / m;
-        let ni_mean = g.iter().map(|x| x.1 as f64).sum::<f64>() / m;
-        pts.push((ni_mean, ns_mean, secs * 1e9 / m, m));
+        groups.push(Group {
+            n_i: g.iter().map(|x| x.1 as f64).sum::<f64>() / m,
+            n_s: g.iter().map(|x| x.0 as f64).sum::<f64>() / m,
+            ns: secs * 1e9 / m,
+            w: m,
+        });
     }
-    // Weighted regression of y = t - N_I·T_I on x = N_S.
-    let w: f64 = pts.iter().map(|p| p.3).sum();
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| {
-        (a.0 + p.3 * p.1, a.1 + p.3 * (p.2 - p.0 * t_i))
-    });
-    let (mx, my) = (sx / w, sy / w);
-    let (sxx, sxy) = pts.iter().fold((0.0, 0.0), |a, p| {
-        let (dx, dy) = (p.1 - mx, p.2 - p.0 * t_i - my);
-        (a.0 + p.3 * dx * dx, a.1 + p.3 * dx * dy)
-    });
-    if sxx.abs() < 1e-12 {
-        return Ok(None);
-    }
-    let t_s = sxy / sxx;
-    let t_o = my - t_s * mx;
-    let mi = pts.iter().map(|p| p.3 * p.0).sum::<f64>() / w;
-    let mt = pts.iter().map(|p| p.3 * p.2).sum::<f64>() / w;
-    Ok(Some(CostFit {
-        t_o_ns: t_o,
-        t_i_ns: t_i,
-        t_s_ns: t_s,
-        measured_ns: mt,
-        predicted_ns: t_o + t_i * mi + t_s * mx,
-    }))
+    Ok(fit_cost(&groups, t_i))
 }
 
 /// The grid refinement level d = a/r that minimises the predicted time per ray at
@@ -425,10 +476,62 @@ mod tests {
             t_s_ns: t_s,
             measured_ns: 0.0,
             predicted_ns: 0.0,
+            heldout_measured_ns: 0.0,
+            rms_error: 0.0,
         };
         assert!(optimal_grid_d(&fit(10.0, 0.0), 0.05, 1.0) < 0.11);
         assert!(optimal_grid_d(&fit(0.0, 10.0), 0.05, 1.0) > 15.0);
         let d = optimal_grid_d(&fit(50.0, 20.0), 0.05, 1.0);
         assert!(d > 0.5 && d < 8.0, "{d}");
+    }
+
+    /// Groups at N_S = 1..=16 with N_I = 3·N_S + 1 and times from `time(n_i, n_s)`.
+    fn groups(time: impl Fn(f64, f64) -> f64) -> Vec<Group> {
+        (1..=16)
+            .map(|k| {
+                let (n_s, n_i) = (k as f64, 3.0 * k as f64 + 1.0);
+                Group {
+                    n_i,
+                    n_s,
+                    ns: time(n_i, n_s),
+                    w: 100.0 + k as f64,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_fit_recovers_a_linear_model_and_predicts_the_held_out_groups() {
+        let g = groups(|n_i, n_s| 120.0 + 4.0 * n_i + 30.0 * n_s);
+        let f = fit_cost(&g, 4.0).expect("a fit");
+        assert!(
+            (f.t_o_ns - 120.0).abs() < 1e-9 && (f.t_s_ns - 30.0).abs() < 1e-9,
+            "{f:?}"
+        );
+        assert!(f.rms_error < 1e-12, "{f:?}");
+        // The odd groups' weighted mean: N_S 2, 4, ..., 16 with weights 102..116.
+        let (w, ws): (f64, f64) = (1..=8).fold((0.0, 0.0), |a, j| {
+            let k = 2 * j;
+            (a.0 + (100 + k) as f64, a.1 + (100 + k) as f64 * k as f64)
+        });
+        let expect = 120.0 + 4.0 * (3.0 * ws / w + 1.0) + 30.0 * ws / w;
+        assert!((f.heldout_measured_ns - expect).abs() < 1e-9, "{f:?}");
+        assert!((f.predicted_ns - expect).abs() < 1e-9, "{f:?}");
+    }
+
+    #[test]
+    fn a_model_that_does_not_fit_shows_in_its_errors() {
+        // Time quadratic in N_S: the straight line misses the groups, and the half fitted
+        // to the even groups mispredicts the odd ones.
+        let g = groups(|n_i, n_s| 100.0 + 4.0 * n_i + 2.0 * n_s * n_s);
+        let f = fit_cost(&g, 4.0).expect("a fit");
+        assert!(f.rms_error > 0.05, "{f:?}");
+        assert!(
+            (f.predicted_ns - f.heldout_measured_ns).abs() > 1.0,
+            "{f:?}"
+        );
+        // One N_S for all groups: no slope to fit.
+        let flat: Vec<Group> = g.iter().map(|x| Group { n_s: 2.0, ..*x }).collect();
+        assert!(fit_cost(&flat, 4.0).is_none());
     }
 }
