@@ -266,7 +266,7 @@ pub fn bench(
                 rayon::current_num_threads()
             );
             println!(
-                "{:<16} {:<14} {:>9} {:>11} {:>11} {:>7} {:>7} {:>8} {:>7}  {}",
+                "{:<16} {:<14} {:>9} {:>11} {:>11} {:>7} {:>7} {:>8} {:>7}  T_o/T_I/T_S ns (held-out pred/meas, fit rms)",
                 "scheme",
                 "setting",
                 "build 1t",
@@ -276,7 +276,6 @@ pub fn bench(
                 "n_s",
                 "B/object",
                 "vs cw",
-                "T_o/T_I/T_S ns (held-out pred/meas, fit rms)"
             );
             for r in &rows {
                 let cm = r

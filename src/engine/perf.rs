@@ -85,7 +85,7 @@ fn fit_groups(groups: &[Group], t_i: f64) -> Option<(f64, f64)> {
         let (dx, dy) = (g.n_s - mx, y(g) - my);
         (a.0 + g.w * dx * dx, a.1 + g.w * dx * dy)
     });
-    if !(sxx > 1e-12) {
+    if sxx.is_nan() || sxx <= 1e-12 {
         return None;
     }
     let t_s = sxy / sxx;
@@ -104,10 +104,8 @@ fn fit_cost(groups: &[Group], t_i: f64) -> Option<CostFit> {
     let (t_o, t_s) = fit_groups(groups, t_i)?;
     let model = |g: &Group, t_o: f64, t_s: f64| t_o + g.n_i * t_i + g.n_s * t_s;
     let rms = mean_over(groups, |g| ((model(g, t_o, t_s) - g.ns) / g.ns).powi(2)).sqrt();
-    let (even, odd): (Vec<(usize, &Group)>, Vec<(usize, &Group)>) =
-        groups.iter().enumerate().partition(|(k, _)| k % 2 == 0);
-    let even: Vec<Group> = even.into_iter().map(|(_, g)| *g).collect();
-    let odd: Vec<Group> = odd.into_iter().map(|(_, g)| *g).collect();
+    let even: Vec<Group> = groups.iter().step_by(2).copied().collect();
+    let odd: Vec<Group> = groups.iter().skip(1).step_by(2).copied().collect();
     let predicted = match fit_groups(&even, t_i) {
         Some((ho, hs)) if !odd.is_empty() => mean_over(&odd, |g| model(g, ho, hs)),
         _ => f64::NAN,
