@@ -101,6 +101,47 @@ fn moving_the_rho_slider_changes_the_scene_and_the_results() {
     );
 }
 
+/// The 3D view draws a frame only when what it shows changed; otherwise it shows the
+/// frame it drew last. Repaints with nothing changed keep the picture, and a camera
+/// change draws a new one.
+#[test]
+fn the_view_keeps_its_frame_and_redraws_after_a_change() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    // Pixels of the 3D view (the middle of the window; the status bar's frame counter
+    // changes on every repaint), as (x, y, colour).
+    let view_pixels = |h: &mut Harness<'static, AccelApp>| {
+        let img = h.render().expect("render");
+        let (w, hgt) = img.dimensions();
+        (0..64)
+            .flat_map(|i| {
+                (0..64).map(move |j| (w * 3 / 10 + i * w / 160, hgt / 10 + j * hgt / 128))
+            })
+            .map(|(x, y)| (x, y, img.get_pixel(x, y).0))
+            .collect::<Vec<_>>()
+    };
+    let first = view_pixels(&mut h);
+    for _ in 0..3 {
+        h.step();
+    }
+    assert!(
+        view_pixels(&mut h) == first,
+        "a repaint with nothing changed altered the view"
+    );
+    h.get_by_label("+x").click();
+    h.step();
+    h.step();
+    let turned = view_pixels(&mut h);
+    let changed = first.iter().zip(&turned).filter(|(a, b)| a != b).count();
+    assert!(
+        changed > 100,
+        "the view did not redraw after the camera turned ({changed} of 4096 pixels changed)"
+    );
+}
+
 #[test]
 fn choosing_a_scheme_rebuilds_it() {
     if !adapter_or_skip() {

@@ -21,6 +21,33 @@ pub struct ViewResources {
     scene: Option<(u64, SceneGpu)>,
     ray: Option<(u64, RayGpu)>,
     heat: Option<(u64, HeatGpu)>,
+    /// What the target holds, if it holds a finished frame.
+    drawn: Option<DrawKey>,
+}
+
+/// Everything a 3D frame is drawn from: its parameters and the generations of the
+/// static data. A frame with the same key as the last one is already in the target,
+/// so it is not drawn again: the UI repaints (hovering, panels, plots, progress) cost a
+/// blit, not a 3D pass, which matters on a CPU adapter where that pass takes up to a
+/// second with 10⁵ spheres and all leaves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrawKey {
+    frame: FrameParams,
+    scene: Option<u64>,
+    ray: Option<u64>,
+    heat: Option<u64>,
+}
+
+impl DrawKey {
+    /// The key of `cb`'s frame.
+    pub fn of(cb: &ViewCallback) -> Self {
+        Self {
+            frame: cb.frame,
+            scene: cb.scene.as_ref().map(|s| s.0),
+            ray: cb.ray.as_ref().map(|s| s.0),
+            heat: cb.heat.as_ref().map(|s| s.0),
+        }
+    }
 }
 
 impl ViewResources {
@@ -34,6 +61,7 @@ impl ViewResources {
             scene: None,
             ray: None,
             heat: None,
+            drawn: None,
         }
     }
 }
@@ -110,6 +138,11 @@ impl CallbackTrait for ViewCallback {
             let t = ViewTarget::new(device, &res.renderer, size);
             let bg = res.blitter.bind(device, &t);
             res.target = Some((t, bg));
+            res.drawn = None;
+        }
+        let key = DrawKey::of(self);
+        if res.drawn == Some(key) {
+            return Vec::new();
         }
         let scene = res.scene.as_ref().map(|s| &s.1);
         let ray = res.ray.as_ref().map(|s| &s.1);
@@ -118,6 +151,7 @@ impl CallbackTrait for ViewCallback {
         if let Some((target, _)) = &res.target {
             res.renderer
                 .draw(encoder, target, &self.frame, scene, ray, heat);
+            res.drawn = Some(key);
         }
         Vec::new()
     }
