@@ -304,18 +304,14 @@ impl Grid {
     /// cache miss overlaps the tests of the current cell.
     #[inline]
     fn touch_next(&self, lin: u32, cell: &[u32; 3], step: &[i32; 3], t_next: &[f32; 3], t1: f32) {
-        let a = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
-            0
-        } else if t_next[1] <= t_next[2] {
-            1
-        } else {
-            2
-        };
+        // The axis crossed first (the lowest on a tie), by selects rather than jumps.
+        let a01 = if t_next[1] < t_next[0] { 1 } else { 0 };
+        let a = if t_next[2] < t_next[a01] { 2 } else { a01 };
         if t_next[a] >= t1 || t_next[a].is_nan() {
             return;
         }
         let c = cell[a] as i64 + step[a] as i64;
-        if c < 0 || c >= self.res[a] as i64 {
+        if c < 0 || c >= self.res.to_array()[a] as i64 {
             return;
         }
         let stride = [1, self.res.x, self.res.x * self.res.y][a];
@@ -513,17 +509,20 @@ impl Scheme for Grid {
                 return Ok(());
             }
             // Advance every axis whose boundary is crossed at t_exit (several at an
-            // edge or corner, so that no zero-length cell is visited).
+            // edge or corner, so that no zero-length cell is visited). Without
+            // branches on which axis that is: each axis computes its step and its next
+            // boundary, and keeps them only if it crosses (selects, not jumps), because
+            // the crossing axis changes from step to step as no predictor can follow.
             for a in 0..3 {
-                if t_next[a] <= t_exit {
-                    let c = cell[a] as i64 + step[a] as i64;
-                    if c < 0 || c >= self.res[a] as i64 {
-                        return Ok(());
-                    }
-                    cell[a] = c as u32;
-                    let b = if step[a] > 0 { cell[a] + 1 } else { cell[a] };
-                    t_next[a] = (self.boundary(a, b) - ray.origin[a]) * ray.inv_dir[a];
+                let crosses = t_next[a] <= t_exit;
+                let c = cell[a] as i64 + if crosses { step[a] as i64 } else { 0 };
+                if c < 0 || c >= self.res[a] as i64 {
+                    return Ok(());
                 }
+                cell[a] = c as u32;
+                let b = if step[a] > 0 { cell[a] + 1 } else { cell[a] };
+                let t = (self.boundary(a, b) - ray.origin[a]) * ray.inv_dir[a];
+                t_next[a] = if crosses { t } else { t_next[a] };
             }
             t_enter = t_exit;
         }
