@@ -1,7 +1,7 @@
 //! `accelscope bench --format json` on a small Poisson scene: every scheme and peer is
 //! there, our rows' per-ray counters are what the library measures on the same rays,
 //! the ratios, live-update times and interleaved ratios are real numbers, and the
-//! grid's cost model is carried across its settings.
+//! grid's cost model is carried across its settings and the mailbox's effect measured.
 
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::scene::spec::{load_scene, SceneSpec};
@@ -150,6 +150,28 @@ fn bench_json_rows_match_the_library_and_compare_with_the_peer() {
             .unwrap_or_else(|| panic!("grid cost_model {key}"));
         assert!(v.is_finite() && v >= 0.0, "{key} = {v}");
     }
+    // The mailbox measurement: on the reported settings, without it the tests per ray
+    // are the row's, and with it no more (it only skips repeated tests); spheres that
+    // straddle grid cells make some of the grid's tests repeats.
+    let mb = j["mailbox"].as_object().expect("mailbox");
+    for name in ["grid", "octree", "kdtree", "bvh"] {
+        let m = &mb[name];
+        let (plain, boxed) = (
+            m["n_i"].as_f64().expect("n_i"),
+            m["n_i_mailbox"].as_f64().expect("n_i_mailbox"),
+        );
+        let row_n_i = row(name)["n_i"].as_f64().expect("row n_i");
+        assert!(
+            (plain - row_n_i).abs() < 1e-9,
+            "{name}: {plain} vs {row_n_i}"
+        );
+        assert!(boxed <= plain && boxed > 0.0, "{name}: {boxed} vs {plain}");
+        for key in ["rays_per_sec_1t", "rays_per_sec_1t_mailbox"] {
+            let v = m[key].as_f64().unwrap_or_else(|| panic!("{name} {key}"));
+            assert!(v.is_finite() && v > 0.0, "{name} {key} = {v}");
+        }
+    }
+    assert!(mb["grid"]["n_i_mailbox"].as_f64() < mb["grid"]["n_i"].as_f64());
     // The interleaved ratios and the live update cover the four schemes.
     for key in ["ratio_vs_obvhs_cwbvh_interleaved", "live_update_ms"] {
         let m = j[key].as_object().unwrap_or_else(|| panic!("no {key}"));

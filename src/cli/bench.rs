@@ -4,7 +4,8 @@
 use super::Format;
 use accelscope::app::worker::live_update_secs;
 use accelscope::engine::perf::{
-    bench_scheme, interleaved_ratios, optimal_grid_d, BenchRow, PeerTracer,
+    bench_scheme, interleaved_ratios, mailbox_cost, optimal_grid_d, BenchRow, MailboxCost,
+    PeerTracer,
 };
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::schemes::{
@@ -30,6 +31,23 @@ struct BenchJson<'a> {
     /// Every grid row's time per ray as the reported grid's cost model predicts it.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     grid_model_across_d: Vec<AcrossD>,
+    /// Each reported scheme with and without a mailbox.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    mailbox: std::collections::BTreeMap<&'static str, MailboxCost>,
+}
+
+/// [`mailbox_cost`] of each of `cfgs`, by scheme name (each built again, one at a time).
+fn mailbox(
+    scene: &accelscope::engine::scene::Scene,
+    rays: &[accelscope::engine::geom::Ray],
+    cfgs: &[SchemeConfig],
+) -> Result<std::collections::BTreeMap<&'static str, MailboxCost>> {
+    let mut out = std::collections::BTreeMap::new();
+    for c in cfgs {
+        let accel = Accel::build(scene, c, &BuildOptions::default())?;
+        out.insert(c.name(), mailbox_cost(scene, &accel, rays)?);
+    }
+    Ok(out)
 }
 
 /// One grid setting's time per ray, predicted by another setting's cost model.
@@ -214,6 +232,7 @@ pub fn bench(
     }
     let interleaved = interleaved(&scene, &rays, &best)?;
     let across_d = grid_across_d(&rows);
+    let mailboxed = mailbox(&scene, &rays, &best)?;
     let optimal = scene.model.and_then(|m| {
         rows.iter()
             .find(|r| r.scheme == "grid")
@@ -255,6 +274,7 @@ pub fn bench(
                 live_update_ms: live,
                 ratio_vs_obvhs_cwbvh_interleaved: interleaved,
                 grid_model_across_d: across_d,
+                mailbox: mailboxed,
             };
             // NaN ratios (no CWBVH row) serialise as null.
             println!("{}", serde_json::to_string_pretty(&j)?);
@@ -326,6 +346,24 @@ pub fn bench(
                     "grid model across d (T_o, T_I, T_S of {}; pred/meas ns per ray): {}",
                     g.setting,
                     each.join(", ")
+                );
+            }
+            if !mailboxed.is_empty() {
+                let each: Vec<String> = mailboxed
+                    .iter()
+                    .map(|(k, m)| {
+                        format!(
+                            "{k} {:.2} -> {:.2} M rays/s, n_i {:.2} -> {:.2}",
+                            m.rays_per_sec_1t * 1e-6,
+                            m.rays_per_sec_1t_mailbox * 1e-6,
+                            m.n_i,
+                            m.n_i_mailbox
+                        )
+                    })
+                    .collect();
+                println!(
+                    "mailbox (one thread, the reported settings, without -> with): {}",
+                    each.join("; ")
                 );
             }
             if let Some(d) = optimal {

@@ -9,7 +9,7 @@ use crate::engine::scene::Scene;
 use crate::engine::schemes::bvh::BvhTree;
 use crate::engine::schemes::{Accel, BuildError, BuildOptions, SchemeConfig};
 use crate::engine::theory;
-use crate::engine::trace::{PackedSpheres, TraceError};
+use crate::engine::trace::{Mailbox, PackedSpheres, TraceError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::hint::black_box;
@@ -271,6 +271,47 @@ fn trace_each(scene: &Scene, accel: &Accel, rays: &[Ray]) -> Result<(), TraceErr
         black_box(accel.trace(&scene.objects, black_box(r), None)?);
     }
     Ok(())
+}
+
+/// What a per-thread mailbox (an object already tested for the ray is not tested
+/// again) does to one structure, on one thread over the same rays.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MailboxCost {
+    /// Rays per second without a mailbox (best of three).
+    pub rays_per_sec_1t: f64,
+    /// Rays per second with one (best of three).
+    pub rays_per_sec_1t_mailbox: f64,
+    /// Mean tests per ray without a mailbox.
+    pub n_i: f64,
+    /// Mean tests per ray with one: the duplicates the mailbox skipped are the
+    /// difference.
+    pub n_i_mailbox: f64,
+}
+
+/// Measures [`MailboxCost`] for `accel` over `rays`. With a mailbox a leaf's objects
+/// are checked against it one by one, so the packed-sphere path that reads an id only
+/// on a hit is not taken: the cost includes that.
+pub fn mailbox_cost(scene: &Scene, accel: &Accel, rays: &[Ray]) -> Result<MailboxCost, TraceError> {
+    let mut mb = Mailbox::new(scene.objects.len());
+    let mut n_i = [0u64; 2];
+    for r in rays {
+        n_i[0] += u64::from(accel.trace(&scene.objects, r, None)?.counters.n_i);
+        n_i[1] += u64::from(accel.trace(&scene.objects, r, Some(&mut mb))?.counters.n_i);
+    }
+    let plain = best_of(3, || trace_each(scene, accel, rays))?;
+    let boxed = best_of(3, || {
+        for r in rays {
+            black_box(accel.trace(&scene.objects, black_box(r), Some(&mut mb))?);
+        }
+        Ok(())
+    })?;
+    let m = rays.len().max(1) as f64;
+    Ok(MailboxCost {
+        rays_per_sec_1t: rays.len() as f64 / plain,
+        rays_per_sec_1t_mailbox: rays.len() as f64 / boxed,
+        n_i: n_i[0] as f64 / m,
+        n_i_mailbox: n_i[1] as f64 / m,
+    })
 }
 
 /// Measures our scheme `cfg` and, for BVH layouts, obvhs's own traversal of the same
