@@ -1,5 +1,5 @@
-//! The paper's figures, drawn with egui_plot: Figure 7 (E[N_I] against a/r),
-//! Figure 8 (E[N_S] against ρa³ at a/r = 2) and the histogram of n_i per ray against
+//! The paper's figures, drawn with egui_plot: Figure 7 (E\[N_I\] against a/r),
+//! Figure 8 (E\[N_S\] against ρa³ at a/r = 2) and the histogram of n_i per ray against
 //! the geometric law of §4.
 
 use super::worker::{SweepPoint, SweepResults};
@@ -75,7 +75,7 @@ fn figure_plot<'a>(id: &str, x_label: &str, y_label: &str, ui: &egui::Ui) -> Plo
         .height(ui.available_height().max(120.0))
 }
 
-/// Figure 7: E[N_I] against the refinement level a/r.
+/// Figure 7: E\[N_I\] against the refinement level a/r.
 pub fn figure7_ui(
     ui: &mut egui::Ui,
     current: Option<(&str, Measured)>,
@@ -110,7 +110,7 @@ pub fn figure7_ui(
     });
 }
 
-/// Figure 8: E[N_S] against ρa³ at a/r = 2 (r = `radius`).
+/// Figure 8: E\[N_S\] against ρa³ at a/r = 2 (r = `radius`).
 pub fn figure8_ui(
     ui: &mut egui::Ui,
     radius: f64,

@@ -62,11 +62,11 @@ pub struct SweepPoint {
 /// Measured points for Figures 7 and 8.
 #[derive(Clone, Debug, Default)]
 pub struct SweepResults {
-    /// Figure 7: grid E[N_I] against a/r.
+    /// Figure 7: grid E\[N_I\] against a/r.
     pub grid_n_i: Vec<SweepPoint>,
-    /// Figure 8: grid E[N_S] against ρa³ at a/r = 2.
+    /// Figure 8: grid E\[N_S\] against ρa³ at a/r = 2.
     pub grid_n_s: Vec<SweepPoint>,
-    /// Figure 8: kd-tree E[N_S] against ρa³ (a = 2r).
+    /// Figure 8: kd-tree E\[N_S\] against ρa³ (a = 2r).
     pub kd_n_s: Vec<SweepPoint>,
 }
 

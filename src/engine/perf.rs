@@ -217,7 +217,7 @@ pub fn measure_cost(
 }
 
 /// The grid refinement level d = a/r that minimises the predicted time per ray at
-/// (ρ, r), using the theory's E[N_I] (midpoint of the §4.1 bounds) and E[N_S]
+/// (ρ, r), using the theory's E\[N_I\] (midpoint of the §4.1 bounds) and E\[N_S\]
 /// (§5.1) with the measured T_o, T_I and T_S. Searched over d in [0.1, 16].
 pub fn optimal_grid_d(fit: &CostFit, rho: f64, r: f64) -> f64 {
     let cost = |d: f64| {

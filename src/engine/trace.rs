@@ -206,7 +206,7 @@ pub enum TraceError {
     StackOverflow(usize),
 }
 
-/// The state of one ray in flight. Schemes call [`Tracer::enter_leaf`],
+/// The state of one ray in flight. Schemes call [`Tracer::visit_leaf`],
 /// [`Tracer::enter_inner`] and [`Tracer::test_objects`]; they never count on their own.
 pub struct Tracer<'a, S: TraceSink> {
     /// The scene's objects.
