@@ -9,7 +9,9 @@
 
 use crate::engine::geom::{Aabb, Ray, ROBUST_FAR};
 use crate::engine::scene::Scene;
-use crate::engine::schemes::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
+use crate::engine::schemes::{
+    BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats,
+};
 use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
 use glam::{Vec3, Vec3A};
 use obvhs::bvh2::builder::build_bvh2;
@@ -698,15 +700,20 @@ impl Scheme for Bvh {
             LeafCell {
                 bounds: Aabb::EMPTY,
                 depth: 0,
-                objects: Vec::new(),
+                objects: LeafObjects::default(),
             };
             self.leaf_count()
         ];
+        let all: std::sync::Arc<[u32]> = self.leaf_objects.as_slice().into();
         self.for_each_leaf(|leaf, bounds, depth| {
-            cells[leaf as usize] = LeafCell {
+            let l = leaf as usize;
+            cells[l] = LeafCell {
                 bounds,
                 depth,
-                objects: self.leaf_ids(leaf).to_vec(),
+                objects: LeafObjects::new(
+                    &all,
+                    self.leaf_offsets[l] as usize..self.leaf_offsets[l + 1] as usize,
+                ),
             };
         });
         cells
@@ -1182,7 +1189,7 @@ mod tests {
             accel.validate(&scene, Default::default()).expect("valid");
             let leaves = accel.leaves();
             assert_eq!(leaves.len(), 1);
-            assert_eq!(leaves[0].objects, vec![0]);
+            assert_eq!(*leaves[0].objects, [0]);
             let ray = Ray::new(Vec3::ZERO, Vec3::X).expect("ray");
             let out = accel.trace(&scene.objects, &ray, None).expect("trace");
             assert_eq!(out.hit.map(|h| (h.object, h.t)), Some((0, 4.0)));

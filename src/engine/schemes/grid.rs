@@ -1,6 +1,6 @@
 //! Uniform grid with a 3D-DDA traversal (Amanatides & Woo 1987).
 
-use super::{BuildError, BuildOptions, LeafCell, Scheme, StructureStats};
+use super::{BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
 use crate::engine::mem::prefetch;
 use crate::engine::scene::Scene;
@@ -530,6 +530,7 @@ impl Scheme for Grid {
 
     fn leaves(&self) -> Vec<LeafCell> {
         let mut out = Vec::with_capacity(self.cell_start.len().saturating_sub(1));
+        let all: std::sync::Arc<[u32]> = self.refs.as_slice().into();
         for k in 0..self.res.z {
             for j in 0..self.res.y {
                 for i in 0..self.res.x {
@@ -537,7 +538,7 @@ impl Scheme for Grid {
                     out.push(LeafCell {
                         bounds: self.cell_box(c),
                         depth: 0,
-                        objects: self.cell_objects(self.linear(c)).to_vec(),
+                        objects: LeafObjects::new(&all, self.ref_range(self.linear(c))),
                     });
                 }
             }
@@ -673,7 +674,7 @@ mod tests {
                 .unwrap_or_else(|e| panic!("resolution {n}: {e}"));
             let mut seen = vec![false; scene.objects.len()];
             for l in g.leaves() {
-                for o in l.objects {
+                for &o in l.objects.iter() {
                     seen[o as usize] = true;
                 }
             }

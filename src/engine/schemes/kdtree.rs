@@ -2,7 +2,7 @@
 //! the exact event sweep of Wald & Havran 2006 on small ones), an "extrema" builder that cuts empty space off at the objects' extrema (the paper's
 //! §4.3), 8-byte nodes as in pbrt, and a stack-based front-to-back traversal.
 
-use super::{BuildError, BuildOptions, Inclusion, LeafCell, Scheme, StructureStats};
+use super::{BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
 use crate::engine::mem::prefetch;
 use crate::engine::object::Object;
@@ -826,12 +826,6 @@ impl KdTree {
         }
     }
 
-    /// The objects of leaf node `node`.
-    #[inline]
-    fn node_objects(&self, node: KdNode) -> &[u32] {
-        &self.refs[node.refs()]
-    }
-
     /// The index of the leaf at node `node` (for events and the leaf listing).
     fn leaf_index(&self, node: u32) -> u32 {
         self.leaf_nodes
@@ -968,11 +962,12 @@ impl Scheme for KdTree {
 
     fn leaves(&self) -> Vec<LeafCell> {
         let mut out = Vec::with_capacity(self.leaf_nodes.len());
+        let all: std::sync::Arc<[u32]> = self.refs.as_slice().into();
         self.walk_leaves(|_, _, node, b, d| {
             out.push(LeafCell {
                 bounds: b,
                 depth: d,
-                objects: self.node_objects(node).to_vec(),
+                objects: LeafObjects::new(&all, node.refs()),
             })
         });
         out

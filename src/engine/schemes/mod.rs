@@ -46,7 +46,74 @@ pub struct LeafCell {
     /// Depth in the tree (0 for grid cells).
     pub depth: u32,
     /// Object ids referenced by the leaf.
-    pub objects: Vec<u32>,
+    pub objects: LeafObjects,
+}
+
+/// A leaf's object ids: a range of one array that all the leaves of a listing share, so
+/// that listing 10⁵ leaves makes one allocation rather than one per leaf (the app lists
+/// them after every rebuild). Dereferences to `[u32]`; serialises as a list.
+#[derive(Clone, Default)]
+pub struct LeafObjects {
+    all: std::sync::Arc<[u32]>,
+    start: u32,
+    end: u32,
+}
+
+impl LeafObjects {
+    /// The ids `all[range]` (whose length fits in a u32, as every structure's
+    /// reference count does).
+    pub fn new(all: &std::sync::Arc<[u32]>, range: std::ops::Range<usize>) -> Self {
+        debug_assert!(range.start <= range.end && range.end <= all.len());
+        debug_assert!(all.len() <= u32::MAX as usize);
+        Self {
+            all: all.clone(),
+            start: range.start as u32,
+            end: range.end as u32,
+        }
+    }
+}
+
+impl From<Vec<u32>> for LeafObjects {
+    /// Ids of their own; a list longer than u32::MAX keeps its first u32::MAX.
+    fn from(v: Vec<u32>) -> Self {
+        let end = v.len().min(u32::MAX as usize) as u32;
+        Self {
+            all: v.into(),
+            start: 0,
+            end,
+        }
+    }
+}
+
+impl std::ops::Deref for LeafObjects {
+    type Target = [u32];
+    fn deref(&self) -> &[u32] {
+        &self.all[self.start as usize..self.end as usize]
+    }
+}
+
+impl PartialEq for LeafObjects {
+    fn eq(&self, other: &Self) -> bool {
+        **self == **other
+    }
+}
+
+impl std::fmt::Debug for LeafObjects {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
+impl Serialize for LeafObjects {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        (**self).serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for LeafObjects {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Vec::<u32>::deserialize(d).map(Self::from)
+    }
 }
 
 /// Structure counters (Havran's names in brackets).
@@ -347,7 +414,7 @@ pub fn validate_leaves(
             .filter(|(_, o)| inclusion.includes(o, &o.bounds(), &l.bounds))
             .map(|(j, _)| j as u32)
             .collect();
-        let mut got = l.objects.clone();
+        let mut got = l.objects.to_vec();
         want.sort_unstable();
         got.sort_unstable();
         // The bounds-clipped box may make an object touch a cell only on a face;
@@ -378,4 +445,28 @@ pub fn validate_leaves(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Leaves that share one id array read their own ranges, compare and serialise
+    /// by content, like the plain lists they replace.
+    #[test]
+    fn shared_leaf_objects_read_their_own_ranges() {
+        let all: std::sync::Arc<[u32]> = vec![7, 3, 9, 4, 4].into();
+        let a = LeafObjects::new(&all, 0..2);
+        let b = LeafObjects::new(&all, 2..5);
+        let empty = LeafObjects::new(&all, 5..5);
+        assert_eq!((&*a, &*b, &*empty), (&[7, 3][..], &[9, 4, 4][..], &[][..]));
+        assert_eq!(b, LeafObjects::from(vec![9, 4, 4]));
+        assert_ne!(a, b);
+        assert_eq!(format!("{b:?}"), "[9, 4, 4]");
+        let json = serde_json::to_string(&b).expect("serialise");
+        assert_eq!(json, "[9,4,4]");
+        let back: LeafObjects = serde_json::from_str(&json).expect("deserialise");
+        assert_eq!(back, b);
+        assert_eq!(LeafObjects::default().len(), 0);
+    }
 }

@@ -2,7 +2,7 @@
 //! parametric front-to-back traversal in the manner of Revelles, Ureña & Lastra (2000):
 //! the three mid-plane crossings order the children a ray passes through.
 
-use super::{BuildError, BuildOptions, Inclusion, LeafCell, Scheme, StructureStats};
+use super::{BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Scheme, StructureStats};
 use crate::engine::geom::Aabb;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
@@ -304,11 +304,15 @@ impl Scheme for Octree {
     }
 
     fn leaves(&self) -> Vec<LeafCell> {
+        let all: std::sync::Arc<[u32]> = self.refs.as_slice().into();
         (0..self.leaf_box.len())
             .map(|l| LeafCell {
                 bounds: self.leaf_box[l],
                 depth: self.leaf_depth[l] as u32,
-                objects: self.leaf_objects(l as u32).to_vec(),
+                objects: LeafObjects::new(
+                    &all,
+                    self.leaf_start[l] as usize..self.leaf_start[l + 1] as usize,
+                ),
             })
             .collect()
     }
