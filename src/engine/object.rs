@@ -1,7 +1,7 @@
 //! Scene objects and their exact tests: ray intersection, bounding box, and box overlap.
 
 use crate::engine::geom::{Aabb, Ray};
-use glam::{Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3, Vec4};
 use serde::{Deserialize, Serialize};
 
 /// One object of a scene. An NFF polygon is one object, however many vertices it has.
@@ -264,6 +264,44 @@ pub fn intersect_sphere(center: Vec3, radius: f32, ray: &Ray, t_max: f32) -> Opt
     }
 }
 
+/// The first step of [`intersect_sphere`] for four spheres at once: the bit `k` of
+/// [`SphereScreen::mask`] is set when sphere `k`'s discriminant is not negative, i.e.
+/// exactly when [`intersect_sphere`] could return a hit for it. Each lane performs the
+/// scalar test's operations in the scalar test's order (Rust contracts no multiply-adds),
+/// so the two agree bit for bit and a screened-out sphere is one the full test misses.
+#[derive(Clone, Copy, Debug)]
+pub struct SphereScreen {
+    o: [Vec4; 3],
+    d: [Vec4; 3],
+}
+
+impl SphereScreen {
+    /// The screen for `ray`.
+    #[inline]
+    pub fn new(ray: &Ray) -> Self {
+        let (o, d) = (ray.origin, ray.dir);
+        Self {
+            o: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
+            d: [Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z)],
+        }
+    }
+
+    /// Which of four spheres (centre in xyz, radius in w) pass.
+    #[inline]
+    pub fn mask(&self, s: &[Vec4; 4]) -> u32 {
+        let m = Mat4::from_cols(s[0], s[1], s[2], s[3]).transpose();
+        let (fx, fy, fz) = (
+            self.o[0] - m.x_axis,
+            self.o[1] - m.y_axis,
+            self.o[2] - m.z_axis,
+        );
+        let b = -((fx * self.d[0] + fy * self.d[1]) + fz * self.d[2]);
+        let (lx, ly, lz) = (fx + self.d[0] * b, fy + self.d[1] * b, fz + self.d[2] * b);
+        let disc = m.w_axis * m.w_axis - ((lx * lx + ly * ly) + lz * lz);
+        disc.cmpge(Vec4::ZERO).bitmask()
+    }
+}
+
 /// Watertight ray–triangle test (Woop, Benthin & Wald, JCGT 2013): rays through a
 /// shared edge or vertex hit at least one of the triangles that meet there.
 #[inline]
@@ -350,6 +388,39 @@ mod tests {
 
     fn ray(o: [f32; 3], d: [f32; 3]) -> Ray {
         Ray::new(Vec3::from(o), Vec3::from(d)).expect("valid ray")
+    }
+
+    /// The four-wide screen passes every sphere the scalar test can hit (tangent ones
+    /// included) and, lane for lane, computes the scalar test's discriminant sign.
+    #[test]
+    fn the_sphere_screen_passes_exactly_the_non_negative_discriminants() {
+        let mut rng = crate::engine::rng::Pcg32::new(11, 3);
+        let lo = Vec3::splat(-4.0);
+        let hi = Vec3::splat(4.0);
+        for _ in 0..20_000 {
+            let r = Ray::new(rng.in_box(lo, hi), rng.on_sphere()).expect("ray");
+            let four: [Vec4; 4] =
+                std::array::from_fn(|_| rng.in_box(lo, hi).extend(rng.next_f64() as f32 * 3.0));
+            let mask = SphereScreen::new(&r).mask(&four);
+            for (k, s) in four.iter().enumerate() {
+                let f = r.origin - s.truncate();
+                let b = -f.dot(r.dir);
+                let disc = s.w * s.w - (f + r.dir * b).length_squared();
+                assert_eq!(mask >> k & 1 == 1, disc >= 0.0, "lane {k}: {s:?} {r:?}");
+                if intersect_sphere(s.truncate(), s.w, &r, f32::INFINITY).is_some() {
+                    assert!(mask >> k & 1 == 1, "a hit screened out: {s:?} {r:?}");
+                }
+            }
+        }
+        // A tangent sphere (discriminant exactly 0) passes and is hit; a NaN one does not.
+        let r = ray([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]);
+        let tangent = Vec4::new(5.0, 1.0, 0.0, 1.0);
+        let mask = SphereScreen::new(&r).mask(&[tangent, Vec4::NAN, tangent, Vec4::NAN]);
+        assert_eq!(mask, 0b0101);
+        assert_eq!(
+            intersect_sphere(tangent.truncate(), 1.0, &r, f32::INFINITY),
+            Some(5.0)
+        );
     }
 
     #[test]
