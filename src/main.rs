@@ -129,7 +129,11 @@ enum Command {
         /// kd-tree SAH intersection costs to try (traversal cost 1); the fastest is
         /// reported as `kdtree`. 1.5 is the default tree; smaller costs give larger
         /// leaves and shallower trees, which this machine traces faster.
-        #[arg(long, value_delimiter = ',', default_value = "1.5,0.5,0.3,0.2,0.15,0.1")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "1.5,0.5,0.3,0.2,0.15,0.1"
+        )]
         kd_ci: Vec<f32>,
         /// Only these schemes (grid, octree, kdtree, bvh), comma-separated.
         #[arg(long, value_delimiter = ',')]

@@ -302,6 +302,40 @@ impl SphereScreen {
     }
 }
 
+/// Tests packed spheres (centre in xyz, radius in w) against `ray` in order, screening
+/// them four at a time with [`SphereScreen`]: `on_hit(k, t)` is called for each sphere
+/// `k` that [`intersect_sphere`] hits within the current `t_max`, and returns the new
+/// `t_max`. The same tests and the same hits as calling [`intersect_sphere`] on each
+/// sphere in turn; the packed leaves of every scheme, and the cost model's T_I, use it.
+#[inline]
+pub fn test_packed_spheres(
+    ray: &Ray,
+    spheres: &[Vec4],
+    mut t_max: f32,
+    mut on_hit: impl FnMut(usize, f32) -> f32,
+) {
+    let screen = SphereScreen::new(ray);
+    let mut four = spheres.chunks_exact(4);
+    let mut base = 0;
+    for c in &mut four {
+        let c: &[Vec4; 4] = c.try_into().expect("chunks of four");
+        let mut pass = screen.mask(c);
+        while pass != 0 {
+            let k = pass.trailing_zeros() as usize;
+            pass &= pass - 1;
+            if let Some(t) = intersect_sphere(c[k].truncate(), c[k].w, ray, t_max) {
+                t_max = on_hit(base + k, t);
+            }
+        }
+        base += 4;
+    }
+    for (k, s) in four.remainder().iter().enumerate() {
+        if let Some(t) = intersect_sphere(s.truncate(), s.w, ray, t_max) {
+            t_max = on_hit(base + k, t);
+        }
+    }
+}
+
 /// Watertight ray–triangle test (Woop, Benthin & Wald, JCGT 2013): rays through a
 /// shared edge or vertex hit at least one of the triangles that meet there.
 #[inline]

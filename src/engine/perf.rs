@@ -4,12 +4,13 @@
 
 use crate::engine::batch::{trace_all, RaySummary};
 use crate::engine::geom::Ray;
-use crate::engine::object::intersect_sphere;
+use crate::engine::object::{intersect_sphere, test_packed_spheres};
 use crate::engine::scene::Scene;
 use crate::engine::schemes::bvh::BvhTree;
 use crate::engine::schemes::{Accel, BuildError, BuildOptions, SchemeConfig};
 use crate::engine::theory;
 use crate::engine::trace::{Mailbox, PackedSpheres, TraceError};
+use glam::Vec4;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::hint::black_box;
@@ -147,27 +148,55 @@ fn best_of(reps: usize, mut f: impl FnMut() -> Result<(), TraceError>) -> Result
     Ok(best)
 }
 
-/// T_I by a micro-benchmark: each ray of `rays` against 64 objects drawn at random
-/// (mostly misses, as most tests in a traversal are). Nanoseconds per test.
+/// T_I by a micro-benchmark: each ray of `rays` against 64 objects (mostly misses, as
+/// most tests in a traversal are), through the code the traversal's leaves run. For a
+/// scene of spheres that is the packed, four-wide screened test
+/// ([`test_packed_spheres`]) over four runs of 16 consecutive spheres at random places
+/// in the scene's spheres packed in scene order, as leaves lay them out: hot data only
+/// would leave out the memory a leaf's spheres come from and halve T_I. Other scenes
+/// test 64 objects drawn at random with [`crate::engine::object::Object::intersect`].
+/// Nanoseconds per test.
 pub fn measure_t_i(scene: &Scene, rays: &[Ray]) -> f64 {
+    const RUN: usize = 16;
     if scene.objects.is_empty() || rays.is_empty() {
         return 0.0;
     }
     let mut rng = crate::engine::rng::Pcg32::new(7, 7);
-    let picks: Vec<u32> = (0..64)
-        .map(|_| rng.below(scene.objects.len() as u32))
+    let n = scene.objects.len() as u32;
+    let picks: Vec<u32> = (0..64).map(|_| rng.below(n)).collect();
+    let packed: Option<Vec<Vec4>> = PackedSpheres::all_spheres(&scene.objects)
+        .then(|| scene.objects.iter().map(PackedSpheres::data).collect());
+    let starts: Vec<usize> = (0..rays.len() * 4)
+        .map(|_| rng.below(n.saturating_sub(RUN as u32).max(1)) as usize)
         .collect();
     let mut best = f64::INFINITY;
     for _ in 0..3 {
         let t = Instant::now();
-        for r in rays {
-            for &o in &picks {
-                black_box(scene.objects[o as usize].intersect(black_box(r), f32::INFINITY));
+        for (i, r) in rays.iter().enumerate() {
+            match &packed {
+                Some(p) => {
+                    for &s in &starts[4 * i..4 * i + 4] {
+                        let run = &p[s..(s + RUN).min(p.len())];
+                        test_packed_spheres(black_box(r), run, f32::INFINITY, |k, t| {
+                            black_box((k, t));
+                            f32::INFINITY
+                        });
+                    }
+                }
+                None => {
+                    for &o in &picks {
+                        black_box(scene.objects[o as usize].intersect(black_box(r), f32::INFINITY));
+                    }
+                }
             }
         }
         best = best.min(t.elapsed().as_nanos() as f64);
     }
-    best / (rays.len() * picks.len()) as f64
+    let tests = match &packed {
+        Some(p) => rays.len() * 4 * RUN.min(p.len()),
+        None => rays.len() * picks.len(),
+    };
+    best / tests as f64
 }
 
 /// Fits the cost model in two stages: T_I from [`measure_t_i`], then T_o and T_S by

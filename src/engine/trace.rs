@@ -2,7 +2,7 @@
 //! object-testing step that every scheme calls so that counting is identical everywhere.
 
 use crate::engine::geom::Ray;
-use crate::engine::object::{intersect_sphere, Object, SphereScreen};
+use crate::engine::object::{intersect_sphere, test_packed_spheres, Object};
 use glam::Vec4;
 use serde::{Deserialize, Serialize};
 
@@ -315,28 +315,11 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             // the leaf's id list costs no cache misses.
             Some(p) if !S::RECORDS && self.mailbox.is_none() => {
                 self.counters.n_i += p.len() as u32;
-                let screen = SphereScreen::new(&self.ray);
-                let mut four = p.chunks_exact(4);
-                let mut base = 0;
-                for c in &mut four {
-                    let c: &[Vec4; 4] = c.try_into().expect("chunks of four");
-                    let mut pass = screen.mask(c);
-                    while pass != 0 {
-                        let k = pass.trailing_zeros() as usize;
-                        pass &= pass - 1;
-                        let s = c[k];
-                        if let Some(t) = intersect_sphere(s.truncate(), s.w, &self.ray, self.t_best)
-                        {
-                            self.offer(objects[base + k], t);
-                        }
-                    }
-                    base += 4;
-                }
-                for (k, s) in four.remainder().iter().enumerate() {
-                    if let Some(t) = intersect_sphere(s.truncate(), s.w, &self.ray, self.t_best) {
-                        self.offer(objects[base + k], t);
-                    }
-                }
+                let ray = self.ray;
+                test_packed_spheres(&ray, p, self.t_best, |k, t| {
+                    self.offer(objects[k], t);
+                    self.t_best
+                });
             }
             Some(p) => self.test_with(objects, |ray, k, _, t_max| {
                 intersect_sphere(p[k].truncate(), p[k].w, ray, t_max)
