@@ -46,6 +46,10 @@ struct Node {
 
 const LEAF: u32 = 1 << 31;
 
+/// Nodes with at least this many objects build their eight children in parallel (on
+/// rayon's pool, when it has more than one thread), each by a builder of its own.
+const PARALLEL_MIN: usize = 4096;
+
 /// An octree.
 #[derive(Clone, Debug)]
 pub struct Octree {
@@ -94,6 +98,15 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
+    /// The memory limit's error for `bytes` needed.
+    fn too_large(&self, bytes: u64) -> BuildError {
+        BuildError::TooLarge {
+            scheme: "octree",
+            needed_mib: bytes >> 20,
+            limit_mib: self.limit >> 20,
+        }
+    }
+
     fn bytes(&self) -> u64 {
         // Nodes, references, leaf offsets, boxes and depths, as they are stored.
         let leaf = 4 + std::mem::size_of::<Aabb>() + 1;
@@ -126,11 +139,7 @@ impl Builder<'_> {
         self.tree.nodes[node].child = first as u32;
         self.tree.nodes.extend([Node { child: 0 }; 8]);
         if self.bytes() > self.limit || self.tree.nodes.len() >= LEAF as usize {
-            return Err(BuildError::TooLarge {
-                scheme: "octree",
-                needed_mib: self.bytes() >> 20,
-                limit_mib: self.limit >> 20,
-            });
+            return Err(self.too_large(self.bytes()));
         }
         // One pass sorts the objects into the children they overlap. Every object
         // here overlaps `b`, so against a child only the centre planes can fail:
@@ -149,12 +158,103 @@ impl Builder<'_> {
             }
         }
         drop(objs);
-        for (oct, mut sub) in subs.into_iter().enumerate() {
+        if n as usize >= PARALLEL_MIN && rayon::current_num_threads() > 1 {
+            return self.build_children_in_parallel(first, &b, depth, subs);
+        }
+        for (oct, sub) in subs.into_iter().enumerate() {
             let cb = child_box(&b, oct);
-            if self.inclusion == Inclusion::Exact {
-                sub.retain(|it| self.objects[it.id as usize].overlaps_box_exact(&cb));
-            }
+            let sub = self.included(sub, &cb);
             self.build(first + oct, cb, depth + 1, sub)?;
+        }
+        Ok(())
+    }
+
+    /// The items of `sub` that child box `cb` keeps under the inclusion rule.
+    fn included(&self, mut sub: Vec<Item>, cb: &Aabb) -> Vec<Item> {
+        if self.inclusion == Inclusion::Exact {
+            sub.retain(|it| self.objects[it.id as usize].overlaps_box_exact(cb));
+        }
+        sub
+    }
+
+    /// Builds the eight children of the node whose child block starts at `first` at
+    /// once, each by a builder of its own, and stitches them in the sequential order:
+    /// the tree is the same bit for bit. What is left of the memory limit is shared by
+    /// the children in proportion to their objects (near the limit, a lopsided node may
+    /// stop where a sequential build would just fit).
+    fn build_children_in_parallel(
+        &mut self,
+        first: usize,
+        b: &Aabb,
+        depth: u32,
+        subs: [Vec<Item>; 8],
+    ) -> Result<(), BuildError> {
+        use rayon::prelude::*;
+        let total = subs.iter().map(Vec::len).sum::<usize>().max(1) as f64;
+        let room = self.limit.saturating_sub(self.bytes());
+        let this = &*self;
+        let trees: Vec<Result<Octree, BuildError>> = subs
+            .into_par_iter()
+            .enumerate()
+            .map(|(oct, sub)| {
+                let cb = child_box(b, oct);
+                let share = (room as f64 * sub.len() as f64 / total) as u64;
+                let sub = this.included(sub, &cb);
+                let mut child = Builder {
+                    objects: this.objects,
+                    cfg: this.cfg,
+                    inclusion: this.inclusion,
+                    limit: share,
+                    tree: Octree::empty(cb),
+                };
+                child.build(0, cb, depth + 1, sub)?;
+                Ok(child.tree)
+            })
+            .collect();
+        for (oct, tree) in trees.into_iter().enumerate() {
+            match tree {
+                Ok(t) => self.append(first + oct, t)?,
+                // A child over its share reports what the whole tree needed.
+                Err(BuildError::TooLarge { needed_mib, .. }) => {
+                    return Err(self.too_large(self.bytes() + (needed_mib << 20)));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
+    }
+
+    /// Puts subtree `sub` (built from its own root, node 0) at node `slot`: its root
+    /// goes into the slot and its other nodes, leaves and references after this tree's,
+    /// with their indices shifted.
+    fn append(&mut self, slot: usize, sub: Octree) -> Result<(), BuildError> {
+        let t = &self.tree;
+        let (base, leaf_base, refs_base) = (t.nodes.len(), t.leaf_box.len(), t.refs.len());
+        if base + sub.nodes.len() > LEAF as usize
+            || leaf_base + sub.leaf_box.len() >= LEAF as usize
+            || refs_base + sub.refs.len() > u32::MAX as usize
+        {
+            return Err(self.too_large(self.bytes()));
+        }
+        // Sub node i >= 1 lands at base + i - 1.
+        let fix = |n: Node| Node {
+            child: if n.child & LEAF != 0 {
+                LEAF | ((n.child & !LEAF) + leaf_base as u32)
+            } else {
+                n.child + base as u32 - 1
+            },
+        };
+        let t = &mut self.tree;
+        t.nodes[slot] = fix(sub.nodes[0]);
+        t.nodes.extend(sub.nodes[1..].iter().map(|&n| fix(n)));
+        t.leaf_start
+            .extend(sub.leaf_start[1..].iter().map(|&s| s + refs_base as u32));
+        t.refs.extend_from_slice(&sub.refs);
+        t.leaf_depth.extend_from_slice(&sub.leaf_depth);
+        t.leaf_box.extend_from_slice(&sub.leaf_box);
+        t.max_depth = t.max_depth.max(sub.max_depth);
+        if self.bytes() > self.limit {
+            return Err(self.too_large(self.bytes()));
         }
         Ok(())
     }
@@ -190,19 +290,24 @@ impl Octree {
             cfg: *c,
             inclusion: opts.inclusion,
             limit: opts.memory_limit,
-            tree: Octree {
-                root,
-                nodes: vec![Node { child: 0 }],
-                leaf_start: vec![0],
-                refs: Vec::new(),
-                leaf_depth: Vec::new(),
-                leaf_box: Vec::new(),
-                max_depth: 0,
-                build_secs: 0.0,
-            },
+            tree: Octree::empty(root),
         };
         b.build(0, root, 0, all)?;
         Ok(b.tree)
+    }
+
+    /// A tree of one unbuilt root node over `root`.
+    fn empty(root: Aabb) -> Self {
+        Octree {
+            root,
+            nodes: vec![Node { child: 0 }],
+            leaf_start: vec![0],
+            refs: Vec::new(),
+            leaf_depth: Vec::new(),
+            leaf_box: Vec::new(),
+            max_depth: 0,
+            build_secs: 0.0,
+        }
     }
 
     #[inline]
@@ -356,5 +461,78 @@ impl Scheme for Octree {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::scene::poisson::{generate, PoissonParams};
+
+    fn pool(n: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .expect("pool")
+    }
+
+    /// Built on several threads, the octree is the one-thread octree bit for bit: node
+    /// links, leaf order, references, depths and boxes, for both inclusion rules and
+    /// with refinement to the maximum depth.
+    #[test]
+    fn parallel_builds_equal_the_sequential_tree() {
+        let scene = generate(&PoissonParams {
+            // Large enough that the root's children build their own children in
+            // parallel too.
+            n: 60_000,
+            rho: 0.05,
+            radius: 1.0,
+            seed: 5,
+        })
+        .expect("scene");
+        let (one, four) = (pool(1), pool(4));
+        for inclusion in [Inclusion::BBox, Inclusion::Exact] {
+            for refine_to_min in [false, true] {
+                let cfg = OctreeConfig {
+                    refine_to_min,
+                    max_depth: 5,
+                    ..OctreeConfig::default()
+                };
+                let opts = BuildOptions {
+                    inclusion,
+                    ..BuildOptions::default()
+                };
+                let build = |p: &rayon::ThreadPool| {
+                    p.install(|| Octree::build(&scene, &cfg, &opts))
+                        .expect("build")
+                };
+                let (a, b) = (build(&one), build(&four));
+                let links = |t: &Octree| t.nodes.iter().map(|n| n.child).collect::<Vec<_>>();
+                assert!(a.leaf_box.len() > 1000, "{}", a.leaf_box.len());
+                assert!(
+                    links(&a) == links(&b),
+                    "{inclusion:?} {refine_to_min}: nodes differ"
+                );
+                assert_eq!(a.leaf_start, b.leaf_start);
+                assert_eq!(a.refs, b.refs);
+                assert_eq!(a.leaf_depth, b.leaf_depth);
+                assert_eq!(a.leaf_box, b.leaf_box);
+                assert_eq!(a.max_depth, b.max_depth);
+                b.validate(&scene).expect("valid");
+            }
+        }
+        // Over the memory limit, both stop with the memory error.
+        let small = BuildOptions {
+            memory_limit: 1 << 20,
+            ..BuildOptions::default()
+        };
+        for p in [&one, &four] {
+            let r = p.install(|| Octree::build(&scene, &OctreeConfig::default(), &small));
+            assert!(
+                matches!(r, Err(BuildError::TooLarge { limit_mib: 1, .. })),
+                "{:?}",
+                r.map(|t| t.nodes.len())
+            );
+        }
     }
 }
