@@ -1047,6 +1047,7 @@ mod tests {
     #[test]
     fn parallel_builds_equal_the_sequential_tree() {
         use crate::engine::scene::poisson::{generate, PoissonParams};
+        use crate::engine::schemes::test_util::{assert_too_large_on_any_pool, pool};
         let scene = generate(&PoissonParams {
             n: 40_000,
             rho: 0.05,
@@ -1054,12 +1055,6 @@ mod tests {
             seed: 3,
         })
         .unwrap();
-        let pool = |n| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .unwrap()
-        };
         let (one, four) = (pool(1), pool(4));
         for inclusion in [Inclusion::BBox, Inclusion::Exact] {
             for ci in [1.5, 0.3] {
@@ -1083,18 +1078,7 @@ mod tests {
             }
         }
         // Over the memory limit, both stop with the same kind of error.
-        let small = BuildOptions {
-            memory_limit: 1 << 20,
-            ..BuildOptions::default()
-        };
-        for p in [&one, &four] {
-            let r = p.install(|| KdTree::build(&scene, &KdConfig::default(), &small));
-            assert!(
-                matches!(r, Err(BuildError::TooLarge { limit_mib: 1, .. })),
-                "{:?}",
-                r.map(|t| t.nodes.len())
-            );
-        }
+        assert_too_large_on_any_pool(|o| KdTree::build(&scene, &KdConfig::default(), o));
     }
 
     /// The leaf walk meets every leaf once, in `leaf_nodes` order, with the box its

@@ -447,6 +447,39 @@ pub fn validate_leaves(
     Ok(())
 }
 
+/// Helpers for the schemes' parallel-build tests.
+#[cfg(test)]
+pub(crate) mod test_util {
+    use super::{BuildError, BuildOptions};
+
+    /// A rayon pool of `n` threads.
+    pub fn pool(n: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .expect("pool")
+    }
+
+    /// Checks that `build` under a 1 MiB memory limit stops with the memory error on
+    /// one thread and on four.
+    pub fn assert_too_large_on_any_pool<T: Send>(
+        build: impl Fn(&BuildOptions) -> Result<T, BuildError> + Sync,
+    ) {
+        let small = BuildOptions {
+            memory_limit: 1 << 20,
+            ..BuildOptions::default()
+        };
+        for p in [pool(1), pool(4)] {
+            let r = p.install(|| build(&small));
+            assert!(
+                matches!(r, Err(BuildError::TooLarge { limit_mib: 1, .. })),
+                "{:?}",
+                r.err()
+            );
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

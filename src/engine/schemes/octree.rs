@@ -468,13 +468,7 @@ impl Scheme for Octree {
 mod tests {
     use super::*;
     use crate::engine::scene::poisson::{generate, PoissonParams};
-
-    fn pool(n: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .expect("pool")
-    }
+    use crate::engine::schemes::test_util::{assert_too_large_on_any_pool, pool};
 
     /// Built on several threads, the octree is the one-thread octree bit for bit: node
     /// links, leaf order, references, depths and boxes, for both inclusion rules and
@@ -522,17 +516,6 @@ mod tests {
             }
         }
         // Over the memory limit, both stop with the memory error.
-        let small = BuildOptions {
-            memory_limit: 1 << 20,
-            ..BuildOptions::default()
-        };
-        for p in [&one, &four] {
-            let r = p.install(|| Octree::build(&scene, &OctreeConfig::default(), &small));
-            assert!(
-                matches!(r, Err(BuildError::TooLarge { limit_mib: 1, .. })),
-                "{:?}",
-                r.map(|t| t.nodes.len())
-            );
-        }
+        assert_too_large_on_any_pool(|o| Octree::build(&scene, &OctreeConfig::default(), o));
     }
 }
