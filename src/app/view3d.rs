@@ -21,13 +21,17 @@ pub struct ViewResources {
     scene: Option<(u64, SceneGpu)>,
     ray: Option<(u64, RayGpu)>,
     heat: Option<(u64, HeatGpu)>,
-    /// What the target holds, if it holds a finished frame.
+    /// What the target was last drawn from.
     drawn: Option<DrawKey>,
+    /// Whether a frame blitted the target since it was drawn: egui records the 3D pass
+    /// before it acquires the window's surface, and drops the frame (pass included) when
+    /// that fails, so a frame counts as shown only once its paint callback ran.
+    shown: std::sync::atomic::AtomicBool,
 }
 
 /// Everything a 3D frame is drawn from: its parameters and the generations of the
-/// static data. A frame with the same key as the last one is already in the target,
-/// so it is not drawn again: the UI repaints (hovering, panels, plots, progress) cost a
+/// static data. A frame with the same key as the last one shown is already in the
+/// target, so it is not drawn again: the UI repaints (hovering, panels, plots, progress) cost a
 /// blit, not a 3D pass, which matters on a CPU adapter where that pass takes up to a
 /// second with 10⁵ spheres and all leaves.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,6 +66,7 @@ impl ViewResources {
             ray: None,
             heat: None,
             drawn: None,
+            shown: std::sync::atomic::AtomicBool::new(false),
         }
     }
 }
@@ -141,7 +146,7 @@ impl CallbackTrait for ViewCallback {
             res.drawn = None;
         }
         let key = DrawKey::of(self);
-        if res.drawn == Some(key) {
+        if res.drawn == Some(key) && res.shown.load(std::sync::atomic::Ordering::Acquire) {
             return Vec::new();
         }
         let scene = res.scene.as_ref().map(|s| &s.1);
@@ -152,6 +157,7 @@ impl CallbackTrait for ViewCallback {
             res.renderer
                 .draw(encoder, target, &self.frame, scene, ray, heat);
             res.drawn = Some(key);
+            res.shown.store(false, std::sync::atomic::Ordering::Release);
         }
         Vec::new()
     }
@@ -165,6 +171,7 @@ impl CallbackTrait for ViewCallback {
         if let Some(res) = resources.get::<ViewResources>() {
             if let Some((_, bg)) = &res.target {
                 res.blitter.paint(pass, bg);
+                res.shown.store(true, std::sync::atomic::Ordering::Release);
             }
         }
     }

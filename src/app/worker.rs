@@ -482,8 +482,8 @@ pub fn measure_costs(
     })
 }
 
-/// Traces `n_rays` random rays with their records, counting per leaf how many rays
-/// visit it. `None` when cancelled or when a trace fails.
+/// Traces `n_rays` random rays, keeping their outcomes and counting per leaf how many
+/// rays visit it. `None` when cancelled or when a trace fails.
 pub fn trace_batch(
     scene: &Scene,
     accel: &Accel,

@@ -59,8 +59,9 @@ struct AcrossD {
 }
 
 /// Each grid row's time per ray as the fastest grid's cost model predicts it from the
-/// row's own N_I and N_S, against the row's measured time: a check of the paper's
-/// assumption, behind the optimal a/r, that T_o, T_I and T_S do not depend on d.
+/// N_I and N_S of the rays the row's own fit timed, against that fit's measured mean
+/// time per ray (the same rays): a check of the paper's assumption, behind the optimal
+/// a/r, that T_o, T_I and T_S do not depend on d.
 fn grid_across_d(rows: &[BenchRow]) -> Vec<AcrossD> {
     let is_grid = |r: &&BenchRow| r.scheme == "grid" || r.scheme == "grid (other)";
     let Some(fit) = rows
@@ -75,7 +76,6 @@ fn grid_across_d(rows: &[BenchRow]) -> Vec<AcrossD> {
         .filter(is_grid)
         .filter_map(|r| {
             let own = r.cost_model?;
-            let n_s = r.n_s?;
             let d = r
                 .setting
                 .trim_start_matches("d = ")
@@ -85,7 +85,7 @@ fn grid_across_d(rows: &[BenchRow]) -> Vec<AcrossD> {
                 d,
                 AcrossD {
                     setting: r.setting.clone(),
-                    predicted_ns: fit.t_o_ns + r.n_i * fit.t_i_ns + n_s * fit.t_s_ns,
+                    predicted_ns: fit.t_o_ns + own.n_i * fit.t_i_ns + own.n_s * fit.t_s_ns,
                     measured_ns: own.measured_ns,
                 },
             ))

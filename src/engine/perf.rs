@@ -54,6 +54,10 @@ pub struct CostFit {
     pub t_s_ns: f64,
     /// Mean measured time per ray.
     pub measured_ns: f64,
+    /// Mean N_I of the rays the fit timed.
+    pub n_i: f64,
+    /// Mean N_S of the rays the fit timed.
+    pub n_s: f64,
     /// The held-out check: the model fitted to every other group of rays (sorted by
     /// N_S) predicts the mean time per ray of the groups it did not see, from their
     /// N_I and N_S. NaN when too few groups remain to fit.
@@ -116,6 +120,8 @@ fn fit_cost(groups: &[Group], t_i: f64) -> Option<CostFit> {
         t_i_ns: t_i,
         t_s_ns: t_s,
         measured_ns: mean_over(groups, |g| g.ns),
+        n_i: mean_over(groups, |g| g.n_i),
+        n_s: mean_over(groups, |g| g.n_s),
         predicted_ns: predicted,
         heldout_measured_ns: if odd.is_empty() {
             f64::NAN
@@ -547,6 +553,8 @@ mod tests {
             t_i_ns: t_i,
             t_s_ns: t_s,
             measured_ns: 0.0,
+            n_i: 0.0,
+            n_s: 0.0,
             predicted_ns: 0.0,
             heldout_measured_ns: 0.0,
             rms_error: 0.0,
