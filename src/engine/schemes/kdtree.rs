@@ -2,7 +2,10 @@
 //! the exact event sweep of Wald & Havran 2006 on small ones), an "extrema" builder that cuts empty space off at the objects' extrema (the paper's
 //! §4.3), 8-byte nodes as in pbrt, and a stack-based front-to-back traversal.
 
-use super::{BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Scheme, StructureStats};
+use super::{
+    Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
+    StructureStats,
+};
 use crate::engine::geom::Aabb;
 use crate::engine::mem::prefetch;
 use crate::engine::object::Object;
@@ -287,7 +290,8 @@ struct Builder<'a> {
     cfg: KdConfig,
     max_depth: u32,
     inclusion: Inclusion,
-    limit: u64,
+    /// The memory limit, shared with the builders of other subtrees.
+    meter: Meter<'a>,
     /// The items of every node still to be built, as a stack: a node's items are
     /// `buf[s..]`, and building it leaves `buf` truncated to `s`.
     buf: Vec<Item>,
@@ -299,18 +303,23 @@ struct Builder<'a> {
     tree: KdTree,
 }
 
-impl Builder<'_> {
-    fn bytes(&self) -> u64 {
+impl<'a> Builder<'a> {
+    /// The memory limit's error, at what the tree holds so far.
+    fn too_large(&self) -> BuildError {
         let t = &self.tree;
-        structure_bytes(t.nodes.len(), t.leaf_nodes.len(), t.refs.len(), self.pack)
+        let bytes = structure_bytes(t.nodes.len(), t.leaf_nodes.len(), t.refs.len(), self.pack);
+        self.meter.budget.too_large(bytes)
     }
 
-    fn too_large(&self) -> BuildError {
-        BuildError::TooLarge {
-            scheme: "kd-tree",
-            needed_mib: self.bytes() >> 20,
-            limit_mib: self.limit >> 20,
+    /// Adds an unbuilt node, charged to the memory limit; returns its index.
+    fn push_node(&mut self) -> Result<usize, BuildError> {
+        let i = self.tree.nodes.len();
+        if i >= 1 << 30 {
+            return Err(self.too_large());
         }
+        self.meter.charge(8)?;
+        self.tree.nodes.push(KdNode { a: 0, b: 3 });
+        Ok(i)
     }
 
     fn make_leaf(&mut self, node: usize, s: usize, depth: u32) -> Result<(), BuildError> {
@@ -319,6 +328,7 @@ impl Builder<'_> {
         if count >= 1 << 30 || start + count > u32::MAX as usize {
             return Err(self.too_large());
         }
+        self.meter.charge(structure_bytes(0, 1, count, self.pack))?;
         self.tree.refs.extend(self.buf[s..].iter().map(|it| it.id));
         self.buf.truncate(s);
         self.tree.nodes[node] = KdNode {
@@ -549,15 +559,14 @@ impl Builder<'_> {
         }
     }
 
-    /// A builder for a subtree over `items`, with this one's settings and `limit`
-    /// bytes of room.
-    fn child(&self, items: Vec<Item>, limit: u64) -> Self {
+    /// A builder for a subtree over `items`, with this one's settings and memory limit.
+    fn child(&self, items: Vec<Item>) -> Self {
         Builder {
             objects: self.objects,
             cfg: self.cfg,
             max_depth: self.max_depth,
             inclusion: self.inclusion,
-            limit,
+            meter: Meter::new(self.meter.budget),
             buf: items,
             keys: Vec::new(),
             right: Vec::new(),
@@ -566,23 +575,11 @@ impl Builder<'_> {
         }
     }
 
-    /// A subtree's error as this builder reports it: a subtree that outgrew its share
-    /// of the memory limit counts this builder's bytes too, against this one's limit.
-    fn in_whole(&self, e: BuildError) -> BuildError {
-        match e {
-            BuildError::TooLarge { needed_mib, .. } => BuildError::TooLarge {
-                scheme: "kd-tree",
-                needed_mib: needed_mib + (self.bytes() >> 20),
-                limit_mib: self.limit >> 20,
-            },
-            e => e,
-        }
-    }
-
     /// Builds the whole tree over box `nb` from `buf`, its root at depth `depth`.
     fn run(mut self, nb: Aabb, depth: u32) -> Result<KdTree, BuildError> {
-        self.tree.nodes.push(KdNode { a: 0, b: 3 });
+        self.push_node()?;
         self.build(0, nb, 0, depth)?;
+        self.meter.settle()?;
         Ok(self.tree)
     }
 
@@ -593,15 +590,9 @@ impl Builder<'_> {
         let base = t.nodes.len();
         let refs_base = t.refs.len();
         let (nodes, refs) = (base + sub.nodes.len(), refs_base + sub.refs.len());
-        // The sequential build's checks: node indices below 2^30, reference starts in
-        // u32, and the bytes within the limit (checked before anything is copied).
-        let bytes = structure_bytes(
-            nodes,
-            t.leaf_nodes.len() + sub.leaf_nodes.len(),
-            refs,
-            self.pack,
-        );
-        if nodes > 1 << 30 || refs > u32::MAX as usize || bytes > self.limit {
+        // The sequential build's checks: node indices below 2^30 and reference starts
+        // in u32 (the subtree's bytes are charged already).
+        if nodes > 1 << 30 || refs > u32::MAX as usize {
             return Err(self.too_large());
         }
         let t = &mut self.tree;
@@ -681,22 +672,16 @@ impl Builder<'_> {
             return self.make_leaf(node, s, depth);
         }
         if n >= PARALLEL_MIN && rayon::current_num_threads() > 1 {
-            // Both children at once, each by a builder of its own, then stitched in
-            // the sequential order: the tree is the same bit for bit.
-            // What is left of the memory limit is shared by the children in
-            // proportion to their objects, so that together they stay within it (near
-            // the limit, a lopsided split may stop where a sequential build would just
-            // fit).
-            let left_share = nl as f64 / (nl + nr) as f64;
-            let room = self.limit.saturating_sub(self.bytes());
-            let left_room = (room as f64 * left_share) as u64;
-            let left = self.child(self.buf[e..].to_vec(), left_room);
+            // Both children at once, each by a builder of its own on the shared
+            // memory limit, then stitched in the sequential order: the tree is the
+            // same bit for bit.
+            let left = self.child(self.buf[e..].to_vec());
             let right_items = std::mem::take(&mut self.right);
-            let right = self.child(right_items, room - left_room);
+            let right = self.child(right_items);
             self.buf.truncate(s);
             let (lt, rt) = rayon::join(|| left.run(lb, depth + 1), || right.run(rb, depth + 1));
-            let below = self.append(lt.map_err(|e| self.in_whole(e))?)?;
-            let above = self.append(rt.map_err(|e| self.in_whole(e))?)?;
+            let below = self.append(lt?)?;
+            let above = self.append(rt?)?;
             debug_assert_eq!(below, node + 1);
             self.tree.nodes[node] = KdNode {
                 a: pos.to_bits(),
@@ -709,14 +694,9 @@ impl Builder<'_> {
         self.buf.copy_within(e..e + nl, s + nr);
         self.buf[s..s + nr].copy_from_slice(&self.right);
         self.buf.truncate(s + nr + nl);
-        let below = self.tree.nodes.len();
-        self.tree.nodes.push(KdNode { a: 0, b: 3 });
+        let below = self.push_node()?;
         self.build(below, lb, s + nr, depth + 1)?;
-        let above = self.tree.nodes.len();
-        if above >= (1 << 30) || self.bytes() > self.limit {
-            return Err(self.too_large());
-        }
-        self.tree.nodes.push(KdNode { a: 0, b: 3 });
+        let above = self.push_node()?;
         self.tree.nodes[node] = KdNode {
             a: pos.to_bits(),
             b: ((above as u32) << 2) | axis as u32,
@@ -788,12 +768,13 @@ impl KdTree {
                 });
             }
         }
+        let budget = Budget::new("kd-tree", opts.memory_limit, 0);
         let b = Builder {
             objects: &scene.objects,
             cfg: *c,
             max_depth,
             inclusion: opts.inclusion,
-            limit: opts.memory_limit,
+            meter: Meter::new(&budget),
             buf,
             keys: Vec::new(),
             right: Vec::new(),

@@ -194,6 +194,75 @@ pub enum BuildError {
     },
 }
 
+/// A memory limit shared by the builders of one structure, the parallel ones included.
+/// Each builder charges what it adds through a [`Meter`]; the charge that passes the
+/// limit stops the build, whichever subtree it comes from, so a lopsided subtree may use
+/// all the room its siblings leave.
+pub(crate) struct Budget {
+    used: std::sync::atomic::AtomicU64,
+    limit: u64,
+    scheme: &'static str,
+}
+
+impl Budget {
+    /// A budget of `limit` bytes for `scheme`, of which `used` are taken.
+    pub(crate) fn new(scheme: &'static str, limit: u64, used: u64) -> Self {
+        Self {
+            used: used.into(),
+            limit,
+            scheme,
+        }
+    }
+
+    /// The error for a structure of `needed` bytes.
+    pub(crate) fn too_large(&self, needed: u64) -> BuildError {
+        BuildError::TooLarge {
+            scheme: self.scheme,
+            needed_mib: needed.div_ceil(1 << 20),
+            limit_mib: self.limit >> 20,
+        }
+    }
+}
+
+/// One builder's account with a [`Budget`]: charges are added up here and passed to the
+/// shared count in batches of [`Meter::BATCH`] bytes, so that parallel builders do not
+/// contend for it on every node. A build may pass the limit by one batch per builder
+/// before it stops; [`Meter::settle`] passes the rest at the end.
+pub(crate) struct Meter<'a> {
+    budget: &'a Budget,
+    pending: u64,
+}
+
+impl<'a> Meter<'a> {
+    const BATCH: u64 = 1 << 16;
+
+    /// A meter on `budget`.
+    pub(crate) fn new(budget: &'a Budget) -> Self {
+        Self { budget, pending: 0 }
+    }
+
+    /// Charges `bytes`.
+    #[inline]
+    pub(crate) fn charge(&mut self, bytes: u64) -> Result<(), BuildError> {
+        self.pending += bytes;
+        if self.pending >= Self::BATCH {
+            self.settle()?;
+        }
+        Ok(())
+    }
+
+    /// Passes what is pending to the shared count; errs if the total is over the limit.
+    pub(crate) fn settle(&mut self) -> Result<(), BuildError> {
+        use std::sync::atomic::Ordering;
+        let add = std::mem::take(&mut self.pending);
+        let total = self.budget.used.fetch_add(add, Ordering::Relaxed) + add;
+        if total > self.budget.limit {
+            return Err(self.budget.too_large(total));
+        }
+        Ok(())
+    }
+}
+
 /// Settings that apply to every scheme's build.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BuildOptions {

@@ -2,7 +2,10 @@
 //! parametric front-to-back traversal in the manner of Revelles, Ureña & Lastra (2000):
 //! the three mid-plane crossings order the children a ray passes through.
 
-use super::{BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Scheme, StructureStats};
+use super::{
+    Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
+    StructureStats,
+};
 use crate::engine::geom::Aabb;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
@@ -93,25 +96,22 @@ struct Builder<'a> {
     objects: &'a [Object],
     cfg: OctreeConfig,
     inclusion: Inclusion,
-    limit: u64,
+    /// The memory limit, shared with the builders of other subtrees.
+    meter: Meter<'a>,
     tree: Octree,
 }
 
-impl Builder<'_> {
-    /// The memory limit's error for `bytes` needed.
-    fn too_large(&self, bytes: u64) -> BuildError {
-        BuildError::TooLarge {
-            scheme: "octree",
-            needed_mib: bytes >> 20,
-            limit_mib: self.limit >> 20,
-        }
-    }
+/// Bytes of a leaf besides its references: its offset, box and depth.
+const LEAF_BYTES: u64 = 4 + std::mem::size_of::<Aabb>() as u64 + 1;
 
-    fn bytes(&self) -> u64 {
-        // Nodes, references, leaf offsets, boxes and depths, as they are stored.
-        let leaf = 4 + std::mem::size_of::<Aabb>() + 1;
-        (self.tree.nodes.len() * 4 + self.tree.refs.len() * 4 + self.tree.leaf_start.len() * leaf)
-            as u64
+impl Builder<'_> {
+    /// The memory limit's error, at what the tree holds so far.
+    fn too_large(&self) -> BuildError {
+        let t = &self.tree;
+        let bytes = t.nodes.len() as u64 * 4
+            + t.refs.len() as u64 * 4
+            + t.leaf_start.len() as u64 * LEAF_BYTES;
+        self.meter.budget.too_large(bytes)
     }
 
     fn build(
@@ -126,6 +126,7 @@ impl Builder<'_> {
             && n > 0
             && (n > self.cfg.leaf_size || self.cfg.refine_to_min);
         if !split {
+            self.meter.charge(4 * u64::from(n) + LEAF_BYTES)?;
             let leaf = self.tree.leaf_box.len() as u32;
             self.tree.nodes[node].child = LEAF | leaf;
             self.tree.refs.extend(objs.iter().map(|it| it.id));
@@ -138,9 +139,10 @@ impl Builder<'_> {
         let first = self.tree.nodes.len();
         self.tree.nodes[node].child = first as u32;
         self.tree.nodes.extend([Node { child: 0 }; 8]);
-        if self.bytes() > self.limit || self.tree.nodes.len() >= LEAF as usize {
-            return Err(self.too_large(self.bytes()));
+        if self.tree.nodes.len() >= LEAF as usize {
+            return Err(self.too_large());
         }
+        self.meter.charge(8 * 4)?;
         // One pass sorts the objects into the children they overlap. Every object
         // here overlaps `b`, so against a child only the centre planes can fail:
         // the lower half on axis a needs min ≤ c, the upper half needs max ≥ c.
@@ -178,10 +180,8 @@ impl Builder<'_> {
     }
 
     /// Builds the eight children of the node whose child block starts at `first` at
-    /// once, each by a builder of its own, and stitches them in the sequential order:
-    /// the tree is the same bit for bit. What is left of the memory limit is shared by
-    /// the children in proportion to their objects (near the limit, a lopsided node may
-    /// stop where a sequential build would just fit).
+    /// once, each by a builder of its own on the shared memory limit, and stitches them
+    /// in the sequential order: the tree is the same bit for bit.
     fn build_children_in_parallel(
         &mut self,
         first: usize,
@@ -190,36 +190,27 @@ impl Builder<'_> {
         subs: [Vec<Item>; 8],
     ) -> Result<(), BuildError> {
         use rayon::prelude::*;
-        let total = subs.iter().map(Vec::len).sum::<usize>().max(1) as f64;
-        let room = self.limit.saturating_sub(self.bytes());
         let this = &*self;
         let trees: Vec<Result<Octree, BuildError>> = subs
             .into_par_iter()
             .enumerate()
             .map(|(oct, sub)| {
                 let cb = child_box(b, oct);
-                let share = (room as f64 * sub.len() as f64 / total) as u64;
                 let sub = this.included(sub, &cb);
                 let mut child = Builder {
                     objects: this.objects,
                     cfg: this.cfg,
                     inclusion: this.inclusion,
-                    limit: share,
+                    meter: Meter::new(this.meter.budget),
                     tree: Octree::empty(cb),
                 };
                 child.build(0, cb, depth + 1, sub)?;
+                child.meter.settle()?;
                 Ok(child.tree)
             })
             .collect();
         for (oct, tree) in trees.into_iter().enumerate() {
-            match tree {
-                Ok(t) => self.append(first + oct, t)?,
-                // A child over its share reports what the whole tree needed.
-                Err(BuildError::TooLarge { needed_mib, .. }) => {
-                    return Err(self.too_large(self.bytes() + (needed_mib << 20)));
-                }
-                Err(e) => return Err(e),
-            }
+            self.append(first + oct, tree?)?;
         }
         Ok(())
     }
@@ -234,7 +225,7 @@ impl Builder<'_> {
             || leaf_base + sub.leaf_box.len() >= LEAF as usize
             || refs_base + sub.refs.len() > u32::MAX as usize
         {
-            return Err(self.too_large(self.bytes()));
+            return Err(self.too_large());
         }
         // Sub node i >= 1 lands at base + i - 1.
         let fix = |n: Node| Node {
@@ -253,9 +244,6 @@ impl Builder<'_> {
         t.leaf_depth.extend_from_slice(&sub.leaf_depth);
         t.leaf_box.extend_from_slice(&sub.leaf_box);
         t.max_depth = t.max_depth.max(sub.max_depth);
-        if self.bytes() > self.limit {
-            return Err(self.too_large(self.bytes()));
-        }
         Ok(())
     }
 }
@@ -285,14 +273,17 @@ impl Octree {
                     .then_some(Item { b, id: i as u32 })
             })
             .collect();
+        // The empty tree's root node and first leaf offset are there from the start.
+        let budget = Budget::new("octree", opts.memory_limit, 4 + LEAF_BYTES);
         let mut b = Builder {
             objects: &scene.objects,
             cfg: *c,
             inclusion: opts.inclusion,
-            limit: opts.memory_limit,
+            meter: Meter::new(&budget),
             tree: Octree::empty(root),
         };
         b.build(0, root, 0, all)?;
+        b.meter.settle()?;
         Ok(b.tree)
     }
 
@@ -517,5 +508,53 @@ mod tests {
         }
         // Over the memory limit, both stop with the memory error.
         assert_too_large_on_any_pool(|o| Octree::build(&scene, &OctreeConfig::default(), o));
+    }
+
+    /// The parallel build shares one memory limit: a lopsided tree that fits on one
+    /// thread fits on four, and one that does not fit fails on both. Here one big sphere,
+    /// refined to the maximum depth, makes most of the nodes in an octant that holds one
+    /// object of 20 001, so sharing the limit by objects would fail it.
+    #[test]
+    fn a_lopsided_tree_has_the_whole_limit_on_any_number_of_threads() {
+        let mut rng = crate::engine::rng::Pcg32::new(9, 9);
+        let mut objects: Vec<Object> = (0..20_000)
+            .map(|_| Object::Sphere {
+                center: rng.in_box(Vec3::ZERO, Vec3::splat(10.0)),
+                radius: 0.05,
+            })
+            .collect();
+        objects.push(Object::Sphere {
+            center: Vec3::splat(90.0),
+            radius: 5.0,
+        });
+        let scene = Scene::from_objects("lopsided", objects);
+        let cfg = OctreeConfig {
+            max_depth: 7,
+            refine_to_min: true,
+            ..OctreeConfig::default()
+        };
+        let with_limit = |p: &rayon::ThreadPool, memory_limit| {
+            let opts = BuildOptions {
+                memory_limit,
+                ..BuildOptions::default()
+            };
+            p.install(|| Octree::build(&scene, &cfg, &opts))
+        };
+        let (one, four) = (pool(1), pool(4));
+        let whole = with_limit(&one, u64::MAX).expect("unlimited");
+        // What the builder charges: nodes, references, and each leaf's offset, box and
+        // depth.
+        let bytes = whole.nodes.len() as u64 * 4
+            + whole.refs.len() as u64 * 4
+            + whole.leaf_start.len() as u64 * LEAF_BYTES;
+        assert!(bytes > 1 << 18, "{bytes}");
+        for p in [&one, &four] {
+            let t = with_limit(p, bytes).expect("fits at its own size");
+            assert_eq!(t.refs, whole.refs);
+            assert!(matches!(
+                with_limit(p, bytes / 2),
+                Err(BuildError::TooLarge { .. })
+            ));
+        }
     }
 }
