@@ -211,7 +211,7 @@ mod traverse {
 }
 
 /// The app's live-update path (`app::worker::build_and_trace`):
-/// rebuild the default kd-tree, then its leaves and draw data while 10k recorded rays
+/// rebuild the default kd-tree, then its leaves and draw data while 10k batch rays
 /// are traced, on all threads.
 #[divan::bench(consts = [10_000, 100_000], sample_count = 5, sample_size = 1)]
 fn live_update<const N: usize>(bencher: Bencher) {

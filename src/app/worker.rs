@@ -379,8 +379,8 @@ impl Worker {
 }
 
 /// The app's live update after a parameter change: builds the structure, then makes
-/// what the view draws of it while `n_rays` recorded rays are traced (the two at once,
-/// on rayon's threads). `on_built` gets the structure as soon as the view can draw it,
+/// what the view draws of it while a batch of `n_rays` rays is traced (the two at
+/// once, on rayon's threads; the batch keeps outcomes and leaf counts). `on_built` gets the structure as soon as the view can draw it,
 /// before the batch ends. Returns the structure and the batch, which is `None` when
 /// cancelled or when a trace failed.
 #[allow(clippy::too_many_arguments)]
@@ -415,7 +415,7 @@ pub fn build_and_trace(
     Ok((accel, batch))
 }
 
-/// The app's live update, timed: [`build_and_trace`] with `n_rays` recorded rays,
+/// The app's live update, timed: [`build_and_trace`] with a batch of `n_rays` rays,
 /// exactly as a parameter change runs it. Seconds.
 pub fn live_update_secs(
     scene: Arc<Scene>,

@@ -36,18 +36,16 @@ struct BenchJson<'a> {
     mailbox: std::collections::BTreeMap<&'static str, MailboxCost>,
 }
 
-/// [`mailbox_cost`] of each of `cfgs`, by scheme name (each built again, one at a time).
+/// [`mailbox_cost`] of each of the reported structures, by scheme name.
 fn mailbox(
     scene: &accelscope::engine::scene::Scene,
     rays: &[accelscope::engine::geom::Ray],
-    cfgs: &[SchemeConfig],
+    accels: &[Accel],
 ) -> Result<std::collections::BTreeMap<&'static str, MailboxCost>> {
-    let mut out = std::collections::BTreeMap::new();
-    for c in cfgs {
-        let accel = Accel::build(scene, c, &BuildOptions::default())?;
-        out.insert(c.name(), mailbox_cost(scene, &accel, rays)?);
-    }
-    Ok(out)
+    accels
+        .iter()
+        .map(|a| Ok((a.name(), mailbox_cost(scene, a, rays)?)))
+        .collect()
 }
 
 /// One grid setting's time per ray, predicted by another setting's cost model.
@@ -127,33 +125,28 @@ fn fastest_first(
 /// Rounds of the interleaved ratio measurement.
 const ROUNDS: usize = 5;
 
-/// The schemes at `cfgs` against the obvhs CWBVH peer, timed in alternation
+/// The reported structures against the obvhs CWBVH peer, timed in alternation
 /// ([`interleaved_ratios`]), by scheme name; `None` when there is nothing to compare.
 fn interleaved(
     scene: &accelscope::engine::scene::Scene,
     rays: &[accelscope::engine::geom::Ray],
-    cfgs: &[SchemeConfig],
+    accels: &[Accel],
 ) -> Result<Option<std::collections::BTreeMap<&'static str, f64>>> {
-    if cfgs.is_empty() {
+    if accels.is_empty() {
         return Ok(None);
     }
-    // Built again rather than kept from the rows above, so that the bench holds
-    // these few structures, not every one it measured (at 10⁶, several GiB).
-    let opts = BuildOptions::default();
-    let cw = Accel::build(scene, &SchemeConfig::Bvh(BvhConfig::default()), &opts)?;
+    let cw = Accel::build(
+        scene,
+        &SchemeConfig::Bvh(BvhConfig::default()),
+        &BuildOptions::default(),
+    )?;
     let Accel::Bvh(b) = &cw else {
         return Ok(None);
     };
     let peer = PeerTracer::new(scene, b);
-    let accels = cfgs
-        .iter()
-        .map(|c| Accel::build(scene, c, &opts))
-        .collect::<Result<Vec<_>, _>>()?;
     let refs: Vec<&Accel> = accels.iter().collect();
     let ratios = interleaved_ratios(scene, rays, &refs, &peer, ROUNDS)?;
-    Ok(Some(
-        cfgs.iter().map(SchemeConfig::name).zip(ratios).collect(),
-    ))
+    Ok(Some(accels.iter().map(Accel::name).zip(ratios).collect()))
 }
 
 /// Runs the benchmark table.
@@ -230,16 +223,24 @@ pub fn bench(
     if want("bvh") {
         best.push(SchemeConfig::Bvh(BvhConfig::default()));
     }
-    let interleaved = interleaved(&scene, &rays, &best)?;
+    // The reported settings are built once more for the interleaved ratios and the
+    // mailbox, rather than kept from the rows above, so that the bench holds these few
+    // structures, not every one it measured (at 10⁶, several GiB).
+    let reported = best
+        .iter()
+        .map(|c| Accel::build(&scene, c, &BuildOptions::default()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let interleaved = interleaved(&scene, &rays, &reported)?;
+    let mailboxed = mailbox(&scene, &rays, &reported)?;
+    drop(reported);
     let across_d = grid_across_d(&rows);
-    let mailboxed = mailbox(&scene, &rays, &best)?;
     let optimal = scene.model.and_then(|m| {
         rows.iter()
             .find(|r| r.scheme == "grid")
             .and_then(|r| r.cost_model)
             .map(|fit| optimal_grid_d(&fit, m.rho, m.radius))
     });
-    // The app's live update (rebuild, then leaves and draw data while 10k recorded rays
+    // The app's live update (rebuild, then leaves and draw data while 10k batch rays
     // are traced, on all threads) for each scheme at its default settings, as the app runs it.
     let live = if scene.objects.len() <= 100_000 {
         let shared = std::sync::Arc::new(scene.clone());
@@ -372,7 +373,7 @@ pub fn bench(
             if let Some(m) = &live {
                 let each: Vec<String> = m.iter().map(|(k, v)| format!("{k} {v:.1}")).collect();
                 println!(
-                    "live update (the app's rebuild + 10k recorded rays, all threads, best of 3), ms: {}",
+                    "live update (the app's rebuild + 10k batch rays, all threads, best of 3), ms: {}",
                     each.join(", ")
                 );
             }

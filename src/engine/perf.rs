@@ -169,12 +169,16 @@ pub fn measure_t_i(scene: &Scene, rays: &[Ray]) -> f64 {
     }
     let mut rng = crate::engine::rng::Pcg32::new(7, 7);
     let n = scene.objects.len() as u32;
-    let picks: Vec<u32> = (0..64).map(|_| rng.below(n)).collect();
     let packed: Option<Vec<Vec4>> = PackedSpheres::all_spheres(&scene.objects)
         .then(|| scene.objects.iter().map(PackedSpheres::data).collect());
-    let starts: Vec<usize> = (0..rays.len() * 4)
-        .map(|_| rng.below(n.saturating_sub(RUN as u32).max(1)) as usize)
-        .collect();
+    // Four run starts per ray for spheres, 64 objects for the rest.
+    let (starts, picks): (Vec<usize>, Vec<u32>) = if packed.is_some() {
+        let top = n.saturating_sub(RUN as u32).max(1);
+        let starts = (0..rays.len() * 4).map(|_| rng.below(top) as usize);
+        (starts.collect(), Vec::new())
+    } else {
+        (Vec::new(), (0..64).map(|_| rng.below(n)).collect())
+    };
     let mut best = f64::INFINITY;
     for _ in 0..3 {
         let t = Instant::now();

@@ -107,11 +107,7 @@ const LEAF_BYTES: u64 = 4 + std::mem::size_of::<Aabb>() as u64 + 1;
 impl Builder<'_> {
     /// The memory limit's error, at what the tree holds so far.
     fn too_large(&self) -> BuildError {
-        let t = &self.tree;
-        let bytes = t.nodes.len() as u64 * 4
-            + t.refs.len() as u64 * 4
-            + t.leaf_start.len() as u64 * LEAF_BYTES;
-        self.meter.budget.too_large(bytes)
+        self.meter.budget.too_large(self.tree.charged_bytes())
     }
 
     fn build(
@@ -285,6 +281,14 @@ impl Octree {
         b.build(0, root, 0, all)?;
         b.meter.settle()?;
         Ok(b.tree)
+    }
+
+    /// The bytes the builder charges to the memory limit for this tree: nodes,
+    /// references, and each leaf's offset, box and depth.
+    fn charged_bytes(&self) -> u64 {
+        self.nodes.len() as u64 * 4
+            + self.refs.len() as u64 * 4
+            + self.leaf_start.len() as u64 * LEAF_BYTES
     }
 
     /// A tree of one unbuilt root node over `root`.
@@ -542,11 +546,7 @@ mod tests {
         };
         let (one, four) = (pool(1), pool(4));
         let whole = with_limit(&one, u64::MAX).expect("unlimited");
-        // What the builder charges: nodes, references, and each leaf's offset, box and
-        // depth.
-        let bytes = whole.nodes.len() as u64 * 4
-            + whole.refs.len() as u64 * 4
-            + whole.leaf_start.len() as u64 * LEAF_BYTES;
+        let bytes = whole.charged_bytes();
         assert!(bytes > 1 << 18, "{bytes}");
         for p in [&one, &four] {
             let t = with_limit(p, bytes).expect("fits at its own size");
