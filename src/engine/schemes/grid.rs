@@ -1,6 +1,6 @@
 //! Uniform grid with a 3D-DDA traversal (Amanatides & Woo 1987).
 
-use super::{BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats};
+use super::{BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats, WirePiece};
 use crate::engine::geom::Aabb;
 use crate::engine::mem::prefetch;
 use crate::engine::scene::Scene;
@@ -526,6 +526,27 @@ impl Scheme for Grid {
             }
             t_enter = t_exit;
         }
+    }
+
+    fn wireframe(&self) -> Option<Vec<WirePiece>> {
+        // The lattice: along each axis, one line through every pair of boundaries of
+        // the other two.
+        let mut out = Vec::new();
+        for axis in 0..3 {
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            for j in 0..=self.res[v] {
+                for i in 0..=self.res[u] {
+                    let mut a = Vec3::ZERO;
+                    a[axis] = self.boundary(axis, 0);
+                    a[u] = self.boundary(u, i);
+                    a[v] = self.boundary(v, j);
+                    let mut e = a;
+                    e[axis] = self.boundary(axis, self.res[axis]);
+                    out.push(WirePiece::segment(a, e, 0));
+                }
+            }
+        }
+        Some(out)
     }
 
     fn leaves(&self) -> Vec<LeafCell> {

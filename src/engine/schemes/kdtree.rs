@@ -4,7 +4,7 @@
 
 use super::{
     Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
-    StructureStats,
+    StructureStats, WirePiece,
 };
 use crate::engine::geom::Aabb;
 use crate::engine::mem::prefetch;
@@ -939,6 +939,35 @@ impl Scheme for KdTree {
                 (node, tmin, tmax) = stack[sp];
             }
         }
+    }
+
+    fn wireframe(&self) -> Option<Vec<WirePiece>> {
+        // Each interior node's split rectangle, clipped to its box: every edge of a
+        // leaf lies on the outline of the deeper of the two cuts that make its faces
+        // (or on the root box).
+        let mut out: Vec<WirePiece> = WirePiece::box_edges(&self.root).collect();
+        let mut stack = vec![(0u32, self.root, 0u32)];
+        while let Some((n, b, d)) = stack.pop() {
+            let node = self.nodes[n as usize];
+            if node.is_leaf() {
+                continue;
+            }
+            let (axis, p) = (node.axis(), node.split());
+            let mut rect = b;
+            rect.min[axis] = p;
+            rect.max[axis] = p;
+            out.push(WirePiece {
+                bounds: rect,
+                depth: d + 1,
+            });
+            let mut lb = b;
+            lb.max[axis] = p;
+            let mut rb = b;
+            rb.min[axis] = p;
+            stack.push((node.above(), rb, d + 1));
+            stack.push((n + 1, lb, d + 1));
+        }
+        Some(out)
     }
 
     fn leaves(&self) -> Vec<LeafCell> {

@@ -13,6 +13,7 @@ use crate::engine::scene::Scene;
 use crate::engine::trace::{
     Mailbox, NoSink, TraceError, TraceOutcome, TraceRecord, TraceSink, Tracer,
 };
+use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 pub use bvh::{Bvh, BvhConfig, BvhKind};
@@ -47,6 +48,43 @@ pub struct LeafCell {
     pub depth: u32,
     /// Object ids referenced by the leaf.
     pub objects: LeafObjects,
+}
+
+/// A piece of a subdivision's wireframe ([`Scheme::wireframe`]): a box with no extent
+/// along one axis, whose outline is drawn (a split rectangle), or along two, drawn as
+/// the segment from `bounds.min` to `bounds.max`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WirePiece {
+    /// The rectangle or segment.
+    pub bounds: Aabb,
+    /// The depth of the leaves the cut that made it created (1 for the root's
+    /// split; 0 for the root box's own edges and a grid's lines).
+    pub depth: u32,
+}
+
+impl WirePiece {
+    /// The segment from `a` to `b`, which differ along one axis only.
+    fn segment(a: Vec3, b: Vec3, depth: u32) -> Self {
+        Self {
+            bounds: Aabb::new(a, b),
+            depth,
+        }
+    }
+
+    /// The 12 edges of box `b`, as segments at depth 0.
+    fn box_edges(b: &Aabb) -> impl Iterator<Item = WirePiece> + '_ {
+        (0..3).flat_map(move |axis| {
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            (0..4).map(move |k| {
+                let mut a = b.min;
+                a[u] = if k & 1 == 0 { b.min[u] } else { b.max[u] };
+                a[v] = if k & 2 == 0 { b.min[v] } else { b.max[v] };
+                let mut e = a;
+                e[axis] = b.max[axis];
+                WirePiece::segment(a, e, 0)
+            })
+        })
+    }
 }
 
 /// A leaf's object ids: a range of one array that all the leaves of a listing share, so
@@ -144,6 +182,13 @@ pub trait Scheme {
     fn trace<S: TraceSink>(&self, tracer: &mut Tracer<'_, S>) -> Result<(), TraceError>;
     /// Every leaf, empty ones included, in the numbering `TraceEvent::Leaf` uses.
     fn leaves(&self) -> Vec<LeafCell>;
+    /// The union of every leaf's edges as split rectangles and segments, for a
+    /// subdivision whose leaves tile the root box: a kd-tree's split planes, an
+    /// octree's or a grid's lines, each far fewer to draw than 12 edges per leaf, and
+    /// the same points. `None` for a BVH, whose boxes overlap.
+    fn wireframe(&self) -> Option<Vec<WirePiece>> {
+        None
+    }
     /// Structure counters.
     fn stats(&self) -> StructureStats;
     /// Checks the structure's own invariants (not the leaf–object assignment, which
@@ -425,6 +470,11 @@ impl Accel {
         dispatch!(self, s => s.leaves())
     }
 
+    /// The subdivision's wireframe ([`Scheme::wireframe`]); `None` for a BVH.
+    pub fn wireframe(&self) -> Option<Vec<WirePiece>> {
+        dispatch!(self, s => s.wireframe())
+    }
+
     /// Structure counters.
     pub fn stats(&self) -> StructureStats {
         dispatch!(self, s => {
@@ -570,5 +620,131 @@ mod tests {
         let back: LeafObjects = serde_json::from_str(&json).expect("deserialise");
         assert_eq!(back, b);
         assert_eq!(LeafObjects::default().len(), 0);
+    }
+
+    /// The axis-aligned segments a wireframe piece draws, keyed by their axis and the
+    /// bits of their two fixed coordinates, as (key, start, end); points are dropped.
+    fn segments(p: &WirePiece) -> Vec<((usize, u32, u32), f32, f32)> {
+        let b = p.bounds;
+        let flat: Vec<usize> = (0..3).filter(|&a| b.min[a] == b.max[a]).collect();
+        let seg = |axis: usize, at: Vec3| {
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            (
+                (axis, at[u].to_bits(), at[v].to_bits()),
+                b.min[axis],
+                b.max[axis],
+            )
+        };
+        match flat.len() {
+            2 => {
+                let axis = (0..3).find(|a| !flat.contains(a)).expect("one long axis");
+                vec![seg(axis, b.min)]
+            }
+            1 => {
+                let (u, v) = ((flat[0] + 1) % 3, (flat[0] + 2) % 3);
+                let mut out = Vec::new();
+                for (along, across) in [(u, v), (v, u)] {
+                    for at in [b.min[across], b.max[across]] {
+                        let mut p = b.min;
+                        p[across] = at;
+                        out.push(seg(along, p));
+                    }
+                }
+                out
+            }
+            0 => panic!("a wireframe piece with volume: {b:?}"),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Whether the union of `have` covers every segment of `want`, exactly.
+    fn covers(
+        have: &[((usize, u32, u32), f32, f32)],
+        want: &[((usize, u32, u32), f32, f32)],
+    ) -> Result<(), String> {
+        let mut by_line: std::collections::HashMap<_, Vec<(f32, f32)>> = Default::default();
+        for &(k, a, b) in have {
+            by_line.entry(k).or_default().push((a, b));
+        }
+        for v in by_line.values_mut() {
+            v.sort_by(|x, y| x.0.total_cmp(&y.0));
+        }
+        for &(k, a, b) in want {
+            let mut reach = a;
+            for &(s, e) in by_line.get(&k).map_or(&[][..], |v| v) {
+                if s <= reach {
+                    reach = reach.max(e);
+                }
+            }
+            if reach < b {
+                return Err(format!("{k:?} [{a}, {b}] covered only to {reach}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Each subdivision's wireframe is exactly the union of its leaves' edges: every
+    /// leaf edge lies on its pieces and every piece on leaf edges, with far fewer
+    /// segments to draw.
+    #[test]
+    fn wireframes_are_the_union_of_the_leaf_edges() {
+        let scene = crate::engine::scene::poisson::generate(
+            &crate::engine::scene::poisson::PoissonParams {
+                n: 300,
+                rho: 0.05,
+                radius: 1.0,
+                seed: 5,
+            },
+        )
+        .expect("scene");
+        let configs = [
+            SchemeConfig::Grid(GridConfig::default()),
+            SchemeConfig::Grid(GridConfig {
+                resolution: GridResolution::Explicit([3, 4, 5]),
+            }),
+            SchemeConfig::Octree(OctreeConfig::default()),
+            SchemeConfig::Octree(OctreeConfig {
+                max_depth: 4,
+                refine_to_min: true,
+                cubic_root: true,
+                ..OctreeConfig::default()
+            }),
+            SchemeConfig::KdTree(KdConfig::default()),
+            SchemeConfig::KdTree(KdConfig {
+                intersection_cost: 0.3,
+                ..KdConfig::default()
+            }),
+            SchemeConfig::KdTree(KdConfig {
+                split: KdSplit::Extrema,
+                ..KdConfig::default()
+            }),
+        ];
+        for cfg in configs {
+            let accel = Accel::build(&scene, &cfg, &BuildOptions::default()).expect("build");
+            let leaves = accel.leaves();
+            let wire = accel.wireframe().expect("a subdivision");
+            let edges: Vec<_> = leaves
+                .iter()
+                .flat_map(|l| WirePiece::box_edges(&l.bounds).collect::<Vec<_>>())
+                .flat_map(|p| segments(&p))
+                .collect();
+            let lines: Vec<_> = wire.iter().flat_map(segments).collect();
+            let name = format!("{cfg:?}");
+            covers(&lines, &edges).unwrap_or_else(|e| panic!("{name}: leaf edge missed: {e}"));
+            covers(&edges, &lines).unwrap_or_else(|e| panic!("{name}: stray line: {e}"));
+            assert!(leaves.len() > 20, "{name}: {} leaves", leaves.len());
+            assert!(
+                2 * lines.len() < edges.len(),
+                "{name}: {} lines for {} edges",
+                lines.len(),
+                edges.len()
+            );
+        }
+        let bvh = Accel::build(
+            &scene,
+            &SchemeConfig::Bvh(BvhConfig::default()),
+            &Default::default(),
+        );
+        assert!(bvh.expect("bvh").wireframe().is_none());
     }
 }

@@ -4,7 +4,7 @@
 
 use super::{
     Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
-    StructureStats,
+    StructureStats, WirePiece,
 };
 use crate::engine::geom::Aabb;
 use crate::engine::object::Object;
@@ -401,6 +401,38 @@ impl Scheme for Octree {
         tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
         self.visit(tr, 0, self.root, t0, t1, 0)?;
         Ok(())
+    }
+
+    fn wireframe(&self) -> Option<Vec<WirePiece>> {
+        // The children's edges along each axis lie on the 9 lines through the node at
+        // {min, centre, max} of the other two axes; the 4 at its corners are the node's
+        // own edges, so each interior node adds 5 per axis, each the node's length.
+        // (Lines on a face shared with a subdivided neighbour come twice.)
+        let mut out: Vec<WirePiece> = WirePiece::box_edges(&self.root).collect();
+        let mut stack = vec![(0u32, self.root, 0u32)];
+        while let Some((n, b, d)) = stack.pop() {
+            let c = self.nodes[n as usize].child;
+            if c & LEAF != 0 {
+                continue;
+            }
+            let mid = b.center();
+            for axis in 0..3 {
+                let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+                let at = |k: usize, w: usize| [b.min[w], mid[w], b.max[w]][k];
+                for (ku, kv) in [(1, 0), (1, 1), (1, 2), (0, 1), (2, 1)] {
+                    let mut a = b.min;
+                    a[u] = at(ku, u);
+                    a[v] = at(kv, v);
+                    let mut e = a;
+                    e[axis] = b.max[axis];
+                    out.push(WirePiece::segment(a, e, d + 1));
+                }
+            }
+            for oct in 0..8 {
+                stack.push((c + oct as u32, child_box(&b, oct), d + 1));
+            }
+        }
+        Some(out)
     }
 
     fn leaves(&self) -> Vec<LeafCell> {
