@@ -5,7 +5,7 @@
 
 use accelscope::app::camera::OrbitCamera;
 use accelscope::app::headless::BACKGROUND;
-use accelscope::app::render::draw_data::SceneDraw;
+use accelscope::app::render::draw_data::{SceneDraw, WireDraw};
 use accelscope::app::render::{
     CellColour, CellFilter, FrameParams, Layers, Renderer, ViewTarget, SAMPLE_COUNT,
 };
@@ -45,12 +45,16 @@ fn main() -> anyhow::Result<()> {
         gpu.adapter
     );
     let draw = SceneDraw::new(&scene, &leaves);
+    let wires = accel.wireframe().map(|w| WireDraw::new(&w));
     let mut cam = OrbitCamera::default();
     cam.fit(&scene.bounds);
     // The exports' multisampling, then the single sample the view uses on a CPU adapter.
     for samples in [SAMPLE_COUNT, 1] {
         let r = Renderer::new(&gpu.device, samples);
-        let scene_gpu = r.upload_scene(&gpu.device, &draw);
+        let mut scene_gpu = r.upload_scene(&gpu.device, &draw);
+        if let Some(w) = &wires {
+            r.upload_wires(&gpu.device, &mut scene_gpu, w);
+        }
         let target = ViewTarget::new(&gpu.device, &r, size);
         for (name, cells) in [
             ("spheres only", CellFilter::Off),

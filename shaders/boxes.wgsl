@@ -1,6 +1,7 @@
 // Leaf cells as instanced boxes over their 8 corners, drawn indexed: wireframe (line
 // list, 24 indices) or translucent fill (triangle list, 36 indices) for the cells the
-// selected ray visits.
+// selected ray visits; a subdivision's split rectangles (8 indices over 4 corners) and
+// segments (corners 0 and 7) as the same instances.
 
 struct BoxIn {
     @location(0) min_leaf: vec4<f32>,
@@ -61,10 +62,8 @@ fn box_px(bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
     return length(d);
 }
 
-@vertex
-fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
-    // Drawn indexed: `vi` is the corner (bit 0 = x, bit 1 = y, bit 2 = z); the
-    // renderer's index list pairs corners into the 12 edges.
+// One corner (bit 0 = x, bit 1 = y, bit 2 = z) of a wireframe box, coloured.
+fn wire_vertex(inst: BoxIn, vi: u32) -> BoxOut {
     let leaf = inst.ids.x;
     let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, vi);
     var out: BoxOut;
@@ -88,6 +87,29 @@ fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
         }
     }
     return out;
+}
+
+@vertex
+fn vs_wire(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
+    // Drawn indexed: `vi` is the corner; the renderer's index list pairs corners into
+    // the 12 edges (or, for a segment stored as a box, joins corners 0 and 7).
+    return wire_vertex(inst, vi);
+}
+
+// A split rectangle (a box flat along one axis), drawn indexed over its 4 corners:
+// `vi` bit 0 selects the upper end of the axis after the flat one, bit 1 of the next.
+@vertex
+fn vs_rect(@builtin(vertex_index) vi: u32, inst: BoxIn) -> BoxOut {
+    let ext = inst.max_depth.xyz - inst.min_leaf.xyz;
+    var flat = 2u;
+    if ext.x == 0.0 {
+        flat = 0u;
+    } else if ext.y == 0.0 {
+        flat = 1u;
+    }
+    let u = (flat + 1u) % 3u;
+    let v = (flat + 2u) % 3u;
+    return wire_vertex(inst, ((vi & 1u) << u) | (((vi >> 1u) & 1u) << v));
 }
 
 @vertex

@@ -192,3 +192,55 @@ fn uhd_export_size_renders() {
     assert_eq!(img.len(), 3840 * 2160 * 4);
     assert!(not_uniform(&img));
 }
+
+/// With every leaf coloured by depth the view draws the subdivision's split rectangles
+/// and lines instead of each leaf's 12 edges. They are the same edges, so they light
+/// the same pixels as the per-leaf boxes (drawn for the occupancy colouring), for the
+/// kd-tree, the octree and the grid; the kd-tree's image is also kept as a reference.
+#[test]
+fn split_wireframes_cover_the_leaf_boxes() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    for (name, cfg) in [
+        ("kdtree", SchemeConfig::KdTree(KdConfig::default())),
+        ("octree", SchemeConfig::Octree(OctreeConfig::default())),
+        (
+            "grid",
+            SchemeConfig::Grid(GridConfig {
+                resolution: GridResolution::Refinement(3.0),
+            }),
+        ),
+    ] {
+        let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("build");
+        let render = |cell_colour| {
+            let req = RenderRequest {
+                camera: Some(camera()),
+                layers: Layers {
+                    objects: false,
+                    cells: CellFilter::All,
+                    ..Default::default()
+                },
+                cell_colour,
+                size_px: [480, 320],
+                ..Default::default()
+            };
+            render_rgba(&gpu, &s, &accel, &req).expect("render")
+        };
+        let (split, boxes) = (render(CellColour::Depth), render(CellColour::Occupancy));
+        // Lit: anything but the background of the image's corner.
+        let lit = |img: &[u8]| -> Vec<bool> {
+            let bg = [img[0], img[1], img[2]];
+            img.chunks_exact(4).map(|p| p[..3] != bg).collect()
+        };
+        let (a, b) = (lit(&split), lit(&boxes));
+        let both = a.iter().zip(&b).filter(|(x, y)| **x && **y).count();
+        let either = a.iter().zip(&b).filter(|(x, y)| **x || **y).count();
+        let agree = both as f64 / either.max(1) as f64;
+        eprintln!("{name}: {both} of {either} lit pixels shared");
+        assert!(either > 5000, "{name}: only {either} lit pixels");
+        assert!(agree > 0.98, "{name}: {both} of {either} lit pixels shared");
+        if name == "kdtree" {
+            check("kdtree_split_planes", [480, 320], &split);
+        }
+    }
+}

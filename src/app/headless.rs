@@ -3,7 +3,7 @@
 
 use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatMetric};
-use super::render::draw_data::{characteristic_radius, RayDraw, SceneDraw};
+use super::render::draw_data::{characteristic_radius, RayDraw, SceneDraw, WireDraw};
 use super::render::offscreen::{write_png, Gpu, RenderError};
 use super::render::{CellColour, ColourMap, FrameParams, HeatParams, Layers};
 use crate::engine::geom::Ray;
@@ -107,6 +107,7 @@ pub fn render_rgba(
 ) -> Result<Vec<u8>, HeadlessError> {
     let leaves = accel.leaves();
     let scene_draw = SceneDraw::new(scene, &leaves);
+    let wires = accel.wireframe().map(|w| WireDraw::new(&w));
     let camera = camera_for(scene, req.camera);
     let record = match req.ray {
         Some((o, d)) => Some(trace_record(scene, accel, o, d, req.mailbox)?),
@@ -142,7 +143,13 @@ pub fn render_rgba(
         background: BACKGROUND,
     };
     let heat_slice = heat.as_ref().map(|(m, hv)| (hv.values(*m), hv.size_px));
-    Ok(gpu.render_rgba(&frame, &scene_draw, ray_draw.as_ref(), heat_slice)?)
+    Ok(gpu.render_rgba(
+        &frame,
+        &scene_draw,
+        wires.as_ref(),
+        ray_draw.as_ref(),
+        heat_slice,
+    )?)
 }
 
 /// Renders the request to a PNG file, opening its own GPU device.

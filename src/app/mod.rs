@@ -198,6 +198,8 @@ pub struct AccelApp {
     play_accum: f32,
     heat: Option<(u64, heatmap::HeatValues)>,
     heat_upload: Option<(u64, view3d::HeatUpload)>,
+    /// The structure's wireframe, with the generation it belongs to.
+    wires: Option<(u64, Arc<render::draw_data::WireDraw>)>,
     heat_key: Option<(u64, [u32; 2], [u32; 8], heatmap::HeatMetric)>,
     heat_generation: u64,
     sweep: Option<SweepResults>,
@@ -264,6 +266,7 @@ impl AccelApp {
             play_accum: 0.0,
             heat: None,
             heat_upload: None,
+            wires: None,
             heat_key: None,
             heat_generation: 0,
             sweep: None,
@@ -430,6 +433,7 @@ impl AccelApp {
                     }
                 },
                 JobResult::Batch(g, b) if g == self.generation => self.results = Some(b),
+                JobResult::Wires(g, w) if g == self.generation => self.wires = Some((g, w)),
                 JobResult::Cost(g, c) if g == self.generation => self.cost = c,
                 JobResult::Heat(g, h) if g == self.heat_generation => {
                     self.heat = Some((g, h));

@@ -6,7 +6,7 @@
 //! MSAA and a depth buffer independent of how eframe configured the window. On a CPU
 //! adapter the view draws with 1 sample instead of 4 ([`view_samples`]).
 
-use super::render::draw_data::{RayDraw, SceneDraw};
+use super::render::draw_data::{RayDraw, SceneDraw, WireDraw};
 use super::render::{
     view_samples, Blitter, FrameParams, HeatGpu, RayGpu, Renderer, SceneGpu, ViewTarget,
 };
@@ -19,6 +19,8 @@ pub struct ViewResources {
     blitter: Blitter,
     target: Option<(ViewTarget, wgpu::BindGroup)>,
     scene: Option<(u64, SceneGpu)>,
+    /// The generation of the wireframe uploaded into `scene`.
+    wires: Option<u64>,
     ray: Option<(u64, RayGpu)>,
     heat: Option<(u64, HeatGpu)>,
     /// What the target was last drawn from.
@@ -38,6 +40,7 @@ pub struct ViewResources {
 pub struct DrawKey {
     frame: FrameParams,
     scene: Option<u64>,
+    wires: Option<u64>,
     ray: Option<u64>,
     heat: Option<u64>,
 }
@@ -48,6 +51,7 @@ impl DrawKey {
         Self {
             frame: cb.frame,
             scene: cb.scene.as_ref().map(|s| s.0),
+            wires: cb.wires.as_ref().map(|s| s.0),
             ray: cb.ray.as_ref().map(|s| s.0),
             heat: cb.heat.as_ref().map(|s| s.0),
         }
@@ -63,6 +67,7 @@ impl ViewResources {
             blitter: Blitter::new(device, target_format),
             target: None,
             scene: None,
+            wires: None,
             ray: None,
             heat: None,
             drawn: None,
@@ -94,6 +99,8 @@ pub struct ViewCallback {
     pub frame: FrameParams,
     /// The scene's static draw data.
     pub scene: Option<(u64, Arc<SceneDraw>)>,
+    /// Its structure's wireframe, once computed (the scene's generation).
+    pub wires: Option<(u64, Arc<WireDraw>)>,
     /// The selected ray's draw data.
     pub ray: Option<(u64, Arc<RayDraw>)>,
     /// Heatmap values.
@@ -116,9 +123,16 @@ impl CallbackTrait for ViewCallback {
         match &self.scene {
             Some((g, d)) if res.scene.as_ref().map(|s| s.0) != Some(*g) => {
                 res.scene = Some((*g, res.renderer.upload_scene(device, d)));
+                res.wires = None;
             }
             None => res.scene = None,
             _ => {}
+        }
+        if let (Some((g, w)), Some((sg, s))) = (&self.wires, &mut res.scene) {
+            if g == sg && res.wires != Some(*g) {
+                res.renderer.upload_wires(device, s, w);
+                res.wires = Some(*g);
+            }
         }
         match &self.ray {
             Some((g, d)) if res.ray.as_ref().map(|s| s.0) != Some(*g) => {

@@ -6,7 +6,7 @@
 
 use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatValues};
-use super::render::draw_data::SceneDraw;
+use super::render::draw_data::{SceneDraw, WireDraw};
 use crate::engine::batch::{Progress, RaySummary};
 use crate::engine::geom::Ray;
 use crate::engine::perf::{measure_cost, optimal_grid_d, CostFit};
@@ -89,6 +89,9 @@ pub enum JobResult {
     Built(u64, Result<Built, String>),
     /// The batch is done.
     Batch(u64, BatchResults),
+    /// The subdivision's wireframe, sent after the batch so that the live update does
+    /// not wait for it (none for a BVH).
+    Wires(u64, Arc<WireDraw>),
     /// The cost model, measured after the batch (`None` when it could not be fitted).
     Cost(u64, Option<CostResults>),
     /// The heatmap is done.
@@ -204,7 +207,7 @@ impl Worker {
             let (kind, generation) = match r {
                 JobResult::Built(g, Err(_)) => (JobKind::Build, *g),
                 JobResult::Built(_, Ok(_)) => continue,
-                JobResult::Batch(..) => continue,
+                JobResult::Batch(..) | JobResult::Wires(..) => continue,
                 JobResult::Cost(g, _) => (JobKind::Build, *g),
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
                 JobResult::Sweep(g, _) => (JobKind::Sweep, *g),
@@ -266,6 +269,12 @@ impl Worker {
                 };
                 let rays = b.rays.clone();
                 send(JobResult::Batch(generation, b));
+                if let Some(w) = accel.wireframe() {
+                    if progress.cancel.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    send(JobResult::Wires(generation, Arc::new(WireDraw::new(&w))));
+                }
                 // The cost model comes after the results are on screen: it times (at
                 // most 20k of) the batch's rays again on one thread, which the live
                 // update need not wait for.

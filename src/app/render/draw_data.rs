@@ -8,7 +8,7 @@ use super::gpu_types::{
 use crate::engine::geom::{Aabb, Ray};
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
-use crate::engine::schemes::LeafCell;
+use crate::engine::schemes::{LeafCell, WirePiece};
 use crate::engine::trace::{TraceEvent, TraceRecord};
 use glam::Vec3;
 
@@ -91,6 +91,7 @@ impl SceneDraw {
             spheres,
             mesh,
             leaves_nonempty,
+
             max_depth: leaves.iter().map(|l| l.depth).max().unwrap_or(0),
             max_occupancy: leaves
                 .iter()
@@ -101,6 +102,39 @@ impl SceneDraw {
             n_objects: scene.objects.len(),
             bounds: scene.bounds,
         }
+    }
+}
+
+/// A subdivision's wireframe ([`crate::engine::schemes::Accel::wireframe`]) as draw
+/// data: the same edges as every leaf's box, each drawn once. The view draws it instead
+/// of the leaf boxes when every leaf is shown coloured by depth; a line is coloured by
+/// the depth of the cut that made it.
+#[derive(Clone, Debug, Default)]
+pub struct WireDraw {
+    /// Split rectangles, each drawn as its outline.
+    pub rects: Vec<BoxInstance>,
+    /// Segments, each from its box's `min` to its `max`.
+    pub lines: Vec<BoxInstance>,
+}
+
+impl WireDraw {
+    /// Draw data for the wireframe `pieces`.
+    pub fn new(pieces: &[WirePiece]) -> Self {
+        let mut out = Self::default();
+        for p in pieces {
+            let (lo, hi) = (p.bounds.min, p.bounds.max);
+            let inst = BoxInstance {
+                min: lo.extend(0.0).to_array(),
+                max: hi.extend(0.0).to_array(),
+                ids: [NONE, p.depth, 0, 0],
+            };
+            match (0..3).filter(|&a| lo[a] == hi[a]).count() {
+                1 => out.rects.push(inst),
+                2 => out.lines.push(inst),
+                _ => {}
+            }
+        }
+        out
     }
 }
 

@@ -1,14 +1,15 @@
 //! The 3D renderer, used both inside the eframe paint callback and offscreen.
 //!
 //! Long-lived resources (pipelines, the uniform buffer) live in [`Renderer`]; the static
-//! draw data of a scene is uploaded once into a [`SceneGpu`], that of a selected ray
-//! into a [`RayGpu`]; what changes every frame is a [`FrameParams`].
+//! draw data of a scene is uploaded once into a [`SceneGpu`] (its structure's wireframe
+//! added when it arrives, [`Renderer::upload_wires`]), that of a selected ray into a
+//! [`RayGpu`]; what changes every frame is a [`FrameParams`].
 
 pub mod draw_data;
 pub mod gpu_types;
 pub mod offscreen;
 
-use draw_data::{RayDraw, SceneDraw};
+use draw_data::{RayDraw, SceneDraw, WireDraw};
 use eframe::egui_wgpu::wgpu;
 use glam::{Mat4, Vec3};
 use gpu_types::{
@@ -253,6 +254,10 @@ pub struct SceneGpu {
     n_all: u32,
     leaves_nonempty: Option<wgpu::Buffer>,
     n_nonempty: u32,
+    wire_rects: Option<wgpu::Buffer>,
+    n_rects: u32,
+    wire_lines: Option<wgpu::Buffer>,
+    n_lines: u32,
     max_depth: u32,
     max_occupancy: u32,
 }
@@ -286,6 +291,7 @@ pub struct Renderer {
     spheres: wgpu::RenderPipeline,
     mesh: wgpu::RenderPipeline,
     wire: wgpu::RenderPipeline,
+    rect: wgpu::RenderPipeline,
     fill: wgpu::RenderPipeline,
     lines: wgpu::RenderPipeline,
     volumes: wgpu::RenderPipeline,
@@ -303,18 +309,24 @@ pub struct Renderer {
 /// as lavapipe shades vertices on one thread, and 10⁵ boxes × 24 line ends dominate
 /// its frame. An impostor is one triangle around the sphere's disc rather than a
 /// two-triangle quad: per-primitive setup, not fill, limits such a rasteriser.
-const INDICES: [u16; 63] = [
+const INDICES: [u16; 73] = [
     // Sphere impostor triangle (3).
     0, 1, 2, //
     // Box edges along x, y, z (24).
     0, 1, 2, 3, 4, 5, 6, 7, 0, 2, 1, 3, 4, 6, 5, 7, 0, 4, 1, 5, 2, 6, 3, 7, //
     // Box faces -x +x -y +y -z +z, two triangles each (36).
     0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 2, 3, 0, 3, 1, 4, 5,
-    7, 4, 7, 6,
+    7, 4, 7, 6, //
+    // A segment stored as a box, from its min to its max (2).
+    0, 7, //
+    // A rectangle's outline over its 4 corners (8).
+    0, 1, 1, 3, 3, 2, 2, 0,
 ];
 const IMPOSTOR: std::ops::Range<u32> = 0..3;
 const EDGES: std::ops::Range<u32> = 3..27;
 const FACES: std::ops::Range<u32> = 27..63;
+const SEGMENT: std::ops::Range<u32> = 63..65;
+const OUTLINE: std::ops::Range<u32> = 65..73;
 
 fn buffer_init<T: bytemuck::Pod>(
     device: &wgpu::Device,
@@ -522,6 +534,15 @@ impl Renderer {
             },
             &layout,
         );
+        let rect = make(
+            PipelineSpec {
+                vs: "vs_rect",
+                buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
+                topology: wgpu::PrimitiveTopology::LineList,
+                ..PipelineSpec::new("split rectangles", &box_mod)
+            },
+            &layout,
+        );
         let fill = make(
             PipelineSpec {
                 vs: "vs_fill",
@@ -573,6 +594,7 @@ impl Renderer {
             spheres,
             mesh,
             wire,
+            rect,
             fill,
             lines,
             volumes,
@@ -602,9 +624,23 @@ impl Renderer {
                 v,
             ),
             n_nonempty: d.leaves_nonempty.len() as u32,
+            wire_rects: None,
+            n_rects: 0,
+            wire_lines: None,
+            n_lines: 0,
             max_depth: d.max_depth,
             max_occupancy: d.max_occupancy,
         }
+    }
+
+    /// Uploads a subdivision's wireframe into `scene`, replacing any before: drawn
+    /// instead of the leaf boxes when every leaf is shown coloured by depth.
+    pub fn upload_wires(&self, device: &wgpu::Device, scene: &mut SceneGpu, w: &WireDraw) {
+        let v = wgpu::BufferUsages::VERTEX;
+        scene.wire_rects = buffer_init::<BoxInstance>(device, "split rectangles", &w.rects, v);
+        scene.n_rects = w.rects.len() as u32;
+        scene.wire_lines = buffer_init::<BoxInstance>(device, "wireframe lines", &w.lines, v);
+        scene.n_lines = w.lines.len() as u32;
     }
 
     /// Uploads a ray's draw data (`None`: no ray selected).
@@ -785,7 +821,21 @@ impl Renderer {
                 }
             }
         }
-        if let Some(s) = scene {
+        // Every leaf coloured by depth: the subdivision's split rectangles and lines
+        // instead, the same edges once each rather than once per leaf that has them.
+        let split_wires = scene.filter(|s| {
+            layers.cells == CellFilter::All
+                && frame.cell_colour == CellColour::Depth
+                && s.n_rects + s.n_lines > 0
+        });
+        if let Some(s) = split_wires {
+            if let Some(buf) = &s.wire_rects {
+                self.draw_indexed(&mut pass, &self.rect, buf, OUTLINE, 0..s.n_rects);
+            }
+            if let Some(buf) = &s.wire_lines {
+                self.draw_indexed(&mut pass, &self.wire, buf, SEGMENT, 0..s.n_lines);
+            }
+        } else if let Some(s) = scene {
             let cells = match layers.cells {
                 CellFilter::Off => None,
                 CellFilter::All => s.leaves_all.as_ref().map(|b| (b, s.n_all)),

@@ -1,7 +1,7 @@
 //! Rendering without a window: an own wgpu device, a texture target, and read-back
 //! to RGBA8 or PNG. Used by `accelscope render`, "Export view" and the render tests.
 
-use super::draw_data::{RayDraw, SceneDraw};
+use super::draw_data::{RayDraw, SceneDraw, WireDraw};
 use super::{FrameParams, Renderer, ViewTarget, SAMPLE_COUNT};
 use eframe::egui_wgpu::wgpu;
 use std::path::Path;
@@ -82,6 +82,7 @@ impl Gpu {
         &self,
         frame: &FrameParams,
         scene: &SceneDraw,
+        wires: Option<&WireDraw>,
         ray: Option<&RayDraw>,
         heat: Option<(&[f32], [u32; 2])>,
     ) -> Result<Vec<u8>, RenderError> {
@@ -90,7 +91,10 @@ impl Gpu {
             return Err(RenderError::Size(w, h));
         }
         let r = &self.renderer;
-        let scene_gpu = r.upload_scene(&self.device, scene);
+        let mut scene_gpu = r.upload_scene(&self.device, scene);
+        if let Some(w) = wires {
+            r.upload_wires(&self.device, &mut scene_gpu, w);
+        }
         let ray_gpu = ray.map(|d| r.upload_ray(&self.device, Some(d)));
         let heat_gpu = heat.map(|(v, s)| r.upload_heat(&self.device, &self.queue, v, s));
         let target = ViewTarget::new(&self.device, r, [w, h]);
