@@ -195,8 +195,9 @@ fn uhd_export_size_renders() {
 
 /// With every leaf coloured by depth the view draws the subdivision's split rectangles
 /// and lines instead of each leaf's 12 edges. They are the same edges, so they light
-/// the same pixels as the per-leaf boxes (drawn for the occupancy colouring), for the
-/// kd-tree, the octree and the grid; the kd-tree's image is also kept as a reference.
+/// all but a few of the pixels the per-leaf boxes do (drawn for the occupancy colouring;
+/// small pieces are culled by their own size, not their leaves'), for the kd-tree, the
+/// octree and the grid; the kd-tree's image is also kept as a reference.
 #[test]
 fn split_wireframes_cover_the_leaf_boxes() {
     let Some(gpu) = gpu() else { return };

@@ -5,7 +5,7 @@ use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatMetric};
 use super::render::draw_data::{characteristic_radius, RayDraw, SceneDraw, WireDraw};
 use super::render::offscreen::{write_png, Gpu, RenderError};
-use super::render::{CellColour, ColourMap, FrameParams, HeatParams, Layers};
+use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams, Layers};
 use crate::engine::geom::Ray;
 use crate::engine::scene::Scene;
 use crate::engine::schemes::Accel;
@@ -107,7 +107,10 @@ pub fn render_rgba(
 ) -> Result<Vec<u8>, HeadlessError> {
     let leaves = accel.leaves();
     let scene_draw = SceneDraw::new(scene, &leaves);
-    let wires = accel.wireframe().map(|w| WireDraw::new(&w));
+    // Drawn only for every leaf coloured by depth.
+    let wires = (req.layers.cells == CellFilter::All && req.cell_colour == CellColour::Depth)
+        .then(|| accel.wireframe().map(|w| WireDraw::new(&w)))
+        .flatten();
     let camera = camera_for(scene, req.camera);
     let record = match req.ray {
         Some((o, d)) => Some(trace_record(scene, accel, o, d, req.mailbox)?),

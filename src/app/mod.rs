@@ -419,6 +419,8 @@ impl AccelApp {
                             });
                         }
                         self.built = Some((g, b));
+                        // The last structure's wireframe; this one's follows the batch.
+                        self.wires = None;
                         if new_scene && !self.camera_fitted {
                             self.fit_camera();
                         }
@@ -555,6 +557,7 @@ impl AccelApp {
                 self.requested = None;
                 self.scene_of_built = None;
                 self.built = None;
+                self.wires = None;
                 self.record = None;
                 self.ray_draw = None;
                 self.heat_key = None;

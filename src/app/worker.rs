@@ -269,11 +269,11 @@ impl Worker {
                 };
                 let rays = b.rays.clone();
                 send(JobResult::Batch(generation, b));
-                if let Some(w) = accel.wireframe() {
-                    if progress.cancel.load(Ordering::Relaxed) {
-                        return;
+                // Not after a cancel (the view keeps drawing the leaf boxes).
+                if !progress.cancel.load(Ordering::Relaxed) {
+                    if let Some(w) = accel.wireframe() {
+                        send(JobResult::Wires(generation, Arc::new(WireDraw::new(&w))));
                     }
-                    send(JobResult::Wires(generation, Arc::new(WireDraw::new(&w))));
                 }
                 // The cost model comes after the results are on screen: it times (at
                 // most 20k of) the batch's rays again on one thread, which the live
@@ -588,6 +588,66 @@ mod tests {
             }
             assert_eq!(*b.leaf_rays, want, "{}", cfg.name());
             assert!(want.iter().sum::<u32>() > 3000, "{}", cfg.name());
+        }
+    }
+
+    /// A build job sends its structure, its batch, then (for a subdivision, not a BVH)
+    /// its wireframe, and ends with the cost model: the wireframe is the structure's own.
+    #[test]
+    fn a_build_sends_its_wireframe_after_the_batch() {
+        let spec: SceneSpec = "poisson:n=300,rho=0.05,r=1,seed=3".parse().expect("spec");
+        for (generation, cfg) in [
+            (1, SchemeConfig::KdTree(KdConfig::default())),
+            (
+                2,
+                SchemeConfig::Bvh(crate::engine::schemes::BvhConfig::default()),
+            ),
+        ] {
+            let mut w = Worker::new(Arc::new(|| {}));
+            w.build(
+                generation,
+                spec.clone(),
+                None,
+                cfg.clone(),
+                BuildOptions::default(),
+                500,
+                1,
+                false,
+            );
+            let mut seen = Vec::new();
+            let (mut built, mut wires) = (None, None);
+            let start = std::time::Instant::now();
+            while !seen.contains(&"cost") {
+                assert!(start.elapsed().as_secs() < 60, "{}: no end", cfg.name());
+                for r in w.poll() {
+                    seen.push(match r {
+                        JobResult::Built(g, b) => {
+                            assert_eq!(g, generation);
+                            built = Some(b.expect("built"));
+                            "built"
+                        }
+                        JobResult::Batch(..) => "batch",
+                        JobResult::Wires(g, d) => {
+                            assert_eq!(g, generation);
+                            wires = Some(d);
+                            "wires"
+                        }
+                        JobResult::Cost(..) => "cost",
+                        _ => "other",
+                    });
+                }
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            let accel = built.expect("a structure").accel;
+            match accel.wireframe() {
+                Some(pieces) => {
+                    assert_eq!(seen, ["built", "batch", "wires", "cost"]);
+                    let d = wires.expect("wires");
+                    assert_eq!(d.rects.len() + d.lines.len(), pieces.len());
+                    assert_eq!(d.rects.len() as u64, accel.stats().interior);
+                }
+                None => assert_eq!(seen, ["built", "batch", "cost"]),
+            }
         }
     }
 }

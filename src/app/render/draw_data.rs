@@ -91,7 +91,6 @@ impl SceneDraw {
             spheres,
             mesh,
             leaves_nonempty,
-
             max_depth: leaves.iter().map(|l| l.depth).max().unwrap_or(0),
             max_occupancy: leaves
                 .iter()

@@ -52,7 +52,8 @@ pub struct LeafCell {
 
 /// A piece of a subdivision's wireframe ([`Scheme::wireframe`]): a box with no extent
 /// along one axis, whose outline is drawn (a split rectangle), or along two, drawn as
-/// the segment from `bounds.min` to `bounds.max`.
+/// the segment from `bounds.min` to `bounds.max`. A split of a node with no width along
+/// another axis gives a rectangle that is a segment, or a point, which draws nothing.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WirePiece {
     /// The rectangle or segment.
