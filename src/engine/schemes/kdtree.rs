@@ -814,18 +814,14 @@ impl KdTree {
             .map_or(u32::MAX, |l| l as u32)
     }
 
-    /// Calls `f(leaf, node index, node, box, depth)` for every leaf, in leaf-index
-    /// order. Nodes are stored depth first with the lower child next to its parent, so
-    /// this walk (lower child first) meets the leaves in ascending node order: the
-    /// order of `leaf_nodes`, whose position is the leaf index (`validate` checks it).
-    fn walk_leaves(&self, mut f: impl FnMut(u32, u32, KdNode, Aabb, u32)) {
+    /// Calls `f(node index, node, box, depth)` for every node, depth first with the
+    /// lower child first.
+    fn walk(&self, mut f: impl FnMut(u32, KdNode, Aabb, u32)) {
         let mut stack = vec![(0u32, self.root, 0u32)];
-        let mut leaf = 0u32;
         while let Some((n, b, d)) = stack.pop() {
             let node = self.nodes[n as usize];
+            f(n, node, b, d);
             if node.is_leaf() {
-                f(leaf, n, node, b, d);
-                leaf += 1;
                 continue;
             }
             let (axis, p) = (node.axis(), node.split());
@@ -836,6 +832,20 @@ impl KdTree {
             stack.push((node.above(), rb, d + 1));
             stack.push((n + 1, lb, d + 1));
         }
+    }
+
+    /// Calls `f(leaf, node index, node, box, depth)` for every leaf, in leaf-index
+    /// order. Nodes are stored depth first with the lower child next to its parent, so
+    /// this walk (lower child first) meets the leaves in ascending node order: the
+    /// order of `leaf_nodes`, whose position is the leaf index (`validate` checks it).
+    fn walk_leaves(&self, mut f: impl FnMut(u32, u32, KdNode, Aabb, u32)) {
+        let mut leaf = 0u32;
+        self.walk(|n, node, b, d| {
+            if node.is_leaf() {
+                f(leaf, n, node, b, d);
+                leaf += 1;
+            }
+        });
     }
 }
 
@@ -946,27 +956,17 @@ impl Scheme for KdTree {
         // leaf lies on the outline of the deeper of the two cuts that make its faces
         // (or on the root box).
         let mut out: Vec<WirePiece> = WirePiece::box_edges(&self.root).collect();
-        let mut stack = vec![(0u32, self.root, 0u32)];
-        while let Some((n, b, d)) = stack.pop() {
-            let node = self.nodes[n as usize];
-            if node.is_leaf() {
-                continue;
+        self.walk(|_, node, b, d| {
+            if !node.is_leaf() {
+                let mut rect = b;
+                rect.min[node.axis()] = node.split();
+                rect.max[node.axis()] = node.split();
+                out.push(WirePiece {
+                    bounds: rect,
+                    depth: d + 1,
+                });
             }
-            let (axis, p) = (node.axis(), node.split());
-            let mut rect = b;
-            rect.min[axis] = p;
-            rect.max[axis] = p;
-            out.push(WirePiece {
-                bounds: rect,
-                depth: d + 1,
-            });
-            let mut lb = b;
-            lb.max[axis] = p;
-            let mut rb = b;
-            rb.min[axis] = p;
-            stack.push((node.above(), rb, d + 1));
-            stack.push((n + 1, lb, d + 1));
-        }
+        });
         Some(out)
     }
 
