@@ -200,6 +200,8 @@ pub struct AccelApp {
     heat_upload: Option<(u64, view3d::HeatUpload)>,
     /// The structure's wireframe, with the generation it belongs to.
     wires: Option<(u64, Arc<render::draw_data::WireDraw>)>,
+    /// The generation whose wireframe was asked for.
+    wires_requested: Option<u64>,
     heat_key: Option<(u64, [u32; 2], [u32; 8], heatmap::HeatMetric)>,
     heat_generation: u64,
     sweep: Option<SweepResults>,
@@ -267,6 +269,7 @@ impl AccelApp {
             heat: None,
             heat_upload: None,
             wires: None,
+            wires_requested: None,
             heat_key: None,
             heat_generation: 0,
             sweep: None,
@@ -435,7 +438,10 @@ impl AccelApp {
                     }
                 },
                 JobResult::Batch(g, b) if g == self.generation => self.results = Some(b),
-                JobResult::Wires(g, w) if g == self.generation => self.wires = Some((g, w)),
+                // For the structure on screen, which a failed rebuild keeps.
+                JobResult::Wires(g, w) if self.built.as_ref().is_some_and(|(bg, _)| *bg == g) => {
+                    self.wires = Some((g, w));
+                }
                 JobResult::Cost(g, c) if g == self.generation => self.cost = c,
                 JobResult::Heat(g, h) if g == self.heat_generation => {
                     self.heat = Some((g, h));
@@ -790,6 +796,20 @@ impl AccelApp {
         self.ctx.request_repaint();
     }
 
+    /// Asks for the structure's wireframe when the view shows every leaf by depth and
+    /// does not have it yet (once per structure).
+    fn maybe_request_wires(&mut self) {
+        let v = &self.settings.view;
+        if v.layers.cells != render::CellFilter::All || v.cell_colour != render::CellColour::Depth {
+            return;
+        }
+        let Some((g, b)) = &self.built else { return };
+        if self.wires_requested != Some(*g) {
+            self.wires_requested = Some(*g);
+            self.worker.wires(*g, b.accel.clone());
+        }
+    }
+
     fn maybe_request_heat(&mut self, dragging: bool) {
         if !self.settings.view.heatmap || dragging {
             return;
@@ -904,6 +924,7 @@ impl eframe::App for AccelApp {
         self.request_rebuild_if_changed();
         self.advance_playback(dt);
         self.maybe_request_heat(dragging);
+        self.maybe_request_wires();
         if !self.worker.idle() {
             ctx.request_repaint_after(std::time::Duration::from_millis(50));
         }

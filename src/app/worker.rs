@@ -89,8 +89,8 @@ pub enum JobResult {
     Built(u64, Result<Built, String>),
     /// The batch is done.
     Batch(u64, BatchResults),
-    /// The subdivision's wireframe, sent after the batch so that the live update does
-    /// not wait for it (none for a BVH).
+    /// The structure's wireframe (empty for a BVH), for the generation of the
+    /// structure it was asked for.
     Wires(u64, Arc<WireDraw>),
     /// The cost model, measured after the batch (`None` when it could not be fitted).
     Cost(u64, Option<CostResults>),
@@ -109,6 +109,8 @@ pub enum JobKind {
     Heat,
     /// Sweeps.
     Sweep,
+    /// The structure's wireframe.
+    Wires,
 }
 
 /// A running job's progress.
@@ -207,7 +209,8 @@ impl Worker {
             let (kind, generation) = match r {
                 JobResult::Built(g, Err(_)) => (JobKind::Build, *g),
                 JobResult::Built(_, Ok(_)) => continue,
-                JobResult::Batch(..) | JobResult::Wires(..) => continue,
+                JobResult::Batch(..) => continue,
+                JobResult::Wires(g, _) => (JobKind::Wires, *g),
                 JobResult::Cost(g, _) => (JobKind::Build, *g),
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
                 JobResult::Sweep(g, _) => (JobKind::Sweep, *g),
@@ -269,18 +272,33 @@ impl Worker {
                 };
                 let rays = b.rays.clone();
                 send(JobResult::Batch(generation, b));
-                // Not after a cancel (the view keeps drawing the leaf boxes).
-                if !progress.cancel.load(Ordering::Relaxed) {
-                    if let Some(w) = accel.wireframe() {
-                        send(JobResult::Wires(generation, Arc::new(WireDraw::new(&w))));
-                    }
-                }
                 // The cost model comes after the results are on screen: it times (at
                 // most 20k of) the batch's rays again on one thread, which the live
                 // update need not wait for.
                 let rays = &rays[..rays.len().min(20_000)];
                 let c = measure_costs(&scene, &accel, &config, &opts, rays, &progress.cancel);
                 send(JobResult::Cost(generation, c));
+            },
+        );
+    }
+
+    /// Computes the wireframe of `accel`, the structure of `generation`: asked for only
+    /// when the view shows every leaf by depth, since it takes 15–45 ms and as much
+    /// memory as the leaf boxes at 10⁵ objects.
+    pub fn wires(&mut self, generation: u64, accel: Arc<Accel>) {
+        self.spawn(
+            JobKind::Wires,
+            generation,
+            0,
+            "drawing the subdivision".into(),
+            move |progress, send| {
+                let w = accel.wireframe().map(|w| WireDraw::new(&w));
+                if !progress.cancel.load(Ordering::Relaxed) {
+                    send(JobResult::Wires(
+                        generation,
+                        Arc::new(w.unwrap_or_default()),
+                    ));
+                }
             },
         );
     }
@@ -591,10 +609,10 @@ mod tests {
         }
     }
 
-    /// A build job sends its structure, its batch, then (for a subdivision, not a BVH)
-    /// its wireframe, and ends with the cost model: the wireframe is the structure's own.
+    /// A build job sends its structure, its batch and its cost model; a wireframe job
+    /// then sends the structure's own wireframe, empty for a BVH.
     #[test]
-    fn a_build_sends_its_wireframe_after_the_batch() {
+    fn the_wireframe_job_sends_the_structures_wireframe() {
         let spec: SceneSpec = "poisson:n=300,rho=0.05,r=1,seed=3".parse().expect("spec");
         for (generation, cfg) in [
             (1, SchemeConfig::KdTree(KdConfig::default())),
@@ -604,12 +622,13 @@ mod tests {
             ),
         ] {
             let mut w = Worker::new(Arc::new(|| {}));
+            let opts = BuildOptions::default();
             w.build(
                 generation,
                 spec.clone(),
                 None,
                 cfg.clone(),
-                BuildOptions::default(),
+                opts,
                 500,
                 1,
                 false,
@@ -617,13 +636,15 @@ mod tests {
             let mut seen = Vec::new();
             let (mut built, mut wires) = (None, None);
             let start = std::time::Instant::now();
-            while !seen.contains(&"cost") {
-                assert!(start.elapsed().as_secs() < 60, "{}: no end", cfg.name());
+            while !w.idle() || seen.last() != Some(&"wires") {
+                assert!(start.elapsed().as_secs() < 60, "{}: {seen:?}", cfg.name());
                 for r in w.poll() {
                     seen.push(match r {
                         JobResult::Built(g, b) => {
                             assert_eq!(g, generation);
-                            built = Some(b.expect("built"));
+                            let b = b.expect("built");
+                            w.wires(g, b.accel.clone());
+                            built = Some(b);
                             "built"
                         }
                         JobResult::Batch(..) => "batch",
@@ -638,15 +659,17 @@ mod tests {
                 }
                 std::thread::sleep(std::time::Duration::from_millis(5));
             }
-            let accel = built.expect("a structure").accel;
+            let mut order = seen.clone();
+            order.retain(|s| *s != "wires");
+            assert_eq!(order, ["built", "batch", "cost"], "{}", cfg.name());
+            assert_eq!(seen.iter().filter(|s| **s == "wires").count(), 1);
+            let (accel, d) = (built.expect("a structure").accel, wires.expect("wires"));
             match accel.wireframe() {
                 Some(pieces) => {
-                    assert_eq!(seen, ["built", "batch", "wires", "cost"]);
-                    let d = wires.expect("wires");
                     assert_eq!(d.rects.len() + d.lines.len(), pieces.len());
                     assert_eq!(d.rects.len() as u64, accel.stats().interior);
                 }
-                None => assert_eq!(seen, ["built", "batch", "cost"]),
+                None => assert!(d.rects.is_empty() && d.lines.is_empty()),
             }
         }
     }
