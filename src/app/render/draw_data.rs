@@ -105,7 +105,7 @@ impl SceneDraw {
 }
 
 /// A subdivision's wireframe ([`crate::engine::schemes::Accel::wireframe`]) as draw
-/// data: the same edges as every leaf's box, each drawn once. The view draws it instead
+/// data: the same edges as every leaf's box, each drawn about once. The view draws it instead
 /// of the leaf boxes when every leaf is shown coloured by depth; a line is coloured by
 /// the depth of the cut that made it.
 #[derive(Clone, Debug, Default)]

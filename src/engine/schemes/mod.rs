@@ -685,8 +685,8 @@ mod tests {
     }
 
     /// Each subdivision's wireframe is exactly the union of its leaves' edges: every
-    /// leaf edge lies on its pieces and every piece on leaf edges, with far fewer
-    /// segments to draw.
+    /// leaf edge lies on its pieces and every piece on leaf edges, no segment comes
+    /// twice (some do in a kd-tree), and there are far fewer segments to draw.
     #[test]
     fn wireframes_are_the_union_of_the_leaf_edges() {
         let scene = crate::engine::scene::poisson::generate(
@@ -731,6 +731,21 @@ mod tests {
                 .collect();
             let lines: Vec<_> = wire.iter().flat_map(segments).collect();
             let name = format!("{cfg:?}");
+            // Each line once: no two pieces draw the same segment, but for kd-tree
+            // siblings split at the same plane, whose rectangles share an edge (under
+            // 2% of the segments with SAH splits, 7% with extrema splits here).
+            let mut keys: Vec<_> = lines
+                .iter()
+                .map(|&(k, a, b)| (k, a.to_bits(), b.to_bits()))
+                .collect();
+            keys.sort_unstable();
+            let n = keys.len();
+            keys.dedup();
+            let repeated = n - keys.len();
+            match cfg {
+                SchemeConfig::KdTree(_) => assert!(repeated * 10 < n, "{name}: {repeated} of {n}"),
+                _ => assert_eq!(repeated, 0, "{name}: {repeated} repeated segments"),
+            }
             covers(&lines, &edges).unwrap_or_else(|e| panic!("{name}: leaf edge missed: {e}"));
             covers(&edges, &lines).unwrap_or_else(|e| panic!("{name}: stray line: {e}"));
             assert!(leaves.len() > 20, "{name}: {} leaves", leaves.len());

@@ -407,19 +407,40 @@ impl Scheme for Octree {
         // The children's edges along each axis lie on the 9 lines through the node at
         // {min, centre, max} of the other two axes; the 4 at its corners are the node's
         // own edges, so each interior node adds 5 per axis, each the node's length.
-        // (Lines on a face shared with a subdivided neighbour come twice.)
-        let mut out: Vec<WirePiece> = WirePiece::box_edges(&self.root).collect();
-        let mut stack = vec![(0u32, self.root, 0u32)];
-        while let Some((n, b, d)) = stack.pop() {
+        // Interior nodes by depth and integer position: a line on a node's upper face
+        // is left to the neighbour there when that one is subdivided too, since it
+        // draws the same line (the same floats: both boxes come from the same halvings)
+        // on its lower face.
+        let mut interior = Vec::new();
+        let mut stack = vec![(0u32, self.root, 0u32, [0u32; 3])];
+        while let Some((n, b, d, pos)) = stack.pop() {
             let c = self.nodes[n as usize].child;
             if c & LEAF != 0 {
                 continue;
             }
+            interior.push((b, d, pos));
+            for oct in 0..8 {
+                let p = std::array::from_fn(|a| 2 * pos[a] + ((oct >> a) & 1) as u32);
+                stack.push((c + oct as u32, child_box(&b, oct), d + 1, p));
+            }
+        }
+        let subdivided: std::collections::HashSet<(u32, [u32; 3])> =
+            interior.iter().map(|&(_, d, pos)| (d, pos)).collect();
+        let mut out: Vec<WirePiece> = WirePiece::box_edges(&self.root).collect();
+        for (b, d, pos) in interior {
             let mid = b.center();
             for axis in 0..3 {
                 let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
                 let at = |k: usize, w: usize| [b.min[w], mid[w], b.max[w]][k];
                 for (ku, kv) in [(1, 0), (1, 1), (1, 2), (0, 1), (2, 1)] {
+                    let upper = [(ku, u), (kv, v)].into_iter().find(|&(k, _)| k == 2);
+                    if let Some((_, w)) = upper {
+                        let mut q = pos;
+                        q[w] += 1;
+                        if subdivided.contains(&(d, q)) {
+                            continue;
+                        }
+                    }
                     let mut a = b.min;
                     a[u] = at(ku, u);
                     a[v] = at(kv, v);
@@ -427,9 +448,6 @@ impl Scheme for Octree {
                     e[axis] = b.max[axis];
                     out.push(WirePiece::segment(a, e, d + 1));
                 }
-            }
-            for oct in 0..8 {
-                stack.push((c + oct as u32, child_box(&b, oct), d + 1));
             }
         }
         Some(out)
