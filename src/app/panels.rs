@@ -1,7 +1,7 @@
 //! The egui panels: Scene, Scheme, Ray, View on the left; Results, Step-through and
 //! Cell inspector on the right; Plots at the bottom; the 3D view in the middle.
 
-use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams};
+use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams, Layers};
 use super::state::{RaySpec, SceneKind, SchemeKind, Settings, PRESETS};
 use super::worker::{Built, JobKind};
 use super::{AccelApp, Command};
@@ -613,6 +613,8 @@ fn view_settings_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Co
     ui.add(egui::Slider::new(&mut v.cell_alpha, 0.02..=1.0).text("cell opacity"));
     ui.add(egui::Slider::new(&mut v.moving_scale, 0.25..=1.0).text("resolution while moving"))
         .on_hover_text("Scenes of more than 20 000 objects render at this fraction of the resolution while the camera moves");
+    ui.checkbox(&mut v.cells_while_moving, "cells while moving")
+        .on_hover_text("Scenes of more than 20 000 objects hide the leaf wireframes while the camera moves unless this is on: on a CPU renderer they cost most of a frame");
     ui.checkbox(
         &mut v.layers.visited_cells,
         "visited cells (traversal order)",
@@ -1053,7 +1055,8 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
     let big = app
         .built()
         .is_some_and(|b| b.draw.spheres.len() + b.draw.mesh.len() / 3 > 20_000);
-    let scale = if big && (dragging || scrolling) {
+    let moving = big && (dragging || scrolling);
+    let scale = if moving {
         app.settings.view.moving_scale.clamp(0.1, 1.0)
     } else {
         1.0
@@ -1078,7 +1081,7 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
         size_px: render_px,
         cursor: app.cursor as u32,
         current_leaf: app.current_leaf(),
-        layers: v.layers,
+        layers: frame_layers(v.layers, moving && !v.cells_while_moving),
         cell_colour: v.cell_colour,
         cell_alpha: v.cell_alpha,
         heat: heat_on.then_some(HeatParams {
@@ -1203,4 +1206,40 @@ fn legend_ui(app: &AccelApp, ui: &mut egui::Ui, rect: egui::Rect, heat_on: bool,
                 );
             });
     });
+}
+
+/// The layers a frame draws: `layers`, without the leaf wireframes when `hide_cells`
+/// (a big scene while the camera moves). The selected ray's visited cells stay.
+fn frame_layers(layers: Layers, hide_cells: bool) -> Layers {
+    let keep = !hide_cells || layers.cells == CellFilter::Visited;
+    Layers {
+        cells: if keep { layers.cells } else { CellFilter::Off },
+        ..layers
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// While a big scene's camera moves only the leaf wireframes go, and the visited
+    /// cells of the selected ray stay; a still camera draws every layer asked for.
+    #[test]
+    fn moving_hides_only_the_leaf_wireframes() {
+        for cells in [CellFilter::All, CellFilter::NonEmpty, CellFilter::Off] {
+            let l = Layers {
+                cells,
+                ..Default::default()
+            };
+            assert_eq!(frame_layers(l, false), l);
+            let moving = frame_layers(l, true);
+            assert_eq!(moving.cells, CellFilter::Off);
+            assert_eq!(Layers { cells, ..moving }, l);
+        }
+        let visited = Layers {
+            cells: CellFilter::Visited,
+            ..Default::default()
+        };
+        assert_eq!(frame_layers(visited, true), visited);
+    }
 }

@@ -280,6 +280,10 @@ pub struct ViewSettings {
     pub play_speed: f32,
     /// Fraction of the resolution used for big scenes while the camera moves.
     pub moving_scale: f32,
+    /// Whether big scenes draw their leaf wireframes while the camera moves (off: the
+    /// spheres turn at a few times the frame rate on a CPU renderer, and the cells come
+    /// back when the camera stops).
+    pub cells_while_moving: bool,
     /// "Export view" size.
     pub export_size: [u32; 2],
 }
@@ -296,6 +300,7 @@ impl Default for ViewSettings {
             heat_max: 0.0,
             play_speed: 2.0,
             moving_scale: 0.5,
+            cells_while_moving: false,
             export_size: [3840, 2160],
         }
     }
