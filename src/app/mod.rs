@@ -422,7 +422,7 @@ impl AccelApp {
                             });
                         }
                         self.built = Some((g, b));
-                        // The last structure's wireframe; this one's follows the batch.
+                        // The last structure's wireframe; this one's is asked for when shown.
                         self.wires = None;
                         if new_scene && !self.camera_fitted {
                             self.fit_camera();
