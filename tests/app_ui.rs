@@ -1,7 +1,8 @@
 //! The app driven through egui_kittest with the wgpu renderer (lavapipe in CI): sliders
 //! rebuild the scene and the results, choosing a scheme rebuilds the structure, the
-//! step-through advances, the screenshot command writes a file, and a seeded monkey
-//! test of 1000 random UI events does not panic.
+//! step-through advances, every leaf by depth draws the structure's wireframe, the
+//! screenshot command writes a file, and a seeded monkey test of 1000 random UI events
+//! does not panic.
 
 use accelscope::app::render::offscreen::Gpu;
 use accelscope::app::state::Settings;
@@ -448,4 +449,66 @@ fn typing_nan_for_rho_marks_the_field_and_keeps_the_scene() {
     assert!(h
         .query_by_label_contains("keeping the last good scene")
         .is_some());
+}
+
+/// With every leaf shown by depth, the app asks for the structure's wireframe and the
+/// view draws it: the same lines as the leaf boxes it draws for another colouring, so
+/// the two views light nearly the same pixels. Before that view, no wireframe is made.
+#[test]
+fn every_leaf_by_depth_draws_the_wireframe() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = small_settings();
+    s.view.layers.objects = false;
+    let mut h = harness(s.clone());
+    settle(&mut h);
+    assert!(
+        h.state().wireframe().is_none(),
+        "made for a view without it"
+    );
+    s.view.layers.cells = accelscope::app::render::CellFilter::All;
+    let mut h = harness(s);
+    settle(&mut h);
+    let rects = h.state().wireframe().map(|w| w.rects.len());
+    let interior = h.state().built().map(|b| b.accel.stats().interior as usize);
+    assert!(
+        rects.is_some_and(|r| r > 0) && rects == interior,
+        "{rects:?} rectangles, {interior:?} interior nodes"
+    );
+    // The 3D view's middle: each pixel's colour and whether it is lit (not the
+    // background at the view's corner).
+    let view = |h: &mut Harness<'static, AccelApp>| {
+        let img = h.render().expect("render");
+        let (w, hgt) = img.dimensions();
+        let bg = img.get_pixel(w * 3 / 10, hgt / 10).0;
+        (w * 3 / 10..w * 7 / 10)
+            .flat_map(|x| (hgt / 10..hgt * 6 / 10).map(move |y| (x, y)))
+            .map(|(x, y)| {
+                let p = img.get_pixel(x, y).0;
+                (p, p != bg)
+            })
+            .collect::<Vec<_>>()
+    };
+    let split = view(&mut h);
+    h.get_by_role_and_label(Role::ComboBox, "cell colour")
+        .click();
+    h.step();
+    h.step();
+    h.get_by_label("Occupancy").click();
+    h.step();
+    h.step();
+    let boxes = view(&mut h);
+    // Redrawn in the other colouring...
+    let recoloured = split.iter().zip(&boxes).filter(|(a, b)| a.0 != b.0).count();
+    assert!(recoloured > 2000, "only {recoloured} pixels changed colour");
+    // ...over the same lines.
+    let both = split.iter().zip(&boxes).filter(|(a, b)| a.1 && b.1).count();
+    let either = split.iter().zip(&boxes).filter(|(a, b)| a.1 || b.1).count();
+    eprintln!("{both} of {either} lit pixels shared");
+    assert!(either > 2000, "only {either} lit pixels");
+    assert!(
+        both as f64 > 0.9 * either as f64,
+        "{both} of {either} lit pixels shared"
+    );
 }

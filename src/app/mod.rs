@@ -333,6 +333,12 @@ impl AccelApp {
         self.built.as_ref().map(|b| &b.1)
     }
 
+    /// The current structure's wireframe, once asked for and computed.
+    pub fn wireframe(&self) -> Option<&render::draw_data::WireDraw> {
+        let g = self.built.as_ref()?.0;
+        self.wires.as_ref().filter(|w| w.0 == g).map(|w| &*w.1)
+    }
+
     /// The selected ray's record.
     pub fn record(&self) -> Option<&TraceRecord> {
         self.record.as_ref()
