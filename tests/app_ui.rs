@@ -451,9 +451,11 @@ fn typing_nan_for_rho_marks_the_field_and_keeps_the_scene() {
         .is_some());
 }
 
-/// With every leaf shown by depth, the app asks for the structure's wireframe and the
-/// view draws it: the same lines as the leaf boxes it draws for another colouring, so
-/// the two views light nearly the same pixels. Before that view, no wireframe is made.
+/// With every leaf shown by depth, the app asks for the structure's wireframe (one
+/// rectangle per interior node), and the view with it lights nearly the same pixels as
+/// the leaf boxes drawn for another colouring. Before that view, no wireframe is made.
+/// (That the renderer draws the uploaded wireframe is checked offscreen, against a
+/// reference image, in `render_offscreen.rs`.)
 #[test]
 fn every_leaf_by_depth_draws_the_wireframe() {
     if !adapter_or_skip() {

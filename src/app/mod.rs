@@ -810,6 +810,11 @@ impl AccelApp {
             return;
         }
         let Some((g, b)) = &self.built else { return };
+        // After the batch, which the live update waits for (or once the build job is
+        // over, when it has no batch).
+        if self.results.is_none() && self.worker.running(JobKind::Build).is_some() {
+            return;
+        }
         if self.wires_requested != Some(*g) {
             self.wires_requested = Some(*g);
             self.worker.wires(*g, b.accel.clone());

@@ -1056,6 +1056,11 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
         .built()
         .is_some_and(|b| b.draw.spheres.len() + b.draw.mesh.len() / 3 > 20_000);
     let moving = big && (dragging || scrolling);
+    if moving {
+        // The frame after the motion ends draws the full view again, even when
+        // nothing else asks for one (the last smooth-scroll step does not).
+        ui.ctx().request_repaint();
+    }
     let scale = if moving {
         app.settings.view.moving_scale.clamp(0.1, 1.0)
     } else {

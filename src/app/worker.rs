@@ -636,7 +636,8 @@ mod tests {
             let mut seen = Vec::new();
             let (mut built, mut wires) = (None, None);
             let start = std::time::Instant::now();
-            while !w.idle() || seen.last() != Some(&"wires") {
+            // The wireframe job runs beside the batch and the cost model: any order.
+            while !(w.idle() && seen.contains(&"wires")) {
                 assert!(start.elapsed().as_secs() < 60, "{}: {seen:?}", cfg.name());
                 for r in w.poll() {
                     seen.push(match r {
