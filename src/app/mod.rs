@@ -198,7 +198,8 @@ pub struct AccelApp {
     play_accum: f32,
     heat: Option<(u64, heatmap::HeatValues)>,
     heat_upload: Option<(u64, view3d::HeatUpload)>,
-    /// The structure's wireframe, with the generation it belongs to.
+    /// The wireframe of the structure in `built`, with its generation: accepted only
+    /// for that structure and cleared when it is replaced.
     wires: Option<(u64, Arc<render::draw_data::WireDraw>)>,
     /// The generation whose wireframe was asked for.
     wires_requested: Option<u64>,
@@ -335,8 +336,7 @@ impl AccelApp {
 
     /// The current structure's wireframe, once asked for and computed.
     pub fn wireframe(&self) -> Option<&render::draw_data::WireDraw> {
-        let g = self.built.as_ref()?.0;
-        self.wires.as_ref().filter(|w| w.0 == g).map(|w| &*w.1)
+        self.wires.as_ref().map(|w| &*w.1)
     }
 
     /// The selected ray's record.

@@ -1099,11 +1099,7 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
         let cb = super::view3d::ViewCallback {
             frame,
             scene: app.built.as_ref().map(|(g, b)| (*g, b.draw.clone())),
-            wires: app
-                .wires
-                .as_ref()
-                .filter(|(g, _)| app.built.as_ref().is_some_and(|(bg, _)| bg == g))
-                .cloned(),
+            wires: app.wires.clone(),
             ray: app.ray_draw.clone(),
             heat: if heat_on {
                 app.heat_upload.clone()
