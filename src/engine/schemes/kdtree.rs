@@ -295,7 +295,6 @@ struct Builder<'a> {
     /// The items of every node still to be built, as a stack: a node's items are
     /// `buf[s..]`, and building it leaves `buf` truncated to `s`.
     buf: Vec<Item>,
-    keys: Vec<u64>,
     /// Scratch for the right child's items during a split.
     right: Vec<Item>,
     /// Whether the leaves' spheres will be packed (counted in the memory limit).
@@ -355,45 +354,58 @@ impl<'a> Builder<'a> {
             + lambda * self.cfg.intersection_cost * (pl * l as f32 + pr * r as f32)
     }
 
-    /// The exact SAH: a sweep over each axis's sorted events (Wald & Havran 2006, §4.2).
-    fn sah_exact(&mut self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
+    /// The exact SAH: a sweep over each axis's sorted events (Wald & Havran 2006, §4.2),
+    /// for nodes of at most [`EXACT_MAX`] objects, whose events fit on the stack.
+    fn sah_exact(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
         let sa = nb.surface_area();
         if sa.is_nan() || sa <= 0.0 {
             return None;
         }
-        let n = self.buf.len() - s;
-        let mut keys = std::mem::take(&mut self.keys);
+        let items = &self.buf[s..];
+        let n = items.len();
+        debug_assert!(n <= EXACT_MAX);
+        let mut buf = [0u64; 2 * EXACT_MAX];
         let mut best: Option<(Split, f32)> = None;
         for axis in 0..3 {
             if nb.max[axis] <= nb.min[axis] {
                 continue;
             }
-            keys.clear();
+            let mut m = 0;
             // -0 and +0 are one position (`+ 0.0` turns -0 into +0).
-            for it in &self.buf[s..] {
+            for it in items {
                 let (lo, hi) = (it.lo[axis] + 0.0, it.hi[axis] + 0.0);
                 if lo == hi {
-                    keys.push(ev_key(lo, PLANAR));
+                    buf[m] = ev_key(lo, PLANAR);
+                    m += 1;
                 } else {
-                    keys.push(ev_key(lo, START));
-                    keys.push(ev_key(hi, END));
+                    buf[m] = ev_key(lo, START);
+                    buf[m + 1] = ev_key(hi, END);
+                    m += 2;
                 }
             }
+            let keys = &mut buf[..m];
             keys.sort_unstable();
             let area = AxisArea::new(nb, axis, sa);
+            let (lo, hi) = (nb.min[axis], nb.max[axis]);
             let (mut nl, mut nr) = (0usize, n);
             let mut i = 0;
-            while i < keys.len() {
+            while i < m {
                 let at = keys[i] >> 2;
-                let mut count = [0usize; 3];
-                while i < keys.len() && keys[i] >> 2 == at {
-                    count[(keys[i] & 3) as usize] += 1;
+                // The events at this position, counted by kind without a store.
+                let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
+                loop {
+                    let kind = keys[i] & 3;
+                    pe += usize::from(kind == END);
+                    pp += usize::from(kind == PLANAR);
+                    ps += usize::from(kind == START);
                     i += 1;
+                    if i == m || keys[i] >> 2 != at {
+                        break;
+                    }
                 }
                 let p = ev_pos(at << 2);
-                let [pe, pp, ps] = count;
                 nr -= pp + pe;
-                if p > nb.min[axis] && p < nb.max[axis] {
+                if p > lo && p < hi {
                     let (pl, pr) = area.ratios(p);
                     let cl = self.cost(pl, pr, nl + pp, nr);
                     // Planar objects go to the cheaper side; without any, both are one.
@@ -417,7 +429,6 @@ impl<'a> Builder<'a> {
                 nl += ps + pp;
             }
         }
-        self.keys = keys;
         best
     }
 
@@ -568,7 +579,6 @@ impl<'a> Builder<'a> {
             inclusion: self.inclusion,
             meter: Meter::new(self.meter.budget),
             buf: items,
-            keys: Vec::new(),
             right: Vec::new(),
             pack: self.pack,
             tree: KdTree::empty(self.tree.root),
@@ -776,7 +786,6 @@ impl KdTree {
             inclusion: opts.inclusion,
             meter: Meter::new(&budget),
             buf,
-            keys: Vec::new(),
             right: Vec::new(),
             pack: PackedSpheres::all_spheres(&scene.objects),
             tree: KdTree {
