@@ -110,7 +110,7 @@ enum Command {
         format: cli::repro::ReproFormat,
     },
     /// Benchmark every scheme against obvhs's own BVH traversals in one process:
-    /// build time (on one thread), rays/s on one and all threads, n_i, n_s, bytes per
+    /// build time (on one thread, fastest of three), rays/s on one and all threads, n_i, n_s, bytes per
     /// object, the fitted cost model T = T_o + N_I·T_I + N_S·T_S, and the app's live
     /// update time per scheme.
     Bench {

@@ -23,8 +23,9 @@ pub struct BenchRow {
     pub scheme: String,
     /// The parameters measured (for the grid, its refinement level).
     pub setting: String,
-    /// Build time in seconds on one thread (the peers share the `bvh` build of their
-    /// layout).
+    /// Build time in seconds on one thread, the fastest of three builds (of one when
+    /// it takes half a second or more); the peers share the `bvh` build of their
+    /// layout.
     pub build_secs: f64,
     /// Rays per second on one thread (best of three runs).
     pub rays_per_sec_1t: f64,
@@ -353,6 +354,9 @@ pub fn mailbox_cost(scene: &Scene, accel: &Accel, rays: &[Ray]) -> Result<Mailbo
     })
 }
 
+/// Builds timed per scheme, at most: the fastest is reported.
+const BUILD_REPS: usize = 3;
+
 /// Measures our scheme `cfg` and, for BVH layouts, obvhs's own traversal of the same
 /// tree with the same intersection closure as the peer.
 pub fn bench_scheme(
@@ -362,7 +366,16 @@ pub fn bench_scheme(
     cost_rays: usize,
 ) -> Result<(BenchRow, Option<BenchRow>), BenchError> {
     let accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
-    let st = accel.stats();
+    let mut st = accel.stats();
+    // Builds of under half a second are timed twice more and the fastest is kept, as
+    // the traversals are: the first build in a process also pays for its fresh pages.
+    for _ in 1..BUILD_REPS {
+        if st.build_secs >= 0.5 {
+            break;
+        }
+        let again = build_one_thread(scene, cfg, &BuildOptions::default())?;
+        st.build_secs = st.build_secs.min(again.stats().build_secs);
+    }
     let n_obj = scene.objects.len().max(1) as f64;
     let secs = best_of(3, || trace_each(scene, &accel, rays))?;
     let mut out = Vec::new();
