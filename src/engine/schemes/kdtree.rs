@@ -381,7 +381,7 @@ impl<'a> Builder<'a> {
                 if p <= lo {
                     nl += usize::from(kind != END);
                     nr -= usize::from(kind != START);
-                } else if !(p >= hi) {
+                } else if p < hi || p.is_nan() {
                     buf[m] = ev_key(p, kind);
                     m += 1;
                 }
