@@ -365,7 +365,7 @@ pub fn bench_scheme(
     rays: &[Ray],
     cost_rays: usize,
 ) -> Result<(BenchRow, Option<BenchRow>), BenchError> {
-    let accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
+    let mut accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
     let mut st = accel.stats();
     // Builds of under half a second are timed twice more and the fastest is kept, as
     // the traversals are: the first build in a process also pays for its fresh pages.
@@ -373,8 +373,10 @@ pub fn bench_scheme(
         if st.build_secs >= 0.5 {
             break;
         }
-        let again = build_one_thread(scene, cfg, &BuildOptions::default())?;
-        st.build_secs = st.build_secs.min(again.stats().build_secs);
+        // The same structure (builds are deterministic); the older one is dropped, so
+        // that the next build can reuse its memory.
+        accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
+        st.build_secs = st.build_secs.min(accel.stats().build_secs);
     }
     let n_obj = scene.objects.len().max(1) as f64;
     let secs = best_of(3, || trace_each(scene, &accel, rays))?;

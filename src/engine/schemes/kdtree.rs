@@ -1184,91 +1184,78 @@ mod tests {
     }
 
     impl Builder<'_> {
-        /// The exact SAH as a sweep over each axis's sorted events (Wald & Havran 2006,
-        /// §4.2): the reference [`Builder::sah_exact`] is checked against.
-        fn sah_sweep(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
+        /// The exact SAH by brute force, the reference [`Builder::sah_exact`] is checked
+        /// against: every extreme strictly inside the node is a candidate, and its
+        /// sides are counted over all objects as the SAH defines them (objects lying in
+        /// the plane go to the cheaper side). The lowest of the cheapest candidates of
+        /// an axis wins, and an axis only beats an earlier one if strictly cheaper.
+        fn sah_brute(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
             let sa = nb.surface_area();
             if sa.is_nan() || sa <= 0.0 {
                 return None;
             }
             let items = &self.buf[s..];
-            let n = items.len();
-            debug_assert!(n <= EXACT_MAX);
-            let mut buf = [0u64; 2 * EXACT_MAX];
             let mut best: Option<(Split, f32)> = None;
             for axis in 0..3 {
-                if nb.max[axis] <= nb.min[axis] {
+                let (lo, hi) = (nb.min[axis], nb.max[axis]);
+                if hi <= lo {
                     continue;
                 }
-                let mut m = 0;
-                // -0 and +0 are one position (`+ 0.0` turns -0 into +0).
-                for it in items {
-                    let (lo, hi) = (it.lo[axis] + 0.0, it.hi[axis] + 0.0);
-                    if lo == hi {
-                        buf[m] = ev_key(lo, PLANAR);
-                        m += 1;
+                let span = |it: &Item| (it.lo[axis] + 0.0, it.hi[axis] + 0.0);
+                let area = AxisArea::new(nb, axis, sa);
+                let mut axis_best: Option<(Split, f32)> = None;
+                for p in items.iter().flat_map(|it| <[f32; 2]>::from(span(it))) {
+                    if !(p > lo && p < hi) {
+                        continue;
+                    }
+                    let (mut l, mut r, mut on) = (0, 0, 0);
+                    for (a, z) in items.iter().map(span) {
+                        if a == z {
+                            l += usize::from(a < p);
+                            r += usize::from(a > p);
+                            on += usize::from(a == p);
+                        } else {
+                            l += usize::from(a < p);
+                            r += usize::from(z > p);
+                        }
+                    }
+                    let (pl, pr) = area.ratios(p);
+                    let (cl, cr) = (self.cost(pl, pr, l + on, r), self.cost(pl, pr, l, r + on));
+                    let (c, planar_left) = if on == 0 || cl <= cr {
+                        (cl, true)
                     } else {
-                        buf[m] = ev_key(lo, START);
-                        buf[m + 1] = ev_key(hi, END);
-                        m += 2;
+                        (cr, false)
+                    };
+                    let better = axis_best
+                        .as_ref()
+                        .is_none_or(|(b, bc)| c < *bc || (c == *bc && p < b.pos));
+                    if better {
+                        axis_best = Some((
+                            Split {
+                                axis,
+                                pos: p,
+                                planar_left,
+                            },
+                            c,
+                        ));
                     }
                 }
-                let keys = &mut buf[..m];
-                keys.sort_unstable();
-                let area = AxisArea::new(nb, axis, sa);
-                let (lo, hi) = (nb.min[axis], nb.max[axis]);
-                let (mut nl, mut nr) = (0usize, n);
-                let mut i = 0;
-                while i < m {
-                    let at = keys[i] >> 2;
-                    // The events at this position, counted by kind without a store.
-                    let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
-                    loop {
-                        let kind = keys[i] & 3;
-                        pe += usize::from(kind == END);
-                        pp += usize::from(kind == PLANAR);
-                        ps += usize::from(kind == START);
-                        i += 1;
-                        if i == m || keys[i] >> 2 != at {
-                            break;
-                        }
+                if let Some((sp, c)) = axis_best {
+                    if best.as_ref().is_none_or(|b| c < b.1) {
+                        best = Some((sp, c));
                     }
-                    let p = ev_pos(at << 2);
-                    nr -= pp + pe;
-                    if p > lo && p < hi {
-                        let (pl, pr) = area.ratios(p);
-                        let cl = self.cost(pl, pr, nl + pp, nr);
-                        // Planar objects go to the cheaper side; without any, both are one.
-                        let cr = if pp == 0 {
-                            cl
-                        } else {
-                            self.cost(pl, pr, nl, nr + pp)
-                        };
-                        let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
-                        if best.as_ref().is_none_or(|b| c < b.1) {
-                            best = Some((
-                                Split {
-                                    axis,
-                                    pos: p,
-                                    planar_left,
-                                },
-                                c,
-                            ));
-                        }
-                    }
-                    nl += ps + pp;
                 }
             }
             best
         }
     }
 
-    /// The exact SAH, which counts the events on a node's faces without sorting them,
-    /// picks the plane, side and cost of the plain sweep over all events, on random
+    /// The exact SAH's sweep (which counts the events on a node's faces without
+    /// sorting them) picks the plane, side and cost of the brute-force SAH, on random
     /// nodes with shared positions, objects lying in planes, objects on or beyond the
     /// node's faces and -0.
     #[test]
-    fn exact_sah_equals_the_plain_sweep() {
+    fn exact_sah_equals_the_brute_force_sah() {
         let budget = super::super::Budget::new("kdtree", u64::MAX, 0);
         let mut b = Builder {
             objects: &[],
@@ -1282,18 +1269,25 @@ mod tests {
             tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
         };
         let mut rng = crate::engine::rng::Pcg32::new(11, 3);
-        let nb = Aabb::new(Vec3::new(-1.0, 0.0, -2.0), Vec3::new(1.0, 3.0, 2.0));
+        // Two nodes: one with -0 inside it on x and z and on its lower face on y, and
+        // one whose lower face on x is -0 itself.
+        let nodes = [
+            Aabb::new(Vec3::new(-1.0, 0.0, -2.0), Vec3::new(1.0, 3.0, 2.0)),
+            Aabb::new(Vec3::new(-0.0, -1.0, -2.0), Vec3::new(1.0, 3.0, 0.5)),
+        ];
         // Coordinates from a few grid values, so that positions repeat, plus the
-        // node's faces, -0, values beyond the faces and random values.
-        let coord = |rng: &mut crate::engine::rng::Pcg32, a: usize| -> f32 {
+        // node's faces, -0, values beyond the faces, infinities and random values.
+        let coord = |rng: &mut crate::engine::rng::Pcg32, nb: &Aabb, a: usize| -> f32 {
             let (lo, hi) = (nb.min[a], nb.max[a]);
-            match rng.below(8) {
+            match rng.below(9) {
                 0 => lo,
                 1 => hi,
                 2 => -0.0,
                 3 => lo + (hi - lo) * rng.below(5) as f32 / 4.0,
                 4 => lo - 0.5,
                 5 => hi + 0.5,
+                6 if rng.below(2) == 0 => f32::INFINITY,
+                6 => f32::NEG_INFINITY,
                 _ => lo + (hi - lo) * rng.next_f64() as f32,
             }
         };
@@ -1301,11 +1295,12 @@ mod tests {
         for case in 0..4000 {
             let n = 1 + rng.below(EXACT_MAX as u32) as usize;
             b.cfg.intersection_cost = [0.1, 0.5, 1.5, 4.0][case % 4];
+            let nb = nodes[(case / 4) % 2];
             b.buf.clear();
             for id in 0..n {
                 let (mut lo, mut hi) = (Vec3::ZERO, Vec3::ZERO);
                 for a in 0..3 {
-                    let (x, y) = (coord(&mut rng, a), coord(&mut rng, a));
+                    let (x, y) = (coord(&mut rng, &nb, a), coord(&mut rng, &nb, a));
                     // Every fifth object lies in a plane across some axis.
                     let y = if rng.below(5) == 0 { x } else { y };
                     planar += usize::from(x == y);
@@ -1322,7 +1317,7 @@ mod tests {
                 .sah_exact(&nb, 0)
                 .map(|(sp, c)| (sp.axis, sp.pos.to_bits(), sp.planar_left, c.to_bits()));
             let want = b
-                .sah_sweep(&nb, 0)
+                .sah_brute(&nb, 0)
                 .map(|(sp, c)| (sp.axis, sp.pos.to_bits(), sp.planar_left, c.to_bits()));
             assert_eq!(got, want, "case {case}: {:?}", b.buf);
         }
