@@ -5,7 +5,7 @@ use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatMetric};
 use super::render::draw_data::{characteristic_radius, RayDraw, SceneDraw, WireDraw};
 use super::render::offscreen::{write_png, Gpu, RenderError};
-use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams, Layers};
+use super::render::{draws_wireframe, CellColour, ColourMap, FrameParams, HeatParams, Layers};
 use crate::engine::geom::Ray;
 use crate::engine::scene::Scene;
 use crate::engine::schemes::Accel;
@@ -108,7 +108,7 @@ pub fn render_rgba(
     let leaves = accel.leaves();
     let scene_draw = SceneDraw::new(scene, &leaves);
     // Drawn only for every leaf coloured by depth.
-    let wires = (req.layers.cells == CellFilter::All && req.cell_colour == CellColour::Depth)
+    let wires = draws_wireframe(req.layers.cells, req.cell_colour)
         .then(|| accel.wireframe().map(|w| WireDraw::new(&w)))
         .flatten();
     let camera = camera_for(scene, req.camera);

@@ -806,7 +806,7 @@ impl AccelApp {
     /// does not have it yet (once per structure).
     fn maybe_request_wires(&mut self) {
         let v = &self.settings.view;
-        if v.layers.cells != render::CellFilter::All || v.cell_colour != render::CellColour::Depth {
+        if !render::draws_wireframe(v.layers.cells, v.cell_colour) {
             return;
         }
         let Some((g, b)) = &self.built else { return };

@@ -98,6 +98,13 @@ pub enum CellColour {
     VisitOrder,
 }
 
+/// Whether leaves shown as `cells` and coloured by `colour` are drawn as the
+/// subdivision's wireframe ([`draw_data::WireDraw`]) instead of one box per leaf: every
+/// leaf, by depth. The app and headless renders ask for the wireframe only then.
+pub fn draws_wireframe(cells: CellFilter, colour: CellColour) -> bool {
+    cells == CellFilter::All && colour == CellColour::Depth
+}
+
 /// The colour map of the heatmap.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ColourMap {
@@ -824,9 +831,7 @@ impl Renderer {
         // Every leaf coloured by depth: the subdivision's split rectangles and lines
         // instead, the same edges once each rather than once per leaf that has them.
         let split_wires = scene.filter(|s| {
-            layers.cells == CellFilter::All
-                && frame.cell_colour == CellColour::Depth
-                && s.n_rects + s.n_lines > 0
+            draws_wireframe(layers.cells, frame.cell_colour) && s.n_rects + s.n_lines > 0
         });
         if let Some(s) = split_wires {
             if let Some(buf) = &s.wire_rects {
