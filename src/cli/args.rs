@@ -70,6 +70,24 @@ pub enum RayKindArg {
     /// Random-walk path rays (camera and light paths, diffuse bounces, Russian
     /// roulette); `--rays` is the number of paths of each kind.
     Path,
+    /// Isotropic uniform lines through the scene box (a point uniform on its surface,
+    /// a cosine-weighted direction into it), traced to the far side without stopping
+    /// at a hit and without a mailbox: their mean counters are Crofton's surface-area
+    /// sums over the leaves.
+    Lines,
+}
+
+/// Measurement regimes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RegimeArg {
+    /// The paper's model: exact inclusion, mailbox on, the octree refined to the
+    /// minimum cell, the kd-tree by §4.3's extrema planes, rays from deep inside the
+    /// Poisson field and outside every sphere; N_I traced with isotropic directions,
+    /// N_S with axis-parallel ones (a second ray set). Overrides the options it
+    /// conflicts with, with a note.
+    Paper,
+    /// The settings as given (the default).
+    AsSet,
 }
 
 /// Scene and scheme selection.
@@ -146,6 +164,9 @@ pub struct RayArgs {
     /// Read rays from a CSV with the header `ox,oy,oz,dx,dy,dz` instead.
     #[arg(long)]
     pub rays_file: Option<PathBuf>,
+    /// Measure in the paper's regime (Poisson scenes only); see `docs/THEORY.md`.
+    #[arg(long, value_enum, default_value_t = RegimeArg::AsSet)]
+    pub regime: RegimeArg,
 }
 
 fn parse_resolution(s: &str) -> Result<[u32; 3], String> {

@@ -5,16 +5,18 @@ pub mod bench;
 pub mod figure;
 pub mod repro;
 
-use accelscope::engine::batch::{trace_all, RaySummary};
+use accelscope::engine::batch::{trace_all_mode, RaySummary};
 use accelscope::engine::export::{write_cells_csv, write_objects_csv, write_rays_csv};
 use accelscope::engine::geom::Ray;
+use accelscope::engine::predict::{self, PaperValues, RayContext};
 use accelscope::engine::rays::{random_rays, read_rays_csv, scene_camera_rays};
+use accelscope::engine::regime::{self, line_rays};
 use accelscope::engine::scene::{load_scene, Scene, SceneSpec};
-use accelscope::engine::schemes::{Accel, StructureStats};
+use accelscope::engine::schemes::{Accel, BuildOptions, Inclusion, SchemeConfig, StructureStats};
 use accelscope::engine::spd::{path_rays, spd_rays, Invariants};
-use accelscope::engine::trace::TraceOutcome;
-use anyhow::{Context, Result};
-use args::{RayArgs, RayKindArg, SchemeArgs};
+use accelscope::engine::trace::{TraceMode, TraceOutcome};
+use anyhow::{bail, Context, Result};
+use args::{RayArgs, RayKindArg, RegimeArg, SchemeArgs};
 use clap::ValueEnum;
 use serde::Serialize;
 use std::io::Write;
@@ -63,6 +65,7 @@ pub fn shoot(scene: &Scene, accel: &Accel, ra: &RayArgs, mailbox: bool) -> Resul
         match ra.ray_kind {
             RayKindArg::Random => random_rays(scene, ra.rays, ra.seed),
             RayKindArg::Camera => scene_camera_rays(scene, ra.rays),
+            RayKindArg::Lines => line_rays(scene.bounds, ra.rays, ra.seed),
             RayKindArg::Spd => {
                 let r = spd_rays(scene, accel, mailbox)?;
                 let (rays, outcomes) = r.rays.into_iter().map(|(ray, _, o)| (ray, o)).unzip();
@@ -75,13 +78,188 @@ pub fn shoot(scene: &Scene, accel: &Accel, ra: &RayArgs, mailbox: bool) -> Resul
             RayKindArg::Path => path_rays(scene, accel, ra.rays, 8, ra.seed)?,
         }
     };
-    let outcomes =
-        trace_all(scene, accel, &rays, mailbox, None)?.context("the batch was cancelled")?;
+    trace_set(scene, accel, rays, mailbox, ray_mode(ra))
+}
+
+/// How rays of these arguments are traced: lines pass through, others stop at a hit.
+fn ray_mode(ra: &RayArgs) -> TraceMode {
+    if ra.rays_file.is_none() && ra.ray_kind == RayKindArg::Lines {
+        TraceMode::Through
+    } else {
+        TraceMode::FirstHit
+    }
+}
+
+/// Traces `rays` and keeps them with their outcomes.
+fn trace_set(
+    scene: &Scene,
+    accel: &Accel,
+    rays: Vec<Ray>,
+    mailbox: bool,
+    mode: TraceMode,
+) -> Result<Shot> {
+    let outcomes = trace_all_mode(scene, accel, &rays, mailbox, mode, None)?
+        .context("the batch was cancelled")?;
     Ok(Shot {
         rays,
         outcomes,
         invariants: None,
     })
+}
+
+/// The `regime` object of `stats --format json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RegimeJson {
+    /// `paper` or `as set`.
+    pub name: &'static str,
+    /// Directions of the N_I ray set (paper regime only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n_i_directions: Option<&'static str>,
+    /// Directions of the N_S ray set (paper regime only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n_s_directions: Option<&'static str>,
+    /// Fraction of the N_I set's rays that left the field before a hit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub left_box: Option<f64>,
+    /// The same for the N_S set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub left_box_n_s: Option<f64>,
+}
+
+/// A scene, its structure and the traced rays, in the regime the arguments ask for.
+pub struct Measured {
+    /// The scene.
+    pub scene: Scene,
+    /// The scheme as built (the regime may have changed it).
+    pub config: SchemeConfig,
+    /// The build options as used.
+    pub options: BuildOptions,
+    /// Whether the mailbox was on.
+    pub mailbox: bool,
+    /// The structure.
+    pub accel: Accel,
+    /// The rays for N_I (all the rays outside the paper's regime).
+    pub shot: Shot,
+    /// The paper regime's axis-parallel rays for N_S.
+    pub shot_n_s: Option<Shot>,
+    /// How the rays relate to the model.
+    pub ctx: RayContext,
+    /// The regime, for the JSON.
+    pub regime: RegimeJson,
+}
+
+/// Loads the scene, applies the regime, builds and traces. Notes on overridden
+/// options go to stderr.
+pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
+    let scene = scene_from(&sa.scene)?;
+    let mut config = sa.config()?;
+    let mut options = sa.build_options();
+    let mut mailbox = sa.mailbox();
+    let lines = ray_mode(ra) == TraceMode::Through;
+    if lines && mailbox {
+        eprintln!("note: lines are traced without a mailbox (Crofton's sums count every test); --mailbox on is ignored");
+        mailbox = false;
+    }
+    if ra.regime == RegimeArg::AsSet {
+        let accel = Accel::build(&scene, &config, &options)?;
+        let shot = shoot(&scene, &accel, ra, mailbox)?;
+        let ctx = if lines {
+            RayContext::LINES
+        } else {
+            RayContext::SHOOTING
+        };
+        return Ok(Measured {
+            scene,
+            config,
+            options,
+            mailbox,
+            accel,
+            shot,
+            shot_n_s: None,
+            ctx,
+            regime: RegimeJson {
+                name: "as set",
+                n_i_directions: None,
+                n_s_directions: None,
+                left_box: None,
+                left_box_n_s: None,
+            },
+        });
+    }
+    if scene.model.is_none() {
+        bail!(
+            "--regime paper needs a Poisson scene (poisson:n=…,rho=…,r=…), got {}",
+            scene.name
+        );
+    }
+    let paper = regime::paper_settings(&config);
+    for note in regime_notes(&config, &paper, options.inclusion, mailbox, ra) {
+        eprintln!("note: the paper's regime {note}");
+    }
+    config = paper.config;
+    options.inclusion = paper.inclusion;
+    mailbox = paper.mailbox;
+    let accel = Accel::build(&scene, &config, &options)?;
+    let rays_of = |dirs| {
+        regime::regime_rays(&scene, ra.rays, ra.seed, dirs).context("a Poisson scene")
+    };
+    let iso = rays_of(regime::N_I_DIRECTIONS)?;
+    let axis = rays_of(regime::N_S_DIRECTIONS)?;
+    if iso.len() < ra.rays || axis.len() < ra.rays {
+        bail!(
+            "the field is too dense to place {} origins outside every sphere ({} found)",
+            ra.rays,
+            iso.len().min(axis.len())
+        );
+    }
+    let shot = trace_set(&scene, &accel, iso, mailbox, TraceMode::FirstHit)?;
+    let shot_n_s = trace_set(&scene, &accel, axis, mailbox, TraceMode::FirstHit)?;
+    let left = |s: &Shot| RaySummary::of(&s.outcomes).left_fraction();
+    let regime = RegimeJson {
+        name: "paper",
+        n_i_directions: Some(regime::N_I_DIRECTIONS.name()),
+        n_s_directions: Some(regime::N_S_DIRECTIONS.name()),
+        left_box: Some(left(&shot)),
+        left_box_n_s: Some(left(&shot_n_s)),
+    };
+    Ok(Measured {
+        scene,
+        config,
+        options,
+        mailbox,
+        accel,
+        shot,
+        shot_n_s: Some(shot_n_s),
+        ctx: RayContext::REGIME,
+        regime,
+    })
+}
+
+/// What the paper's regime overrides, one note each.
+fn regime_notes(
+    cfg: &SchemeConfig,
+    paper: &regime::RegimeSettings,
+    inclusion: Inclusion,
+    mailbox: bool,
+    ra: &RayArgs,
+) -> Vec<String> {
+    let mut notes = Vec::new();
+    if inclusion != paper.inclusion {
+        notes.push("uses exact inclusion (overrides --inclusion bbox)".to_string());
+    }
+    if !mailbox {
+        notes.push("turns the mailbox on (overrides --mailbox off)".to_string());
+    }
+    if *cfg != paper.config {
+        notes.push(match cfg {
+            SchemeConfig::Octree(_) => "refines every non-empty octree leaf to the minimum cell (--refine-to-min)".to_string(),
+            _ => "builds the kd-tree by §4.3's extrema planes (overrides --split sah)".to_string(),
+        });
+    }
+    if ra.rays_file.is_some() || ra.ray_kind != RayKindArg::Random {
+        notes.push("draws its own rays (overrides --ray-kind and --rays-file)".to_string());
+    }
+    notes
 }
 
 /// `accelscope theory`.
@@ -124,23 +302,22 @@ pub fn trace(
     cells: Option<PathBuf>,
     objects: Option<PathBuf>,
 ) -> Result<()> {
-    let scene = scene_from(&sa.scene)?;
-    let accel = build(&scene, sa)?;
-    let Shot {
-        rays,
-        outcomes: res,
-        ..
-    } = shoot(&scene, &accel, ra, sa.mailbox())?;
+    let m = measure(sa, ra)?;
+    if m.shot_n_s.is_some() {
+        eprintln!("note: trace writes the regime's isotropic (N_I) ray set; `stats --regime paper` also traces its axis-parallel N_S set");
+    }
+    let (scene, accel) = (&m.scene, &m.accel);
+    let (rays, res) = (&m.shot.rays, &m.shot.outcomes);
     if let Some(p) = &out {
-        write_file(p, |w| write_rays_csv(w, &rays, &res))?;
+        write_file(p, |w| write_rays_csv(w, rays, res))?;
     }
     if let Some(p) = &cells {
         write_file(p, |w| write_cells_csv(w, &accel.leaves()))?;
     }
     if let Some(p) = &objects {
-        write_file(p, |w| write_objects_csv(w, &scene))?;
+        write_file(p, |w| write_objects_csv(w, scene))?;
     }
-    let s = RaySummary::of(&res);
+    let s = RaySummary::of(res);
     println!(
         "{} rays on {} objects with the {}: {} hits, mean n_i {:.3}, n_s {:.3}, n_empty {:.3}, n_inner {:.3}",
         s.count,
@@ -174,9 +351,15 @@ pub fn write_file(
 }
 
 #[derive(Serialize)]
-struct StatsJson {
+struct StatsJson<'a> {
+    regime: &'a RegimeJson,
     structure: StructureJson,
     rays: RaySummary,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rays_n_s: Option<RaySummary>,
+    theory: Option<PaperValues>,
+    predicted: Option<predict::Predicted>,
+    effects: &'a [predict::Effect],
     #[serde(skip_serializing_if = "Option::is_none")]
     invariants: Option<Invariants>,
 }
@@ -209,29 +392,56 @@ impl From<StructureStats> for StructureJson {
     }
 }
 
-/// `accelscope stats`: structure counters and per-ray means with 95% intervals.
+/// `accelscope stats`: structure counters, per-ray means with 95% intervals, the
+/// paper's closed forms, the prediction for the settings in use and its effects.
 pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
-    let scene = scene_from(&sa.scene)?;
-    let accel = build(&scene, sa)?;
-    let shot = shoot(&scene, &accel, ra, sa.mailbox())?;
-    let st = accel.stats();
-    let summary = RaySummary::of(&shot.outcomes);
+    let m = measure(sa, ra)?;
+    let st = m.accel.stats();
+    let summary = RaySummary::of(&m.shot.outcomes);
+    let summary_n_s = m.shot_n_s.as_ref().map(|s| RaySummary::of(&s.outcomes));
+    let theory = PaperValues::of(&m.scene, &m.config, &m.accel);
+    let setup = predict::Setup {
+        scene: &m.scene,
+        config: &m.config,
+        options: &m.options,
+        accel: &m.accel,
+        mailbox: m.mailbox,
+        rays: &m.shot.rays,
+        rays_n_s: m.shot_n_s.as_ref().map(|s| s.rays.as_slice()),
+        ctx: m.ctx,
+    };
+    let analysis = predict::analyse(&setup, ra.rays, ra.seed)?;
     match format {
         Format::Json => {
             let j = StatsJson {
+                regime: &m.regime,
                 structure: st.into(),
                 rays: summary,
-                invariants: shot.invariants,
+                rays_n_s: summary_n_s,
+                theory,
+                predicted: analysis.predicted,
+                effects: &analysis.effects,
+                invariants: m.shot.invariants,
             };
             println!("{}", serde_json::to_string_pretty(&j)?);
         }
         Format::Table => {
+            let scene = &m.scene;
             println!(
                 "scene      {} ({} objects)",
                 scene.name,
                 scene.objects.len()
             );
-            println!("scheme     {}", accel.name());
+            println!("scheme     {}", m.accel.name());
+            if let (Some(l), Some(ls)) = (m.regime.left_box, m.regime.left_box_n_s) {
+                println!(
+                    "regime     paper: exact inclusion, mailbox on, N_I with {} rays, N_S with {} rays; {:.2}% and {:.2}% left the field before a hit",
+                    regime::N_I_DIRECTIONS.name(),
+                    regime::N_S_DIRECTIONS.name(),
+                    100.0 * l,
+                    100.0 * ls
+                );
+            }
             if let Some(r) = st.resolution {
                 println!("resolution {} x {} x {}", r[0], r[1], r[2]);
             }
@@ -246,15 +456,49 @@ pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
                 st.build_secs
             );
             println!("rays       {} ({} hit)", summary.count, summary.hits);
-            for (name, m) in [
-                ("n_i", summary.n_i),
-                ("n_s", summary.n_s),
-                ("n_empty", summary.n_empty),
-                ("n_inner", summary.n_inner),
+            let n_s = summary_n_s.map_or(summary.n_s, |s| s.n_s);
+            let (p_i, p_s) = analysis
+                .predicted
+                .as_ref()
+                .map_or((None, None), |p| (Some(p.n_i), Some(p.n_s)));
+            let fmt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.4}"));
+            let bounds = |b: Option<(f64, f64)>| match b {
+                None => "—".to_string(),
+                Some((l, u)) if l == u => format!("{l:.4}"),
+                Some((l, u)) => format!("{l:.4} … {u:.4}"),
+            };
+            println!("{:<10} {:>20} {:>10} {:>18}", "", "measured (95% CI)", "predicted", "paper");
+            for (name, mm, p, t) in [
+                ("n_i", summary.n_i, p_i, theory.as_ref().map(|t| t.n_i())),
+                ("n_s", n_s, p_s, theory.as_ref().map(|t| t.n_s())),
             ] {
-                println!("{name:<10} {:>10.4} ± {:.4}", m.mean, m.ci95);
+                println!(
+                    "{name:<10} {:>11.4} ± {:<6.4} {:>10} {:>18}",
+                    mm.mean,
+                    mm.ci95,
+                    fmt(p),
+                    bounds(t)
+                );
             }
-            if let Some(i) = shot.invariants {
+            for (name, mm) in [("n_empty", summary.n_empty), ("n_inner", summary.n_inner)] {
+                println!("{name:<10} {:>11.4} ± {:.4}", mm.mean, mm.ci95);
+            }
+            if let Some(p) = &analysis.predicted {
+                println!("model      {}", p.model);
+            }
+            if let Some(r) = &analysis.regime {
+                println!(
+                    "effects    from the paper's regime (model: n_i {:.4}, n_s {:.4}), one step at a time:",
+                    r.n_i, r.n_s
+                );
+                for e in &analysis.effects {
+                    println!(
+                        "           {:<40} n_i {:+.4}  n_s {:+.4}",
+                        e.label, e.n_i, e.n_s
+                    );
+                }
+            }
+            if let Some(i) = m.shot.invariants {
                 println!(
                     "invariants eye {} (hit {}), shadow {} (blocked {}), secondary {} (hit {})",
                     i.eye_rays,

@@ -4,7 +4,7 @@
 use crate::engine::geom::Ray;
 use crate::engine::scene::Scene;
 use crate::engine::schemes::Accel;
-use crate::engine::trace::{Mailbox, TraceError, TraceOutcome};
+use crate::engine::trace::{Mailbox, NoSink, TraceError, TraceMode, TraceOutcome};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -67,6 +67,15 @@ impl RaySummary {
             n_inner: f(|o| o.counters.n_inner),
         }
     }
+
+    /// The fraction of rays that found no hit (left the field first); 0 for none.
+    pub fn left_fraction(&self) -> f64 {
+        if self.count == 0 {
+            0.0
+        } else {
+            (self.count - self.hits) as f64 / self.count as f64
+        }
+    }
 }
 
 /// Progress and cancellation shared with a caller on another thread.
@@ -86,6 +95,18 @@ pub fn trace_all(
     mailbox: bool,
     progress: Option<&Progress>,
 ) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
+    trace_all_mode(scene, accel, rays, mailbox, TraceMode::FirstHit, progress)
+}
+
+/// [`trace_all`] for traversals of the given [`TraceMode`] (`Through` for lines).
+pub fn trace_all_mode(
+    scene: &Scene,
+    accel: &Accel,
+    rays: &[Ray],
+    mailbox: bool,
+    mode: TraceMode,
+    progress: Option<&Progress>,
+) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
     let n = scene.objects.len();
     let res: Result<Vec<TraceOutcome>, TraceError> = rays
         .par_chunks(1024)
@@ -97,7 +118,11 @@ pub fn trace_all(
                 }
                 let v = chunk
                     .iter()
-                    .map(|r| accel.trace(&scene.objects, r, mb.as_mut()))
+                    .map(|r| {
+                        accel
+                            .trace_mode(&scene.objects, r, mb.as_mut(), NoSink, mode)
+                            .map(|(o, _)| o)
+                    })
                     .collect::<Result<Vec<_>, _>>()?;
                 if let Some(p) = progress {
                     p.done.fetch_add(chunk.len(), Ordering::Relaxed);

@@ -195,6 +195,21 @@ impl From<Option<Vec<Vec4>>> for PackedSpheres {
     }
 }
 
+/// What a traversal is for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TraceMode {
+    /// Ray shooting: find the first hit and stop in the leaf that holds it.
+    #[default]
+    FirstHit,
+    /// Test every object of every leaf the ray crosses up to its `t_max`, never
+    /// stopping at a hit (the closest hit is still kept): how the `lines` ray kind is
+    /// traced, so that its counts are those of Crofton's surface-area formula.
+    Through,
+    /// Visit the leaves the ray crosses up to its `t_max` without testing any object:
+    /// the geometry that [`crate::engine::predict`] walks.
+    Walk,
+}
+
 /// Why a trace stopped without an answer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum TraceError {
@@ -225,6 +240,7 @@ pub struct Tracer<'a, S: TraceSink> {
     steps: u64,
     step_bound: u64,
     stop_slack: f32,
+    mode: TraceMode,
 }
 
 impl<'a, S: TraceSink> Tracer<'a, S> {
@@ -249,7 +265,13 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             steps: 0,
             step_bound: u64::MAX,
             stop_slack: 0.0,
+            mode: TraceMode::FirstHit,
         }
+    }
+
+    /// Sets what the traversal is for ([`TraceMode::FirstHit`] unless set).
+    pub fn set_mode(&mut self, mode: TraceMode) {
+        self.mode = mode;
     }
 
     /// Sets the loop bound for this traversal (schemes set it from their size).
@@ -310,6 +332,9 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             t_enter,
             t_exit,
         });
+        if self.mode == TraceMode::Walk {
+            return false;
+        }
         match packed {
             // Nothing to record or skip: the ids are read only for hits, so that
             // the leaf's id list costs no cache misses.
@@ -366,7 +391,10 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             None => true,
         };
         if better {
-            self.t_best = t;
+            // Through a leaf the search keeps its full length; only the record moves.
+            if self.mode != TraceMode::Through {
+                self.t_best = t;
+            }
             self.hit = Some(Hit { object: o, t });
         }
     }
