@@ -89,6 +89,12 @@ enum Command {
         /// Tables 4–5 count interior nodes too (traversal steps, Havran's N_TS).
         #[arg(long)]
         all_steps: bool,
+        /// Measure in the paper's regime (exact inclusion, mailbox on, octree refined
+        /// to the minimum cell, kd-tree by extrema planes, deep sphere-free origins,
+        /// isotropic rays for N_I and axis-parallel ones for N_S). Overrides
+        /// --ray-kind, --mailbox and --kd-split.
+        #[arg(long, value_enum, default_value_t = cli::args::RegimeArg::AsSet)]
+        regime: cli::args::RegimeArg,
         /// Output format.
         #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
         format: cli::repro::ReproFormat,
@@ -201,8 +207,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             mailbox,
             kd_split,
             all_steps,
+            regime,
             format,
         }) => {
+            if regime == cli::args::RegimeArg::Paper
+                && (ray_kind != cli::repro::TableRaysArg::Random
+                    || mailbox == cli::args::OnOff::On
+                    || kd_split != cli::args::SplitArg::Sah)
+            {
+                eprintln!("note: --regime paper overrides --ray-kind, --mailbox and --kd-split");
+            }
             let opts = accelscope::engine::tables::TableOptions {
                 rays,
                 seed,
@@ -212,6 +226,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     cli::args::SplitArg::Extrema => accelscope::engine::schemes::KdSplit::Extrema,
                 },
                 all_steps,
+                regime: regime == cli::args::RegimeArg::Paper,
                 ..Default::default()
             };
             cli::repro::tables(&table, opts, ray_kind, format, quick)

@@ -188,6 +188,14 @@ pub struct AccelApp {
     scene_of_built: Option<SceneSettings>,
     built: Option<(u64, Built)>,
     results: Option<BatchResults>,
+    /// The prediction and its effects for the current batch, once computed.
+    analysis: Option<std::sync::Arc<crate::engine::predict::Analysis>>,
+    /// The last batch's results and prediction while a new batch runs: shown marked
+    /// stale, never as current.
+    previous: Option<(
+        BatchResults,
+        Option<std::sync::Arc<crate::engine::predict::Analysis>>,
+    )>,
     /// The cost model for the current structure, once measured.
     cost: Option<worker::CostResults>,
     record: Option<TraceRecord>,
@@ -260,6 +268,8 @@ impl AccelApp {
             scene_of_built: None,
             built: None,
             results: None,
+            analysis: None,
+            previous: None,
             cost: None,
             record: None,
             ray_draw: None,
@@ -322,6 +332,21 @@ impl AccelApp {
     /// The current results, if the batch is done.
     pub fn results(&self) -> Option<&BatchResults> {
         self.results.as_ref()
+    }
+
+    /// The prediction and effects for the current batch, once computed.
+    pub fn analysis(&self) -> Option<&crate::engine::predict::Analysis> {
+        self.analysis.as_deref()
+    }
+
+    /// The last batch's prediction while a new batch runs (stale).
+    pub fn previous_analysis(&self) -> Option<&crate::engine::predict::Analysis> {
+        self.previous.as_ref().and_then(|p| p.1.as_deref())
+    }
+
+    /// The last batch's results while a new batch runs (stale).
+    pub fn previous_results(&self) -> Option<&BatchResults> {
+        self.previous.as_ref().map(|p| &p.0)
     }
 
     /// The cost model measured for the current structure, once it is in.
@@ -390,7 +415,10 @@ impl AccelApp {
             _ => None,
         };
         self.generation += 1;
-        self.results = None;
+        if let Some(r) = self.results.take() {
+            self.previous = Some((r, self.analysis.take()));
+        }
+        self.analysis = None;
         self.cost = None;
         let sch = &self.settings.scheme;
         self.worker.build(
@@ -401,7 +429,8 @@ impl AccelApp {
             sch.build_options(),
             self.settings.batch_rays.max(1),
             1,
-            sch.mailbox,
+            sch.mailbox_on(),
+            sch.paper_regime,
         );
         self.requested = Some(key);
     }
@@ -443,7 +472,14 @@ impl AccelApp {
                         self.error(format!("build failed: {e}"));
                     }
                 },
-                JobResult::Batch(g, b) if g == self.generation => self.results = Some(b),
+                JobResult::Batch(g, b) if g == self.generation => {
+                    self.results = Some(b);
+                    self.previous = None;
+                }
+                JobResult::Analysis(g, a) if g == self.generation => match a {
+                    Ok(a) => self.analysis = Some(a),
+                    Err(e) => self.error(format!("prediction failed: {e}")),
+                },
                 // For the structure on screen, which a failed rebuild keeps.
                 JobResult::Wires(g, w) if self.built.as_ref().is_some_and(|(bg, _)| *bg == g) => {
                     self.wires = Some((g, w));
@@ -522,7 +558,7 @@ impl AccelApp {
             &b.accel,
             Vec3::from(r.origin),
             Vec3::from(r.dir),
-            self.settings.scheme.mailbox,
+            self.settings.scheme.mailbox_on(),
         ) {
             Ok(rec) => {
                 let radius = characteristic_radius(&b.scene);
@@ -719,7 +755,7 @@ impl AccelApp {
             layers: self.settings.view.layers,
             cell_colour: self.settings.view.cell_colour,
             size_px: size,
-            mailbox: self.settings.scheme.mailbox,
+            mailbox: self.settings.scheme.mailbox_on(),
         };
         let path = PathBuf::from(&self.ui.export_dir)
             .join(format!("accelscope-view-{}x{}.png", size[0], size[1]));
@@ -842,7 +878,7 @@ impl AccelApp {
             c.pitch.to_bits(),
             c.distance.to_bits(),
             c.fovy_deg.to_bits(),
-            self.settings.scheme.mailbox as u32,
+            self.settings.scheme.mailbox_on() as u32,
         ];
         let key = (*g, size, cam_key, heatmap::HeatMetric::NI);
         if self.heat_key == Some(key) {
@@ -856,7 +892,7 @@ impl AccelApp {
             &b,
             c,
             size,
-            self.settings.scheme.mailbox,
+            self.settings.scheme.mailbox_on(),
         );
     }
 

@@ -6,8 +6,8 @@ use super::state::{RaySpec, SceneKind, SchemeKind, Settings, PRESETS};
 use super::worker::{Built, JobKind};
 use super::{AccelApp, Command};
 use crate::engine::batch::MeanCi;
+use crate::engine::predict::PaperValues;
 use crate::engine::schemes::{Inclusion, KdSplit, StructureStats};
-use crate::engine::theory;
 use crate::engine::trace::TraceEvent;
 use eframe::egui::{self, Color32, RichText};
 use glam::{Vec2, Vec3};
@@ -101,54 +101,25 @@ pub struct Theory {
 }
 
 impl Theory {
-    /// The closed forms that apply to the settings and the built structure.
+    /// The closed forms that apply to the settings and the built structure
+    /// ([`PaperValues::of`]: none for a SAH kd-tree, a BVH or a non-Poisson scene).
     pub fn of(s: &Settings, built: Option<&Built>) -> Self {
         let Some(b) = built else {
             return Self::default();
         };
-        let Some(m) = b.scene.model else {
-            return Self::default();
+        let Some(p) = PaperValues::of(&b.scene, &s.scheme.config(), &b.accel) else {
+            return Self {
+                rho_r: b.scene.model.map(|m| (m.rho, m.radius)),
+                ..Self::default()
+            };
         };
-        let (rho, r) = (m.rho, m.radius);
-        if r <= 0.0 {
-            return Self::default();
-        }
-        let mut t = Theory {
+        let (rho, r, d) = p.params();
+        Theory {
+            n_i: Some(p.n_i()),
+            n_s: Some(p.n_s()),
+            d: Some(d),
             rho_r: Some((rho, r)),
-            ..Default::default()
-        };
-        match s.scheme.kind {
-            SchemeKind::Grid => {
-                let d = s.scheme.grid_d;
-                let a = d * r;
-                t.d = Some(d);
-                t.n_i = Some((theory::grid_n_i_lower(d), theory::grid_n_i_upper(d)));
-                let ns = theory::grid_n_s(rho, a, r);
-                t.n_s = Some((ns, ns));
-            }
-            SchemeKind::Octree => {
-                // The elementary cell edge: the root cube's edge over 2^depth.
-                let root = b.accel.root_box().extent().max_element() as f64;
-                let depth = b.accel.stats().max_depth;
-                let a = root / 2f64.powi(depth as i32);
-                let d = a / r;
-                t.d = Some(d);
-                t.n_i = Some((theory::octree_n_i_lower(d), theory::octree_n_i_upper(d)));
-                t.n_s = Some((
-                    theory::octree_n_s_lower(rho, a, r),
-                    theory::octree_n_s_upper(rho, a, r),
-                ));
-            }
-            SchemeKind::KdTree => {
-                let k = theory::kdtree_n_i();
-                t.d = Some(2.0);
-                t.n_i = Some((k, k));
-                let ns = theory::kdtree_n_s(rho, r);
-                t.n_s = Some((ns, ns));
-            }
-            SchemeKind::Bvh => {}
         }
-        t
     }
 }
 
@@ -462,6 +433,12 @@ fn scheme_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
                 ui.selectable_value(&mut s.kind, k, k.label());
             }
         });
+    if s.paper_regime {
+        ui.colored_label(
+            ui.visuals().warn_fg_color,
+            "paper's assumptions on (Results): exact inclusion, mailbox, refined octree leaves and §4.3 kd-tree splits are used whatever is set below",
+        );
+    }
     match s.kind {
         SchemeKind::Grid => {
             ui.add(egui::Slider::new(&mut s.grid_d, 0.25..=8.0).text("a/r"))
@@ -649,6 +626,13 @@ fn view_settings_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Co
 
 fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
     let th = app.theory();
+    let regime_tip = "The paper's assumptions (docs/THEORY.md §1): exact inclusion, each object tested at most once per ray (mailbox), the octree refined to the minimum cell, the kd-tree built by §4.3's extrema planes, and rays that start deep inside the Poisson field outside every sphere: isotropic directions for N_I (§4 averages over directions), axis-parallel ones for N_S (§5 counts cells along an axis). Overrides those settings while on.";
+    let poisson = app.built().is_some_and(|b| b.scene.model.is_some());
+    ui.add_enabled_ui(poisson, |ui| {
+        ui.checkbox(&mut app.settings.scheme.paper_regime, "paper's assumptions")
+            .on_hover_text(regime_tip)
+            .on_disabled_hover_text("The paper's regime needs Poisson spheres");
+    });
     if let Some((rho, r)) = th.rho_r {
         ui.label(format!(
             "ρ = {rho}, r = {r}, a/r = {}",
@@ -656,59 +640,114 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         ))
         .on_hover_text("The model's parameters and the refinement level d = a/r the theory uses");
     }
-    match &app.results {
-        None if app.worker.running(JobKind::Build).is_none() => {
+    let running = app.worker.running(JobKind::Build).is_some();
+    let (batch, stale) = match (&app.results, app.previous_results()) {
+        (Some(b), _) => (Some(b.clone()), false),
+        (None, Some(p)) if running => (Some(p.clone()), true),
+        _ => (None, false),
+    };
+    if running && app.results.is_none() {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("tracing the batch…");
+            if ui.button("Cancel").clicked() {
+                commands.push(Command::CancelBatch);
+            }
+        });
+    }
+    let Some(b) = batch else {
+        if !running {
             ui.label("no batch results (cancelled, or a trace failed); change a parameter to run it again");
         }
-        None => {
+        cost_ui(app, ui);
+        return;
+    };
+    let analysis = if stale {
+        app.previous_analysis()
+    } else {
+        app.analysis()
+    };
+    let s = b.summary;
+    let n_s_measured = b.n_s_set.as_ref().map_or(s.n_s, |(_, m)| m.n_s);
+    let weak = ui.visuals().weak_text_color();
+    let measured_text = |m: MeanCi| {
+        let t = egui::RichText::new(format!("{:.3} ± {:.3}", m.mean, m.ci95));
+        if stale {
+            t.color(weak).italics()
+        } else {
+            t
+        }
+    };
+    let predicted = analysis.and_then(|a| a.predicted.clone());
+    egui::Grid::new("results").num_columns(4).striped(true).show(ui, |ui| {
+        ui.strong("");
+        ui.strong("measured (95% CI)")
+            .on_hover_text("Traced by the engine: every test and every leaf counted");
+        ui.strong("predicted").on_hover_text(
+            "Derived for these settings and rays, not measured: each ray walks the structure's leaves and each leaf is weighted by the probability that a ray of the Poisson model reaches it (docs/THEORY.md §2, eq. P1–P5); lines use Crofton's surface-area sums (eq. C1–C2)",
+        );
+        ui.strong("paper").on_hover_text("The paper's closed forms (§4–5); — where none applies");
+        ui.end_row();
+        let mut row = |name: &str, tip: &str, m: MeanCi, p: Option<f64>, paper: String| {
+            ui.label(name).on_hover_text(tip);
+            ui.label(measured_text(m));
+            ui.label(p.map_or("—".to_string(), |v| format!("{v:.3}")));
+            ui.label(paper);
+            ui.end_row();
+        };
+        row(
+            "E[N_I]",
+            "Ray–object tests per ray.\nGrid/octree §4.1–4.2: (1/π)d² + (4/π)d + 1 ≤ E[N_I] ≤ (√3/π)d² + (6/π)d + 1.\nkd-tree §4.3: 6/π.",
+            s.n_i,
+            predicted.as_ref().map(|p| p.n_i),
+            fmt_bounds(th.n_i),
+        );
+        row(
+            "E[N_S]",
+            "Leaves visited per ray (in the paper's regime: the axis-parallel set).\nGrid §5.1: 1/(aρπr²).\nOctree §5.2: (1 − e^{−ρV₁})/(aρπr²) … (1 − e^{−ρV₁}/2)/(aρπr²).\nkd-tree §5.3: (6ρ)^{1/3}/(ρπr²).\n§5 counts boundaries crossed: a measured N_S holds one more leaf, the one the ray starts in.",
+            n_s_measured,
+            predicted.as_ref().map(|p| p.n_s),
+            fmt_bounds(th.n_s),
+        );
+        row(
+            "empty leaves",
+            "Empty leaves visited per ray (Havran's N_EETS)",
+            s.n_empty,
+            None,
+            String::new(),
+        );
+        row(
+            "inner nodes",
+            "Interior nodes visited per ray; n_inner + N_S is Havran's N_TS",
+            s.n_inner,
+            None,
+            String::new(),
+        );
+    });
+    if stale {
+        ui.colored_label(
+            weak,
+            "measured values are stale: they belong to the previous settings",
+        );
+    }
+    let left = if b.n_s_set.is_some() {
+        format!(
+            "; paper's regime: {:.1}% of the rays left the field before a hit",
+            100.0 * s.left_fraction()
+        )
+    } else {
+        String::new()
+    };
+    ui.label(format!("{} rays, {} hit{left}", s.count, s.hits));
+    match analysis {
+        Some(a) => effects_ui(ui, a),
+        None if running && !stale => {
             ui.horizontal(|ui| {
                 ui.spinner();
-                ui.label("tracing the batch…");
-                if ui.button("Cancel").clicked() {
-                    commands.push(Command::CancelBatch);
-                }
+                ui.label("deriving the prediction…");
             });
         }
-        Some(b) => {
-            let s = b.summary;
-            egui::Grid::new("results").num_columns(3).striped(true).show(ui, |ui| {
-                ui.strong("");
-                ui.strong("measured (95% CI)");
-                ui.strong("theory");
-                ui.end_row();
-                let mut row = |name: &str, tip: &str, m: MeanCi, theory: String| {
-                    ui.label(name).on_hover_text(tip);
-                    ui.label(format!("{:.3} ± {:.3}", m.mean, m.ci95));
-                    ui.label(theory);
-                    ui.end_row();
-                };
-                row(
-                    "E[N_I]",
-                    "Ray–object tests per ray.\nGrid/octree §4.1–4.2: (1/π)d² + (4/π)d + 1 ≤ E[N_I] ≤ (√3/π)d² + (6/π)d + 1.\nkd-tree §4.3: 6/π.",
-                    s.n_i,
-                    fmt_bounds(th.n_i),
-                );
-                row(
-                    "E[N_S]",
-                    "Leaves visited per ray.\nGrid §5.1: 1/(aρπr²).\nOctree §5.2: (1 − e^{−ρV₁})/(aρπr²) … (1 − e^{−ρV₁}/2)/(aρπr²).\nkd-tree §5.3: (6ρ)^{1/3}/(ρπr²).",
-                    s.n_s,
-                    fmt_bounds(th.n_s),
-                );
-                row(
-                    "empty leaves",
-                    "Empty leaves visited per ray (Havran's N_EETS)",
-                    s.n_empty,
-                    String::new(),
-                );
-                row(
-                    "inner nodes",
-                    "Interior nodes visited per ray; n_inner + N_S is Havran's N_TS",
-                    s.n_inner,
-                    String::new(),
-                );
-            });
-            ui.label(format!("{} rays, {} hit", s.count, s.hits));
-        }
+        None => {}
     }
     cost_ui(app, ui);
     if let Some(b) = app.built() {
@@ -741,6 +780,39 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
             row("build time", "", format!("{:.1} ms", st.build_secs * 1e3));
         });
     }
+}
+
+/// The steps from the paper's regime to the current settings, each with its sign and
+/// size; hovering gives the equation and its section in `docs/THEORY.md`.
+fn effects_ui(ui: &mut egui::Ui, a: &crate::engine::predict::Analysis) {
+    let Some(r) = &a.regime else {
+        if let Some(p) = &a.predicted {
+            ui.label(format!("model: {}", p.model));
+        }
+        return;
+    };
+    ui.label(format!(
+        "Why measured differs from the paper: the model in the paper's regime gives N_I {:.2}, N_S {:.2}; then, one assumption at a time:",
+        r.n_i, r.n_s
+    ))
+    .on_hover_text("Each step switches one assumption from the paper's regime to the current settings, in a fixed order; the regime's value plus every step is the prediction. Effects interact, so another order would split the total differently.");
+    egui::Grid::new("effects").num_columns(3).show(ui, |ui| {
+        // A step that changes nothing here (the grid has no leaf rule) is left out.
+        for e in a
+            .effects
+            .iter()
+            .filter(|e| e.n_i.abs() >= 0.005 || e.n_s.abs() >= 0.005)
+        {
+            let tip = crate::engine::predict::STEPS
+                .iter()
+                .find(|(k, _)| *k == e.name)
+                .map_or("", |(_, t)| t);
+            ui.label(&e.label).on_hover_text(tip);
+            ui.label(format!("{:+.2} tests", e.n_i)).on_hover_text(tip);
+            ui.label(format!("{:+.2} steps", e.n_s)).on_hover_text(tip);
+            ui.end_row();
+        }
+    });
 }
 
 /// The paper's cost model T = T_o + N_I·T_I + N_S·T_S as measured for the current
@@ -967,32 +1039,28 @@ fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) 
             super::plots::figure8_ui(ui, r, current, app.sweep.as_ref());
         }
         PlotTab::Histogram => {
+            // §4's geometric law assumes each test succeeds with one probability s,
+            // independently: the paper's regime. Elsewhere no law fits, and none is drawn.
             let mut s_values = Vec::new();
-            if let Some((lo, hi)) = th.n_i {
-                if (lo - hi).abs() > 1e-9 {
-                    s_values.push(("s upper (ray along an axis)".to_string(), 1.0 / lo));
-                    s_values.push(("s lower (ray along a diagonal)".to_string(), 1.0 / hi));
-                } else {
-                    s_values.push(("s (theory)".to_string(), 1.0 / lo));
-                }
-            }
-            if let Some(b) = &app.results {
-                let hits: Vec<f64> = b
-                    .outcomes
-                    .iter()
-                    .filter(|o| o.hit.is_some())
-                    .map(|o| o.counters.n_i as f64)
-                    .collect();
-                if !hits.is_empty() {
-                    let mean = hits.iter().sum::<f64>() / hits.len() as f64;
-                    if mean >= 1.0 {
-                        s_values.push(("s = 1/mean (measured)".to_string(), 1.0 / mean));
+            if app.settings.scheme.paper_regime {
+                if let Some((lo, hi)) = th.n_i {
+                    if (lo - hi).abs() > 1e-9 {
+                        s_values.push(("s upper (ray along an axis)".to_string(), 1.0 / lo));
+                        s_values.push(("s lower (ray along a diagonal)".to_string(), 1.0 / hi));
+                    } else {
+                        s_values.push(("s (theory)".to_string(), 1.0 / lo));
                     }
                 }
-                super::plots::histogram_ui(ui, &b.outcomes, &s_values);
+                if let Some(p) = app.analysis().and_then(|a| a.predicted.as_ref()) {
+                    if p.n_i >= 1.0 {
+                        s_values.push(("s = 1/predicted N_I".to_string(), 1.0 / p.n_i));
+                    }
+                }
             } else {
-                super::plots::histogram_ui(ui, &[], &s_values);
+                ui.label("No law drawn: with these settings the tests are not one geometric sequence (cells hold several objects, bbox inclusion and repeated tests change s from cell to cell, and rays leave the box). Tick \"paper's assumptions\" in Results for §4's geometric law.");
             }
+            let outcomes = app.results.as_ref().map_or(&[][..], |b| &b.outcomes[..]);
+            super::plots::histogram_ui(ui, outcomes, &s_values);
         }
     }
 }

@@ -199,6 +199,11 @@ pub struct SchemeSettings {
     pub inclusion: Inclusion,
     /// Mailboxing.
     pub mailbox: bool,
+    /// Measure in the paper's regime: exact inclusion, mailbox on, the octree refined
+    /// to the minimum cell, the kd-tree by extrema planes, and the regime's rays
+    /// (isotropic for N_I, axis-parallel for N_S, deep in the field). Overrides those
+    /// settings while on; they come back when it is off.
+    pub paper_regime: bool,
 }
 
 impl Default for SchemeSettings {
@@ -218,13 +223,34 @@ impl Default for SchemeSettings {
             bvh_kind: BvhKind::default(),
             inclusion: Inclusion::BBox,
             mailbox: false,
+            paper_regime: false,
         }
     }
 }
 
 impl SchemeSettings {
-    /// The engine configuration.
+    /// These settings as they are built: with the paper's regime on, its overrides
+    /// applied (exact inclusion, mailbox, refined octree, extrema kd-tree).
+    pub fn effective(&self) -> SchemeSettings {
+        if !self.paper_regime {
+            return self.clone();
+        }
+        SchemeSettings {
+            refine_to_min: true,
+            kd_split: KdSplit::Extrema,
+            inclusion: Inclusion::Exact,
+            mailbox: true,
+            ..self.clone()
+        }
+    }
+
+    /// The engine configuration (of [`SchemeSettings::effective`]).
     pub fn config(&self) -> SchemeConfig {
+        let s = self.effective();
+        s.config_as_set()
+    }
+
+    fn config_as_set(&self) -> SchemeConfig {
         match self.kind {
             SchemeKind::Grid => SchemeConfig::Grid(GridConfig {
                 resolution: GridResolution::Refinement(self.grid_d),
@@ -249,12 +275,17 @@ impl SchemeSettings {
         }
     }
 
-    /// Build options.
+    /// Build options (of [`SchemeSettings::effective`]).
     pub fn build_options(&self) -> BuildOptions {
         BuildOptions {
-            inclusion: self.inclusion,
+            inclusion: self.effective().inclusion,
             ..Default::default()
         }
+    }
+
+    /// Whether the mailbox is on as built (the regime turns it on).
+    pub fn mailbox_on(&self) -> bool {
+        self.mailbox || self.paper_regime
     }
 }
 
@@ -374,6 +405,10 @@ pub const PRESETS: &[Preset] = &[
     Preset {
         name: "octree = grid in N_I, fewer steps in empty space",
         json: include_str!("../../assets/presets/octree-vs-grid.json"),
+    },
+    Preset {
+        name: "Why measured differs from the paper",
+        json: include_str!("../../assets/presets/why-measured-differs.json"),
     },
     Preset {
         name: "refinement level sweep",

@@ -7,10 +7,12 @@
 use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatValues};
 use super::render::draw_data::{SceneDraw, WireDraw};
-use crate::engine::batch::{Progress, RaySummary};
+use crate::engine::batch::{trace_all, Progress, RaySummary};
 use crate::engine::geom::Ray;
 use crate::engine::perf::{measure_cost, optimal_grid_d, CostFit};
+use crate::engine::predict::{self, Analysis, RayContext};
 use crate::engine::rays::random_rays;
+use crate::engine::regime;
 use crate::engine::scene::poisson::{generate, PoissonParams};
 use crate::engine::scene::{load_scene, Scene, SceneSpec};
 use crate::engine::schemes::{
@@ -46,6 +48,8 @@ pub struct BatchResults {
     pub summary: RaySummary,
     /// Per leaf: how many batch rays visit it.
     pub leaf_rays: Arc<Vec<u32>>,
+    /// In the paper's regime: the axis-parallel rays traced for N_S, with their means.
+    pub n_s_set: Option<(Arc<Vec<Ray>>, RaySummary)>,
 }
 
 /// One measured point of a sweep.
@@ -94,6 +98,8 @@ pub enum JobResult {
     Wires(u64, Arc<WireDraw>),
     /// The cost model, measured after the batch (`None` when it could not be fitted).
     Cost(u64, Option<CostResults>),
+    /// The prediction for the settings in use and its effects, after the batch.
+    Analysis(u64, Result<Arc<Analysis>, String>),
     /// The heatmap is done.
     Heat(u64, HeatValues),
     /// The sweeps are done.
@@ -209,7 +215,7 @@ impl Worker {
             let (kind, generation) = match r {
                 JobResult::Built(g, Err(_)) => (JobKind::Build, *g),
                 JobResult::Built(_, Ok(_)) => continue,
-                JobResult::Batch(..) => continue,
+                JobResult::Batch(..) | JobResult::Analysis(..) => continue,
                 JobResult::Wires(g, _) => (JobKind::Wires, *g),
                 JobResult::Cost(g, _) => (JobKind::Build, *g),
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
@@ -234,6 +240,7 @@ impl Worker {
         n_rays: usize,
         seed: u64,
         mailbox: bool,
+        regime: bool,
     ) {
         let what = format!("building the {} and tracing {n_rays} rays", config.name());
         self.spawn(
@@ -256,8 +263,11 @@ impl Worker {
                     scene.clone(),
                     &config,
                     &opts,
-                    n_rays,
-                    seed,
+                    BatchRays {
+                        n: n_rays,
+                        seed,
+                        regime,
+                    },
                     mailbox,
                     Some(progress),
                     |built| send(JobResult::Built(generation, Ok(built))),
@@ -271,7 +281,29 @@ impl Worker {
                     return send(JobResult::Cost(generation, None));
                 };
                 let rays = b.rays.clone();
+                let axis = b.n_s_set.as_ref().map(|(r, _)| r.clone());
                 send(JobResult::Batch(generation, b));
+                let setup = predict::Setup {
+                    scene: &scene,
+                    config: &config,
+                    options: &opts,
+                    accel: &accel,
+                    mailbox,
+                    rays: &rays,
+                    rays_n_s: axis.as_deref().map(|v| v.as_slice()),
+                    ctx: if regime {
+                        RayContext::REGIME
+                    } else {
+                        RayContext::SHOOTING
+                    },
+                };
+                let analysis = predict::analyse(&setup, rays.len(), seed)
+                    .map(Arc::new)
+                    .map_err(|e| e.to_string());
+                if progress.cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                send(JobResult::Analysis(generation, analysis));
                 // The cost model comes after the results are on screen: it times (at
                 // most 20k of) the batch's rays again on one thread, which the live
                 // update need not wait for.
@@ -348,8 +380,18 @@ impl Worker {
                              n_s: bool|
                  -> Result<Option<SweepPoint>, String> {
                     let accel = Accel::build(scene, cfg, &opts).map_err(|e| e.to_string())?;
-                    let Some(b) = trace_batch(scene, &accel, 0, n_rays, 1, false, Some(progress))
-                    else {
+                    let Some(b) = trace_batch(
+                        scene,
+                        &accel,
+                        0,
+                        BatchRays {
+                            n: n_rays,
+                            seed: 1,
+                            regime: false,
+                        },
+                        false,
+                        Some(progress),
+                    ) else {
                         return Ok(None);
                     };
                     let m = if n_s { b.summary.n_s } else { b.summary.n_i };
@@ -415,8 +457,7 @@ pub fn build_and_trace(
     scene: Arc<Scene>,
     config: &SchemeConfig,
     opts: &BuildOptions,
-    n_rays: usize,
-    seed: u64,
+    rays: BatchRays,
     mailbox: bool,
     progress: Option<&Progress>,
     on_built: impl FnOnce(Built),
@@ -428,7 +469,7 @@ pub fn build_and_trace(
     rayon::in_place_scope(|s| {
         let (scene, accel, batch) = (&scene, &accel, &mut batch);
         s.spawn(move |_| {
-            *batch = trace_batch(scene, accel, n_leaves, n_rays, seed, mailbox, progress);
+            *batch = trace_batch(scene, accel, n_leaves, rays, mailbox, progress);
         });
         let leaves = Arc::new(accel.leaves());
         let draw = Arc::new(SceneDraw::new(scene, &leaves));
@@ -456,8 +497,11 @@ pub fn live_update_secs(
         scene,
         config,
         &BuildOptions::default(),
-        n_rays,
-        seed,
+        BatchRays {
+            n: n_rays,
+            seed,
+            regime: false,
+        },
         false,
         None,
         |b| leaves = b.leaves.len(),
@@ -509,18 +553,45 @@ pub fn measure_costs(
     })
 }
 
-/// Traces `n_rays` random rays, keeping their outcomes and counting per leaf how many
-/// rays visit it. `None` when cancelled or when a trace fails.
+/// Which rays a batch traces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BatchRays {
+    /// How many.
+    pub n: usize,
+    /// Their seed.
+    pub seed: u64,
+    /// The paper regime's rays (isotropic for the batch, axis-parallel for N_S) on a
+    /// Poisson scene; random rays otherwise.
+    pub regime: bool,
+}
+
+/// Traces the batch's rays, keeping their outcomes and counting per leaf how many
+/// rays visit it; in the regime, traces its axis-parallel set for N_S too. `None`
+/// when cancelled or when a trace fails.
 pub fn trace_batch(
     scene: &Scene,
     accel: &Accel,
     n_leaves: usize,
-    n_rays: usize,
-    seed: u64,
+    which: BatchRays,
     mailbox: bool,
     progress: Option<&Progress>,
 ) -> Option<BatchResults> {
-    let rays = random_rays(scene, n_rays, seed);
+    let (n_rays, seed) = (which.n, which.seed);
+    let regime_set = |dirs| {
+        which
+            .regime
+            .then(|| regime::regime_rays(scene, n_rays, seed, dirs))
+            .flatten()
+    };
+    let rays =
+        regime_set(regime::N_I_DIRECTIONS).unwrap_or_else(|| random_rays(scene, n_rays, seed));
+    let n_s_set = match regime_set(regime::N_S_DIRECTIONS) {
+        Some(axis) => {
+            let out = trace_all(scene, accel, &axis, mailbox, progress).ok()??;
+            Some((Arc::new(axis), RaySummary::of(&out)))
+        }
+        None => None,
+    };
     let n = scene.objects.len();
     // Each chunk lists the leaves its rays enter, in one vector for all its rays;
     // the counts are made once at the end, instead of a zeroed array per chunk.
@@ -565,6 +636,7 @@ pub fn trace_batch(
         outcomes: Arc::new(outcomes),
         summary,
         leaf_rays: Arc::new(leaf_rays),
+        n_s_set,
     })
 }
 
@@ -591,7 +663,19 @@ mod tests {
         ] {
             let accel = Accel::build(&scene, &cfg, &BuildOptions::default()).expect("build");
             let n_leaves = accel.stats().leaves as usize;
-            let b = trace_batch(&scene, &accel, n_leaves, 3000, 5, false, None).expect("batch");
+            let b = trace_batch(
+                &scene,
+                &accel,
+                n_leaves,
+                BatchRays {
+                    n: 3000,
+                    seed: 5,
+                    regime: false,
+                },
+                false,
+                None,
+            )
+            .expect("batch");
             let mut want = vec![0u32; n_leaves];
             for (r, out) in b.rays.iter().zip(b.outcomes.iter()) {
                 let rec = accel
@@ -631,6 +715,7 @@ mod tests {
                 opts,
                 500,
                 1,
+                false,
                 false,
             );
             let mut seen = Vec::new();

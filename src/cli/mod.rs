@@ -200,9 +200,8 @@ pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
     options.inclusion = paper.inclusion;
     mailbox = paper.mailbox;
     let accel = Accel::build(&scene, &config, &options)?;
-    let rays_of = |dirs| {
-        regime::regime_rays(&scene, ra.rays, ra.seed, dirs).context("a Poisson scene")
-    };
+    let rays_of =
+        |dirs| regime::regime_rays(&scene, ra.rays, ra.seed, dirs).context("a Poisson scene");
     let iso = rays_of(regime::N_I_DIRECTIONS)?;
     let axis = rays_of(regime::N_S_DIRECTIONS)?;
     if iso.len() < ra.rays || axis.len() < ra.rays {
@@ -252,7 +251,10 @@ fn regime_notes(
     }
     if *cfg != paper.config {
         notes.push(match cfg {
-            SchemeConfig::Octree(_) => "refines every non-empty octree leaf to the minimum cell (--refine-to-min)".to_string(),
+            SchemeConfig::Octree(_) => {
+                "refines every non-empty octree leaf to the minimum cell (--refine-to-min)"
+                    .to_string()
+            }
             _ => "builds the kd-tree by §4.3's extrema planes (overrides --split sah)".to_string(),
         });
     }
@@ -359,6 +361,8 @@ struct StatsJson<'a> {
     rays_n_s: Option<RaySummary>,
     theory: Option<PaperValues>,
     predicted: Option<predict::Predicted>,
+    /// The model in the paper's regime, where the effects start.
+    regime_predicted: Option<predict::Predicted>,
     effects: &'a [predict::Effect],
     #[serde(skip_serializing_if = "Option::is_none")]
     invariants: Option<Invariants>,
@@ -420,6 +424,7 @@ pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
                 rays_n_s: summary_n_s,
                 theory,
                 predicted: analysis.predicted,
+                regime_predicted: analysis.regime,
                 effects: &analysis.effects,
                 invariants: m.shot.invariants,
             };
@@ -467,7 +472,10 @@ pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
                 Some((l, u)) if l == u => format!("{l:.4}"),
                 Some((l, u)) => format!("{l:.4} … {u:.4}"),
             };
-            println!("{:<10} {:>20} {:>10} {:>18}", "", "measured (95% CI)", "predicted", "paper");
+            println!(
+                "{:<10} {:>20} {:>10} {:>18}",
+                "", "measured (95% CI)", "predicted", "paper"
+            );
             for (name, mm, p, t) in [
                 ("n_i", summary.n_i, p_i, theory.as_ref().map(|t| t.n_i())),
                 ("n_s", n_s, p_s, theory.as_ref().map(|t| t.n_s())),

@@ -295,13 +295,7 @@ impl TraceSink for SpanSink {
 /// The leaves `ray` crosses up to its `t_max`, in traversal order, without testing
 /// any object ([`TraceMode::Walk`]).
 pub fn walk(accel: &Accel, objects: &[Object], ray: &Ray) -> Result<Vec<Span>, TraceError> {
-    let (_, sink) = accel.trace_mode(
-        objects,
-        ray,
-        None,
-        SpanSink(Vec::new()),
-        TraceMode::Walk,
-    )?;
+    let (_, sink) = accel.trace_mode(objects, ray, None, SpanSink(Vec::new()), TraceMode::Walk)?;
     Ok(sink.0)
 }
 
@@ -425,8 +419,21 @@ impl Field {
             }
         }
         let back = back.max(0.0).min(t);
-        let seen = 2.0 * PI * r * r * r / 3.0 + PI * r * r * back;
-        (seen / self.region_volume(cell, inclusion)).min(1.0)
+        // Only centres in the field count, ahead of p and along the cylinder behind it
+        // (taken at its middle); the leaf's objects are spread over the part of its
+        // region inside the field.
+        let ahead = 2.0 * PI * r * r * r / 3.0 * self.ball_share(p);
+        let behind = PI * r * r * back * self.disc_share(p - u * (0.5 * back), u);
+        let grown = (hi - lo).max(DVec3::ZERO).element_product();
+        let inside = (hi.min(self.hi) - lo.max(self.lo))
+            .max(DVec3::ZERO)
+            .element_product();
+        let clip = if grown > 0.0 { inside / grown } else { 0.0 };
+        let region = self.region_volume(cell, inclusion) * clip;
+        if region.is_nan() || region <= 0.0 {
+            return 0.0;
+        }
+        ((ahead + behind) / region).min(1.0)
     }
 }
 
@@ -524,9 +531,7 @@ impl<'a> Model<'a> {
                 },
             )
             .collect::<Result<Vec<_>, _>>()?;
-        let (i, s) = sums
-            .iter()
-            .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+        let (i, s) = sums.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
         let k = rays.len() as f64;
         Ok(Some((i / k, s / k)))
     }
@@ -600,7 +605,7 @@ impl<'a> Model<'a> {
 /// `E[N_I] = Σ area(leaf ∩ b) · |objects(leaf)| / area(b)`.
 pub fn crofton(leaves: &[LeafCell], b: Aabb) -> (f64, f64) {
     let total = f64::from(b.surface_area());
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return (0.0, 0.0);
     }
     let (mut n_i, mut n_s) = (0.0, 0.0);
@@ -656,9 +661,14 @@ pub const CHAIN_RAYS: usize = 20_000;
 /// The model's name for the current rays.
 fn model_name(scene: &Scene, ctx: RayContext, mailbox: bool) -> String {
     match (scene.model.is_some(), ctx.mode) {
-        (_, TraceMode::Through) if !mailbox => "crofton: surface-area sum over the leaves (exact for lines)".into(),
+        (_, TraceMode::Through) if !mailbox => {
+            "crofton: surface-area sum over the leaves (exact for lines)".into()
+        }
         (true, _) => "poisson: leaf walk with the free-path law (THEORY.md eq. P1-P5)".into(),
-        (false, _) => "crofton: surface-area sum over the leaves (lines; rays that stop at a hit test less)".into(),
+        (false, _) => {
+            "crofton: surface-area sum over the leaves (lines; rays that stop at a hit test less)"
+                .into()
+        }
     }
 }
 
@@ -747,11 +757,12 @@ pub fn analyse(setup: &Setup, regime_rays: usize, seed: u64) -> Result<Analysis,
             rule_leaves.as_deref().unwrap_or(&[])
         }
     };
-    let eval = |a: &Accel, incl: Inclusion, rays: &[Ray], ctx, mb| -> Result<(f64, f64), PredictError> {
-        Ok(Model::new(scene, a, leaves_of(a), incl)
-            .poisson(rays, ctx, mb)?
-            .unwrap_or((0.0, 0.0)))
-    };
+    let eval =
+        |a: &Accel, incl: Inclusion, rays: &[Ray], ctx, mb| -> Result<(f64, f64), PredictError> {
+            Ok(Model::new(scene, a, leaves_of(a), incl)
+                .poisson(rays, ctx, mb)?
+                .unwrap_or((0.0, 0.0)))
+        };
     let ctx = RayContext::REGIME;
     let pair = |a: &Accel, incl: Inclusion, mb: bool| -> Result<(f64, f64), PredictError> {
         let (n_i, _) = eval(a, incl, &iso, ctx, mb)?;

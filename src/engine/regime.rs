@@ -108,8 +108,7 @@ struct SphereHash {
 impl SphereHash {
     fn new(scene: &Scene, cell: f32) -> Self {
         let origin = scene.bounds.min;
-        let mut buckets: std::collections::HashMap<[i32; 3], Vec<(Vec3, f32)>> =
-            Default::default();
+        let mut buckets: std::collections::HashMap<[i32; 3], Vec<(Vec3, f32)>> = Default::default();
         for o in &scene.objects {
             if let crate::engine::object::Object::Sphere { center, radius } = o {
                 let lo = Self::key(origin, cell, *center - Vec3::splat(*radius));
@@ -117,7 +116,10 @@ impl SphereHash {
                 for x in lo[0]..=hi[0] {
                     for y in lo[1]..=hi[1] {
                         for z in lo[2]..=hi[2] {
-                            buckets.entry([x, y, z]).or_default().push((*center, *radius));
+                            buckets
+                                .entry([x, y, z])
+                                .or_default()
+                                .push((*center, *radius));
                         }
                     }
                 }
@@ -189,9 +191,9 @@ pub fn line_rays(b: Aabb, n: usize, seed: u64) -> Vec<Ray> {
     let e = b.extent();
     let areas = [e.y * e.z, e.z * e.x, e.x * e.y];
     let total: f32 = areas.iter().sum();
-    let mut rng = Pcg32::new(seed, 0x6c69_6e65_73);
+    let mut rng = Pcg32::new(seed, 0x006c_696e_6573);
     let mut out = Vec::with_capacity(n);
-    if !(total > 0.0) || !total.is_finite() {
+    if total.is_nan() || total <= 0.0 || !total.is_finite() {
         return out;
     }
     let mut attempts = 0usize;
@@ -260,7 +262,10 @@ mod tests {
             let on_face = (0..3).any(|a| r.origin[a] == b.min[a] || r.origin[a] == b.max[a]);
             assert!(on_face && b.contains(r.origin));
             let end = r.at(r.t_max);
-            assert!(b.grow(end).extent().abs_diff_eq(b.extent(), 1e-4), "{end:?}");
+            assert!(
+                b.grow(end).extent().abs_diff_eq(b.extent(), 1e-4),
+                "{end:?}"
+            );
         }
         // Faces are drawn by area: the two 4 × 1 faces (normal z) hold 4/(0.5+2+4) of them.
         let z = rays

@@ -219,6 +219,11 @@ pub struct TableOptions {
     /// Count interior nodes too in Tables 4–5 (traversal steps, Havran's N_TS)
     /// instead of leaves only (N_S).
     pub all_steps: bool,
+    /// Measure in the paper's regime ([`crate::engine::regime`]): exact inclusion,
+    /// mailbox on, the octree refined to the minimum cell, the kd-tree by extrema
+    /// planes, and the regime's own rays (isotropic for N_I, axis-parallel for N_S).
+    /// Overrides `kind`, `mailbox` and `kd_split`.
+    pub regime: bool,
 }
 
 impl Default for TableOptions {
@@ -230,6 +235,7 @@ impl Default for TableOptions {
             mailbox: false,
             kd_split: crate::engine::schemes::KdSplit::Sah,
             all_steps: false,
+            regime: false,
         }
     }
 }
@@ -252,14 +258,41 @@ pub fn measure_cell(
     let a = leaf_edge(&scene);
     let d = a / r;
     let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1));
-    let opts = BuildOptions::default();
+    let regime_rays = |dirs| {
+        crate::engine::regime::regime_rays(&scene, rays_per_cell, seed.wrapping_add(1), dirs)
+            .unwrap_or_default()
+    };
+    let (iso, axis) = if o.regime {
+        (
+            regime_rays(crate::engine::regime::N_I_DIRECTIONS),
+            regime_rays(crate::engine::regime::N_S_DIRECTIONS),
+        )
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let opts = BuildOptions {
+        inclusion: if o.regime {
+            crate::engine::schemes::Inclusion::Exact
+        } else {
+            crate::engine::schemes::Inclusion::BBox
+        },
+        ..BuildOptions::default()
+    };
+    let mailbox = o.mailbox || o.regime;
     let mut out = Vec::new();
-    let mut done: Vec<(TableScheme, (RaySummary, MeanCi))> = Vec::new();
+    let mut done: Vec<((TableScheme, Quantity), (RaySummary, MeanCi))> = Vec::new();
     for &t in tables {
         let Some((q, sch)) = table_meta(t) else {
             return Err(TablesError::NoSuchTable(t));
         };
-        let summary = match done.iter().find(|(s, _)| *s == sch) {
+        // Outside the regime one ray set serves both quantities.
+        let key = (sch, if o.regime { q } else { Quantity::NI });
+        let rays = match (o.regime, q) {
+            (false, _) => &rays,
+            (true, Quantity::NI) => &iso,
+            (true, Quantity::NS) => &axis,
+        };
+        let summary = match done.iter().find(|(s, _)| *s == key) {
             Some((_, s)) => *s,
             None => {
                 let cfg = match sch {
@@ -270,23 +303,27 @@ pub fn measure_cell(
                     TableScheme::Octree => SchemeConfig::Octree(OctreeConfig {
                         max_depth: LEVELS,
                         leaf_size: 1,
-                        refine_to_min: false,
+                        refine_to_min: o.regime,
                         cubic_root: true,
                     }),
                     TableScheme::Kdtree => SchemeConfig::KdTree(KdConfig {
-                        split: o.kd_split,
+                        split: if o.regime {
+                            crate::engine::schemes::KdSplit::Extrema
+                        } else {
+                            o.kd_split
+                        },
                         ..KdConfig::default()
                     }),
                 };
                 let accel = Accel::build(&scene, &cfg, &opts)?;
-                let res = trace_all(&scene, &accel, &rays, o.mailbox, None)?
+                let res = trace_all(&scene, &accel, rays, mailbox, None)?
                     .ok_or(TablesError::Cancelled)?;
                 let s = RaySummary::of(&res);
                 let steps = MeanCi::of(
                     res.iter()
                         .map(|r| (r.counters.n_s + r.counters.n_inner) as f64),
                 );
-                done.push((sch, (s, steps)));
+                done.push((key, (s, steps)));
                 (s, steps)
             }
         };
