@@ -725,8 +725,15 @@ impl AccelApp {
                 if let Some((_, b)) = &self.built {
                     self.sweep_generation += 1;
                     let r = b.scene.model.map(|m| m.radius).unwrap_or(1.0);
-                    self.worker
-                        .sweep(self.sweep_generation, b.scene.clone(), r, 3000);
+                    let sch = &self.settings.scheme;
+                    self.worker.sweep(
+                        self.sweep_generation,
+                        b.scene.clone(),
+                        r,
+                        3000,
+                        sch.build_options(),
+                        sch.mailbox_on(),
+                    );
                 }
             }
             Command::CancelBatch => self.worker.cancel(JobKind::Build),

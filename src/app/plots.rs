@@ -101,10 +101,18 @@ pub fn figure7_ui(
         if let Some(s) = sweep {
             error_bars(
                 plot_ui,
-                "grid sweep (measured)",
+                "grid, current settings (measured)",
                 &s.grid_n_i,
                 Color32::from_rgb(255, 170, 60),
             );
+            if let Some(p) = &s.regime {
+                error_bars(
+                    plot_ui,
+                    "grid, paper's regime (measured)",
+                    &p.grid_n_i,
+                    Color32::from_rgb(230, 230, 230),
+                );
+            }
         }
         current_point(plot_ui, current);
     });
@@ -155,16 +163,39 @@ pub fn figure8_ui(
         if let Some(s) = sweep {
             error_bars(
                 plot_ui,
-                "grid (measured)",
+                "grid, current settings (measured)",
                 &s.grid_n_s,
                 Color32::from_rgb(120, 190, 255),
             );
             error_bars(
                 plot_ui,
-                "kd-tree (measured)",
+                "kd-tree, current settings (measured)",
                 &s.kd_n_s,
                 Color32::from_rgb(140, 255, 160),
             );
+            if let Some(p) = &s.regime {
+                // §5 counts boundaries: the regime's points are drawn less the start cell.
+                let less_one = |v: &[SweepPoint]| -> Vec<SweepPoint> {
+                    v.iter()
+                        .map(|q| SweepPoint {
+                            mean: q.mean - 1.0,
+                            ..*q
+                        })
+                        .collect()
+                };
+                error_bars(
+                    plot_ui,
+                    "grid, paper's regime, N_S − 1 (measured)",
+                    &less_one(&p.grid_n_s),
+                    Color32::from_rgb(230, 230, 230),
+                );
+                error_bars(
+                    plot_ui,
+                    "kd-tree, paper's regime, N_S − 1 (measured)",
+                    &less_one(&p.kd_n_s),
+                    Color32::from_rgb(255, 230, 120),
+                );
+            }
         }
         current_point(plot_ui, current);
     });

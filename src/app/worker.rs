@@ -72,6 +72,10 @@ pub struct SweepResults {
     pub grid_n_s: Vec<SweepPoint>,
     /// Figure 8: kd-tree E\[N_S\] against ρa³ (a = 2r).
     pub kd_n_s: Vec<SweepPoint>,
+    /// The same three series measured in the paper's regime (exact inclusion, mailbox,
+    /// §4.3 kd-tree, deep rays: isotropic for N_I, axis-parallel for N_S), on fields
+    /// large enough for the rays to stay in them.
+    pub regime: Option<Box<SweepResults>>,
 }
 
 /// The paper's cost model T = T_o + N_I·T_I + N_S·T_S measured on this machine for
@@ -362,61 +366,91 @@ impl Worker {
     }
 
     /// Runs the Figure 7 and Figure 8 sweeps with `n_rays` rays per point.
-    pub fn sweep(&mut self, generation: u64, scene: Arc<Scene>, radius: f64, n_rays: usize) {
+    pub fn sweep(
+        &mut self,
+        generation: u64,
+        scene: Arc<Scene>,
+        radius: f64,
+        n_rays: usize,
+        options: BuildOptions,
+        mailbox: bool,
+    ) {
         const D: [f64; 8] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
         const RHO_A3: [f64; 5] = [0.05, 0.1, 0.2, 0.4, 0.8];
-        let total = n_rays * (D.len() + 2 * RHO_A3.len());
+        let total = 2 * n_rays * (D.len() + 2 * RHO_A3.len());
         self.spawn(
             JobKind::Sweep,
             generation,
             total,
             "running the sweeps".into(),
             move |progress, send| {
-                let mut out = SweepResults::default();
-                let opts = BuildOptions::default();
+                // One measured point: the current settings with random rays, or the
+                // paper's regime with its own rays (isotropic for N_I, axis-parallel
+                // for N_S).
                 let point = |scene: &Scene,
                              cfg: &SchemeConfig,
                              x: f64,
-                             n_s: bool|
+                             n_s: bool,
+                             paper: bool|
                  -> Result<Option<SweepPoint>, String> {
-                    let accel = Accel::build(scene, cfg, &opts).map_err(|e| e.to_string())?;
-                    let Some(b) = trace_batch(
-                        scene,
-                        &accel,
-                        0,
-                        BatchRays {
-                            n: n_rays,
-                            seed: 1,
-                            regime: false,
-                        },
-                        false,
-                        Some(progress),
-                    ) else {
+                    let (cfg, opts, mb) = if paper {
+                        let exact = BuildOptions {
+                            inclusion: crate::engine::schemes::Inclusion::Exact,
+                            ..options
+                        };
+                        (regime::paper_config(cfg), exact, true)
+                    } else {
+                        (cfg.clone(), options, mailbox)
+                    };
+                    let accel = Accel::build(scene, &cfg, &opts).map_err(|e| e.to_string())?;
+                    let rays = if paper {
+                        let dirs = if n_s {
+                            regime::N_S_DIRECTIONS
+                        } else {
+                            regime::N_I_DIRECTIONS
+                        };
+                        regime::regime_rays(scene, n_rays, 1, dirs)
+                            .ok_or("the paper's regime needs Poisson spheres")?
+                    } else {
+                        random_rays(scene, n_rays, 1)
+                    };
+                    let Some(out) = trace_all(scene, &accel, &rays, mb, Some(progress))
+                        .map_err(|e| e.to_string())?
+                    else {
                         return Ok(None);
                     };
-                    let m = if n_s { b.summary.n_s } else { b.summary.n_i };
+                    let s = RaySummary::of(&out);
+                    let m = if n_s { s.n_s } else { s.n_i };
                     Ok(Some(SweepPoint {
                         x,
                         mean: m.mean,
                         ci95: m.ci95,
                     }))
                 };
-                let run = |out: &mut SweepResults| -> Result<bool, String> {
+                let run = |out: &mut SweepResults, paper: bool| -> Result<bool, String> {
                     for d in D {
                         let cfg = SchemeConfig::Grid(GridConfig {
                             resolution: GridResolution::Refinement(d),
                         });
-                        match point(&scene, &cfg, d, false)? {
+                        match point(&scene, &cfg, d, false, paper)? {
                             Some(p) => out.grid_n_i.push(p),
                             None => return Ok(false),
                         }
                     }
-                    // Figure 8: a = 2r, so ρa³ = 8ρr³; vary ρ at fixed r.
+                    // Figure 8: a = 2r, so ρa³ = 8ρr³; vary ρ at fixed r. The regime
+                    // needs a field several free paths across: 14/ρ² spheres keep 98%
+                    // of its rays in it (docs/THEORY.md), up to 2·10⁵.
                     for x in RHO_A3 {
                         let a = 2.0 * radius.max(1e-6);
                         let rho = x / (a * a * a);
+                        let n = if paper {
+                            ((14.0 / (rho * rho * radius.max(1e-6).powi(4))) as usize)
+                                .clamp(3000, 200_000)
+                        } else {
+                            3000
+                        };
                         let s = generate(&PoissonParams {
-                            n: 3000,
+                            n,
                             rho,
                             radius,
                             seed: 9,
@@ -425,20 +459,33 @@ impl Worker {
                         let grid = SchemeConfig::Grid(GridConfig {
                             resolution: GridResolution::Refinement(2.0),
                         });
-                        match point(&s, &grid, x, true)? {
+                        match point(&s, &grid, x, true, paper)? {
                             Some(p) => out.grid_n_s.push(p),
                             None => return Ok(false),
                         }
                         let kd = SchemeConfig::KdTree(Default::default());
-                        match point(&s, &kd, x, true)? {
+                        match point(&s, &kd, x, true, paper)? {
                             Some(p) => out.kd_n_s.push(p),
                             None => return Ok(false),
                         }
                     }
                     Ok(true)
                 };
-                match run(&mut out) {
-                    Ok(true) => send(JobResult::Sweep(generation, Ok(out))),
+                let mut current = SweepResults::default();
+                let mut paper = SweepResults::default();
+                let poisson = scene.model.is_some();
+                let done = run(&mut current, false).and_then(|ok| {
+                    if ok && poisson {
+                        run(&mut paper, true)
+                    } else {
+                        Ok(ok)
+                    }
+                });
+                if poisson {
+                    current.regime = Some(Box::new(paper));
+                }
+                match done {
+                    Ok(true) => send(JobResult::Sweep(generation, Ok(current))),
                     Ok(false) => {}
                     Err(e) => send(JobResult::Sweep(generation, Err(e))),
                 }
@@ -740,6 +787,10 @@ mod tests {
                             "wires"
                         }
                         JobResult::Cost(..) => "cost",
+                        JobResult::Analysis(_, a) => {
+                            assert!(a.is_ok(), "{a:?}");
+                            "analysis"
+                        }
                         _ => "other",
                     });
                 }
@@ -747,7 +798,12 @@ mod tests {
             }
             let mut order = seen.clone();
             order.retain(|s| *s != "wires");
-            assert_eq!(order, ["built", "batch", "cost"], "{}", cfg.name());
+            assert_eq!(
+                order,
+                ["built", "batch", "analysis", "cost"],
+                "{}",
+                cfg.name()
+            );
             assert_eq!(seen.iter().filter(|s| **s == "wires").count(), 1);
             let (accel, d) = (built.expect("a structure").accel, wires.expect("wires"));
             match accel.wireframe() {

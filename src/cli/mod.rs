@@ -160,7 +160,7 @@ pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
         eprintln!("note: lines are traced without a mailbox (Crofton's sums count every test); --mailbox on is ignored");
         mailbox = false;
     }
-    if ra.regime == RegimeArg::AsSet {
+    let (accel, shot, shot_n_s, ctx, regime) = if ra.regime == RegimeArg::AsSet {
         let accel = Accel::build(&scene, &config, &options)?;
         let shot = shoot(&scene, &accel, ra, mailbox)?;
         let ctx = if lines {
@@ -168,58 +168,51 @@ pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
         } else {
             RayContext::SHOOTING
         };
-        return Ok(Measured {
-            scene,
-            config,
-            options,
-            mailbox,
-            accel,
-            shot,
-            shot_n_s: None,
-            ctx,
-            regime: RegimeJson {
-                name: "as set",
-                n_i_directions: None,
-                n_s_directions: None,
-                left_box: None,
-                left_box_n_s: None,
-            },
-        });
-    }
-    if scene.model.is_none() {
-        bail!(
-            "--regime paper needs a Poisson scene (poisson:n=…,rho=…,r=…), got {}",
-            scene.name
-        );
-    }
-    let paper = regime::paper_settings(&config);
-    for note in regime_notes(&config, &paper, options.inclusion, mailbox, ra) {
-        eprintln!("note: the paper's regime {note}");
-    }
-    config = paper.config;
-    options.inclusion = paper.inclusion;
-    mailbox = paper.mailbox;
-    let accel = Accel::build(&scene, &config, &options)?;
-    let rays_of =
-        |dirs| regime::regime_rays(&scene, ra.rays, ra.seed, dirs).context("a Poisson scene");
-    let iso = rays_of(regime::N_I_DIRECTIONS)?;
-    let axis = rays_of(regime::N_S_DIRECTIONS)?;
-    if iso.len() < ra.rays || axis.len() < ra.rays {
-        bail!(
-            "the field is too dense to place {} origins outside every sphere ({} found)",
-            ra.rays,
-            iso.len().min(axis.len())
-        );
-    }
-    let shot = trace_set(&scene, &accel, iso, mailbox, TraceMode::FirstHit)?;
-    let shot_n_s = trace_set(&scene, &accel, axis, mailbox, TraceMode::FirstHit)?;
-    let left = |s: &Shot| RaySummary::of(&s.outcomes).left_fraction();
-    let regime = RegimeJson {
-        name: "paper",
-        n_i_directions: Some(regime::N_I_DIRECTIONS.name()),
-        n_s_directions: Some(regime::N_S_DIRECTIONS.name()),
-        left_box: Some(left(&shot)),
-        left_box_n_s: Some(left(&shot_n_s)),
+        let regime = RegimeJson {
+            name: "as set",
+            n_i_directions: None,
+            n_s_directions: None,
+            left_box: None,
+            left_box_n_s: None,
+        };
+        (accel, shot, None, ctx, regime)
+    } else {
+        if scene.model.is_none() {
+            bail!(
+                "--regime paper needs a Poisson scene (poisson:n=…,rho=…,r=…), got {}",
+                scene.name
+            );
+        }
+        let paper = regime::paper_settings(&config);
+        for note in regime_notes(&config, &paper, options.inclusion, mailbox, ra) {
+            eprintln!("note: the paper's regime {note}");
+        }
+        config = paper.config;
+        options.inclusion = paper.inclusion;
+        mailbox = paper.mailbox;
+        let accel = Accel::build(&scene, &config, &options)?;
+        let rays_of =
+            |dirs| regime::regime_rays(&scene, ra.rays, ra.seed, dirs).context("a Poisson scene");
+        let iso = rays_of(regime::N_I_DIRECTIONS)?;
+        let axis = rays_of(regime::N_S_DIRECTIONS)?;
+        if iso.len() < ra.rays || axis.len() < ra.rays {
+            bail!(
+                "the field is too dense to place {} origins outside every sphere ({} found)",
+                ra.rays,
+                iso.len().min(axis.len())
+            );
+        }
+        let shot = trace_set(&scene, &accel, iso, mailbox, TraceMode::FirstHit)?;
+        let shot_n_s = trace_set(&scene, &accel, axis, mailbox, TraceMode::FirstHit)?;
+        let left = |s: &Shot| RaySummary::of(&s.outcomes).left_fraction();
+        let regime = RegimeJson {
+            name: "paper",
+            n_i_directions: Some(regime::N_I_DIRECTIONS.name()),
+            n_s_directions: Some(regime::N_S_DIRECTIONS.name()),
+            left_box: Some(left(&shot)),
+            left_box_n_s: Some(left(&shot_n_s)),
+        };
+        (accel, shot, Some(shot_n_s), RayContext::REGIME, regime)
     };
     Ok(Measured {
         scene,
@@ -228,8 +221,8 @@ pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
         mailbox,
         accel,
         shot,
-        shot_n_s: Some(shot_n_s),
-        ctx: RayContext::REGIME,
+        shot_n_s,
+        ctx,
         regime,
     })
 }

@@ -238,8 +238,9 @@ mod tests {
         let scene = generate(&p).expect("scene");
         let b = origin_box(&scene.model.expect("model"));
         // Half-side of the centres' cube: (20000/0.05)^(1/3)/2 = 36.84; 6 free paths
-        // = 6·6.366 = 38.2 > 0.8·36.84 = 29.47, so the margin is the 80% cap.
-        assert!((b.extent().x as f64 - 0.4 * 400_000f64.cbrt()).abs() < 1e-3);
+        // = 6·6.366 = 38.2 > 0.8·36.84 = 29.47, so the margin is the 80% cap and the
+        // origins fill the central fifth of each edge.
+        assert!((b.extent().x as f64 - 0.2 * 400_000f64.cbrt()).abs() < 1e-3);
         let rays = regime_rays(&scene, 500, 1, Directions::AxisParallel).expect("poisson");
         assert_eq!(rays.len(), 500);
         for r in &rays {
