@@ -149,7 +149,8 @@ enum Command {
         format: Format,
     },
     /// Draw the paper's Figure 7 (E[N_I] against d = a/r) or Figure 8 (E[N_S] against
-    /// ρa³ at a/r = 2) as a PNG: theory curves with points measured on Poisson scenes.
+    /// ρa³ at a/r = 2) as a PNG: theory curves with points measured on Poisson scenes,
+    /// in the paper's regime and with the set-up --inclusion and --mailbox name.
     Figure(cli::figure::FigureArgs),
     /// Structure counters and per-ray means with 95% confidence intervals.
     Stats {

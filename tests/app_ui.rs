@@ -514,3 +514,95 @@ fn every_leaf_by_depth_draws_the_wireframe() {
         "{both} of {either} lit pixels shared"
     );
 }
+
+/// Writes the harness's current frame to `name` under the test's temporary folder, for
+/// looking at; returns the path.
+fn save_frame(h: &mut Harness<'static, AccelApp>, name: &str) -> std::path::PathBuf {
+    let img = h.render().expect("a rendered frame");
+    let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let file = std::fs::File::create(&path).expect("create the PNG");
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), img.width(), img.height());
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().expect("PNG header");
+    w.write_image_data(img.as_raw()).expect("PNG data");
+    eprintln!("frame saved to {}", path.display());
+    path
+}
+
+/// Results set measured, predicted and the paper's value side by side with the
+/// effects under them; "paper's assumptions" traces the regime's two ray sets, whose
+/// effects are all zero.
+#[test]
+fn results_show_measured_predicted_paper_and_the_effects_in_both_regimes() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = Settings::default();
+    s.scene.n = 20_000;
+    s.scene.rho = 0.02;
+    s.scheme.kind = accelscope::app::state::SchemeKind::Grid;
+    s.batch_rays = 3000;
+    let mut h = harness(s);
+    settle(&mut h);
+    h.get_by_label("predicted");
+    h.get_by_label("paper");
+    h.get_by_label("bbox inclusion");
+    h.get_by_label("no mailbox");
+    let a = h.state().analysis().expect("the prediction").clone();
+    let p = a.predicted.expect("a Poisson scene is predicted");
+    let m = h.state().results().expect("results").summary;
+    assert!(
+        (p.n_i / m.n_i.mean - 1.0).abs() < 0.1,
+        "{} vs {}",
+        p.n_i,
+        m.n_i.mean
+    );
+    save_frame(&mut h, "results-as-set.png");
+
+    h.get_by_label("paper's assumptions").click();
+    h.step();
+    settle(&mut h);
+    assert!(h.state().settings.scheme.paper_regime);
+    let b = h.state().results().expect("results");
+    assert!(
+        b.n_s_set.is_some(),
+        "the regime traces its axis-parallel set"
+    );
+    h.get_by_label_contains("of the rays left the field");
+    let a = h.state().analysis().expect("the prediction");
+    assert!(
+        a.effects.iter().all(|e| e.n_i == 0.0 && e.n_s == 0.0),
+        "{:?}",
+        a.effects
+    );
+    assert!(h.query_by_label("bbox inclusion").is_none());
+    save_frame(&mut h, "results-paper.png");
+}
+
+/// While a new batch runs, the previous measurement stays on screen marked stale.
+#[test]
+fn the_previous_batch_is_marked_stale_while_a_new_one_runs() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = small_settings();
+    s.batch_rays = 400_000;
+    let mut h = harness(s);
+    settle(&mut h);
+    h.get_by_role_and_label(Role::Slider, "ρ")
+        .set_value_accesskit(0.02);
+    h.step();
+    h.step();
+    assert!(
+        h.state().results().is_none(),
+        "the new batch is still running"
+    );
+    assert!(h.state().previous_results().is_some());
+    h.get_by_label("measured values are stale: they belong to the previous settings");
+    settle(&mut h);
+    assert!(h.state().previous_results().is_none());
+    assert!(h
+        .query_by_label("measured values are stale: they belong to the previous settings")
+        .is_none());
+}

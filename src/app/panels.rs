@@ -791,6 +791,19 @@ fn effects_ui(ui: &mut egui::Ui, a: &crate::engine::predict::Analysis) {
         }
         return;
     };
+    // A step that changes nothing here (the grid has no leaf rule) is left out.
+    let steps: Vec<_> = a
+        .effects
+        .iter()
+        .filter(|e| e.n_i.abs() >= 0.005 || e.n_s.abs() >= 0.005)
+        .collect();
+    if steps.is_empty() {
+        ui.label(format!(
+            "In the paper's regime no assumption is switched: the model gives N_I {:.2}, N_S {:.2}; where that is not the paper's value, the closed form is an approximation (docs/THEORY.md §1).",
+            r.n_i, r.n_s
+        ));
+        return;
+    }
     ui.label(format!(
         "Why measured differs from the paper: the model in the paper's regime gives N_I {:.2}, N_S {:.2}; then, one assumption at a time:",
         r.n_i, r.n_s

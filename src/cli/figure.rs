@@ -11,6 +11,7 @@ use ab_glyph::{Font as _, FontRef, PxScale, ScaleFont as _};
 use accelscope::engine::batch::{trace_all, MeanCi, RaySummary};
 use accelscope::engine::geom::Ray;
 use accelscope::engine::rays::random_rays;
+use accelscope::engine::regime;
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
 use accelscope::engine::scene::Scene;
 use accelscope::engine::schemes::{
@@ -53,10 +54,51 @@ pub struct FigureArgs {
     /// Image height in pixels.
     #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(240..=8192))]
     pub height: u32,
+    /// The set-up measured beside the paper's regime: its inclusion rule.
+    #[arg(long, value_enum, default_value_t = super::args::InclusionArg::Bbox)]
+    pub inclusion: super::args::InclusionArg,
+    /// The set-up measured beside the paper's regime: mailboxing.
+    #[arg(long, value_enum, default_value_t = super::args::OnOff::Off)]
+    pub mailbox: super::args::OnOff,
+}
+
+impl FigureArgs {
+    /// The set-up's build options and mailbox.
+    fn setup(&self) -> (BuildOptions, bool) {
+        let inclusion = match self.inclusion {
+            super::args::InclusionArg::Bbox => Inclusion::BBox,
+            super::args::InclusionArg::Exact => Inclusion::Exact,
+        };
+        (
+            BuildOptions {
+                inclusion,
+                ..BuildOptions::default()
+            },
+            self.mailbox == super::args::OnOff::On,
+        )
+    }
+
+    /// The set-up in words, for legends and notes.
+    fn setup_label(&self) -> String {
+        format!(
+            "{} inclusion, mailbox {}, random rays",
+            match self.inclusion {
+                super::args::InclusionArg::Bbox => "bbox",
+                super::args::InclusionArg::Exact => "exact",
+            },
+            if self.mailbox == super::args::OnOff::On {
+                "on"
+            } else {
+                "off"
+            }
+        )
+    }
 }
 
 /// Spheres in every measured scene.
 const SPHERES: usize = 20_000;
+/// The most spheres of a regime scene for Figure 8.
+const REGIME_MAX_SPHERES: usize = 200_000;
 /// Sphere radius r of every measured scene.
 const RADIUS: f64 = 1.0;
 /// Intensity ρ of Figure 7's scene (the default `poisson:` scene's).
@@ -355,21 +397,62 @@ struct Point {
     steps: MeanCi,
 }
 
-/// Builds `config` over `scene`, traces `rays` without a mailbox and summarises them.
+/// Builds `config` over `scene`, traces `rays` (with a mailbox if `mailbox`) and
+/// summarises them.
 fn measure(
     scene: &Scene,
     rays: &[Ray],
     config: &SchemeConfig,
     opts: &BuildOptions,
+    mailbox: bool,
 ) -> Result<(Accel, RaySummary, MeanCi)> {
     let accel = Accel::build(scene, config, opts)
         .with_context(|| format!("building the {} over {}", config.name(), scene.name))?;
-    let out = trace_all(scene, &accel, rays, false, None)?.context("the batch was cancelled")?;
+    let out = trace_all(scene, &accel, rays, mailbox, None)?.context("the batch was cancelled")?;
     let steps = MeanCi::of(
         out.iter()
             .map(|o| f64::from(o.counters.n_s) + f64::from(o.counters.n_inner)),
     );
     Ok((accel, RaySummary::of(&out), steps))
+}
+
+/// A point measured in the paper's regime (exact inclusion, mailbox, the regime's
+/// leaf rules and its deep rays: isotropic for N_I, axis-parallel for N_S). Its `n_s`
+/// holds the steps §5 counts: the leaves less the one the ray starts in.
+fn regime_point(
+    scene: &Scene,
+    config: &SchemeConfig,
+    opts: &BuildOptions,
+    x: f64,
+    a: f64,
+    n_rays: usize,
+    seed: u64,
+) -> Result<(Point, f64)> {
+    let exact = BuildOptions {
+        inclusion: Inclusion::Exact,
+        ..*opts
+    };
+    let cfg = regime::paper_config(config);
+    let rays = |dirs| regime::regime_rays(scene, n_rays, seed, dirs).context("a Poisson scene");
+    let iso = rays(regime::N_I_DIRECTIONS)?;
+    let axis = rays(regime::N_S_DIRECTIONS)?;
+    let (_, s_i, _) = measure(scene, &iso, &cfg, &exact, true)?;
+    let (_, s_s, steps) = measure(scene, &axis, &cfg, &exact, true)?;
+    let n_s = MeanCi {
+        mean: s_s.n_s.mean - 1.0,
+        ci95: s_s.n_s.ci95,
+    };
+    let left = s_i.left_fraction().max(s_s.left_fraction());
+    Ok((
+        Point {
+            x,
+            a,
+            n_i: s_i.n_i,
+            n_s,
+            steps,
+        },
+        left,
+    ))
 }
 
 /// A point from a summary.
@@ -393,10 +476,13 @@ fn report(what: &str, p: &Point) {
 
 /// Figure 7's measured series.
 struct Figure7Data {
-    grid_bbox: Vec<Point>,
-    grid_exact: Vec<Point>,
+    grid_setup: Vec<Point>,
+    grid_regime: Vec<Point>,
     octree: Vec<Point>,
     kdtree: Point,
+    kd_regime: Point,
+    /// The largest share of regime rays that left the field before a hit.
+    left: f64,
 }
 
 /// Figure 7: one Poisson scene (n = 20000, ρ = 0.05, r = 1), grids at several d with
@@ -411,30 +497,27 @@ fn measure_figure7(args: &FigureArgs) -> Result<Figure7Data> {
     };
     let scene = generate(&params).with_context(|| format!("generating {params}"))?;
     let rays = random_rays(&scene, args.rays, args.seed);
+    let (setup, mailbox) = args.setup();
     println!(
-        "figure 7: {} random rays on {params}, bbox inclusion unless noted, no mailbox",
-        rays.len()
+        "figure 7: {} random rays on {params} ({}), and the paper's regime",
+        rays.len(),
+        args.setup_label()
     );
-    let bbox = BuildOptions::default();
-    let exact = BuildOptions {
-        inclusion: Inclusion::Exact,
-        ..BuildOptions::default()
-    };
-    let mut grid_bbox = Vec::new();
-    let mut grid_exact = Vec::new();
+    let mut grid_setup = Vec::new();
+    let mut grid_regime = Vec::new();
+    let mut left: f64 = 0.0;
     for d in FIG7_GRID_D {
         let cfg = SchemeConfig::Grid(GridConfig {
             resolution: GridResolution::Refinement(d),
         });
-        for (opts, series, what) in [
-            (&bbox, &mut grid_bbox, "grid"),
-            (&exact, &mut grid_exact, "grid, exact inclusion"),
-        ] {
-            let (_, s, steps) = measure(&scene, &rays, &cfg, opts)?;
-            let p = point(d, d * RADIUS, &s, steps);
-            report(what, &p);
-            series.push(p);
-        }
+        let (_, s, steps) = measure(&scene, &rays, &cfg, &setup, mailbox)?;
+        let p = point(d, d * RADIUS, &s, steps);
+        report("grid", &p);
+        grid_setup.push(p);
+        let (p, l) = regime_point(&scene, &cfg, &setup, d, d * RADIUS, args.rays, args.seed)?;
+        report("grid, paper's regime", &p);
+        left = left.max(l);
+        grid_regime.push(p);
     }
     let mut octree = Vec::new();
     for depth in FIG7_OCTREE_DEPTHS {
@@ -444,22 +527,34 @@ fn measure_figure7(args: &FigureArgs) -> Result<Figure7Data> {
             cubic_root: true,
             ..OctreeConfig::default()
         });
-        let (accel, s, steps) = measure(&scene, &rays, &cfg, &bbox)?;
+        let (accel, s, steps) = measure(&scene, &rays, &cfg, &setup, mailbox)?;
         let a = f64::from(accel.root_box().extent().max_element()) / 2f64.powi(depth as i32);
         let p = point(a / RADIUS, a, &s, steps);
         report(&format!("octree, depth {depth}"), &p);
         octree.push(p);
     }
     let cfg = SchemeConfig::KdTree(KdConfig::default());
-    let (_, s, steps) = measure(&scene, &rays, &cfg, &bbox)?;
+    let (_, s, steps) = measure(&scene, &rays, &cfg, &setup, mailbox)?;
     // The paper's kd-tree cell is a = 2r (§4.3), so its point sits at d = 2.
     let kdtree = point(2.0, 2.0 * RADIUS, &s, steps);
     report("kd-tree (SAH)", &kdtree);
+    let (kd_regime, l) = regime_point(
+        &scene,
+        &cfg,
+        &setup,
+        2.0,
+        2.0 * RADIUS,
+        args.rays,
+        args.seed,
+    )?;
+    report("kd-tree, paper's regime", &kd_regime);
     Ok(Figure7Data {
-        grid_bbox,
-        grid_exact,
+        grid_setup,
+        grid_regime,
         octree,
         kdtree,
+        kd_regime,
+        left: left.max(l),
     })
 }
 
@@ -468,20 +563,29 @@ struct Figure8Data {
     grid: Vec<Point>,
     octree: Vec<Point>,
     kdtree: Vec<Point>,
+    grid_regime: Vec<Point>,
+    kd_regime: Vec<Point>,
+    /// Per ρ, the share of the regime's rays that left the field before a hit.
+    left: Vec<f64>,
 }
 
 /// Figure 8: Poisson scenes (n = 20000, r = 1) at several ρ, with the grid at d = 2,
 /// an octree whose minimum cells have edge exactly 2r, and the default kd-tree.
 fn measure_figure8(args: &FigureArgs) -> Result<Figure8Data> {
+    let (setup, mailbox) = args.setup();
     println!(
-        "figure 8: {} random rays per scene, n = {SPHERES}, r = {RADIUS}, a = {FIG8_D}r, bbox inclusion, no mailbox",
-        args.rays
+        "figure 8: {} random rays per scene, n = {SPHERES}, r = {RADIUS}, a = {FIG8_D}r, {}; and the paper's regime",
+        args.rays,
+        args.setup_label()
     );
     let a = FIG8_D * RADIUS;
     let mut data = Figure8Data {
         grid: Vec::new(),
         octree: Vec::new(),
         kdtree: Vec::new(),
+        grid_regime: Vec::new(),
+        kd_regime: Vec::new(),
+        left: Vec::new(),
     };
     for rho in FIG8_RHOS {
         let params = PoissonParams {
@@ -494,12 +598,12 @@ fn measure_figure8(args: &FigureArgs) -> Result<Figure8Data> {
         let rays = random_rays(&scene, args.rays, args.seed);
         let x = rho * a.powi(3);
         println!("  {params}: ρa³ = {x:.4}");
-        let opts = BuildOptions::default();
+        let opts = setup;
 
         let grid = SchemeConfig::Grid(GridConfig {
             resolution: GridResolution::Refinement(FIG8_D),
         });
-        let (_, s, steps) = measure(&scene, &rays, &grid, &opts)?;
+        let (_, s, steps) = measure(&scene, &rays, &grid, &opts, mailbox)?;
         let p = point(x, a, &s, steps);
         report("grid", &p);
         data.grid.push(p);
@@ -511,17 +615,36 @@ fn measure_figure8(args: &FigureArgs) -> Result<Figure8Data> {
             cubic_root: true,
             ..OctreeConfig::default()
         });
-        let (accel, s, steps) = measure(&scene, &rays, &octree, &octree_opts)?;
+        let octree_opts = BuildOptions {
+            inclusion: setup.inclusion,
+            ..octree_opts
+        };
+        let (accel, s, steps) = measure(&scene, &rays, &octree, &octree_opts, mailbox)?;
         let leaf = f64::from(accel.root_box().extent().max_element()) / 2f64.powi(depth as i32);
         let p = point(rho * leaf.powi(3), leaf, &s, steps);
         report(&format!("octree, depth {depth}"), &p);
         data.octree.push(p);
 
         let kd = SchemeConfig::KdTree(KdConfig::default());
-        let (_, s, steps) = measure(&scene, &rays, &kd, &opts)?;
+        let (_, s, steps) = measure(&scene, &rays, &kd, &opts, mailbox)?;
         let p = point(x, a, &s, steps);
         report("kd-tree (SAH)", &p);
         data.kdtree.push(p);
+
+        // The regime needs a field several free paths across: 14/ρ² spheres keep 98%
+        // of its rays in it (docs/THEORY.md), up to 2·10⁵.
+        let deep = PoissonParams {
+            n: ((14.0 / (rho * rho)) as usize).clamp(SPHERES, REGIME_MAX_SPHERES),
+            ..params
+        };
+        let deep = generate(&deep).with_context(|| format!("generating {deep}"))?;
+        let (p, l1) = regime_point(&deep, &grid, &opts, x, a, args.rays, args.seed)?;
+        report("grid, paper's regime", &p);
+        data.grid_regime.push(p);
+        let (p, l2) = regime_point(&deep, &kd, &opts, x, a, args.rays, args.seed)?;
+        report("kd-tree, paper's regime", &p);
+        data.kd_regime.push(p);
+        data.left.push(l1.max(l2));
     }
     Ok(data)
 }
@@ -607,7 +730,7 @@ struct Measured<'p> {
     marker: Marker,
     /// Filled markers, or open ones (white inside).
     filled: bool,
-    label: &'static str,
+    label: String,
 }
 
 /// Draws a measured series: markers with vertical 95% error bars, labelled for the legend.
@@ -624,7 +747,7 @@ where
         colour,
         marker,
         filled,
-        label,
+        ref label,
         ..
     } = *series;
     let points: Vec<(f64, MeanCi)> = series
@@ -878,11 +1001,11 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
     let sz = Sizes::for_height(args.height);
     let (lo, hi) = FIG7_D_RANGE;
     let measured_top = data
-        .grid_bbox
+        .grid_setup
         .iter()
-        .chain(&data.grid_exact)
+        .chain(&data.grid_regime)
         .chain(&data.octree)
-        .chain(std::iter::once(&data.kdtree))
+        .chain([&data.kdtree, &data.kd_regime])
         .map(|p| p.n_i.mean + p.n_i.ci95)
         .fold(theory::grid_n_i_upper(hi), f64::max);
     let y_top = (measured_top * 1.08 / 5.0).ceil() * 5.0;
@@ -942,38 +1065,47 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
     }
 
     let n_i = |p: &Point| p.n_i;
+    let setup = args.setup_label();
     let measured = [
         Measured {
-            points: &data.grid_bbox,
+            points: &data.grid_regime,
             value: n_i,
             colour: GRID_RGB,
             marker: Marker::Circle,
             filled: true,
-            label: "measured grid (bbox inclusion)",
+            label: "measured grid, paper's regime".into(),
         },
         Measured {
-            points: &data.grid_exact,
+            points: &data.grid_setup,
             value: n_i,
             colour: EXACT_RGB,
             marker: Marker::Circle,
             filled: false,
-            label: "measured grid (exact inclusion)",
+            label: format!("measured grid, {setup}"),
         },
         Measured {
             points: &data.octree,
             value: n_i,
             colour: OCTREE_RGB,
             marker: Marker::Triangle,
+            filled: false,
+            label: format!("measured octree refined to minimum cells (depths 4–8), {setup}"),
+        },
+        Measured {
+            points: std::slice::from_ref(&data.kd_regime),
+            value: n_i,
+            colour: KD_RGB,
+            marker: Marker::Square,
             filled: true,
-            label: "measured octree, refined to minimum cells (depths 4–8)",
+            label: "measured kd-tree (§4.3), paper's regime, at a = 2r".into(),
         },
         Measured {
             points: std::slice::from_ref(&data.kdtree),
             value: n_i,
             colour: KD_RGB,
             marker: Marker::Square,
-            filled: true,
-            label: "measured kd-tree (SAH), at the paper's a = 2r",
+            filled: false,
+            label: format!("measured kd-tree (SAH), {setup}"),
         },
     ];
     for series in &measured {
@@ -985,12 +1117,15 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
         &foot,
         &[
             &format!(
-                "Measured: Poisson spheres n = {SPHERES}, ρ = {FIG7_RHO}, r = {RADIUS}, seed {}; {} random rays per point; \
-                 bbox inclusion unless noted, no mailbox; bars: 95% CI.",
-                args.seed, args.rays
+                "Measured: Poisson spheres n = {SPHERES}, ρ = {FIG7_RHO}, r = {RADIUS}, seed {}; {} rays per point; bars: 95% CI. \
+                 Paper's regime (filled): exact inclusion, mailbox, deep isotropic rays ({:.1}% left the field).",
+                args.seed, args.rays, 100.0 * data.left
             ),
-            "Theory assumes one sphere per cell and each sphere tested once: small d repeats tests across cells, \
-             large d puts many spheres in a cell.",
+            &format!(
+                "Open markers: {}; the gap to the filled ones is the effects (docs/THEORY.md). \
+                 Above the bounds: crowded cells, start and hit cells tested whole.",
+                args.setup_label()
+            ),
         ],
         &sz,
         h,
@@ -1004,7 +1139,13 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
     let x_of = |rho: f64| rho * a.powi(3);
     let (x_lo, x_hi) = (0.008, 2.5);
     let rho_of = |x: f64| x / a.powi(3);
-    let all = data.grid.iter().chain(&data.octree).chain(&data.kdtree);
+    let all = data
+        .grid
+        .iter()
+        .chain(&data.octree)
+        .chain(&data.kdtree)
+        .chain(&data.grid_regime)
+        .chain(&data.kd_regime);
     let y_hi = all
         .clone()
         .flat_map(|p| [p.n_s.mean + p.n_s.ci95, p.steps.mean + p.steps.ci95])
@@ -1090,14 +1231,31 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
 
     let leaves = |p: &Point| p.n_s;
     let steps = |p: &Point| p.steps;
+    let setup = args.setup_label();
     let measured = [
+        Measured {
+            points: &data.grid_regime,
+            value: leaves,
+            colour: GRID_RGB,
+            marker: Marker::Circle,
+            filled: true,
+            label: "measured grid, paper's regime, steps (leaves − 1)".into(),
+        },
+        Measured {
+            points: &data.kd_regime,
+            value: leaves,
+            colour: KD_RGB,
+            marker: Marker::Square,
+            filled: true,
+            label: "measured kd-tree (§4.3), paper's regime, steps (leaves − 1)".into(),
+        },
         Measured {
             points: &data.grid,
             value: leaves,
             colour: GRID_RGB,
             marker: Marker::Circle,
-            filled: true,
-            label: "measured grid, leaves n_s",
+            filled: false,
+            label: format!("measured grid, leaves n_s, {setup}"),
         },
         Measured {
             points: &data.octree,
@@ -1105,7 +1263,7 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             colour: OCTREE_RGB,
             marker: Marker::Triangle,
             filled: true,
-            label: "measured octree (refined to a = 2r), leaves n_s",
+            label: format!("measured octree (refined to a = 2r), leaves n_s, {setup}"),
         },
         Measured {
             points: &data.octree,
@@ -1113,23 +1271,15 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             colour: OCTREE_RGB,
             marker: Marker::Triangle,
             filled: false,
-            label: "measured octree, traversal steps n_s + n_inner",
+            label: "measured octree, traversal steps n_s + n_inner".into(),
         },
         Measured {
             points: &data.kdtree,
             value: leaves,
             colour: KD_RGB,
             marker: Marker::Square,
-            filled: true,
-            label: "measured kd-tree (SAH), leaves n_s",
-        },
-        Measured {
-            points: &data.kdtree,
-            value: steps,
-            colour: KD_RGB,
-            marker: Marker::Square,
             filled: false,
-            label: "measured kd-tree, traversal steps n_s + n_inner",
+            label: format!("measured kd-tree (SAH), leaves n_s, {setup}"),
         },
     ];
     for series in &measured {
@@ -1141,12 +1291,19 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
         &foot,
         &[
             &format!(
-                "Measured: Poisson spheres n = {SPHERES}, r = {RADIUS}, ρ from {} to {}, seed {}; {} random rays per scene; \
-                 bbox inclusion, no mailbox; bars: 95% CI.",
+                "Measured: Poisson spheres n = {SPHERES}, r = {RADIUS}, ρ from {} to {}, seed {}; {} rays per scene; bars: 95% CI. \
+                 Open markers: {}.",
                 FIG8_RHOS[0],
                 FIG8_RHOS[FIG8_RHOS.len() - 1],
                 args.seed,
-                args.rays
+                args.rays,
+                args.setup_label()
+            ),
+            &format!(
+                "Filled: the paper's regime on fields of up to {REGIME_MAX_SPHERES} spheres (exact inclusion, mailbox, deep axis-parallel rays); \
+                 {:.0}% of its rays left the field at the smallest ρ, {:.1}% at the largest.",
+                100.0 * data.left.first().copied().unwrap_or(0.0),
+                100.0 * data.left.last().copied().unwrap_or(0.0)
             ),
             "Theory: rays parallel to an axis; random directions cross about 3/2 as many cells per unit length. \
              It also assumes an unbounded scene,",
