@@ -606,3 +606,51 @@ fn the_previous_batch_is_marked_stale_while_a_new_one_runs() {
         .query_by_label("measured values are stale: they belong to the previous settings")
         .is_none());
 }
+
+/// "Run sweep" measures Figures 7 and 8 twice, at the current settings and in the
+/// paper's regime, and both series are drawn with their error bars.
+#[test]
+fn the_sweep_measures_the_paper_regime_beside_the_current_settings() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    h.get_by_label("Run sweep").click();
+    let start = Instant::now();
+    while h.state().sweep().is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "the sweep did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    h.step();
+    let s = h.state().sweep().expect("sweep").clone();
+    let paper = s
+        .regime
+        .as_ref()
+        .expect("a Poisson scene has the regime's series");
+    assert_eq!((s.grid_n_i.len(), paper.grid_n_i.len()), (8, 8));
+    assert_eq!((s.kd_n_s.len(), paper.kd_n_s.len()), (5, 5));
+    // Real measurements: coarser cells test more spheres in both series, and the two
+    // series differ (in this small box the rays in use leave it before most hits, and
+    // bbox inclusion and repeated tests add tests: the effects).
+    for v in [&s.grid_n_i, &paper.grid_n_i] {
+        assert!(v.iter().all(|p| p.mean > 0.0 && p.ci95 > 0.0), "{v:?}");
+        assert!(v.windows(2).all(|w| w[1].mean > w[0].mean), "{v:?}");
+    }
+    assert!(s
+        .grid_n_i
+        .iter()
+        .zip(&paper.grid_n_i)
+        .any(|(a, b)| (a.mean - b.mean).abs() > a.ci95 + b.ci95));
+    h.get_by_label("grid, paper's regime (measured)");
+    save_frame(&mut h, "figure7-app.png");
+    h.get_by_label("Figure 8: E[N_S] vs ρa³").click();
+    h.step();
+    h.step();
+    h.get_by_label("kd-tree, paper's regime, N_S − 1 (measured)");
+    save_frame(&mut h, "figure8-app.png");
+}

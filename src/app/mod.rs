@@ -334,6 +334,11 @@ impl AccelApp {
         self.results.as_ref()
     }
 
+    /// The sweeps' points for Figures 7 and 8, once run.
+    pub fn sweep(&self) -> Option<&SweepResults> {
+        self.sweep.as_ref()
+    }
+
     /// The prediction and effects for the current batch, once computed.
     pub fn analysis(&self) -> Option<&crate::engine::predict::Analysis> {
         self.analysis.as_deref()
