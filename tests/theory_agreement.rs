@@ -216,6 +216,38 @@ fn predictions_agree_with_measurements_within_ten_percent() {
     check_all(&cases, 0.10, false);
 }
 
+/// The same at 10⁶ spheres, where the field is deep: every setting within 10%.
+#[test]
+fn predictions_hold_at_a_million_spheres() {
+    let scene = "poisson:n=1000000,rho=0.01,r=1,seed=5";
+    let settings: [&[&str]; 4] = [
+        &["--scheme", "grid", "--d", "2", "--rays", "4000"],
+        &["--scheme", "octree", "--rays", "4000"],
+        &[
+            "--scheme",
+            "kdtree",
+            "--split",
+            "extrema",
+            "--mailbox",
+            "on",
+            "--rays",
+            "4000",
+        ],
+        &[
+            "--scheme",
+            "grid",
+            "--d",
+            "2",
+            "--ray-kind",
+            "lines",
+            "--rays",
+            "4000",
+        ],
+    ];
+    let cases: Vec<(&str, &[&str])> = settings.iter().map(|a| (scene, *a)).collect();
+    check_all(&cases, 0.10, false);
+}
+
 /// Where the model is known to miss, it misses by a known amount and direction: the
 /// §4.3 kd-tree without a mailbox, whose leaves hug the spheres so that an object met
 /// in the last leaf was more likely hit there than the Poisson field says; the
