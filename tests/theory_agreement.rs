@@ -79,14 +79,14 @@ fn check_all(cases: &[(&str, &[&str])], rel_tol: f64, also_ci: bool) {
 /// scheme, on spheres and on triangles.
 #[test]
 fn lines_agree_with_the_surface_area_sums_on_every_scheme() {
-    let schemes: [&[&str]; 7] = [
-        &["--scheme", "grid", "--d", "2"],
-        &["--scheme", "grid", "--d", "0.7", "--inclusion", "exact"],
-        &["--scheme", "octree"],
-        &["--scheme", "octree", "--refine-to-min", "--max-depth", "5"],
-        &["--scheme", "kdtree"],
-        &["--scheme", "kdtree", "--split", "extrema"],
-        &["--scheme", "bvh"],
+    let schemes: [&str; 7] = [
+        "--scheme grid --d 2",
+        "--scheme grid --d 0.7 --inclusion exact",
+        "--scheme octree",
+        "--scheme octree --refine-to-min --max-depth 5",
+        "--scheme kdtree",
+        "--scheme kdtree --split extrema",
+        "--scheme bvh",
     ];
     let mut cases = Vec::new();
     for scene in [
@@ -94,7 +94,7 @@ fn lines_agree_with_the_surface_area_sums_on_every_scheme() {
         "triangles:n=5000,rho=0.0002,size=15..30,seed=2",
     ] {
         for s in schemes {
-            let mut a = s.to_vec();
+            let mut a: Vec<&str> = s.split_whitespace().collect();
             a.extend_from_slice(&["--ray-kind", "lines", "--rays", "20000", "--seed", "3"]);
             cases.push((scene, a));
         }
@@ -138,74 +138,24 @@ fn predictions_agree_with_measurements_within_ten_percent() {
         "poisson:n=10000,rho=0.12,r=1,seed=2",
         "poisson:n=100000,rho=0.01,r=1,seed=1",
     ];
-    let settings: [&[&str]; 12] = [
-        &["--scheme", "grid", "--d", "2"],
-        &["--scheme", "grid", "--d", "1", "--mailbox", "on"],
-        &["--scheme", "grid", "--d", "4", "--inclusion", "exact"],
-        &["--scheme", "grid", "--d", "3", "--ray-kind", "camera"],
-        &[
-            "--scheme",
-            "grid",
-            "--d",
-            "0.5",
-            "--inclusion",
-            "exact",
-            "--mailbox",
-            "on",
-        ],
-        &["--scheme", "octree", "--max-depth", "5"],
-        &[
-            "--scheme",
-            "octree",
-            "--mailbox",
-            "on",
-            "--inclusion",
-            "exact",
-        ],
-        &["--scheme", "octree", "--refine-to-min"],
-        &[
-            "--scheme",
-            "octree",
-            "--ray-kind",
-            "camera",
-            "--inclusion",
-            "exact",
-        ],
-        &[
-            "--scheme",
-            "kdtree",
-            "--split",
-            "extrema",
-            "--mailbox",
-            "on",
-        ],
-        &[
-            "--scheme",
-            "kdtree",
-            "--split",
-            "extrema",
-            "--inclusion",
-            "exact",
-            "--mailbox",
-            "on",
-            "--ray-kind",
-            "camera",
-        ],
-        &[
-            "--scheme",
-            "kdtree",
-            "--split",
-            "extrema",
-            "--rays",
-            "8000",
-            "--ray-kind",
-            "lines",
-        ],
+    let settings: [&str; 12] = [
+        "--scheme grid --d 2",
+        "--scheme grid --d 1 --mailbox on",
+        "--scheme grid --d 4 --inclusion exact",
+        "--scheme grid --d 3 --ray-kind camera",
+        "--scheme grid --d 0.5 --inclusion exact --mailbox on",
+        "--scheme octree --max-depth 5",
+        "--scheme octree --mailbox on --inclusion exact",
+        "--scheme octree --refine-to-min",
+        "--scheme octree --ray-kind camera --inclusion exact",
+        "--scheme kdtree --split extrema --mailbox on",
+        "--scheme kdtree --split extrema --inclusion exact --mailbox on --ray-kind camera",
+        "--scheme kdtree --split extrema --rays 8000 --ray-kind lines",
     ];
     let mut cases = Vec::new();
     for scene in scenes {
         for s in settings {
-            let mut a = s.to_vec();
+            let mut a: Vec<&str> = s.split_whitespace().collect();
             if !a.contains(&"--rays") {
                 a.extend_from_slice(&["--rays", "6000"]);
             }
@@ -220,31 +170,17 @@ fn predictions_agree_with_measurements_within_ten_percent() {
 #[test]
 fn predictions_hold_at_a_million_spheres() {
     let scene = "poisson:n=1000000,rho=0.01,r=1,seed=5";
-    let settings: [&[&str]; 4] = [
-        &["--scheme", "grid", "--d", "2", "--rays", "4000"],
-        &["--scheme", "octree", "--rays", "4000"],
-        &[
-            "--scheme",
-            "kdtree",
-            "--split",
-            "extrema",
-            "--mailbox",
-            "on",
-            "--rays",
-            "4000",
-        ],
-        &[
-            "--scheme",
-            "grid",
-            "--d",
-            "2",
-            "--ray-kind",
-            "lines",
-            "--rays",
-            "4000",
-        ],
+    let settings: [&str; 4] = [
+        "--scheme grid --d 2 --rays 4000",
+        "--scheme octree --rays 4000",
+        "--scheme kdtree --split extrema --mailbox on --rays 4000",
+        "--scheme grid --d 2 --ray-kind lines --rays 4000",
     ];
-    let cases: Vec<(&str, &[&str])> = settings.iter().map(|a| (scene, *a)).collect();
+    let args: Vec<Vec<&str>> = settings
+        .iter()
+        .map(|a| a.split_whitespace().collect())
+        .collect();
+    let cases: Vec<(&str, &[&str])> = args.iter().map(|a| (scene, a.as_slice())).collect();
     check_all(&cases, 0.10, false);
 }
 
