@@ -599,11 +599,13 @@ fn the_previous_batch_is_marked_stale_while_a_new_one_runs() {
         "the new batch is still running"
     );
     assert!(h.state().previous_results().is_some());
-    h.get_by_label("measured values are stale: they belong to the previous settings");
+    h.get_by_label("measured and predicted values are stale: they belong to the previous settings");
     settle(&mut h);
     assert!(h.state().previous_results().is_none());
     assert!(h
-        .query_by_label("measured values are stale: they belong to the previous settings")
+        .query_by_label(
+            "measured and predicted values are stale: they belong to the previous settings"
+        )
         .is_none());
 }
 

@@ -407,6 +407,17 @@ impl AccelApp {
         if self.requested.as_ref() == Some(&key) {
             return;
         }
+        // The sweeps belong to a scene and to an inclusion and mailbox setting: drop
+        // them when those change, rather than show them as current.
+        if let Some((scene, scheme, _)) = &self.requested {
+            let s = &self.settings.scheme;
+            if *scene != key.0
+                || (scheme.build_options().inclusion, scheme.mailbox_on())
+                    != (s.build_options().inclusion, s.mailbox_on())
+            {
+                self.sweep = None;
+            }
+        }
         let spec = match self.settings.scene.spec() {
             Ok(s) => s,
             Err(e) => {
@@ -817,7 +828,7 @@ impl AccelApp {
     /// The theory for the current settings: (lower, upper) of E[N_I] and E[N_S],
     /// equal bounds for a value; with the refinement level d = a/r used.
     fn theory(&self) -> panels::Theory {
-        panels::Theory::of(&self.settings, self.built.as_ref().map(|b| &b.1))
+        panels::Theory::of(self.built.as_ref().map(|b| &b.1))
     }
 
     fn current_leaf(&self) -> Option<u32> {

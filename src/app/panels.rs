@@ -101,13 +101,14 @@ pub struct Theory {
 }
 
 impl Theory {
-    /// The closed forms that apply to the settings and the built structure
-    /// ([`PaperValues::of`]: none for a SAH kd-tree, a BVH or a non-Poisson scene).
-    pub fn of(s: &Settings, built: Option<&Built>) -> Self {
+    /// The closed forms that apply to the built structure and the configuration it was
+    /// built from ([`PaperValues::of`]: none for a SAH kd-tree, a BVH or a non-Poisson
+    /// scene).
+    pub fn of(built: Option<&Built>) -> Self {
         let Some(b) = built else {
             return Self::default();
         };
-        let Some(p) = PaperValues::of(&b.scene, &s.scheme.config(), &b.accel) else {
+        let Some(p) = PaperValues::of(&b.scene, &b.config, &b.accel) else {
             return Self {
                 rho_r: b.scene.model.map(|m| (m.rho, m.radius)),
                 ..Self::default()
@@ -628,7 +629,7 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
     let th = app.theory();
     let regime_tip = "The paper's assumptions (docs/THEORY.md §1): exact inclusion, each object tested at most once per ray (mailbox), the octree refined to the minimum cell, the kd-tree built by §4.3's extrema planes, and rays that start deep inside the Poisson field outside every sphere: isotropic directions for N_I (§4 averages over directions), axis-parallel ones for N_S (§5 counts cells along an axis). Overrides those settings while on.";
     let poisson = app.built().is_some_and(|b| b.scene.model.is_some());
-    ui.add_enabled_ui(poisson, |ui| {
+    ui.add_enabled_ui(poisson || app.settings.scheme.paper_regime, |ui| {
         ui.checkbox(&mut app.settings.scheme.paper_regime, "paper's assumptions")
             .on_hover_text(regime_tip)
             .on_disabled_hover_text("The paper's regime needs Poisson spheres");
@@ -679,6 +680,7 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         }
     };
     let predicted = analysis.and_then(|a| a.predicted.clone());
+    let bound = predicted.as_ref().is_some_and(|p| p.upper_bound);
     egui::Grid::new("results").num_columns(4).striped(true).show(ui, |ui| {
         ui.strong("");
         ui.strong("measured (95% CI)")
@@ -691,7 +693,10 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         let mut row = |name: &str, tip: &str, m: MeanCi, p: Option<f64>, paper: String| {
             ui.label(name).on_hover_text(tip);
             ui.label(measured_text(m));
-            ui.label(p.map_or("—".to_string(), |v| format!("{v:.3}")));
+            let pt = egui::RichText::new(p.map_or("—".to_string(), |v| {
+                format!("{}{v:.3}", if bound { "≤ " } else { "" })
+            }));
+            ui.label(if stale { pt.color(weak).italics() } else { pt });
             ui.label(paper);
             ui.end_row();
         };
@@ -727,7 +732,13 @@ fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
     if stale {
         ui.colored_label(
             weak,
-            "measured values are stale: they belong to the previous settings",
+            "measured and predicted values are stale: they belong to the previous settings",
+        );
+    }
+    if app.settings.scheme.paper_regime && b.n_s_set.is_none() && !stale {
+        ui.colored_label(
+            ui.visuals().warn_fg_color,
+            "the paper's regime needs Poisson spheres with room outside them for its origins: these rays are random",
         );
     }
     let left = if b.n_s_set.is_some() {
@@ -799,7 +810,7 @@ fn effects_ui(ui: &mut egui::Ui, a: &crate::engine::predict::Analysis) {
         .collect();
     if steps.is_empty() {
         ui.label(format!(
-            "In the paper's regime no assumption is switched: the model gives N_I {:.2}, N_S {:.2}; where that is not the paper's value, the closed form is an approximation (docs/THEORY.md §1).",
+            "No assumption differs from the paper's regime here: the model gives N_I {:.2}, N_S {:.2}; where that is not the paper's value, the closed form is an approximation (docs/THEORY.md §1).",
             r.n_i, r.n_s
         ));
         return;

@@ -35,6 +35,8 @@ pub struct Built {
     pub leaves: Arc<Vec<LeafCell>>,
     /// Static draw data.
     pub draw: Arc<SceneDraw>,
+    /// The configuration the structure was built from (the paper's regime applied).
+    pub config: SchemeConfig,
 }
 
 /// The batch of random rays and what they did.
@@ -247,10 +249,12 @@ impl Worker {
         regime: bool,
     ) {
         let what = format!("building the {} and tracing {n_rays} rays", config.name());
+        // The regime traces a second, axis-parallel set for N_S.
+        let total = if regime { 2 * n_rays } else { n_rays };
         self.spawn(
             JobKind::Build,
             generation,
-            n_rays,
+            total,
             what,
             move |progress, send| {
                 let scene = match reuse {
@@ -295,7 +299,9 @@ impl Worker {
                     mailbox,
                     rays: &rays,
                     rays_n_s: axis.as_deref().map(|v| v.as_slice()),
-                    ctx: if regime {
+                    // The batch fell back to random rays where the regime's could not
+                    // be drawn.
+                    ctx: if axis.is_some() {
                         RayContext::REGIME
                     } else {
                         RayContext::SHOOTING
@@ -377,7 +383,8 @@ impl Worker {
     ) {
         const D: [f64; 8] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
         const RHO_A3: [f64; 5] = [0.05, 0.1, 0.2, 0.4, 0.8];
-        let total = 2 * n_rays * (D.len() + 2 * RHO_A3.len());
+        let passes = if scene.model.is_some() { 2 } else { 1 };
+        let total = passes * n_rays * (D.len() + 2 * RHO_A3.len());
         self.spawn(
             JobKind::Sweep,
             generation,
@@ -438,13 +445,13 @@ impl Worker {
                         }
                     }
                     // Figure 8: a = 2r, so ρa³ = 8ρr³; vary ρ at fixed r. The regime
-                    // needs a field several free paths across: 14/ρ² spheres keep 98%
-                    // of its rays in it (docs/THEORY.md), up to 2·10⁵.
+                    // needs a field 7.5 free paths across, 14/(ρ²r⁶) spheres, to keep
+                    // 98% of its rays in it (docs/THEORY.md §4), up to 2·10⁵.
                     for x in RHO_A3 {
                         let a = 2.0 * radius.max(1e-6);
                         let rho = x / (a * a * a);
                         let n = if paper {
-                            ((14.0 / (rho * rho * radius.max(1e-6).powi(4))) as usize)
+                            ((14.0 / (rho * rho * radius.max(1e-6).powi(6))) as usize)
                                 .clamp(3000, 200_000)
                         } else {
                             3000
@@ -525,6 +532,7 @@ pub fn build_and_trace(
             accel: accel.clone(),
             leaves,
             draw,
+            config: config.clone(),
         });
     });
     Ok((accel, batch))
@@ -624,15 +632,24 @@ pub fn trace_batch(
     progress: Option<&Progress>,
 ) -> Option<BatchResults> {
     let (n_rays, seed) = (which.n, which.seed);
+    // Both regime sets, or neither: a scene without the model, or a field too dense to
+    // place the origins outside the spheres, is traced with random rays.
     let regime_set = |dirs| {
         which
             .regime
             .then(|| regime::regime_rays(scene, n_rays, seed, dirs))
             .flatten()
+            .filter(|v| v.len() == n_rays)
     };
-    let rays =
-        regime_set(regime::N_I_DIRECTIONS).unwrap_or_else(|| random_rays(scene, n_rays, seed));
-    let n_s_set = match regime_set(regime::N_S_DIRECTIONS) {
+    let (iso, axis) = match (
+        regime_set(regime::N_I_DIRECTIONS),
+        regime_set(regime::N_S_DIRECTIONS),
+    ) {
+        (Some(i), Some(a)) => (Some(i), Some(a)),
+        _ => (None, None),
+    };
+    let rays = iso.unwrap_or_else(|| random_rays(scene, n_rays, seed));
+    let n_s_set = match axis {
         Some(axis) => {
             let out = trace_all(scene, accel, &axis, mailbox, progress).ok()??;
             Some((Arc::new(axis), RaySummary::of(&out)))

@@ -631,8 +631,8 @@ fn measure_figure8(args: &FigureArgs) -> Result<Figure8Data> {
         report("kd-tree (SAH)", &p);
         data.kdtree.push(p);
 
-        // The regime needs a field several free paths across: 14/ρ² spheres keep 98%
-        // of its rays in it (docs/THEORY.md), up to 2·10⁵.
+        // The regime needs a field 7.5 free paths across, 14/(ρ²r⁶) spheres at r = 1, to
+        // keep 98% of its rays in it (docs/THEORY.md §4), up to 2·10⁵.
         let deep = PoissonParams {
             n: ((14.0 / (rho * rho)) as usize).clamp(SPHERES, REGIME_MAX_SPHERES),
             ..params
@@ -1262,14 +1262,14 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             value: leaves,
             colour: OCTREE_RGB,
             marker: Marker::Triangle,
-            filled: true,
+            filled: false,
             label: format!("measured octree (refined to a = 2r), leaves n_s, {setup}"),
         },
         Measured {
             points: &data.octree,
             value: steps,
             colour: OCTREE_RGB,
-            marker: Marker::Triangle,
+            marker: Marker::Square,
             filled: false,
             label: "measured octree, traversal steps n_s + n_inner".into(),
         },

@@ -156,7 +156,7 @@ pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
     let mut options = sa.build_options();
     let mut mailbox = sa.mailbox();
     let lines = ray_mode(ra) == TraceMode::Through;
-    if lines && mailbox {
+    if lines && mailbox && ra.regime == RegimeArg::AsSet {
         eprintln!("note: lines are traced without a mailbox (Crofton's sums count every test); --mailbox on is ignored");
         mailbox = false;
     }
@@ -184,7 +184,7 @@ pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
             );
         }
         let paper = regime::paper_settings(&config);
-        for note in regime_notes(&config, &paper, options.inclusion, mailbox, ra) {
+        for note in regime_notes(&config, &paper, options.inclusion, sa.mailbox(), ra) {
             eprintln!("note: the paper's regime {note}");
         }
         config = paper.config;
@@ -459,7 +459,12 @@ pub fn stats(sa: &SchemeArgs, ra: &RayArgs, format: Format) -> Result<()> {
                 .predicted
                 .as_ref()
                 .map_or((None, None), |p| (Some(p.n_i), Some(p.n_s)));
-            let fmt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.4}"));
+            let bound = if analysis.predicted.as_ref().is_some_and(|p| p.upper_bound) {
+                "≤ "
+            } else {
+                ""
+            };
+            let fmt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{bound}{v:.4}"));
             let bounds = |b: Option<(f64, f64)>| match b {
                 None => "—".to_string(),
                 Some((l, u)) if l == u => format!("{l:.4}"),

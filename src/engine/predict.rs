@@ -85,6 +85,10 @@ pub struct Predicted {
     pub n_s: f64,
     /// Which model gave it.
     pub model: String,
+    /// True when the value bounds the mean from above rather than predicting it: the
+    /// surface-area sums for rays that stop at a hit (scenes without the Poisson
+    /// model).
+    pub upper_bound: bool,
 }
 
 /// The change one step of the chain makes (see [`analyse`]).
@@ -351,7 +355,8 @@ impl Field {
 
     /// `ρ πr² ∫_{t0}^{t1} f(o + s u) ds`, the expected number of centres whose sphere
     /// the ray meets first between `t0` and `t1` (eq. P3), by Simpson's rule on
-    /// pieces no longer than `2r`.
+    /// pieces of `2r` (at most 32 pieces a span: the ramps are linear, so a longer
+    /// piece over uniform field loses nothing).
     fn hazard(&self, o: DVec3, u: DVec3, t0: f64, t1: f64) -> f64 {
         if t1 <= t0 {
             return 0.0;
@@ -666,7 +671,7 @@ fn model_name(scene: &Scene, ctx: RayContext, mailbox: bool) -> String {
         }
         (true, _) => "poisson: leaf walk with the free-path law (THEORY.md eq. P1-P5)".into(),
         (false, _) => {
-            "crofton: surface-area sum over the leaves (lines; rays that stop at a hit test less)"
+            "crofton: surface-area sum over the leaves, an upper bound (rays that stop at a hit, or a mailbox, test less)"
                 .into()
         }
     }
@@ -700,6 +705,7 @@ pub fn analyse(setup: &Setup, regime_rays: usize, seed: u64) -> Result<Analysis,
         n_i,
         n_s,
         model: model_name(scene, setup.ctx, setup.mailbox),
+        upper_bound: !lines_exact && scene.model.is_none(),
     });
     let Some(_) = scene.model else {
         return Ok(Analysis {
@@ -709,9 +715,16 @@ pub fn analyse(setup: &Setup, regime_rays: usize, seed: u64) -> Result<Analysis,
         });
     };
     let n = regime_rays.clamp(1, CHAIN_RAYS);
+    // A field too dense to place the regime's origins outside the spheres has no regime.
+    let full = |v: Option<Vec<Ray>>| v.filter(|v| v.len() == n);
     let (Some(iso), Some(axis)) = (
-        regime::regime_rays(scene, n, seed, Directions::Isotropic),
-        regime::regime_rays(scene, n, seed, Directions::AxisParallel),
+        full(regime::regime_rays(scene, n, seed, Directions::Isotropic)),
+        full(regime::regime_rays(
+            scene,
+            n,
+            seed,
+            Directions::AxisParallel,
+        )),
     ) else {
         return Ok(Analysis {
             predicted,
@@ -796,6 +809,7 @@ pub fn analyse(setup: &Setup, regime_rays: usize, seed: u64) -> Result<Analysis,
             n_i: p0.0,
             n_s: p0.1,
             model: "poisson: leaf walk in the paper's regime".into(),
+            upper_bound: false,
         }),
         effects,
     })

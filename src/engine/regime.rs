@@ -5,9 +5,10 @@
 //! - inclusion is exact and every object is tested at most once per ray (mailbox on);
 //! - the octree refines every non-empty leaf to the minimum cell (§4.2) and the kd-tree
 //!   is built by §4.3's construction (planes at the objects' extrema);
-//! - rays start deep inside the Poisson field, never inside a sphere, at least
-//!   [`DEPTH_IN_FREE_PATHS`] mean free paths from the centres' box where the field is
-//!   large enough (else in its central fifth), so that few rays leave before a hit;
+//! - rays start deep inside the Poisson field, never inside a sphere: in the centres'
+//!   box shrunk by [`DEPTH_IN_FREE_PATHS`] mean free paths, or in its central fifth when
+//!   the field is smaller than that, so that few rays leave before a hit (how many do
+//!   is reported);
 //! - N_I is traced with isotropic directions (the §4 success probabilities and §4.3's
 //!   6/π are means over directions) and N_S with axis-parallel ones (§5 counts the
 //!   cells crossed along an axis).
@@ -158,9 +159,10 @@ pub fn regime_rays(scene: &Scene, n: usize, seed: u64, dirs: Directions) -> Opti
     let mut rng = Pcg32::new(seed, stream);
     let mut out = Vec::with_capacity(n);
     // Origins inside a sphere are redrawn; a field can be so dense that nearly every
-    // point is covered, so the number of draws is bounded.
+    // point is covered, so the number of draws is bounded (an acceptance below 2%
+    // returns fewer rays than asked, which callers refuse).
     let mut draws = 0usize;
-    let max_draws = n.saturating_mul(1000).max(1000);
+    let max_draws = n.saturating_mul(50).max(1000);
     while out.len() < n && draws < max_draws {
         draws += 1;
         let o = rng.in_box(b.min, b.max);
