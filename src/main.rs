@@ -19,8 +19,8 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
-    /// Open the app on this preset.
-    #[arg(long)]
+    /// Open the app on this preset (a unique prefix of its name will do).
+    #[arg(long, long_help = preset_help())]
     preset: Option<String>,
     /// Save a screenshot of the window after the first complete frame, then exit.
     #[arg(long)]
@@ -162,6 +162,18 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
+}
+
+/// The `--preset` help with every preset's name.
+fn preset_help() -> String {
+    let names: Vec<String> = accelscope::app::state::PRESETS
+        .iter()
+        .map(|p| format!("  \"{}\"", p.name))
+        .collect();
+    format!(
+        "Open the app on this preset; a unique prefix of its name will do, in any case. The presets:\n{}",
+        names.join("\n")
+    )
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

@@ -89,3 +89,49 @@ fn bad_arguments_name_what_was_expected() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--ray"));
 }
+
+/// Negative numbers are values, not flags, in every comma-separated numeric option:
+/// without an adapter the command gets as far as the adapter, never to a usage error.
+#[test]
+fn negative_numbers_in_ray_and_camera_parse() {
+    let out_png =
+        std::env::temp_dir().join(format!("accelscope-negative-{}.png", std::process::id()));
+    let out = bin()
+        .env("WGPU_BACKEND", "")
+        .args([
+            "render",
+            "--scene",
+            "poisson:n=50,rho=0.05,r=1,seed=1",
+            "--ray",
+            "-15,0,0,1,0,0",
+            "--camera",
+            "-30,-4,-20,0,0,0,45",
+            "--size",
+            "64x64",
+            "--out",
+        ])
+        .arg(&out_png)
+        .output()
+        .expect("run accelscope");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no GPU adapter found"), "stderr: {stderr}");
+    assert!(!stderr.contains("unexpected argument"), "stderr: {stderr}");
+}
+
+/// A preset prefix that two presets share is refused with both names, before any
+/// window opens.
+#[test]
+fn an_ambiguous_preset_is_refused_with_the_names() {
+    let out = bin()
+        .env("WGPU_BACKEND", "")
+        .args(["--preset", "100k"])
+        .output()
+        .expect("run accelscope");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert!(stderr.contains("names 2 presets"), "stderr: {stderr}");
+    assert!(
+        stderr.contains("heatmap") && stderr.contains("stress"),
+        "{stderr}"
+    );
+}

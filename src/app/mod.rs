@@ -44,6 +44,11 @@ pub const NO_ADAPTER: &str =
 
 /// Opens the window. Without an adapter, returns an error with the remedy.
 pub fn run(opts: AppOptions) -> anyhow::Result<()> {
+    // A preset that does not resolve is the user's to fix, whatever the machine.
+    let settings = match &opts.preset {
+        Some(p) => Some(state::preset(p).map_err(|e| anyhow::anyhow!(e))?),
+        None => None,
+    };
     // Probe first, so that a machine without a driver gets the remedy, not a panic.
     let instance = eframe::egui_wgpu::wgpu::Instance::new(
         eframe::egui_wgpu::wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
@@ -52,10 +57,6 @@ pub fn run(opts: AppOptions) -> anyhow::Result<()> {
     if let Err(e) = probe {
         anyhow::bail!("{NO_ADAPTER} ({e})");
     }
-    let settings = match &opts.preset {
-        Some(p) => Some(state::preset(p).map_err(|e| anyhow::anyhow!(e))?),
-        None => None,
-    };
     let outcome: Arc<Mutex<Option<Result<PathBuf, String>>>> = Arc::new(Mutex::new(None));
     let outcome_app = outcome.clone();
     let native = eframe::NativeOptions {

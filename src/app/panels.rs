@@ -243,7 +243,13 @@ fn status_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
             ui.label(&r.what);
         }
         if app.frame_secs > 0.0 {
-            ui.label(format!("{:.0} fps", 1.0 / app.frame_secs.max(1e-4)));
+            // egui draws only when something changes: an idle view is not a frozen one.
+            if app.idle() && !ui.ctx().has_requested_repaint() {
+                ui.label("idle")
+                    .on_hover_text("The view redraws when something changes");
+            } else {
+                ui.label(format!("{:.0} fps", 1.0 / app.frame_secs.max(1e-4)));
+            }
         }
         if let Some(m) = app.messages.last() {
             let colour = if m.error {

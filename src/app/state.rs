@@ -424,26 +424,34 @@ pub const PRESETS: &[Preset] = &[
     },
 ];
 
-/// The settings of a preset, by name (case-insensitive, or a unique prefix).
+/// The settings of a preset, by name (case-insensitive, or a unique prefix). A prefix
+/// that several presets share is an error naming them.
 pub fn preset(name: &str) -> Result<Settings, String> {
     let lower = name.to_lowercase();
-    let found: Vec<&Preset> = PRESETS
+    let exact = PRESETS.iter().find(|p| p.name.to_lowercase() == lower);
+    let prefixed: Vec<&Preset> = PRESETS
         .iter()
-        .filter(|p| p.name.to_lowercase() == lower)
-        .chain(
-            PRESETS
-                .iter()
-                .filter(|p| p.name.to_lowercase().starts_with(&lower)),
-        )
-        .take(1)
+        .filter(|p| p.name.to_lowercase().starts_with(&lower))
         .collect();
-    let p = found.first().ok_or_else(|| {
-        let names: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
-        format!(
-            "no preset named '{name}'; the presets are: {}",
-            names.join("; ")
-        )
-    })?;
+    let p = match (exact, prefixed.as_slice()) {
+        (Some(p), _) => p,
+        (None, [p]) => *p,
+        (None, []) => {
+            let names: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
+            return Err(format!(
+                "no preset named '{name}'; the presets are: {}",
+                names.join("; ")
+            ));
+        }
+        (None, many) => {
+            let names: Vec<&str> = many.iter().map(|p| p.name).collect();
+            return Err(format!(
+                "'{name}' names {} presets: {}; give more of the name",
+                names.len(),
+                names.join("; ")
+            ));
+        }
+    };
     let mut s: Settings =
         serde_json::from_str(p.json).map_err(|e| format!("preset '{}': {e}", p.name))?;
     s.preset = Some(p.name.to_string());
@@ -495,6 +503,17 @@ mod tests {
         }
         assert!(preset("kd-tree").is_ok());
         assert!(preset("nope").is_err());
+        // Two presets start with "100k": an error that names both, not the first.
+        let e = preset("100k").unwrap_err();
+        assert!(
+            e.contains("names 2 presets") && e.contains("heatmap") && e.contains("stress"),
+            "{e}"
+        );
+        assert!(preset("100k spheres, heat").is_ok());
+        assert_eq!(
+            preset("why").map(|s| s.preset),
+            Ok(Some("Why measured differs from the paper".to_string()))
+        );
     }
 
     #[test]

@@ -50,21 +50,21 @@ pub enum ColourMapArg {
 pub struct RenderArgs {
     #[command(flatten)]
     scheme: SchemeArgs,
-    /// The selected ray: `ox,oy,oz,dx,dy,dz`.
-    #[arg(long)]
+    /// The selected ray: `ox,oy,oz,dx,dy,dz` (negative numbers included: `-15,0,0,1,0,0`).
+    #[arg(long, allow_hyphen_values = true)]
     ray: Option<String>,
     /// Per-pixel counters of the camera rays instead of shaded objects: n_i, n_s or n_inner.
     #[arg(long)]
     heatmap: Option<String>,
     /// Heatmap value that saturates the colour map (default: the image's largest).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     heat_max: Option<f32>,
     /// Heatmap colour map.
     #[arg(long, value_enum, default_value_t = ColourMapArg::Turbo)]
     colour_map: ColourMapArg,
     /// Camera: `ex,ey,ez,tx,ty,tz[,fovy_deg]` (eye and look-at point); default fits the scene
     /// (or uses an NFF file's view).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     camera: Option<String>,
     /// Which leaves to outline.
     #[arg(long, value_enum, default_value_t = CellsArg::NonEmpty)]
