@@ -135,3 +135,32 @@ fn an_ambiguous_preset_is_refused_with_the_names() {
         "{stderr}"
     );
 }
+
+/// A heat maximum that means nothing is refused with the value, not drawn.
+#[test]
+fn a_heat_max_that_is_not_positive_is_refused() {
+    for v in ["-5", "0", "NaN", "inf"] {
+        let out = bin()
+            .args([
+                "render",
+                "--scene",
+                "poisson:n=50,rho=0.05,r=1,seed=1",
+                "--heatmap",
+                "n_i",
+                "--heat-max",
+                v,
+                "--size",
+                "64x64",
+                "--out",
+                "/nonexistent/x.png",
+            ])
+            .output()
+            .expect("run accelscope");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{v}: {stderr}");
+        assert!(
+            stderr.contains("--heat-max") && stderr.contains("> 0"),
+            "{v}: {stderr}"
+        );
+    }
+}

@@ -56,7 +56,8 @@ pub struct RenderArgs {
     /// Per-pixel counters of the camera rays instead of shaded objects: n_i, n_s or n_inner.
     #[arg(long)]
     heatmap: Option<String>,
-    /// Heatmap value that saturates the colour map (default: the image's largest).
+    /// Heatmap value that saturates the colour map, finite and > 0 (default: the image's
+    /// largest).
     #[arg(long, allow_negative_numbers = true)]
     heat_max: Option<f32>,
     /// Heatmap colour map.
@@ -121,6 +122,11 @@ fn parse_size(s: &str) -> Result<[u32; 2]> {
 /// Runs `accelscope render`.
 pub fn render(a: &RenderArgs) -> Result<()> {
     let size_px = parse_size(&a.size)?;
+    if let Some(m) = a.heat_max {
+        if !(m.is_finite() && m > 0.0) {
+            bail!("--heat-max {m}: expected a finite number > 0 (or leave it out for the image's largest value)");
+        }
+    }
     let ray = match &a.ray {
         Some(s) => {
             let v = floats(s, "--ray", &[6])?;
