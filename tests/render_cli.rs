@@ -7,23 +7,24 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_accelscope"))
 }
 
-#[test]
-fn no_adapter_gives_the_remedy_and_a_nonzero_exit() {
+/// `accelscope render` over a small scene with every backend disabled, `args` added,
+/// writing to a temporary PNG named after `what`.
+fn render_without_adapter(what: &str, args: &[&str]) -> std::process::Output {
     let out_png =
-        std::env::temp_dir().join(format!("accelscope-noadapter-{}.png", std::process::id()));
-    let out = bin()
+        std::env::temp_dir().join(format!("accelscope-{what}-{}.png", std::process::id()));
+    bin()
         .env("WGPU_BACKEND", "")
-        .args([
-            "render",
-            "--scene",
-            "poisson:n=50,rho=0.05,r=1,seed=1",
-            "--size",
-            "64x64",
-            "--out",
-        ])
+        .args(["render", "--scene", "poisson:n=50,rho=0.05,r=1,seed=1"])
+        .args(args)
+        .args(["--size", "64x64", "--out"])
         .arg(&out_png)
         .output()
-        .expect("run accelscope");
+        .expect("run accelscope")
+}
+
+#[test]
+fn no_adapter_gives_the_remedy_and_a_nonzero_exit() {
+    let out = render_without_adapter("noadapter", &[]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "exit status {:?}", out.status);
     assert!(stderr.contains("no GPU adapter found"), "stderr: {stderr}");
@@ -94,25 +95,10 @@ fn bad_arguments_name_what_was_expected() {
 /// without an adapter the command gets as far as the adapter, never to a usage error.
 #[test]
 fn negative_numbers_in_ray_and_camera_parse() {
-    let out_png =
-        std::env::temp_dir().join(format!("accelscope-negative-{}.png", std::process::id()));
-    let out = bin()
-        .env("WGPU_BACKEND", "")
-        .args([
-            "render",
-            "--scene",
-            "poisson:n=50,rho=0.05,r=1,seed=1",
-            "--ray",
-            "-15,0,0,1,0,0",
-            "--camera",
-            "-30,-4,-20,0,0,0,45",
-            "--size",
-            "64x64",
-            "--out",
-        ])
-        .arg(&out_png)
-        .output()
-        .expect("run accelscope");
+    let out = render_without_adapter(
+        "negative",
+        &["--ray", "-15,0,0,1,0,0", "--camera", "-30,-4,-20,0,0,0,45"],
+    );
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("no GPU adapter found"), "stderr: {stderr}");
     assert!(!stderr.contains("unexpected argument"), "stderr: {stderr}");
