@@ -147,15 +147,22 @@ pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
         }
     };
     let cols: Vec<&str> = header.1.split(',').map(str::trim).collect();
-    if cols != COLUMNS {
+    // The six columns by name: a rays file has exactly them; `trace --out` writes them
+    // among its per-ray counters, so its output reads back as the same rays.
+    let at: Option<Vec<usize>> = COLUMNS
+        .iter()
+        .map(|c| cols.iter().position(|h| h == c))
+        .collect();
+    let Some(at) = at.filter(|_| cols == COLUMNS || cols.first() == Some(&"ray")) else {
         return Err(err(
             header.0 + 1,
             format!(
-                "header '{}': expected ox,oy,oz,dx,dy,dz",
+                "header '{}': expected ox,oy,oz,dx,dy,dz (or the header `trace --out` writes)",
                 header.1.trim().escape_debug()
             ),
         ));
-    }
+    };
+    let width = cols.len();
     let mut out = Vec::new();
     for (i, l) in lines {
         let l = l.trim();
@@ -163,18 +170,24 @@ pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
             continue;
         }
         let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        if f.len() != 6 {
+        if f.len() != width {
+            let want = if width == 6 {
+                "6 numbers ox,oy,oz,dx,dy,dz".to_string()
+            } else {
+                format!("{width}, as in the header")
+            };
             return Err(err(
                 i + 1,
                 format!(
-                    "found {} comma-separated field{}; expected 6 numbers ox,oy,oz,dx,dy,dz",
+                    "found {} comma-separated field{}; expected {want}",
                     f.len(),
                     if f.len() == 1 { "" } else { "s" }
                 ),
             ));
         }
         let mut v = [0f32; 6];
-        for (k, s) in f.iter().enumerate() {
+        for (k, &col) in at.iter().enumerate() {
+            let s = f[col];
             let x = s.parse::<f32>().map_err(|_| {
                 err(
                     i + 1,
@@ -271,6 +284,23 @@ mod tests {
         assert_eq!(ok.expect("a BOM is skipped").len(), 1);
         let ok = parse_rays_csv("ox,oy,oz,dx,dy,dz\n1,2,3,0,0,2\n", "r.csv").expect("valid");
         assert_eq!(ok[0].dir, Vec3::Z);
+        // What `trace --out` writes reads back as its rays.
+        let traced = "ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner\n\
+                      0,1,2,3,0,0,1,1,7,2.5,3,2,0,0\n";
+        let ok = parse_rays_csv(traced, "t.csv").expect("trace output");
+        assert_eq!(
+            (ok[0].origin, ok[0].dir),
+            (Vec3::new(1.0, 2.0, 3.0), Vec3::Z)
+        );
+        let e = parse_rays_csv(
+            "ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner\n0,1,2\n",
+            "t.csv",
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.csv:2: found 3 comma-separated fields; expected 14, as in the header"
+        );
     }
 
     #[test]
