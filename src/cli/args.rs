@@ -161,7 +161,8 @@ pub struct RayArgs {
     /// Which rays.
     #[arg(long, value_enum, default_value_t = RayKindArg::Random)]
     pub ray_kind: RayKindArg,
-    /// Read rays from a CSV with the header `ox,oy,oz,dx,dy,dz` instead.
+    /// Read rays from a CSV with the header `ox,oy,oz,dx,dy,dz` instead (or the per-ray
+    /// CSV that `trace --out` writes, so that exported rays can be traced again).
     #[arg(long)]
     pub rays_file: Option<PathBuf>,
     /// Measure in the paper's regime (Poisson scenes only); see `docs/THEORY.md`.
