@@ -411,13 +411,13 @@ impl Worker {
                     };
                     let accel = Accel::build(scene, &cfg, &opts).map_err(|e| e.to_string())?;
                     let rays = if paper {
-                        let dirs = if n_s {
-                            regime::N_S_DIRECTIONS
+                        let (iso, axis) = regime::regime_sets(scene, n_rays, 1)
+                            .ok_or("no room for the regime's origins outside the spheres")?;
+                        if n_s {
+                            axis
                         } else {
-                            regime::N_I_DIRECTIONS
-                        };
-                        regime::regime_rays(scene, n_rays, 1, dirs)
-                            .ok_or("the paper's regime needs Poisson spheres")?
+                            iso
+                        }
                     } else {
                         random_rays(scene, n_rays, 1)
                     };
@@ -632,21 +632,15 @@ pub fn trace_batch(
     progress: Option<&Progress>,
 ) -> Option<BatchResults> {
     let (n_rays, seed) = (which.n, which.seed);
-    // Both regime sets, or neither: a scene without the model, or a field too dense to
-    // place the origins outside the spheres, is traced with random rays.
-    let regime_set = |dirs| {
-        which
-            .regime
-            .then(|| regime::regime_rays(scene, n_rays, seed, dirs))
-            .flatten()
-            .filter(|v| v.len() == n_rays)
-    };
-    let (iso, axis) = match (
-        regime_set(regime::N_I_DIRECTIONS),
-        regime_set(regime::N_S_DIRECTIONS),
-    ) {
-        (Some(i), Some(a)) => (Some(i), Some(a)),
-        _ => (None, None),
+    // A scene without the model, or a field too dense to place the regime's origins
+    // outside the spheres, is traced with random rays.
+    let (iso, axis) = match which
+        .regime
+        .then(|| regime::regime_sets(scene, n_rays, seed))
+        .flatten()
+    {
+        Some((i, a)) => (Some(i), Some(a)),
+        None => (None, None),
     };
     let rays = iso.unwrap_or_else(|| random_rays(scene, n_rays, seed));
     let n_s_set = match axis {

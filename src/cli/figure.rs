@@ -433,9 +433,12 @@ fn regime_point(
         ..*opts
     };
     let cfg = regime::paper_config(config);
-    let rays = |dirs| regime::regime_rays(scene, n_rays, seed, dirs).context("a Poisson scene");
-    let iso = rays(regime::N_I_DIRECTIONS)?;
-    let axis = rays(regime::N_S_DIRECTIONS)?;
+    let (iso, axis) = regime::regime_sets(scene, n_rays, seed).with_context(|| {
+        format!(
+            "{}: no room for the regime's origins outside the spheres",
+            scene.name
+        )
+    })?;
     let (_, s_i, _) = measure(scene, &iso, &cfg, &exact, true)?;
     let (_, s_s, steps) = measure(scene, &axis, &cfg, &exact, true)?;
     let n_s = MeanCi {

@@ -191,17 +191,12 @@ pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
         options.inclusion = paper.inclusion;
         mailbox = paper.mailbox;
         let accel = Accel::build(&scene, &config, &options)?;
-        let rays_of =
-            |dirs| regime::regime_rays(&scene, ra.rays, ra.seed, dirs).context("a Poisson scene");
-        let iso = rays_of(regime::N_I_DIRECTIONS)?;
-        let axis = rays_of(regime::N_S_DIRECTIONS)?;
-        if iso.len() < ra.rays || axis.len() < ra.rays {
+        let Some((iso, axis)) = regime::regime_sets(&scene, ra.rays, ra.seed) else {
             bail!(
-                "the field is too dense to place {} origins outside every sphere ({} found)",
-                ra.rays,
-                iso.len().min(axis.len())
+                "the field is too dense to place {} origins outside every sphere",
+                ra.rays
             );
-        }
+        };
         let shot = trace_set(&scene, &accel, iso, mailbox, TraceMode::FirstHit)?;
         let shot_n_s = trace_set(&scene, &accel, axis, mailbox, TraceMode::FirstHit)?;
         let left = |s: &Shot| RaySummary::of(&s.outcomes).left_fraction();

@@ -107,6 +107,12 @@ struct SphereHash {
 }
 
 impl SphereHash {
+    /// Buckets of about a sphere's diameter (at least 1/256 of the scene's extent).
+    fn of(scene: &Scene, m: &PoissonModel) -> Self {
+        let cell = (2.0 * m.radius as f32).max(scene.bounds.extent().max_element() / 256.0);
+        Self::new(scene, cell.max(1e-6))
+    }
+
     fn new(scene: &Scene, cell: f32) -> Self {
         let origin = scene.bounds.min;
         let mut buckets: std::collections::HashMap<[i32; 3], Vec<(Vec3, f32)>> = Default::default();
@@ -149,9 +155,34 @@ impl SphereHash {
 /// every sphere, directions as `dirs` says. `None` for a scene without the model.
 pub fn regime_rays(scene: &Scene, n: usize, seed: u64, dirs: Directions) -> Option<Vec<Ray>> {
     let m = scene.model?;
-    let b = origin_box(&m);
-    let cell = (2.0 * m.radius as f32).max(scene.bounds.extent().max_element() / 256.0);
-    let hash = SphereHash::new(scene, cell.max(1e-6));
+    Some(draw_regime_rays(
+        &m,
+        &SphereHash::of(scene, &m),
+        n,
+        seed,
+        dirs,
+    ))
+}
+
+/// The regime's two ray sets of `n` rays each: isotropic for N_I and axis-parallel for
+/// N_S. `None` for a scene without the model, or a field too dense to place `n` origins
+/// outside its spheres.
+pub fn regime_sets(scene: &Scene, n: usize, seed: u64) -> Option<(Vec<Ray>, Vec<Ray>)> {
+    let m = scene.model?;
+    let hash = SphereHash::of(scene, &m);
+    let full = |dirs| Some(draw_regime_rays(&m, &hash, n, seed, dirs)).filter(|v| v.len() == n);
+    Some((full(N_I_DIRECTIONS)?, full(N_S_DIRECTIONS)?))
+}
+
+/// [`regime_rays`] against a built point query.
+fn draw_regime_rays(
+    m: &PoissonModel,
+    hash: &SphereHash,
+    n: usize,
+    seed: u64,
+    dirs: Directions,
+) -> Vec<Ray> {
+    let b = origin_box(m);
     let stream = match dirs {
         Directions::Isotropic => 0x7265_6769_6d65_6973,
         Directions::AxisParallel => 0x7265_6769_6d65_6178,
@@ -182,7 +213,7 @@ pub fn regime_rays(scene: &Scene, n: usize, seed: u64, dirs: Directions) -> Opti
             out.push(r);
         }
     }
-    Some(out)
+    out
 }
 
 /// `n` isotropic uniform lines through box `b` (Crofton's measure on the lines that

@@ -32,6 +32,9 @@ pub enum TablesError {
     /// The batch was cancelled.
     #[error("cancelled")]
     Cancelled,
+    /// The paper's regime could not place its origins outside the spheres.
+    #[error("n = {0}, rho = {1}: the field is too dense to place the regime's origins outside every sphere")]
+    TooDense(usize, f64),
 }
 
 /// The sphere counts of the tables.
@@ -258,15 +261,9 @@ pub fn measure_cell(
     let a = leaf_edge(&scene);
     let d = a / r;
     let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1));
-    let regime_rays = |dirs| {
-        crate::engine::regime::regime_rays(&scene, rays_per_cell, seed.wrapping_add(1), dirs)
-            .unwrap_or_default()
-    };
     let (iso, axis) = if o.regime {
-        (
-            regime_rays(crate::engine::regime::N_I_DIRECTIONS),
-            regime_rays(crate::engine::regime::N_S_DIRECTIONS),
-        )
+        crate::engine::regime::regime_sets(&scene, rays_per_cell, seed.wrapping_add(1))
+            .ok_or(TablesError::TooDense(n, rho))?
     } else {
         (Vec::new(), Vec::new())
     };
