@@ -19,13 +19,13 @@
 
 use crate::engine::geom::{Aabb, Ray};
 use crate::engine::object::Object;
-use crate::engine::regime::{self, Directions};
+use crate::engine::regime;
 use crate::engine::scene::{PoissonModel, Scene};
 use crate::engine::schemes::{
     Accel, BuildError, BuildOptions, Inclusion, KdSplit, LeafCell, SchemeConfig,
 };
 use crate::engine::theory;
-use crate::engine::trace::{TraceError, TraceEvent, TraceMode, TraceSink};
+use crate::engine::trace::{Mailbox, TraceError, TraceEvent, TraceMode, TraceSink};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -444,39 +444,32 @@ impl Field {
 
 // ---------------------------------------------------------------- the model
 
-/// Per-ray scratch: a stamp per object for the mailbox count.
-struct Stamps {
-    stamps: Vec<u32>,
-    ray: u32,
+/// How many of `ids` the ray has not met before, marking them: the mailbox's own rule.
+fn fresh(mailbox: &mut Mailbox, ids: &[u32]) -> usize {
+    ids.iter().filter(|&&o| !mailbox.seen(o)).count()
 }
 
-impl Stamps {
-    fn new(n: usize) -> Self {
-        Self {
-            stamps: vec![0; n],
-            ray: 0,
-        }
-    }
+/// The model's means over a ray set: N_I with and without a mailbox (one walk gives
+/// both), and N_S, which the mailbox does not change.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Counts {
+    /// E[N_I] with a mailbox (eq. P4).
+    pub n_i_mailbox: f64,
+    /// E[N_I] without one (eq. P5).
+    pub n_i_repeated: f64,
+    /// E[N_S] (eq. P1).
+    pub n_s: f64,
+}
 
-    fn next_ray(&mut self) {
-        self.ray = self.ray.wrapping_add(1);
-        if self.ray == 0 {
-            self.stamps.fill(0);
-            self.ray = 1;
-        }
-    }
-
-    /// How many of `ids` this ray has not met before; marks them.
-    fn fresh(&mut self, ids: &[u32]) -> usize {
-        let mut n = 0;
-        for &o in ids {
-            let s = &mut self.stamps[o as usize];
-            if *s != self.ray {
-                *s = self.ray;
-                n += 1;
-            }
-        }
-        n
+impl Counts {
+    /// `(E[N_I], E[N_S])` with the mailbox on or off.
+    pub fn with(&self, mailbox: bool) -> (f64, f64) {
+        let n_i = if mailbox {
+            self.n_i_mailbox
+        } else {
+            self.n_i_repeated
+        };
+        (n_i, self.n_s)
     }
 }
 
@@ -505,14 +498,9 @@ impl<'a> Model<'a> {
         }
     }
 
-    /// `(E[N_I], E[N_S])` over `rays` by eq. P1–P5, for a Poisson scene; `None`
-    /// without the model, or for no rays.
-    pub fn poisson(
-        &self,
-        rays: &[Ray],
-        ctx: RayContext,
-        mailbox: bool,
-    ) -> Result<Option<(f64, f64)>, TraceError> {
+    /// The means over `rays` by eq. P1–P5, for a Poisson scene; `None` without the
+    /// model, or for no rays.
+    pub fn poisson(&self, rays: &[Ray], ctx: RayContext) -> Result<Option<Counts>, TraceError> {
         let Some(m) = self.scene.model else {
             return Ok(None);
         };
@@ -524,34 +512,37 @@ impl<'a> Model<'a> {
         let sums = rays
             .par_chunks(256)
             .map_init(
-                || Stamps::new(n),
-                |stamps, chunk| -> Result<(f64, f64), TraceError> {
-                    let mut acc = (0.0, 0.0);
+                || Mailbox::new(n),
+                |mailbox, chunk| -> Result<Counts, TraceError> {
+                    let mut acc = Counts::default();
                     for ray in chunk {
-                        let (i, s) = self.poisson_ray(&field, ray, ctx, mailbox, stamps)?;
-                        acc.0 += i;
-                        acc.1 += s;
+                        let c = self.poisson_ray(&field, ray, ctx, mailbox)?;
+                        acc.n_i_mailbox += c.n_i_mailbox;
+                        acc.n_i_repeated += c.n_i_repeated;
+                        acc.n_s += c.n_s;
                     }
                     Ok(acc)
                 },
             )
             .collect::<Result<Vec<_>, _>>()?;
-        let (i, s) = sums.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
         let k = rays.len() as f64;
-        Ok(Some((i / k, s / k)))
+        Ok(Some(sums.iter().fold(Counts::default(), |a, b| Counts {
+            n_i_mailbox: a.n_i_mailbox + b.n_i_mailbox / k,
+            n_i_repeated: a.n_i_repeated + b.n_i_repeated / k,
+            n_s: a.n_s + b.n_s / k,
+        })))
     }
 
-    /// Eq. P1–P5 for one ray.
+    /// Eq. P1–P5 for one ray, with the mailbox of its thread.
     fn poisson_ray(
         &self,
         field: &Field,
         ray: &Ray,
         ctx: RayContext,
-        mailbox: bool,
-        stamps: &mut Stamps,
-    ) -> Result<(f64, f64), TraceError> {
+        mailbox: &mut Mailbox,
+    ) -> Result<Counts, TraceError> {
         let spans = walk(self.accel, &self.scene.objects, ray)?;
-        stamps.next_ray();
+        mailbox.next_ray(self.scene.objects.len());
         let o = ray.origin.as_dvec3();
         let u = ray.dir.as_dvec3();
         let stops = ctx.mode == TraceMode::FirstHit;
@@ -564,7 +555,7 @@ impl<'a> Model<'a> {
         let front_at_origin = field.ball_share(o + u * t_start);
         // Cumulative hazard up to `t_done`.
         let (mut hz, mut t_done) = (0.0, t_start);
-        let (mut n_i, mut n_s) = (0.0, 0.0);
+        let mut c = Counts::default();
         for sp in &spans {
             let t = f64::from(sp.t_enter).max(t_start);
             let h_t = if t >= t_done {
@@ -587,19 +578,18 @@ impl<'a> Model<'a> {
                 1.0
             };
             let cell = &self.leaves[sp.leaf as usize];
-            n_s += survive;
-            let tests = if mailbox {
-                stamps.fresh(&cell.objects) as f64
-            } else if stops {
+            c.n_s += survive;
+            c.n_i_mailbox += survive * fresh(mailbox, &cell.objects) as f64;
+            let repeated = if stops {
                 let p = o + u * t;
                 let phi = field.seen_share(&cell.bounds, self.inclusion, p, u, t - t_start);
                 cell.objects.len() as f64 * (1.0 - phi)
             } else {
                 cell.objects.len() as f64
             };
-            n_i += survive * tests;
+            c.n_i_repeated += survive * repeated;
         }
-        Ok((n_i, n_s))
+        Ok(c)
     }
 }
 
@@ -692,11 +682,13 @@ pub fn analyse(setup: &Setup, regime_rays: usize, seed: u64) -> Result<Analysis,
     let current_value = if lines_exact || scene.model.is_none() {
         Some(crofton_now())
     } else {
-        let both = current.poisson(setup.rays, setup.ctx, setup.mailbox)?;
+        let both = current
+            .poisson(setup.rays, setup.ctx)?
+            .map(|c| c.with(setup.mailbox));
         match setup.rays_n_s {
             Some(axis) => {
-                let n_s = current.poisson(axis, setup.ctx, setup.mailbox)?;
-                both.zip(n_s).map(|((n_i, _), (_, n_s))| (n_i, n_s))
+                let n_s = current.poisson(axis, setup.ctx)?;
+                both.zip(n_s).map(|((n_i, _), c)| (n_i, c.n_s))
             }
             None => both,
         }
@@ -716,16 +708,7 @@ pub fn analyse(setup: &Setup, regime_rays: usize, seed: u64) -> Result<Analysis,
     };
     let n = regime_rays.clamp(1, CHAIN_RAYS);
     // A field too dense to place the regime's origins outside the spheres has no regime.
-    let full = |v: Option<Vec<Ray>>| v.filter(|v| v.len() == n);
-    let (Some(iso), Some(axis)) = (
-        full(regime::regime_rays(scene, n, seed, Directions::Isotropic)),
-        full(regime::regime_rays(
-            scene,
-            n,
-            seed,
-            Directions::AxisParallel,
-        )),
-    ) else {
+    let Some((iso, axis)) = regime::regime_sets(scene, n, seed) else {
         return Ok(Analysis {
             predicted,
             regime: None,
@@ -770,27 +753,36 @@ pub fn analyse(setup: &Setup, regime_rays: usize, seed: u64) -> Result<Analysis,
             rule_leaves.as_deref().unwrap_or(&[])
         }
     };
-    let eval =
-        |a: &Accel, incl: Inclusion, rays: &[Ray], ctx, mb| -> Result<(f64, f64), PredictError> {
-            Ok(Model::new(scene, a, leaves_of(a), incl)
-                .poisson(rays, ctx, mb)?
-                .unwrap_or((0.0, 0.0)))
+    // One walk of each structure over each regime set gives every count the steps use.
+    let counts = |a: &Accel, incl: Inclusion| -> Result<(Counts, Counts), PredictError> {
+        let model = Model::new(scene, a, leaves_of(a), incl);
+        let of = |rays: &[Ray]| -> Result<Counts, PredictError> {
+            Ok(model.poisson(rays, RayContext::REGIME)?.unwrap_or_default())
         };
-    let ctx = RayContext::REGIME;
-    let pair = |a: &Accel, incl: Inclusion, mb: bool| -> Result<(f64, f64), PredictError> {
-        let (n_i, _) = eval(a, incl, &iso, ctx, mb)?;
-        let (_, n_s) = eval(a, incl, &axis, ctx, mb)?;
-        Ok((n_i, n_s))
+        Ok((of(&iso)?, of(&axis)?))
     };
-    let p0 = pair(regime_ref, Inclusion::Exact, true)?;
-    let p1 = pair(rule_ref, Inclusion::Exact, true)?;
     let incl = setup.options.inclusion;
-    let p2 = pair(setup.accel, incl, true)?;
-    let p3 = pair(setup.accel, incl, setup.mailbox)?;
+    let regime_counts = counts(regime_ref, Inclusion::Exact)?;
+    let rule_counts = if std::ptr::eq(rule_ref, regime_ref) {
+        regime_counts
+    } else {
+        counts(rule_ref, Inclusion::Exact)?
+    };
+    let current_counts = if std::ptr::eq(setup.accel, rule_ref) {
+        rule_counts
+    } else {
+        counts(setup.accel, incl)?
+    };
+    // N_I from the isotropic set, N_S from the axis-parallel one.
+    let pair = |(iso, axis): (Counts, Counts), mailbox: bool| (iso.with(mailbox).0, axis.n_s);
+    let p0 = pair(regime_counts, true);
+    let p1 = pair(rule_counts, true);
+    let p2 = pair(current_counts, true);
+    let p3 = pair(current_counts, setup.mailbox);
     let p4 = if setup.rays_n_s.is_some() {
         p3
     } else {
-        (p3.0, eval(setup.accel, incl, &iso, ctx, setup.mailbox)?.1)
+        (p3.0, current_counts.0.n_s)
     };
     let p5 = current_value.unwrap_or(p4);
     let labels = step_labels(setup);

@@ -114,7 +114,7 @@ impl Mailbox {
     }
 
     /// Starts a new ray.
-    fn next_ray(&mut self, n: usize) {
+    pub(crate) fn next_ray(&mut self, n: usize) {
         if self.stamps.len() != n {
             self.stamps = vec![0; n];
             self.ray = 0;
@@ -128,7 +128,7 @@ impl Mailbox {
 
     /// True if the object was already tested for this ray; marks it otherwise.
     #[inline]
-    fn seen(&mut self, object: u32) -> bool {
+    pub(crate) fn seen(&mut self, object: u32) -> bool {
         let s = &mut self.stamps[object as usize];
         if *s == self.ray {
             true
