@@ -4,7 +4,9 @@
 use crate::engine::geom::Ray;
 use crate::engine::scene::Scene;
 use crate::engine::schemes::Accel;
-use crate::engine::trace::{Mailbox, NoSink, TraceError, TraceMode, TraceOutcome};
+use crate::engine::trace::{
+    Mailbox, NoSink, ThroughSink, TraceError, TraceMode, TraceOutcome, TraceSink, WalkSink,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -107,6 +109,21 @@ pub fn trace_all_mode(
     mode: TraceMode,
     progress: Option<&Progress>,
 ) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
+    match mode {
+        TraceMode::FirstHit => trace_all_with::<NoSink>(scene, accel, rays, mailbox, progress),
+        TraceMode::Through => trace_all_with::<ThroughSink>(scene, accel, rays, mailbox, progress),
+        TraceMode::Walk => trace_all_with::<WalkSink>(scene, accel, rays, mailbox, progress),
+    }
+}
+
+/// The batch loop for one kind of sink, whose constant mode the traversal is built for.
+fn trace_all_with<S: TraceSink + Default>(
+    scene: &Scene,
+    accel: &Accel,
+    rays: &[Ray],
+    mailbox: bool,
+    progress: Option<&Progress>,
+) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
     let n = scene.objects.len();
     let res: Result<Vec<TraceOutcome>, TraceError> = rays
         .par_chunks(1024)
@@ -120,7 +137,7 @@ pub fn trace_all_mode(
                     .iter()
                     .map(|r| {
                         accel
-                            .trace_mode(&scene.objects, r, mb.as_mut(), NoSink, mode)
+                            .trace_into(&scene.objects, r, mb.as_mut(), S::default())
                             .map(|(o, _)| o)
                     })
                     .collect::<Result<Vec<_>, _>>()?;

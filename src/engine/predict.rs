@@ -279,6 +279,7 @@ struct SpanSink(Vec<Span>);
 
 impl TraceSink for SpanSink {
     const RECORDS: bool = true;
+    const MODE: TraceMode = TraceMode::Walk;
     #[inline]
     fn event(&mut self, e: TraceEvent) {
         if let TraceEvent::Leaf {
@@ -299,7 +300,7 @@ impl TraceSink for SpanSink {
 /// The leaves `ray` crosses up to its `t_max`, in traversal order, without testing
 /// any object ([`TraceMode::Walk`]).
 pub fn walk(accel: &Accel, objects: &[Object], ray: &Ray) -> Result<Vec<Span>, TraceError> {
-    let (_, sink) = accel.trace_mode(objects, ray, None, SpanSink(Vec::new()), TraceMode::Walk)?;
+    let (_, sink) = accel.trace_into(objects, ray, None, SpanSink(Vec::new()))?;
     Ok(sink.0)
 }
 

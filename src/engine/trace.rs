@@ -65,6 +65,9 @@ pub trait TraceSink {
     /// Whether [`TraceSink::event`] keeps anything. Schemes skip work that only feeds
     /// events (such as looking up a leaf's index) when it is false.
     const RECORDS: bool = false;
+    /// What the traversal is for. A constant of the sink, so that the first-hit path
+    /// tests no mode in its loop.
+    const MODE: TraceMode = TraceMode::FirstHit;
     /// See [`TraceEvent`].
     #[inline(always)]
     fn event(&mut self, _e: TraceEvent) {}
@@ -74,6 +77,20 @@ pub trait TraceSink {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NoSink;
 impl TraceSink for NoSink {}
+
+/// A sink that keeps nothing and traces [`TraceMode::Through`]: lines.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ThroughSink;
+impl TraceSink for ThroughSink {
+    const MODE: TraceMode = TraceMode::Through;
+}
+
+/// A sink that keeps nothing and traces [`TraceMode::Walk`]: leaves only.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WalkSink;
+impl TraceSink for WalkSink {
+    const MODE: TraceMode = TraceMode::Walk;
+}
 
 /// A sink that keeps only the leaves entered, in order (as [`TraceEvent::Leaf`]'s
 /// `leaf`), appended to the vector it borrows: many rays can share one.
@@ -240,7 +257,6 @@ pub struct Tracer<'a, S: TraceSink> {
     steps: u64,
     step_bound: u64,
     stop_slack: f32,
-    mode: TraceMode,
 }
 
 impl<'a, S: TraceSink> Tracer<'a, S> {
@@ -265,13 +281,7 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             steps: 0,
             step_bound: u64::MAX,
             stop_slack: 0.0,
-            mode: TraceMode::FirstHit,
         }
-    }
-
-    /// Sets what the traversal is for ([`TraceMode::FirstHit`] unless set).
-    pub fn set_mode(&mut self, mode: TraceMode) {
-        self.mode = mode;
     }
 
     /// Sets the loop bound for this traversal (schemes set it from their size).
@@ -332,7 +342,7 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             t_enter,
             t_exit,
         });
-        if self.mode == TraceMode::Walk {
+        if S::MODE == TraceMode::Walk {
             return false;
         }
         match packed {
@@ -392,7 +402,7 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
         };
         if better {
             // Through a leaf the search keeps its full length; only the record moves.
-            if self.mode != TraceMode::Through {
+            if S::MODE != TraceMode::Through {
                 self.t_best = t;
             }
             self.hit = Some(Hit { object: o, t });

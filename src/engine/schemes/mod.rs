@@ -11,7 +11,7 @@ use crate::engine::geom::{Aabb, Ray};
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
 use crate::engine::trace::{
-    Mailbox, NoSink, TraceError, TraceMode, TraceOutcome, TraceRecord, TraceSink, Tracer,
+    Mailbox, NoSink, TraceError, TraceOutcome, TraceRecord, TraceSink, Tracer,
 };
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
@@ -445,20 +445,7 @@ impl Accel {
         mailbox: Option<&mut Mailbox>,
         sink: S,
     ) -> Result<(TraceOutcome, S), TraceError> {
-        self.trace_mode(objects, ray, mailbox, sink, TraceMode::FirstHit)
-    }
-
-    /// [`Accel::trace_into`] for a traversal of the given [`TraceMode`].
-    pub fn trace_mode<S: TraceSink>(
-        &self,
-        objects: &[Object],
-        ray: &Ray,
-        mailbox: Option<&mut Mailbox>,
-        sink: S,
-        mode: TraceMode,
-    ) -> Result<(TraceOutcome, S), TraceError> {
         let mut tracer = Tracer::new(objects, *ray, mailbox, sink);
-        tracer.set_mode(mode);
         dispatch!(self, s => s.trace(&mut tracer))?;
         Ok(tracer.finish())
     }
