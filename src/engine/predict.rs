@@ -454,11 +454,11 @@ fn fresh(mailbox: &mut Mailbox, ids: &[u32]) -> usize {
 /// both), and N_S, which the mailbox does not change.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Counts {
-    /// E[N_I] with a mailbox (eq. P4).
+    /// E\[N_I\] with a mailbox (eq. P4).
     pub n_i_mailbox: f64,
-    /// E[N_I] without one (eq. P5).
+    /// E\[N_I\] without one (eq. P5).
     pub n_i_repeated: f64,
-    /// E[N_S] (eq. P1).
+    /// E\[N_S\] (eq. P1).
     pub n_s: f64,
 }
 
