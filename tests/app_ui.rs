@@ -41,6 +41,22 @@ fn harness(s: Settings) -> Harness<'static, AccelApp> {
         .build_eframe(move |cc| AccelApp::new(cc, Some(s), false))
 }
 
+/// Steps the harness until `done` holds, failing with `what` after `secs` seconds.
+fn step_until(
+    h: &mut Harness<'static, AccelApp>,
+    secs: u64,
+    what: &str,
+    done: impl Fn(&AccelApp) -> bool,
+) {
+    let start = Instant::now();
+    while !done(h.state()) {
+        assert!(start.elapsed() < Duration::from_secs(secs), "{what}");
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    h.step();
+}
+
 /// Steps until the background jobs are done and the batch results are in.
 fn settle(h: &mut Harness<'static, AccelApp>) {
     let start = Instant::now();
@@ -169,16 +185,9 @@ fn results_show_the_cost_model_and_its_optimal_grid() {
     }
     let mut h = harness(small_settings());
     settle(&mut h);
-    let start = Instant::now();
-    while h.state().cost().is_none() {
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "the cost model did not arrive"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-        h.step();
-    }
-    h.step();
+    step_until(&mut h, 120, "the cost model did not arrive", |a| {
+        a.cost().is_some()
+    });
     let c = h.state().cost().expect("cost");
     // The held-out prediction and its groups' time are real numbers (how close they are
     // is timing, not checked here), and the kd-tree's fit comes with a grid fit for the
@@ -619,16 +628,9 @@ fn the_sweep_measures_the_paper_regime_beside_the_current_settings() {
     let mut h = harness(small_settings());
     settle(&mut h);
     h.get_by_label("Run sweep").click();
-    let start = Instant::now();
-    while h.state().sweep().is_none() {
-        assert!(
-            start.elapsed() < Duration::from_secs(300),
-            "the sweep did not finish"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-        h.step();
-    }
-    h.step();
+    step_until(&mut h, 300, "the sweep did not finish", |a| {
+        a.sweep().is_some()
+    });
     let s = h.state().sweep().expect("sweep").clone();
     let paper = s
         .regime
