@@ -7,5 +7,6 @@
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
+#[cfg(feature = "app")]
 pub mod app;
-pub mod engine;
+pub use accelscope_engine as engine;

@@ -1,6 +1,7 @@
 //! `accelscope`: the desktop laboratory (no subcommand) and the headless commands.
 
 mod cli;
+#[cfg(feature = "app")]
 #[path = "cli/render.rs"]
 mod render_cmd;
 
@@ -20,9 +21,11 @@ struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
     /// Open the app on this preset (a unique prefix of its name will do).
+    #[cfg(feature = "app")]
     #[arg(long, long_help = preset_help())]
     preset: Option<String>,
     /// Save a screenshot of the window after the first complete frame, then exit.
+    #[cfg(feature = "app")]
     #[arg(long)]
     screenshot: Option<PathBuf>,
 }
@@ -30,6 +33,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Render the 3D view (scene, cells, a ray, or a heatmap) offscreen to a PNG.
+    #[cfg(feature = "app")]
     Render(Box<render_cmd::RenderArgs>),
     /// The paper's closed forms (§4–5) for ρ, r and d = a/r.
     Theory {
@@ -165,6 +169,7 @@ enum Command {
 }
 
 /// The `--preset` help with every preset's name.
+#[cfg(feature = "app")]
 fn preset_help() -> String {
     let names: Vec<String> = accelscope::app::state::PRESETS
         .iter()
@@ -178,10 +183,17 @@ fn preset_help() -> String {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        #[cfg(feature = "app")]
         None => accelscope::app::run(accelscope::app::AppOptions {
             preset: cli.preset,
             screenshot: cli.screenshot,
         }),
+        #[cfg(not(feature = "app"))]
+        None => anyhow::bail!(
+            "this accelscope was built without the app (cargo feature `app`); \
+             name a subcommand, see --help"
+        ),
+        #[cfg(feature = "app")]
         Some(Command::Render(a)) => render_cmd::render(&a),
         Some(Command::Theory {
             rho,

@@ -2,8 +2,8 @@
 //! and never allocates what the text only promises (a polygon header's vertex count).
 #![no_main]
 
-use accelscope_fuzz::engine::scene::nff::parse_nff;
-use accelscope_fuzz::engine::scene::SceneError;
+use accelscope_engine::scene::nff::parse_nff;
+use accelscope_engine::scene::SceneError;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -3,7 +3,7 @@
 //! makes tobj panic, so a "tobj panicked" error counts as a crash here too.
 #![no_main]
 
-use accelscope_fuzz::engine::scene::obj::load_obj;
+use accelscope_engine::scene::obj::load_obj;
 use libfuzzer_sys::fuzz_target;
 use std::path::PathBuf;
 

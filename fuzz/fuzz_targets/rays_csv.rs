@@ -2,7 +2,7 @@
 //! directions, or an error naming a line; never a panic.
 #![no_main]
 
-use accelscope_fuzz::engine::rays::{parse_rays_csv, RaysError};
+use accelscope_engine::rays::{parse_rays_csv, RaysError};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

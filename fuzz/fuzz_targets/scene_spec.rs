@@ -2,7 +2,7 @@
 //! parses back to the same spec, never a panic.
 #![no_main]
 
-use accelscope_fuzz::engine::scene::SceneSpec;
+use accelscope_engine::scene::SceneSpec;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -2,12 +2,14 @@
 //! on the same scene and rays.
 
 use super::Format;
+#[cfg(feature = "app")]
 use accelscope::app::worker::live_update_secs;
 use accelscope::engine::perf::{
     bench_scheme, interleaved_ratios, mailbox_cost, optimal_grid_d, BenchRow, MailboxCost,
     PeerTracer,
 };
 use accelscope::engine::rays::random_rays;
+use accelscope::engine::scene::Scene;
 use accelscope::engine::schemes::{
     Accel, BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, KdConfig, OctreeConfig,
     SchemeConfig,
@@ -24,7 +26,7 @@ struct BenchJson<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     optimal_grid_d: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    live_update_ms: Option<std::collections::BTreeMap<&'static str, f64>>,
+    live_update_ms: LiveUpdateMs,
     /// Each reported scheme's ratio to obvhs CWBVH, timed in alternating rounds.
     #[serde(skip_serializing_if = "Option::is_none")]
     ratio_vs_obvhs_cwbvh_interleaved: Option<std::collections::BTreeMap<&'static str, f64>>,
@@ -38,7 +40,7 @@ struct BenchJson<'a> {
 
 /// [`mailbox_cost`] of each of the reported structures, by scheme name.
 fn mailbox(
-    scene: &accelscope::engine::scene::Scene,
+    scene: &Scene,
     rays: &[accelscope::engine::geom::Ray],
     accels: &[Accel],
 ) -> Result<std::collections::BTreeMap<&'static str, MailboxCost>> {
@@ -97,7 +99,7 @@ fn grid_across_d(rows: &[BenchRow]) -> Vec<AcrossD> {
 /// the rows fastest first; the slower ones are named `<scheme> (other)`. Returns the
 /// fastest config.
 fn fastest_first(
-    scene: &accelscope::engine::scene::Scene,
+    scene: &Scene,
     rays: &[accelscope::engine::geom::Ray],
     cost_rays: usize,
     cfgs: impl Iterator<Item = (SchemeConfig, String)>,
@@ -128,10 +130,10 @@ const ROUNDS: usize = 5;
 /// The reported structures against the obvhs CWBVH peer, timed in alternation
 /// ([`interleaved_ratios`]), by scheme name; `None` when there is nothing to compare.
 fn interleaved(
-    scene: &accelscope::engine::scene::Scene,
+    scene: &Scene,
     rays: &[accelscope::engine::geom::Ray],
     accels: &[Accel],
-) -> Result<Option<std::collections::BTreeMap<&'static str, f64>>> {
+) -> Result<LiveUpdateMs> {
     if accels.is_empty() {
         return Ok(None);
     }
@@ -241,29 +243,8 @@ pub fn bench(
             .map(|fit| optimal_grid_d(&fit, m.rho, m.radius))
     });
     // The app's live update (rebuild, then leaves and draw data while 10k batch rays
-    // are traced, on all threads) for each scheme at its default settings, as the app runs it.
-    let live = if scene.objects.len() <= 100_000 {
-        let shared = std::sync::Arc::new(scene.clone());
-        let mut m = std::collections::BTreeMap::new();
-        for cfg in [
-            SchemeConfig::Grid(GridConfig::default()),
-            SchemeConfig::Octree(OctreeConfig::default()),
-            SchemeConfig::KdTree(KdConfig::default()),
-            SchemeConfig::Bvh(BvhConfig::default()),
-        ] {
-            // Best of three, as for the traversal timings.
-            let mut best = f64::INFINITY;
-            for _ in 0..3 {
-                let secs = live_update_secs(shared.clone(), &cfg, 10_000, seed)
-                    .map_err(anyhow::Error::msg)?;
-                best = best.min(secs);
-            }
-            m.insert(cfg.name(), best * 1e3);
-        }
-        Some(m)
-    } else {
-        None
-    };
+    // are traced, on all threads) for each scheme at its default settings.
+    let live = live_update(&scene, seed)?;
     match format {
         Format::Json => {
             let j = BenchJson {
@@ -380,4 +361,41 @@ pub fn bench(
         }
     }
     Ok(())
+}
+
+/// The app's live update time in ms by scheme name.
+type LiveUpdateMs = Option<std::collections::BTreeMap<&'static str, f64>>;
+
+/// The app's live update in ms for each scheme at its default settings, as the app
+/// runs it; `None` above 10⁵ objects.
+#[cfg(feature = "app")]
+fn live_update(scene: &Scene, seed: u64) -> Result<LiveUpdateMs> {
+    Ok(if scene.objects.len() <= 100_000 {
+        let shared = std::sync::Arc::new(scene.clone());
+        let mut m = std::collections::BTreeMap::new();
+        for cfg in [
+            SchemeConfig::Grid(GridConfig::default()),
+            SchemeConfig::Octree(OctreeConfig::default()),
+            SchemeConfig::KdTree(KdConfig::default()),
+            SchemeConfig::Bvh(BvhConfig::default()),
+        ] {
+            // Best of three, as for the traversal timings.
+            let mut best = f64::INFINITY;
+            for _ in 0..3 {
+                let secs = live_update_secs(shared.clone(), &cfg, 10_000, seed)
+                    .map_err(anyhow::Error::msg)?;
+                best = best.min(secs);
+            }
+            m.insert(cfg.name(), best * 1e3);
+        }
+        Some(m)
+    } else {
+        None
+    })
+}
+
+/// Without the app there is no live update to time.
+#[cfg(not(feature = "app"))]
+fn live_update(_scene: &Scene, _seed: u64) -> Result<LiveUpdateMs> {
+    Ok(None)
 }

@@ -41,7 +41,8 @@ pub fn scene_from(spec: &str) -> Result<Scene> {
     Ok(scene)
 }
 
-/// Builds the scheme the arguments describe.
+/// Builds the scheme the arguments describe (for `render`).
+#[cfg(feature = "app")]
 pub fn build(scene: &Scene, sa: &SchemeArgs) -> Result<Accel> {
     let cfg = sa.config()?;
     Ok(Accel::build(scene, &cfg, &sa.build_options())?)

@@ -1,9 +1,9 @@
 //! Ray sets: random, camera (pixel corners of a view), and CSV files. Directions are
 //! unit vectors, so every `t` is a distance.
 
-use crate::engine::geom::{Ray, RayError};
-use crate::engine::rng::Pcg32;
-use crate::engine::scene::{Scene, View};
+use crate::geom::{Ray, RayError};
+use crate::rng::Pcg32;
+use crate::scene::{Scene, View};
 use glam::Vec3;
 use std::path::Path;
 

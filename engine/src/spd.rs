@@ -3,12 +3,12 @@
 //! reflection (Ks > 0) and refraction (T > 0) rays up to a ray-tree depth of 5, eye
 //! rays being depth 1. Also the random-walk path rays of the paper's Tables 6–7.
 
-use crate::engine::geom::Ray;
-use crate::engine::rays::{camera_rays, default_view};
-use crate::engine::rng::Pcg32;
-use crate::engine::scene::Scene;
-use crate::engine::schemes::Accel;
-use crate::engine::trace::{Mailbox, TraceError, TraceOutcome};
+use crate::geom::Ray;
+use crate::rays::{camera_rays, default_view};
+use crate::rng::Pcg32;
+use crate::scene::Scene;
+use crate::schemes::Accel;
+use crate::trace::{Mailbox, TraceError, TraceOutcome};
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

@@ -3,10 +3,10 @@
 //! `objects.csv` (every object's geometry). Floats are written in Rust's shortest
 //! round-trip form, so re-reading them gives the same bits.
 
-use crate::engine::geom::Ray;
-use crate::engine::scene::Scene;
-use crate::engine::schemes::LeafCell;
-use crate::engine::trace::TraceOutcome;
+use crate::geom::Ray;
+use crate::scene::Scene;
+use crate::schemes::LeafCell;
+use crate::trace::TraceOutcome;
 use std::io::Write;
 
 /// `rays.csv`: `ray,ox,oy,oz,dx,dy,dz,hit,object,t,n_i,n_s,n_empty,n_inner`.

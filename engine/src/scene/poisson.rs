@@ -3,9 +3,9 @@
 //! points. Also the validation and memory guard shared with the random triangles.
 
 use super::{PoissonModel, Scene, SceneError};
-use crate::engine::geom::Aabb;
-use crate::engine::object::Object;
-use crate::engine::rng::Pcg32;
+use crate::geom::Aabb;
+use crate::object::Object;
+use crate::rng::Pcg32;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -7,12 +7,10 @@
 //! that holds a hit; it stops when every node left on the stack starts beyond the
 //! closest hit so far.
 
-use crate::engine::geom::{Aabb, Ray, ROBUST_FAR};
-use crate::engine::scene::Scene;
-use crate::engine::schemes::{
-    BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats,
-};
-use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
+use crate::geom::{Aabb, Ray, ROBUST_FAR};
+use crate::scene::Scene;
+use crate::schemes::{BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats};
+use crate::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
 use glam::{Vec3, Vec3A};
 use obvhs::bvh2::builder::build_bvh2;
 use obvhs::bvh2::node::Bvh2Node;
@@ -81,7 +79,7 @@ pub struct Bvh {
     max_depth: u32,
     /// Objects in the scene the BVH was built over.
     n_objects: usize,
-    /// Build time in seconds (set by [`crate::engine::schemes::Accel::build`]).
+    /// Build time in seconds (set by [`crate::schemes::Accel::build`]).
     pub build_secs: f64,
 }
 
@@ -953,12 +951,12 @@ fn validate_cwbvh_nesting(t: &CwBvh) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::object::Object;
-    use crate::engine::rng::Pcg32;
-    use crate::engine::schemes::brute::closest_hit;
-    use crate::engine::schemes::Accel;
-    use crate::engine::schemes::SchemeConfig;
-    use crate::engine::trace::TraceEvent;
+    use crate::object::Object;
+    use crate::rng::Pcg32;
+    use crate::schemes::brute::closest_hit;
+    use crate::schemes::Accel;
+    use crate::schemes::SchemeConfig;
+    use crate::trace::TraceEvent;
 
     const KINDS: [BvhKind; 2] = [BvhKind::Bvh2, BvhKind::CwBvh];
 

@@ -2,9 +2,9 @@
 //! record, did it visit exactly the leaves the ray meets before it stops, and do the
 //! counters follow from those leaves? Used by the tests and by `accelscope verify`.
 
-use crate::engine::geom::{Aabb, Ray};
-use crate::engine::schemes::LeafCell;
-use crate::engine::trace::{TraceEvent, TraceRecord};
+use crate::geom::{Aabb, Ray};
+use crate::schemes::LeafCell;
+use crate::trace::{TraceEvent, TraceRecord};
 use glam::Vec3;
 use std::collections::HashSet;
 

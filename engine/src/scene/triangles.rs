@@ -6,9 +6,9 @@ use super::poisson::{
     check_positive, cube_half_side,
 };
 use super::{Scene, SceneError};
-use crate::engine::geom::Aabb;
-use crate::engine::object::Object;
-use crate::engine::rng::Pcg32;
+use crate::geom::Aabb;
+use crate::object::Object;
+use crate::rng::Pcg32;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -1,6 +1,6 @@
 //! Scene objects and their exact tests: ray intersection, bounding box, and box overlap.
 
-use crate::engine::geom::{Aabb, Ray};
+use crate::geom::{Aabb, Ray};
 use glam::{Mat4, Vec2, Vec3, Vec4};
 use serde::{Deserialize, Serialize};
 
@@ -428,7 +428,7 @@ mod tests {
     /// included) and, lane for lane, computes the scalar test's discriminant sign.
     #[test]
     fn the_sphere_screen_passes_exactly_the_non_negative_discriminants() {
-        let mut rng = crate::engine::rng::Pcg32::new(11, 3);
+        let mut rng = crate::rng::Pcg32::new(11, 3);
         let lo = Vec3::splat(-4.0);
         let hi = Vec3::splat(4.0);
         for _ in 0..20_000 {

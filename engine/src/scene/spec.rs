@@ -107,12 +107,12 @@ pub fn load_scene(spec: &SceneSpec) -> Result<Scene, SceneError> {
 }
 
 /// The project's shared folder (papers, scenes): `$ACCELSCOPE_SHARED` if set, else
-/// `../shared` beside the crate. `None` when that folder does not exist, so tests
+/// `../shared` beside the project. `None` when that folder does not exist, so tests
 /// that need it can say they are skipping.
 pub fn shared_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("ACCELSCOPE_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
     dir.is_dir().then_some(dir)
 }
 

@@ -2,16 +2,16 @@
 //! values the shared paper gives (withheld rows are `None`, never guessed), and the
 //! theory for each cell.
 
-use crate::engine::batch::{trace_all, MeanCi, RaySummary};
-use crate::engine::geom::Ray;
-use crate::engine::rays::{random_rays, scene_camera_rays};
-use crate::engine::rng::Pcg32;
-use crate::engine::scene::poisson::{generate, PoissonParams};
-use crate::engine::scene::Scene;
-use crate::engine::schemes::{
+use crate::batch::{trace_all, MeanCi, RaySummary};
+use crate::geom::Ray;
+use crate::rays::{random_rays, scene_camera_rays};
+use crate::rng::Pcg32;
+use crate::scene::poisson::{generate, PoissonParams};
+use crate::scene::Scene;
+use crate::schemes::{
     Accel, BuildOptions, GridConfig, GridResolution, KdConfig, OctreeConfig, SchemeConfig,
 };
-use crate::engine::theory;
+use crate::theory;
 use serde::{Deserialize, Serialize};
 
 /// Why a table cell could not be measured.
@@ -22,13 +22,13 @@ pub enum TablesError {
     NoSuchTable(u32),
     /// The scene could not be made.
     #[error(transparent)]
-    Scene(#[from] crate::engine::scene::SceneError),
+    Scene(#[from] crate::scene::SceneError),
     /// The structure could not be built.
     #[error(transparent)]
-    Build(#[from] crate::engine::schemes::BuildError),
+    Build(#[from] crate::schemes::BuildError),
     /// A traversal failed.
     #[error(transparent)]
-    Trace(#[from] crate::engine::trace::TraceError),
+    Trace(#[from] crate::trace::TraceError),
     /// The batch was cancelled.
     #[error("cancelled")]
     Cancelled,
@@ -182,7 +182,7 @@ pub fn table_rays(scene: &Scene, kind: TableRays, n: usize, seed: u64) -> Vec<Ra
         TableRays::Surface => {
             let mut rng = Pcg32::new(seed, 0x5f);
             let mut out = Vec::with_capacity(n);
-            let eps = crate::engine::spd::surface_epsilon(scene);
+            let eps = crate::spd::surface_epsilon(scene);
             while out.len() < n && !scene.objects.is_empty() {
                 let o = &scene.objects[rng.below(scene.objects.len() as u32) as usize];
                 let c = o.bounds().center();
@@ -218,11 +218,11 @@ pub struct TableOptions {
     /// Mailboxing.
     pub mailbox: bool,
     /// The kd-tree's split strategy.
-    pub kd_split: crate::engine::schemes::KdSplit,
+    pub kd_split: crate::schemes::KdSplit,
     /// Count interior nodes too in Tables 4–5 (traversal steps, Havran's N_TS)
     /// instead of leaves only (N_S).
     pub all_steps: bool,
-    /// Measure in the paper's regime ([`crate::engine::regime`]): exact inclusion,
+    /// Measure in the paper's regime ([`crate::regime`]): exact inclusion,
     /// mailbox on, the octree refined to the minimum cell, the kd-tree by extrema
     /// planes, and the regime's own rays (isotropic for N_I, axis-parallel for N_S).
     /// Overrides `kind`, `mailbox` and `kd_split`.
@@ -236,7 +236,7 @@ impl Default for TableOptions {
             seed: 1,
             kind: TableRays::Random,
             mailbox: false,
-            kd_split: crate::engine::schemes::KdSplit::Sah,
+            kd_split: crate::schemes::KdSplit::Sah,
             all_steps: false,
             regime: false,
         }
@@ -262,16 +262,16 @@ pub fn measure_cell(
     let d = a / r;
     let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1));
     let (iso, axis) = if o.regime {
-        crate::engine::regime::regime_sets(&scene, rays_per_cell, seed.wrapping_add(1))
+        crate::regime::regime_sets(&scene, rays_per_cell, seed.wrapping_add(1))
             .ok_or(TablesError::TooDense(n, rho))?
     } else {
         (Vec::new(), Vec::new())
     };
     let opts = BuildOptions {
         inclusion: if o.regime {
-            crate::engine::schemes::Inclusion::Exact
+            crate::schemes::Inclusion::Exact
         } else {
-            crate::engine::schemes::Inclusion::BBox
+            crate::schemes::Inclusion::BBox
         },
         ..BuildOptions::default()
     };
@@ -305,7 +305,7 @@ pub fn measure_cell(
                     }),
                     TableScheme::Kdtree => SchemeConfig::KdTree(KdConfig {
                         split: if o.regime {
-                            crate::engine::schemes::KdSplit::Extrema
+                            crate::schemes::KdSplit::Extrema
                         } else {
                             o.kd_split
                         },

@@ -13,10 +13,10 @@
 //!   6/π are means over directions) and N_S with axis-parallel ones (§5 counts the
 //!   cells crossed along an axis).
 
-use crate::engine::geom::{Aabb, Ray};
-use crate::engine::rng::Pcg32;
-use crate::engine::scene::{PoissonModel, Scene};
-use crate::engine::schemes::{Inclusion, KdSplit, SchemeConfig};
+use crate::geom::{Aabb, Ray};
+use crate::rng::Pcg32;
+use crate::scene::{PoissonModel, Scene};
+use crate::schemes::{Inclusion, KdSplit, SchemeConfig};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -67,11 +67,11 @@ pub struct RegimeSettings {
 /// are unchanged.
 pub fn paper_config(cfg: &SchemeConfig) -> SchemeConfig {
     match cfg {
-        SchemeConfig::Octree(c) => SchemeConfig::Octree(crate::engine::schemes::OctreeConfig {
+        SchemeConfig::Octree(c) => SchemeConfig::Octree(crate::schemes::OctreeConfig {
             refine_to_min: true,
             ..*c
         }),
-        SchemeConfig::KdTree(c) => SchemeConfig::KdTree(crate::engine::schemes::KdConfig {
+        SchemeConfig::KdTree(c) => SchemeConfig::KdTree(crate::schemes::KdConfig {
             split: KdSplit::Extrema,
             ..*c
         }),
@@ -94,7 +94,7 @@ pub fn paper_settings(cfg: &SchemeConfig) -> RegimeSettings {
 pub fn origin_box(m: &PoissonModel) -> Aabb {
     let c = m.centre_box;
     let half = (c.extent().min_element() as f64) * 0.5;
-    let free_path = crate::engine::theory::mean_free_path(m.rho, m.radius.max(1e-30));
+    let free_path = crate::theory::mean_free_path(m.rho, m.radius.max(1e-30));
     let margin = (DEPTH_IN_FREE_PATHS * free_path).min(MAX_MARGIN_FRACTION * half) as f32;
     Aabb::new(c.min + Vec3::splat(margin), c.max - Vec3::splat(margin))
 }
@@ -117,7 +117,7 @@ impl SphereHash {
         let origin = scene.bounds.min;
         let mut buckets: std::collections::HashMap<[i32; 3], Vec<(Vec3, f32)>> = Default::default();
         for o in &scene.objects {
-            if let crate::engine::object::Object::Sphere { center, radius } = o {
+            if let crate::object::Object::Sphere { center, radius } = o {
                 let lo = Self::key(origin, cell, *center - Vec3::splat(*radius));
                 let hi = Self::key(origin, cell, *center + Vec3::splat(*radius));
                 for x in lo[0]..=hi[0] {
@@ -258,7 +258,7 @@ pub fn line_rays(b: Aabb, n: usize, seed: u64) -> Vec<Ray> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::scene::poisson::{generate, PoissonParams};
+    use crate::scene::poisson::{generate, PoissonParams};
 
     #[test]
     fn regime_origins_are_deep_and_outside_every_sphere() {
@@ -280,7 +280,7 @@ mod tests {
             assert!(b.contains(r.origin));
             assert_eq!(r.dir.abs().max_element(), 1.0);
             assert!(scene.objects.iter().all(|o| match o {
-                crate::engine::object::Object::Sphere { center, radius } =>
+                crate::object::Object::Sphere { center, radius } =>
                     (r.origin - *center).length() > *radius,
                 _ => true,
             }));

@@ -2,14 +2,14 @@
 //! single- and multi-threaded rays per second, obvhs's own traversals as the peer,
 //! and the paper's cost model T = T_o + N_I·T_I + N_S·T_S fitted per scheme.
 
-use crate::engine::batch::{trace_all, RaySummary};
-use crate::engine::geom::Ray;
-use crate::engine::object::{intersect_sphere, test_packed_spheres};
-use crate::engine::scene::Scene;
-use crate::engine::schemes::bvh::BvhTree;
-use crate::engine::schemes::{Accel, BuildError, BuildOptions, SchemeConfig};
-use crate::engine::theory;
-use crate::engine::trace::{Mailbox, PackedSpheres, TraceError};
+use crate::batch::{trace_all, RaySummary};
+use crate::geom::Ray;
+use crate::object::{intersect_sphere, test_packed_spheres};
+use crate::scene::Scene;
+use crate::schemes::bvh::BvhTree;
+use crate::schemes::{Accel, BuildError, BuildOptions, SchemeConfig};
+use crate::theory;
+use crate::trace::{Mailbox, PackedSpheres, TraceError};
 use glam::Vec4;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -161,14 +161,14 @@ fn best_of(reps: usize, mut f: impl FnMut() -> Result<(), TraceError>) -> Result
 /// ([`test_packed_spheres`]) over four runs of 16 consecutive spheres at random places
 /// in the scene's spheres packed in scene order, as leaves lay them out: hot data only
 /// would leave out the memory a leaf's spheres come from and halve T_I. Other scenes
-/// test 64 objects drawn at random with [`crate::engine::object::Object::intersect`].
+/// test 64 objects drawn at random with [`crate::object::Object::intersect`].
 /// Nanoseconds per test.
 pub fn measure_t_i(scene: &Scene, rays: &[Ray]) -> f64 {
     const RUN: usize = 16;
     if scene.objects.is_empty() || rays.is_empty() {
         return 0.0;
     }
-    let mut rng = crate::engine::rng::Pcg32::new(7, 7);
+    let mut rng = crate::rng::Pcg32::new(7, 7);
     let n = scene.objects.len() as u32;
     let packed: Option<Vec<Vec4>> = PackedSpheres::all_spheres(&scene.objects)
         .then(|| scene.objects.iter().map(PackedSpheres::data).collect());
@@ -388,8 +388,8 @@ pub fn bench_scheme(
     let s = RaySummary::of(&out);
     let name = match cfg {
         SchemeConfig::Bvh(b) => match b.kind {
-            crate::engine::schemes::BvhKind::Bvh2 => "bvh-bvh2",
-            crate::engine::schemes::BvhKind::CwBvh => "bvh",
+            crate::schemes::BvhKind::Bvh2 => "bvh-bvh2",
+            crate::schemes::BvhKind::CwBvh => "bvh",
         },
         c => c.name(),
     };
@@ -418,14 +418,14 @@ pub fn bench_scheme(
 /// primitive order, as our schemes pack their leaves and as an obvhs user would arrange
 /// them.
 pub struct PeerTracer<'a> {
-    bvh: &'a crate::engine::schemes::Bvh,
-    objects: &'a [crate::engine::object::Object],
+    bvh: &'a crate::schemes::Bvh,
+    objects: &'a [crate::object::Object],
     packed: PackedSpheres,
 }
 
 impl<'a> PeerTracer<'a> {
     /// The peer over `bvh`, built from `scene`.
-    pub fn new(scene: &'a Scene, bvh: &'a crate::engine::schemes::Bvh) -> Self {
+    pub fn new(scene: &'a Scene, bvh: &'a crate::schemes::Bvh) -> Self {
         let order = match &bvh.tree {
             BvhTree::Bvh2(t) => &t.primitive_indices[..],
             BvhTree::CwBvh(t) => &t.primitive_indices[..],
@@ -516,7 +516,7 @@ pub fn interleaved_ratios(
 /// The peer's row: [`PeerTracer`] timed on one and on all threads.
 fn peer_row(
     scene: &Scene,
-    b: &crate::engine::schemes::Bvh,
+    b: &crate::schemes::Bvh,
     rays: &[Ray],
     build_secs: f64,
     bpo: f64,

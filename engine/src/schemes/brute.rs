@@ -1,11 +1,11 @@
 //! Brute force: every object tested for every ray. The ground truth for tests.
 
-use crate::engine::geom::Ray;
-use crate::engine::object::Object;
-use crate::engine::trace::Hit;
+use crate::geom::Ray;
+use crate::object::Object;
+use crate::trace::Hit;
 
 /// The closest hit by testing all objects; ties go to the lower index, as in
-/// [`crate::engine::trace::Tracer::test_objects`].
+/// [`crate::trace::Tracer::test_objects`].
 pub fn closest_hit(objects: &[Object], ray: &Ray) -> Option<Hit> {
     let mut best: Option<Hit> = None;
     let mut t_max = ray.t_max;

@@ -6,11 +6,11 @@ use super::{
     Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
     StructureStats, WirePiece,
 };
-use crate::engine::geom::Aabb;
-use crate::engine::mem::prefetch;
-use crate::engine::object::Object;
-use crate::engine::scene::Scene;
-use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
+use crate::geom::Aabb;
+use crate::mem::prefetch;
+use crate::object::Object;
+use crate::scene::Scene;
+use crate::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -1076,8 +1076,8 @@ mod tests {
     /// two cost settings.
     #[test]
     fn parallel_builds_equal_the_sequential_tree() {
-        use crate::engine::scene::poisson::{generate, PoissonParams};
-        use crate::engine::schemes::test_util::{assert_too_large_on_any_pool, pool};
+        use crate::scene::poisson::{generate, PoissonParams};
+        use crate::schemes::test_util::{assert_too_large_on_any_pool, pool};
         let scene = generate(&PoissonParams {
             n: 40_000,
             rho: 0.05,
@@ -1115,7 +1115,7 @@ mod tests {
     /// splits make, so the leaf listing needs no sort or search.
     #[test]
     fn the_leaf_walk_follows_leaf_order() {
-        use crate::engine::scene::poisson::{generate, PoissonParams};
+        use crate::scene::poisson::{generate, PoissonParams};
         let scene = generate(&PoissonParams {
             n: 5000,
             rho: 0.05,
@@ -1268,7 +1268,7 @@ mod tests {
             pack: false,
             tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
         };
-        let mut rng = crate::engine::rng::Pcg32::new(11, 3);
+        let mut rng = crate::rng::Pcg32::new(11, 3);
         // Two nodes: one with -0 inside it on x and z and on its lower face on y, and
         // one whose lower face on x is -0 itself.
         let nodes = [
@@ -1277,7 +1277,7 @@ mod tests {
         ];
         // Coordinates from a few grid values, so that positions repeat, plus the
         // node's faces, -0, values beyond the faces, infinities and random values.
-        let coord = |rng: &mut crate::engine::rng::Pcg32, nb: &Aabb, a: usize| -> f32 {
+        let coord = |rng: &mut crate::rng::Pcg32, nb: &Aabb, a: usize| -> f32 {
             let (lo, hi) = (nb.min[a], nb.max[a]);
             match rng.below(9) {
                 0 => lo,

@@ -7,8 +7,8 @@ pub mod poisson;
 pub mod spec;
 pub mod triangles;
 
-use crate::engine::geom::Aabb;
-use crate::engine::object::Object;
+use crate::geom::Aabb;
+use crate::object::Object;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 

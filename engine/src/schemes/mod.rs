@@ -7,12 +7,10 @@ pub mod grid;
 pub mod kdtree;
 pub mod octree;
 
-use crate::engine::geom::{Aabb, Ray};
-use crate::engine::object::Object;
-use crate::engine::scene::Scene;
-use crate::engine::trace::{
-    Mailbox, NoSink, TraceError, TraceOutcome, TraceRecord, TraceSink, Tracer,
-};
+use crate::geom::{Aabb, Ray};
+use crate::object::Object;
+use crate::scene::Scene;
+use crate::trace::{Mailbox, NoSink, TraceError, TraceOutcome, TraceRecord, TraceSink, Tracer};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -689,14 +687,12 @@ mod tests {
     /// twice (some do in a kd-tree), and there are far fewer segments to draw.
     #[test]
     fn wireframes_are_the_union_of_the_leaf_edges() {
-        let scene = crate::engine::scene::poisson::generate(
-            &crate::engine::scene::poisson::PoissonParams {
-                n: 300,
-                rho: 0.05,
-                radius: 1.0,
-                seed: 5,
-            },
-        )
+        let scene = crate::scene::poisson::generate(&crate::scene::poisson::PoissonParams {
+            n: 300,
+            rho: 0.05,
+            radius: 1.0,
+            seed: 5,
+        })
         .expect("scene");
         let configs = [
             SchemeConfig::Grid(GridConfig::default()),

@@ -8,7 +8,7 @@
 //! counts.
 
 use super::{Light, Material, Scene, SceneError, View};
-use crate::engine::object::{Object, Polygon};
+use crate::object::{Object, Polygon};
 use glam::Vec3;
 use std::path::Path;
 
@@ -521,8 +521,8 @@ impl<'a> Parser<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::geom::Ray;
-    use crate::engine::scene::spec::shared_dir;
+    use crate::geom::Ray;
+    use crate::scene::spec::shared_dir;
 
     const SMALL: &str = "\
 # a comment line

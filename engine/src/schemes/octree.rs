@@ -6,10 +6,10 @@ use super::{
     Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
     StructureStats, WirePiece,
 };
-use crate::engine::geom::Aabb;
-use crate::engine::object::Object;
-use crate::engine::scene::Scene;
-use crate::engine::trace::{TraceError, TraceSink, Tracer};
+use crate::geom::Aabb;
+use crate::object::Object;
+use crate::scene::Scene;
+use crate::trace::{TraceError, TraceSink, Tracer};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -512,8 +512,8 @@ impl Scheme for Octree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::scene::poisson::{generate, PoissonParams};
-    use crate::engine::schemes::test_util::{assert_too_large_on_any_pool, pool};
+    use crate::scene::poisson::{generate, PoissonParams};
+    use crate::schemes::test_util::{assert_too_large_on_any_pool, pool};
 
     /// Built on several threads, the octree is the one-thread octree bit for bit: node
     /// links, leaf order, references, depths and boxes, for both inclusion rules and
@@ -570,7 +570,7 @@ mod tests {
     /// object of 20 001, so sharing the limit by objects would fail it.
     #[test]
     fn a_lopsided_tree_has_the_whole_limit_on_any_number_of_threads() {
-        let mut rng = crate::engine::rng::Pcg32::new(9, 9);
+        let mut rng = crate::rng::Pcg32::new(9, 9);
         let mut objects: Vec<Object> = (0..20_000)
             .map(|_| Object::Sphere {
                 center: rng.in_box(Vec3::ZERO, Vec3::splat(10.0)),

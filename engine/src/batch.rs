@@ -1,10 +1,10 @@
 //! Tracing many rays in parallel (rayon, one mailbox per worker) and summarising
 //! their counters with 95% confidence intervals.
 
-use crate::engine::geom::Ray;
-use crate::engine::scene::Scene;
-use crate::engine::schemes::Accel;
-use crate::engine::trace::{
+use crate::geom::Ray;
+use crate::scene::Scene;
+use crate::schemes::Accel;
+use crate::trace::{
     Mailbox, NoSink, ThroughSink, TraceError, TraceMode, TraceOutcome, TraceSink, WalkSink,
 };
 use rayon::prelude::*;

@@ -10,7 +10,7 @@
 use super::nff::{read_text_file, MAX_COORDINATE};
 use super::poisson::{available_memory_bytes, check_memory};
 use super::{Material, Scene, SceneError};
-use crate::engine::object::Object;
+use crate::object::Object;
 use glam::Vec3;
 use std::cell::RefCell;
 use std::path::Path;
@@ -411,7 +411,7 @@ fn read_mtl(path: &Path) -> Result<String, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::scene::spec::shared_dir;
+    use crate::scene::spec::shared_dir;
     use std::path::PathBuf;
 
     /// A fresh folder for the files of one test.

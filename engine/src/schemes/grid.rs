@@ -1,10 +1,10 @@
 //! Uniform grid with a 3D-DDA traversal (Amanatides & Woo 1987).
 
 use super::{BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats, WirePiece};
-use crate::engine::geom::Aabb;
-use crate::engine::mem::prefetch;
-use crate::engine::scene::Scene;
-use crate::engine::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
+use crate::geom::Aabb;
+use crate::mem::prefetch;
+use crate::scene::Scene;
+use crate::trace::{PackedSpheres, TraceError, TraceSink, Tracer};
 use bytemuck::zeroed_vec;
 use glam::{IVec3, UVec3, Vec3, Vec4};
 use serde::{Deserialize, Serialize};
@@ -72,7 +72,7 @@ pub fn characteristic_radius(scene: &Scene) -> f64 {
         .objects
         .iter()
         .map(|o| match o {
-            crate::engine::object::Object::Sphere { radius, .. } => *radius as f64,
+            crate::object::Object::Sphere { radius, .. } => *radius as f64,
             _ => 0.5 * o.bounds().extent().max_element() as f64,
         })
         .sum();
@@ -602,8 +602,8 @@ impl Scheme for Grid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::object::Object;
-    use crate::engine::schemes::{Accel, Inclusion, SchemeConfig};
+    use crate::object::Object;
+    use crate::schemes::{Accel, Inclusion, SchemeConfig};
 
     /// The three-axis cell range equals the exact per-axis search, for boxes with faces
     /// on, an ulp either side of, and between cell boundaries, inside and outside the
@@ -617,7 +617,7 @@ mod tests {
                 radius: 3.7,
             }],
         );
-        let mut rng = crate::engine::rng::Pcg32::new(7, 1);
+        let mut rng = crate::rng::Pcg32::new(7, 1);
         let mut checked = [0usize; 2];
         for res in [[1, 1, 1], [3, 5, 7], [16, 9, 40], [200, 1, 3]] {
             let g = Grid::build(
@@ -631,7 +631,7 @@ mod tests {
             let axes = g.axes();
             // A coordinate on axis a: a boundary, an ulp off one, a random point, or
             // beyond the grid.
-            let coord = |a: usize, rng: &mut crate::engine::rng::Pcg32| -> f32 {
+            let coord = |a: usize, rng: &mut crate::rng::Pcg32| -> f32 {
                 let k = (rng.next_u32() % (g.res[a] + 3)) as i64 - 1;
                 let b = g.bounds.min[a] + k as f32 * g.cell_size[a];
                 match rng.next_u32() % 4 {

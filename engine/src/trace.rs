@@ -1,8 +1,8 @@
 //! What one ray does: counters, the optional event record, mailboxes, and the shared
 //! object-testing step that every scheme calls so that counting is identical everywhere.
 
-use crate::engine::geom::Ray;
-use crate::engine::object::{intersect_sphere, test_packed_spheres, Object};
+use crate::geom::Ray;
+use crate::object::{intersect_sphere, test_packed_spheres, Object};
 use glam::Vec4;
 use serde::{Deserialize, Serialize};
 
@@ -223,7 +223,7 @@ pub enum TraceMode {
     /// traced, so that its counts are those of Crofton's surface-area formula.
     Through,
     /// Visit the leaves the ray crosses up to its `t_max` without testing any object:
-    /// the geometry that [`crate::engine::predict`] walks.
+    /// the geometry that [`crate::predict`] walks.
     Walk,
 }
 

@@ -17,15 +17,13 @@
 //! For lines (no stopping), the expectation is Crofton's exact surface-area sum
 //! ([`crofton`], eq. C1–C2).
 
-use crate::engine::geom::{Aabb, Ray};
-use crate::engine::object::Object;
-use crate::engine::regime;
-use crate::engine::scene::{PoissonModel, Scene};
-use crate::engine::schemes::{
-    Accel, BuildError, BuildOptions, Inclusion, KdSplit, LeafCell, SchemeConfig,
-};
-use crate::engine::theory;
-use crate::engine::trace::{Mailbox, TraceError, TraceEvent, TraceMode, TraceSink};
+use crate::geom::{Aabb, Ray};
+use crate::object::Object;
+use crate::regime;
+use crate::scene::{PoissonModel, Scene};
+use crate::schemes::{Accel, BuildError, BuildOptions, Inclusion, KdSplit, LeafCell, SchemeConfig};
+use crate::theory;
+use crate::trace::{Mailbox, TraceError, TraceEvent, TraceMode, TraceSink};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;

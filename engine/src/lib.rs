@@ -1,0 +1,26 @@
+//! The accelscope traversal engine: scenes, schemes, counters and the paper's theory.
+//!
+//! It knows nothing of pixels: its dependencies include no GPU or UI crate
+//! (`cargo tree -p accelscope-engine -e normal` shows none), so a headless tool, the
+//! fuzz targets or a user's own experiment can use it without the app. The `accelscope`
+//! crate re-exports it as `accelscope::engine`.
+#![warn(missing_docs)]
+#![deny(unsafe_code)]
+
+pub mod batch;
+pub mod export;
+pub mod geom;
+pub mod mem;
+pub mod object;
+pub mod perf;
+pub mod predict;
+pub mod rays;
+pub mod regime;
+pub mod rng;
+pub mod scene;
+pub mod schemes;
+pub mod spd;
+pub mod tables;
+pub mod theory;
+pub mod trace;
+pub mod verify;
