@@ -5,7 +5,8 @@ use crate::geom::Ray;
 use crate::scene::Scene;
 use crate::schemes::Accel;
 use crate::trace::{
-    Mailbox, NoSink, ThroughSink, TraceError, TraceMode, TraceOutcome, TraceSink, WalkSink,
+    LeafSink, Mailbox, NoSink, ThroughSink, TraceError, TraceMode, TraceOutcome, TraceSink,
+    WalkSink,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -109,51 +110,107 @@ pub fn trace_all_mode(
     mode: TraceMode,
     progress: Option<&Progress>,
 ) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
+    fn outcomes<S: TraceSink + Default + Send>(
+        scene: &Scene,
+        accel: &Accel,
+        rays: &[Ray],
+        mailbox: bool,
+        progress: Option<&Progress>,
+    ) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
+        Ok(trace_all_with::<S>(scene, accel, rays, mailbox, progress)?.map(|(o, _)| o))
+    }
     match mode {
-        TraceMode::FirstHit => trace_all_with::<NoSink>(scene, accel, rays, mailbox, progress),
-        TraceMode::Through => trace_all_with::<ThroughSink>(scene, accel, rays, mailbox, progress),
-        TraceMode::Walk => trace_all_with::<WalkSink>(scene, accel, rays, mailbox, progress),
+        TraceMode::FirstHit => outcomes::<NoSink>(scene, accel, rays, mailbox, progress),
+        TraceMode::Through => outcomes::<ThroughSink>(scene, accel, rays, mailbox, progress),
+        TraceMode::Walk => outcomes::<WalkSink>(scene, accel, rays, mailbox, progress),
     }
 }
 
-/// The batch loop for one kind of sink, whose constant mode the traversal is built for.
-fn trace_all_with<S: TraceSink + Default>(
+/// [`trace_all`] that also counts, for each of the structure's `n_leaves` leaves, the
+/// rays that entered it (a ray entering a leaf twice counts twice; indices past
+/// `n_leaves` are ignored). This is what the app's heat of visited cells draws.
+pub fn trace_all_leaf_counts(
+    scene: &Scene,
+    accel: &Accel,
+    rays: &[Ray],
+    mailbox: bool,
+    n_leaves: usize,
+    progress: Option<&Progress>,
+) -> Result<Option<LeafCounts>, TraceError> {
+    let Some((outcomes, sinks)) =
+        trace_all_with::<LeafSink>(scene, accel, rays, mailbox, progress)?
+    else {
+        return Ok(None);
+    };
+    // Each chunk lists the leaves its rays entered in one vector; the counts are made
+    // once here, instead of a zeroed array per chunk.
+    let mut counts = vec![0u32; n_leaves];
+    for leaf in sinks.iter().flat_map(|s| &s.0) {
+        if let Some(c) = counts.get_mut(*leaf as usize) {
+            *c += 1;
+        }
+    }
+    Ok(Some(LeafCounts {
+        outcomes,
+        leaf_rays: counts,
+    }))
+}
+
+/// What [`trace_all_leaf_counts`] returns.
+#[derive(Clone, Debug)]
+pub struct LeafCounts {
+    /// One outcome per ray, in ray order.
+    pub outcomes: Vec<TraceOutcome>,
+    /// Per leaf, the number of rays that entered it.
+    pub leaf_rays: Vec<u32>,
+}
+
+/// The outcomes in ray order and each chunk's sink; `None` when cancelled.
+type Traced<S> = Option<(Vec<TraceOutcome>, Vec<S>)>;
+
+/// The batch loop for one kind of sink, whose constant mode the traversal is built
+/// for: the outcomes in ray order, and each chunk's sink after its rays. `None` when
+/// cancelled.
+fn trace_all_with<S: TraceSink + Default + Send>(
     scene: &Scene,
     accel: &Accel,
     rays: &[Ray],
     mailbox: bool,
     progress: Option<&Progress>,
-) -> Result<Option<Vec<TraceOutcome>>, TraceError> {
+) -> Result<Traced<S>, TraceError> {
     let n = scene.objects.len();
-    let res: Result<Vec<TraceOutcome>, TraceError> = rays
+    let chunks = rays
         .par_chunks(1024)
         .map_init(
             || mailbox.then(|| Mailbox::new(n)),
             |mb, chunk| {
                 if progress.is_some_and(|p| p.cancel.load(Ordering::Relaxed)) {
-                    return Ok(Vec::new());
+                    return Ok((Vec::new(), S::default()));
                 }
-                let v = chunk
-                    .iter()
-                    .map(|r| {
-                        accel
-                            .trace_into(&scene.objects, r, mb.as_mut(), S::default())
-                            .map(|(o, _)| o)
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
+                let mut sink = S::default();
+                let mut outs = Vec::with_capacity(chunk.len());
+                for r in chunk {
+                    let (o, s) = accel.trace_into(&scene.objects, r, mb.as_mut(), sink)?;
+                    outs.push(o);
+                    sink = s;
+                }
                 if let Some(p) = progress {
                     p.done.fetch_add(chunk.len(), Ordering::Relaxed);
                 }
-                Ok(v)
+                Ok((outs, sink))
             },
         )
-        .collect::<Result<Vec<Vec<_>>, _>>()
-        .map(|v| v.into_iter().flatten().collect());
-    let out = res?;
+        .collect::<Result<Vec<_>, TraceError>>()?;
+    let mut out = Vec::with_capacity(rays.len());
+    let mut sinks = Vec::with_capacity(chunks.len());
+    for (o, s) in chunks {
+        out.extend(o);
+        sinks.push(s);
+    }
     if progress.is_some_and(|p| p.cancel.load(Ordering::Relaxed)) || out.len() != rays.len() {
         return Ok(None);
     }
-    Ok(Some(out))
+    Ok(Some((out, sinks)))
 }
 
 #[cfg(test)]

@@ -42,6 +42,21 @@ pub struct BenchRow {
     /// The fitted cost model, for our own schemes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cost_model: Option<CostFit>,
+    /// The configuration measured; `None` for the peers.
+    #[serde(skip)]
+    pub config: Option<SchemeConfig>,
+}
+
+impl BenchRow {
+    /// The grid's refinement level d = a/r, for a grid row built with one.
+    pub fn grid_d(&self) -> Option<f64> {
+        match &self.config {
+            Some(SchemeConfig::Grid(crate::schemes::GridConfig {
+                resolution: crate::schemes::GridResolution::Refinement(d),
+            })) => Some(*d),
+            _ => None,
+        }
+    }
 }
 
 /// The cost model fitted by least squares over per-ray times (nanoseconds).
@@ -405,6 +420,7 @@ pub fn bench_scheme(
         bytes_per_object: st.bytes as f64 / n_obj,
         ratio_vs_obvhs_cwbvh: f64::NAN,
         cost_model: cost,
+        config: Some(cfg.clone()),
     };
     let peer = match &accel {
         Accel::Bvh(b) => peer_row(scene, b, rays, st.build_secs, st.bytes as f64 / n_obj),
@@ -557,6 +573,7 @@ fn peer_row(
         bytes_per_object: bpo,
         ratio_vs_obvhs_cwbvh: f64::NAN,
         cost_model: None,
+        config: None,
     })
 }
 

@@ -93,10 +93,11 @@ impl TraceSink for WalkSink {
 }
 
 /// A sink that keeps only the leaves entered, in order (as [`TraceEvent::Leaf`]'s
-/// `leaf`), appended to the vector it borrows: many rays can share one.
-#[derive(Debug)]
-pub struct LeafSink<'a>(pub &'a mut Vec<u32>);
-impl TraceSink for LeafSink<'_> {
+/// `leaf`). [`crate::schemes::Accel::trace_into`] hands it back, so many rays can
+/// append to one.
+#[derive(Debug, Default)]
+pub struct LeafSink(pub Vec<u32>);
+impl TraceSink for LeafSink {
     const RECORDS: bool = true;
     #[inline]
     fn event(&mut self, e: TraceEvent) {

@@ -3,13 +3,13 @@
 
 use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatMetric};
-use super::render::draw_data::{characteristic_radius, RayDraw, SceneDraw, WireDraw};
+use super::render::draw_data::{RayDraw, SceneDraw, WireDraw};
 use super::render::offscreen::{write_png, Gpu, RenderError};
 use super::render::{draws_wireframe, CellColour, ColourMap, FrameParams, HeatParams, Layers};
-use crate::engine::geom::Ray;
+use crate::engine::geom::{Ray, RayError};
 use crate::engine::scene::Scene;
 use crate::engine::schemes::Accel;
-use crate::engine::trace::{Mailbox, TraceRecord};
+use crate::engine::trace::{Mailbox, TraceError, TraceRecord};
 use glam::Vec3;
 use std::path::Path;
 
@@ -63,10 +63,10 @@ pub enum HeadlessError {
     Render(#[from] RenderError),
     /// The ray is invalid.
     #[error("--ray: {0}")]
-    Ray(String),
+    Ray(#[from] RayError),
     /// The traversal failed.
     #[error("tracing the ray failed: {0}")]
-    Trace(String),
+    Trace(#[from] TraceError),
 }
 
 /// The camera the request asks for, or one fitted to the scene.
@@ -91,11 +91,9 @@ pub fn trace_record(
     dir: Vec3,
     mailbox: bool,
 ) -> Result<TraceRecord, HeadlessError> {
-    let ray = Ray::new(origin, dir).map_err(|e| HeadlessError::Ray(e.to_string()))?;
+    let ray = Ray::new(origin, dir)?;
     let mut mb = mailbox.then(|| Mailbox::new(scene.objects.len()));
-    accel
-        .trace_recorded(&scene.objects, &ray, mb.as_mut())
-        .map_err(|e| HeadlessError::Trace(e.to_string()))
+    Ok(accel.trace_recorded(&scene.objects, &ray, mb.as_mut())?)
 }
 
 /// Renders the request with `gpu`; returns tightly packed RGBA8.
@@ -116,7 +114,7 @@ pub fn render_rgba(
         Some((o, d)) => Some(trace_record(scene, accel, o, d, req.mailbox)?),
         None => None,
     };
-    let radius = characteristic_radius(scene);
+    let radius = scene.characteristic_radius() as f32;
     let ray_draw = record
         .as_ref()
         .map(|r| RayDraw::new(r, &leaves, scene.objects.len(), &scene.bounds, radius));

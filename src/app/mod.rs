@@ -19,7 +19,7 @@ pub mod worker;
 use camera::OrbitCamera;
 use eframe::egui;
 use glam::{Vec2, Vec3};
-use render::draw_data::{characteristic_radius, step_stops, RayDraw};
+use render::draw_data::{step_stops, RayDraw};
 use state::{RaySpec, SceneSettings, SchemeSettings, Settings};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -489,10 +489,14 @@ impl AccelApp {
                         self.error(format!("build failed: {e}"));
                     }
                 },
-                JobResult::Batch(g, b) if g == self.generation => {
-                    self.results = Some(b);
-                    self.previous = None;
-                }
+                JobResult::Batch(g, b) if g == self.generation => match b {
+                    Ok(b) => {
+                        self.results = Some(b);
+                        self.previous = None;
+                    }
+                    // The previous batch stays, marked stale.
+                    Err(e) => self.error(format!("tracing the batch failed: {e}")),
+                },
                 JobResult::Analysis(g, a) if g == self.generation => match a {
                     Ok(a) => self.analysis = Some(a),
                     Err(e) => self.error(format!("prediction failed: {e}")),
@@ -578,7 +582,7 @@ impl AccelApp {
             self.settings.scheme.mailbox_on(),
         ) {
             Ok(rec) => {
-                let radius = characteristic_radius(&b.scene);
+                let radius = b.scene.characteristic_radius() as f32;
                 let d = RayDraw::new(
                     &rec,
                     &b.leaves,

@@ -7,19 +7,18 @@
 use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatValues};
 use super::render::draw_data::{SceneDraw, WireDraw};
-use crate::engine::batch::{trace_all, Progress, RaySummary};
+use crate::engine::batch::{trace_all, trace_all_leaf_counts, LeafCounts, Progress, RaySummary};
 use crate::engine::geom::Ray;
 use crate::engine::perf::{measure_cost, optimal_grid_d, CostFit};
-use crate::engine::predict::{self, Analysis, RayContext};
+use crate::engine::predict::{self, Analysis, PredictError, RayContext};
 use crate::engine::rays::random_rays;
 use crate::engine::regime;
 use crate::engine::scene::poisson::{generate, PoissonParams};
-use crate::engine::scene::{load_scene, Scene, SceneSpec};
+use crate::engine::scene::{load_scene, Scene, SceneError, SceneSpec};
 use crate::engine::schemes::{
-    Accel, BuildOptions, GridConfig, GridResolution, LeafCell, SchemeConfig,
+    Accel, BuildError, BuildOptions, GridConfig, GridResolution, LeafCell, SchemeConfig,
 };
-use crate::engine::trace::{LeafSink, Mailbox, TraceOutcome};
-use rayon::prelude::*;
+use crate::engine::trace::{TraceError, TraceOutcome};
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
@@ -96,20 +95,37 @@ pub struct CostResults {
 /// What a job sends back.
 pub enum JobResult {
     /// Scene loaded (or reused) and structure built.
-    Built(u64, Result<Built, String>),
-    /// The batch is done.
-    Batch(u64, BatchResults),
+    Built(u64, Result<Built, JobError>),
+    /// The batch is done, or a ray of it could not be traced (which ends the job).
+    Batch(u64, Result<BatchResults, TraceError>),
     /// The structure's wireframe (empty for a BVH), for the generation of the
     /// structure it was asked for.
     Wires(u64, Arc<WireDraw>),
     /// The cost model, measured after the batch (`None` when it could not be fitted).
     Cost(u64, Option<CostResults>),
     /// The prediction for the settings in use and its effects, after the batch.
-    Analysis(u64, Result<Arc<Analysis>, String>),
+    Analysis(u64, Result<Arc<Analysis>, PredictError>),
     /// The heatmap is done.
     Heat(u64, HeatValues),
     /// The sweeps are done.
-    Sweep(u64, Result<SweepResults, String>),
+    Sweep(u64, Result<SweepResults, JobError>),
+}
+
+/// Why a job gave no result, for the message line.
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    /// The scene could not be loaded or generated.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The structure could not be built.
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    /// A ray could not be traced.
+    #[error(transparent)]
+    Trace(#[from] TraceError),
+    /// The paper's regime found no room for its ray origins outside the spheres.
+    #[error("no room for the regime's origins outside the spheres of {0}")]
+    NoRegimeRoom(String),
 }
 
 /// Kinds of job; one of each runs at a time.
@@ -214,14 +230,14 @@ impl Worker {
     }
 
     /// Results that arrived since the last call. A job is done when its final result
-    /// (`Cost`, `Heat`, `Sweep`, or a failed `Built`) arrives.
+    /// (`Cost`, `Heat`, `Sweep`, or a failed `Built` or `Batch`) arrives.
     pub fn poll(&mut self) -> Vec<JobResult> {
         let out: Vec<JobResult> = self.rx.try_iter().collect();
         for r in &out {
             let (kind, generation) = match r {
-                JobResult::Built(g, Err(_)) => (JobKind::Build, *g),
-                JobResult::Built(_, Ok(_)) => continue,
-                JobResult::Batch(..) | JobResult::Analysis(..) => continue,
+                JobResult::Built(g, Err(_)) | JobResult::Batch(g, Err(_)) => (JobKind::Build, *g),
+                JobResult::Built(_, Ok(_)) | JobResult::Batch(_, Ok(_)) => continue,
+                JobResult::Analysis(..) => continue,
                 JobResult::Wires(g, _) => (JobKind::Wires, *g),
                 JobResult::Cost(g, _) => (JobKind::Build, *g),
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
@@ -261,7 +277,7 @@ impl Worker {
                     Some(s) => s,
                     None => match load_scene(&spec) {
                         Ok(s) => Arc::new(s),
-                        Err(e) => return send(JobResult::Built(generation, Err(e.to_string()))),
+                        Err(e) => return send(JobResult::Built(generation, Err(e.into()))),
                     },
                 };
                 if progress.cancel.load(Ordering::Relaxed) {
@@ -281,16 +297,17 @@ impl Worker {
                     |built| send(JobResult::Built(generation, Ok(built))),
                 ) {
                     Ok(b) => b,
-                    Err(e) => return send(JobResult::Built(generation, Err(e))),
+                    Err(e) => return send(JobResult::Built(generation, Err(e.into()))),
                 };
-                let Some(b) = batch else {
-                    // Cancelled or failed: end the job (the panel says there are no
-                    // results) unless a newer one has replaced it.
-                    return send(JobResult::Cost(generation, None));
+                let b = match batch {
+                    Ok(Some(b)) => b,
+                    // Cancelled: end the job unless a newer one has replaced it.
+                    Ok(None) => return send(JobResult::Cost(generation, None)),
+                    Err(e) => return send(JobResult::Batch(generation, Err(e))),
                 };
                 let rays = b.rays.clone();
                 let axis = b.n_s_set.as_ref().map(|(r, _)| r.clone());
-                send(JobResult::Batch(generation, b));
+                send(JobResult::Batch(generation, Ok(b)));
                 let setup = predict::Setup {
                     scene: &scene,
                     config: &config,
@@ -307,9 +324,7 @@ impl Worker {
                         RayContext::SHOOTING
                     },
                 };
-                let analysis = predict::analyse(&setup, rays.len(), seed)
-                    .map(Arc::new)
-                    .map_err(|e| e.to_string());
+                let analysis = predict::analyse(&setup, rays.len(), seed).map(Arc::new);
                 if progress.cancel.load(Ordering::Relaxed) {
                     return;
                 }
@@ -399,7 +414,7 @@ impl Worker {
                              x: f64,
                              n_s: bool,
                              paper: bool|
-                 -> Result<Option<SweepPoint>, String> {
+                 -> Result<Option<SweepPoint>, JobError> {
                     let (cfg, opts, mb) = if paper {
                         let exact = BuildOptions {
                             inclusion: crate::engine::schemes::Inclusion::Exact,
@@ -409,10 +424,10 @@ impl Worker {
                     } else {
                         (cfg.clone(), options, mailbox)
                     };
-                    let accel = Accel::build(scene, &cfg, &opts).map_err(|e| e.to_string())?;
+                    let accel = Accel::build(scene, &cfg, &opts)?;
                     let rays = if paper {
                         let (iso, axis) = regime::regime_sets(scene, n_rays, 1)
-                            .ok_or("no room for the regime's origins outside the spheres")?;
+                            .ok_or_else(|| JobError::NoRegimeRoom(scene.name.clone()))?;
                         if n_s {
                             axis
                         } else {
@@ -421,9 +436,7 @@ impl Worker {
                     } else {
                         random_rays(scene, n_rays, 1)
                     };
-                    let Some(out) = trace_all(scene, &accel, &rays, mb, Some(progress))
-                        .map_err(|e| e.to_string())?
-                    else {
+                    let Some(out) = trace_all(scene, &accel, &rays, mb, Some(progress))? else {
                         return Ok(None);
                     };
                     let s = RaySummary::of(&out);
@@ -434,7 +447,7 @@ impl Worker {
                         ci95: m.ci95,
                     }))
                 };
-                let run = |out: &mut SweepResults, paper: bool| -> Result<bool, String> {
+                let run = |out: &mut SweepResults, paper: bool| -> Result<bool, JobError> {
                     for d in D {
                         let cfg = SchemeConfig::Grid(GridConfig {
                             resolution: GridResolution::Refinement(d),
@@ -461,8 +474,7 @@ impl Worker {
                             rho,
                             radius,
                             seed: 9,
-                        })
-                        .map_err(|e| e.to_string())?;
+                        })?;
                         let grid = SchemeConfig::Grid(GridConfig {
                             resolution: GridResolution::Refinement(2.0),
                         });
@@ -501,11 +513,15 @@ impl Worker {
     }
 }
 
+/// A batch's results, `None` when cancelled, or the error of a ray that could not be
+/// traced.
+pub type BatchOutcome = Result<Option<BatchResults>, TraceError>;
+
 /// The app's live update after a parameter change: builds the structure, then makes
 /// what the view draws of it while a batch of `n_rays` rays is traced (the two at
 /// once, on rayon's threads; the batch keeps outcomes and leaf counts). `on_built` gets the structure as soon as the view can draw it,
 /// before the batch ends. Returns the structure and the batch, which is `None` when
-/// cancelled or when a trace failed.
+/// cancelled.
 #[allow(clippy::too_many_arguments)]
 pub fn build_and_trace(
     scene: Arc<Scene>,
@@ -515,10 +531,10 @@ pub fn build_and_trace(
     mailbox: bool,
     progress: Option<&Progress>,
     on_built: impl FnOnce(Built),
-) -> Result<(Arc<Accel>, Option<BatchResults>), String> {
-    let accel = Arc::new(Accel::build(&scene, config, opts).map_err(|e| e.to_string())?);
+) -> Result<(Arc<Accel>, BatchOutcome), BuildError> {
+    let accel = Arc::new(Accel::build(&scene, config, opts)?);
     let n_leaves = accel.stats().leaves as usize;
-    let mut batch = None;
+    let mut batch = Ok(None);
     // In place: `on_built` runs on this thread, while the batch runs on the pool.
     rayon::in_place_scope(|s| {
         let (scene, accel, batch) = (&scene, &accel, &mut batch);
@@ -545,7 +561,7 @@ pub fn live_update_secs(
     config: &SchemeConfig,
     n_rays: usize,
     seed: u64,
-) -> Result<f64, String> {
+) -> Result<f64, JobError> {
     let t = std::time::Instant::now();
     let mut leaves = 0;
     let (_, batch) = build_and_trace(
@@ -561,8 +577,8 @@ pub fn live_update_secs(
         None,
         |b| leaves = b.leaves.len(),
     )?;
-    let batch = batch.ok_or("a trace failed")?;
-    std::hint::black_box((leaves, batch.summary));
+    // Nothing cancels it, so the batch is there.
+    std::hint::black_box((leaves, batch?.map(|b| b.summary)));
     Ok(t.elapsed().as_secs_f64())
 }
 
@@ -622,7 +638,7 @@ pub struct BatchRays {
 
 /// Traces the batch's rays, keeping their outcomes and counting per leaf how many
 /// rays visit it; in the regime, traces its axis-parallel set for N_S too. `None`
-/// when cancelled or when a trace fails.
+/// when cancelled.
 pub fn trace_batch(
     scene: &Scene,
     accel: &Accel,
@@ -630,7 +646,7 @@ pub fn trace_batch(
     which: BatchRays,
     mailbox: bool,
     progress: Option<&Progress>,
-) -> Option<BatchResults> {
+) -> Result<Option<BatchResults>, TraceError> {
     let (n_rays, seed) = (which.n, which.seed);
     // A scene without the model, or a field too dense to place the regime's origins
     // outside the spheres, is traced with random rays.
@@ -644,58 +660,27 @@ pub fn trace_batch(
     };
     let rays = iso.unwrap_or_else(|| random_rays(scene, n_rays, seed));
     let n_s_set = match axis {
-        Some(axis) => {
-            let out = trace_all(scene, accel, &axis, mailbox, progress).ok()??;
-            Some((Arc::new(axis), RaySummary::of(&out)))
-        }
+        Some(axis) => match trace_all(scene, accel, &axis, mailbox, progress)? {
+            Some(out) => Some((Arc::new(axis), RaySummary::of(&out))),
+            None => return Ok(None),
+        },
         None => None,
     };
-    let n = scene.objects.len();
-    // Each chunk lists the leaves its rays enter, in one vector for all its rays;
-    // the counts are made once at the end, instead of a zeroed array per chunk.
-    let chunks: Vec<Option<(Vec<TraceOutcome>, Vec<u32>)>> = rays
-        .par_chunks(1024)
-        .map_init(
-            || mailbox.then(|| Mailbox::new(n)),
-            |mb, chunk| {
-                if progress.is_some_and(|p| p.cancel.load(Ordering::Relaxed)) {
-                    return None;
-                }
-                let mut entered = Vec::new();
-                let mut outs = Vec::with_capacity(chunk.len());
-                for r in chunk {
-                    let sink = LeafSink(&mut entered);
-                    let (outcome, _) = accel
-                        .trace_into(&scene.objects, r, mb.as_mut(), sink)
-                        .ok()?;
-                    outs.push(outcome);
-                }
-                if let Some(p) = progress {
-                    p.done.fetch_add(chunk.len(), Ordering::Relaxed);
-                }
-                Some((outs, entered))
-            },
-        )
-        .collect();
-    let mut outcomes = Vec::with_capacity(n_rays);
-    let mut leaf_rays = vec![0u32; n_leaves];
-    for c in chunks {
-        let (o, entered) = c?;
-        outcomes.extend(o);
-        for l in entered {
-            if let Some(v) = leaf_rays.get_mut(l as usize) {
-                *v += 1;
-            }
-        }
-    }
+    let Some(LeafCounts {
+        outcomes,
+        leaf_rays,
+    }) = trace_all_leaf_counts(scene, accel, &rays, mailbox, n_leaves, progress)?
+    else {
+        return Ok(None);
+    };
     let summary = RaySummary::of(&outcomes);
-    Some(BatchResults {
+    Ok(Some(BatchResults {
         rays: Arc::new(rays),
         outcomes: Arc::new(outcomes),
         summary,
         leaf_rays: Arc::new(leaf_rays),
         n_s_set,
-    })
+    }))
 }
 
 #[cfg(test)]
@@ -733,6 +718,7 @@ mod tests {
                 false,
                 None,
             )
+            .expect("trace")
             .expect("batch");
             let mut want = vec![0u32; n_leaves];
             for (r, out) in b.rays.iter().zip(b.outcomes.iter()) {

@@ -63,24 +63,14 @@ struct AcrossD {
 /// time per ray (the same rays): a check of the paper's assumption, behind the optimal
 /// a/r, that T_o, T_I and T_S do not depend on d.
 fn grid_across_d(rows: &[BenchRow]) -> Vec<AcrossD> {
-    let is_grid = |r: &&BenchRow| r.scheme == "grid" || r.scheme == "grid (other)";
-    let Some(fit) = rows
-        .iter()
-        .find(|r| r.scheme == "grid")
-        .and_then(|r| r.cost_model)
-    else {
+    // The grid rows, fastest first (`fastest_first`).
+    let grids = rows.iter().filter_map(|r| Some((r.grid_d()?, r)));
+    let Some(fit) = grids.clone().next().and_then(|(_, r)| r.cost_model) else {
         return Vec::new();
     };
-    let mut out: Vec<(f64, AcrossD)> = rows
-        .iter()
-        .filter(is_grid)
-        .filter_map(|r| {
+    let mut out: Vec<(f64, AcrossD)> = grids
+        .filter_map(|(d, r)| {
             let own = r.cost_model?;
-            let d = r
-                .setting
-                .trim_start_matches("d = ")
-                .parse()
-                .unwrap_or(f64::NAN);
             Some((
                 d,
                 AcrossD {
@@ -382,8 +372,7 @@ fn live_update(scene: &Scene, seed: u64) -> Result<LiveUpdateMs> {
             // Best of three, as for the traversal timings.
             let mut best = f64::INFINITY;
             for _ in 0..3 {
-                let secs = live_update_secs(shared.clone(), &cfg, 10_000, seed)
-                    .map_err(anyhow::Error::msg)?;
+                let secs = live_update_secs(shared.clone(), &cfg, 10_000, seed)?;
                 best = best.min(secs);
             }
             m.insert(cfg.name(), best * 1e3);

@@ -109,6 +109,33 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The characteristic radius r of the scene's objects: the model's r for Poisson
+    /// scenes, otherwise the mean over objects of the sphere radius or half the largest
+    /// bounding-box edge; 1 for an empty scene. The grid's a = d·r and the candidate and
+    /// intersection spaces drawn by the app both use it.
+    pub fn characteristic_radius(&self) -> f64 {
+        if let Some(m) = self.model {
+            return m.radius;
+        }
+        if self.objects.is_empty() {
+            return 1.0;
+        }
+        let sum: f64 = self
+            .objects
+            .iter()
+            .map(|o| match o {
+                Object::Sphere { radius, .. } => *radius as f64,
+                _ => 0.5 * o.bounds().extent().max_element() as f64,
+            })
+            .sum();
+        let r = sum / self.objects.len() as f64;
+        if r > 0.0 {
+            r
+        } else {
+            1.0
+        }
+    }
+
     /// A scene of just these objects.
     pub fn from_objects(name: impl Into<String>, objects: Vec<Object>) -> Self {
         let mut s = Self {
@@ -180,4 +207,30 @@ pub enum SceneError {
     /// The scene would not fit in the memory limit.
     #[error("{0}")]
     TooLarge(String),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    #[test]
+    fn the_characteristic_radius_averages_spheres_and_half_box_edges() {
+        // A sphere of radius 1 and a triangle whose box's largest edge is 4: (1 + 2) / 2.
+        let mixed = Scene::from_objects(
+            "mixed",
+            vec![
+                Object::Sphere {
+                    center: Vec3::ZERO,
+                    radius: 1.0,
+                },
+                Object::Triangle([Vec3::ZERO, Vec3::new(4.0, 0.0, 0.0), Vec3::Y]),
+            ],
+        );
+        assert_eq!(mixed.characteristic_radius(), 1.5);
+        assert_eq!(
+            Scene::from_objects("empty", vec![]).characteristic_radius(),
+            1.0
+        );
+    }
 }

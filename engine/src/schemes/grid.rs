@@ -58,32 +58,6 @@ pub struct Grid {
     pub build_secs: f64,
 }
 
-/// The characteristic radius r of a scene's objects: the model's r for Poisson
-/// scenes, otherwise the mean over objects of the sphere radius or half the largest
-/// bounding-box edge.
-pub fn characteristic_radius(scene: &Scene) -> f64 {
-    if let Some(m) = scene.model {
-        return m.radius;
-    }
-    if scene.objects.is_empty() {
-        return 1.0;
-    }
-    let sum: f64 = scene
-        .objects
-        .iter()
-        .map(|o| match o {
-            crate::object::Object::Sphere { radius, .. } => *radius as f64,
-            _ => 0.5 * o.bounds().extent().max_element() as f64,
-        })
-        .sum();
-    let r = sum / scene.objects.len() as f64;
-    if r > 0.0 {
-        r
-    } else {
-        1.0
-    }
-}
-
 impl Grid {
     /// Builds the grid.
     pub fn build(scene: &Scene, c: &GridConfig, opts: &BuildOptions) -> Result<Self, BuildError> {
@@ -96,7 +70,7 @@ impl Grid {
                         "grid refinement level d = {d}: expected a finite number > 0"
                     )));
                 }
-                let a = d * characteristic_radius(scene);
+                let a = d * scene.characteristic_radius();
                 let n = (ext.as_dvec3() / a).ceil().max(glam::DVec3::ONE);
                 check_axes(n.to_array())?;
                 (n.as_uvec3(), Vec3::splat(a as f32))

@@ -306,32 +306,6 @@ fn line_vertex(p: Vec3, colour: u32, event: u32) -> LineVertex {
     }
 }
 
-/// The radius r used for candidate and intersection spaces: the model's r, else the
-/// mean sphere radius, else half the mean largest extent of the objects' boxes.
-pub fn characteristic_radius(scene: &Scene) -> f32 {
-    if let Some(m) = scene.model {
-        return m.radius as f32;
-    }
-    let n = scene.objects.len().max(1) as f32;
-    let spheres: Vec<f32> = scene
-        .objects
-        .iter()
-        .filter_map(|o| match o {
-            Object::Sphere { radius, .. } => Some(*radius),
-            _ => None,
-        })
-        .collect();
-    if spheres.len() == scene.objects.len() && !spheres.is_empty() {
-        return spheres.iter().sum::<f32>() / n;
-    }
-    scene
-        .objects
-        .iter()
-        .map(|o| o.bounds().extent().max_element() * 0.5)
-        .sum::<f32>()
-        / n
-}
-
 /// What the step cursor shows: the cell entered last, the tests made there, and the
 /// running counters, all read from the record's first `cursor` events.
 #[derive(Clone, Debug, Default, PartialEq)]
