@@ -1,6 +1,9 @@
 //! Uniform grid with a 3D-DDA traversal (Amanatides & Woo 1987).
 
-use super::{BuildError, BuildOptions, LeafCell, LeafObjects, Scheme, StructureStats, WirePiece};
+use super::{
+    known_objects, BuildError, BuildOptions, Invalid, LeafCell, LeafObjects, Scheme,
+    StructureStats, TableRule, WirePiece,
+};
 use crate::geom::Aabb;
 use crate::mem::prefetch;
 use crate::scene::Scene;
@@ -558,18 +561,15 @@ impl Scheme for Grid {
         }
     }
 
-    fn validate(&self, scene: &Scene) -> Result<(), String> {
+    fn validate(&self, scene: &Scene) -> Result<(), Invalid> {
         let cells = self.res.x as usize * self.res.y as usize * self.res.z as usize;
         if self.cell_start.len() != cells + 1 {
-            return Err("cell offset table has the wrong length".into());
+            return Err(Invalid::Table(TableRule::CellOffsetsLength));
         }
         if self.cell_start.windows(2).any(|w| w[0] > w[1]) {
-            return Err("cell offsets are not monotone".into());
+            return Err(Invalid::Table(TableRule::CellOffsetsNotMonotone));
         }
-        if self.refs.iter().any(|&o| o as usize >= scene.objects.len()) {
-            return Err("a cell references an object that does not exist".into());
-        }
-        Ok(())
+        known_objects(&self.refs, scene)
     }
 }
 

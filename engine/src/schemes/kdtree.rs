@@ -3,8 +3,8 @@
 //! §4.3), 8-byte nodes as in pbrt, and a stack-based front-to-back traversal.
 
 use super::{
-    Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
-    StructureStats, WirePiece,
+    known_objects, Budget, BuildError, BuildOptions, Inclusion, Invalid, LeafCell, LeafObjects,
+    LeafRule, Meter, Scheme, StructureStats, TableRule, WirePiece,
 };
 use crate::geom::Aabb;
 use crate::mem::prefetch;
@@ -1026,42 +1026,46 @@ impl Scheme for KdTree {
         }
     }
 
-    fn validate(&self, scene: &Scene) -> Result<(), String> {
-        if self.refs.iter().any(|&o| o as usize >= scene.objects.len()) {
-            return Err("a leaf references an object that does not exist".into());
-        }
+    fn validate(&self, scene: &Scene) -> Result<(), Invalid> {
+        known_objects(&self.refs, scene)?;
         if self
             .nodes
             .iter()
             .any(|n| n.is_leaf() && n.refs().end > self.refs.len())
         {
-            return Err("a leaf's reference range runs past the reference list".into());
+            return Err(Invalid::Table(TableRule::RefsPastEnd));
         }
         // Traces report a leaf's position in `leaf_nodes` (a binary search), and the
         // walk counts leaves in the order it meets them: both agree only if the list
         // ascends and the walk meets exactly its nodes in that order.
         if self.leaf_nodes.windows(2).any(|w| w[0] >= w[1]) {
-            return Err("the leaf list is not in ascending node order".into());
+            return Err(Invalid::Table(TableRule::LeafListOrder));
         }
         let mut count = 0usize;
         let mut bad = None;
         self.walk_leaves(|l, n, _, b, _| {
             count += 1;
             if self.leaf_nodes.get(l as usize) != Some(&n) {
-                bad = Some(format!("leaf {l} (node {n}) is out of leaf order"));
+                bad = Some(Invalid::Leaf {
+                    leaf: l as usize,
+                    rule: LeafRule::OutOfOrder { node: n },
+                });
             }
             if b.is_empty() {
-                bad = Some(format!("leaf {l} has an inverted box"));
+                bad = Some(Invalid::Leaf {
+                    leaf: l as usize,
+                    rule: LeafRule::InvertedBox,
+                });
             }
         });
         if let Some(e) = bad {
             return Err(e);
         }
         if count != self.leaf_nodes.len() {
-            return Err(format!(
-                "{count} leaves are reachable from the root, the leaf list has {}",
-                self.leaf_nodes.len()
-            ));
+            return Err(Invalid::Table(TableRule::LeafCount {
+                reachable: count,
+                listed: self.leaf_nodes.len(),
+            }));
         }
         Ok(())
     }

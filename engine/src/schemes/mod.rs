@@ -192,7 +192,204 @@ pub trait Scheme {
     fn stats(&self) -> StructureStats;
     /// Checks the structure's own invariants (not the leaf–object assignment, which
     /// [`validate_leaves`] checks for all schemes alike).
-    fn validate(&self, scene: &Scene) -> Result<(), String>;
+    fn validate(&self, scene: &Scene) -> Result<(), Invalid>;
+}
+
+/// A broken invariant of a built structure, found by [`Accel::validate`]: what a
+/// correct build never produces, named with the indices that show it.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum Invalid {
+    /// The structure was built over another number of objects than the scene has.
+    #[error("the structure was built over {built} objects, the scene has {scene}")]
+    OtherScene {
+        /// Objects at build time.
+        built: usize,
+        /// Objects in the scene now.
+        scene: usize,
+    },
+    /// A leaf or cell references an object index the scene does not have.
+    #[error("a leaf references object {object}, the scene has {n_objects}")]
+    UnknownObject {
+        /// The index referenced.
+        object: u32,
+        /// The scene's object count.
+        n_objects: usize,
+    },
+    /// A BVH object is referenced by other than exactly one leaf.
+    #[error("object {object} is referenced by {leaves} leaves, expected 1")]
+    Referenced {
+        /// The object.
+        object: usize,
+        /// Leaves that reference it.
+        leaves: u32,
+    },
+    /// A leaf breaks a rule of its structure.
+    #[error("leaf {leaf} {rule}")]
+    Leaf {
+        /// The leaf's index.
+        leaf: usize,
+        /// The rule it breaks.
+        rule: LeafRule,
+    },
+    /// An index or offset table is inconsistent.
+    #[error("{0}")]
+    Table(TableRule),
+    /// The leaves' volumes do not add up to the root box's.
+    #[error("leaf volumes add to {total}, the root box has {root}")]
+    Tiling {
+        /// Sum of the leaf volumes.
+        total: f64,
+        /// The root box's volume.
+        root: f64,
+    },
+    /// A leaf lacks objects the inclusion rule gives for its box.
+    #[error("leaf {leaf} misses objects {objects:?} that overlap it")]
+    MissingObjects {
+        /// The leaf.
+        leaf: usize,
+        /// The objects it lacks.
+        objects: Vec<u32>,
+    },
+    /// A leaf holds objects the inclusion rule does not give for its box.
+    #[error("leaf {leaf} holds objects {objects:?} that do not overlap it")]
+    ExtraObjects {
+        /// The leaf.
+        leaf: usize,
+        /// The objects it should not hold.
+        objects: Vec<u32>,
+    },
+    /// A node's child box sticks out of the box its parent gives it.
+    #[error(
+        "node {node} child {child} box {child_box:?} sticks out of its parent's box {parent:?}"
+    )]
+    Nesting {
+        /// The parent node.
+        node: usize,
+        /// The child (a node index for BVH2, a slot for CWBVH).
+        child: usize,
+        /// The child's box.
+        child_box: Aabb,
+        /// The box it should lie in.
+        parent: Aabb,
+    },
+    /// A node points to a node the table does not have.
+    #[error("node {node} points to node {child}, out of range")]
+    Dangling {
+        /// The node.
+        node: usize,
+        /// The index it points to.
+        child: usize,
+    },
+    /// Walking the nodes from the root visits more nodes than there are.
+    #[error("the node graph has a cycle")]
+    Cycle,
+    /// The tree is deeper than the traversal's fixed stack allows.
+    #[error("the tree is {depth} levels deep; traversal could need more than its {capacity} stack entries")]
+    TooDeep {
+        /// The tree's depth.
+        depth: u32,
+        /// The traversal stack's entries.
+        capacity: usize,
+    },
+    /// The root box does not hold the objects' box.
+    #[error("the root box {root:?} does not hold the objects' box {objects:?}")]
+    RootTooSmall {
+        /// The root box.
+        root: Aabb,
+        /// The union of the objects' boxes.
+        objects: Aabb,
+    },
+}
+
+/// Every reference in `refs` names one of the scene's objects.
+pub(crate) fn known_objects(refs: &[u32], scene: &Scene) -> Result<(), Invalid> {
+    match refs.iter().find(|&&o| o as usize >= scene.objects.len()) {
+        Some(&object) => Err(Invalid::UnknownObject {
+            object,
+            n_objects: scene.objects.len(),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// A rule a single leaf can break (see [`Invalid::Leaf`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LeafRule {
+    /// Reached twice by the walk, or its index is past the leaf count.
+    #[error("is reached twice or is out of range")]
+    ReachedTwice,
+    /// Not reachable from the root.
+    #[error("is not reachable from the root")]
+    Unreachable,
+    /// Deeper than the recorded maximum depth.
+    #[error("has depth {depth} over the maximum {max}")]
+    TooDeep {
+        /// Its depth.
+        depth: u32,
+        /// The recorded maximum.
+        max: u32,
+    },
+    /// Its box does not hold an object's box.
+    #[error("box {leaf_box:?} does not hold object {object} box {object_box:?}")]
+    DoesNotHold {
+        /// The leaf's box.
+        leaf_box: Aabb,
+        /// The object.
+        object: u32,
+        /// The object's box.
+        object_box: Aabb,
+    },
+    /// Its stored box differs from the one the traversal derives.
+    #[error("has a stale box")]
+    StaleBox,
+    /// Met by the walk out of the leaf list's order.
+    #[error("(node {node}) is out of leaf order")]
+    OutOfOrder {
+        /// Its node.
+        node: u32,
+    },
+    /// Its box is inverted.
+    #[error("has an inverted box")]
+    InvertedBox,
+    /// Its box sticks out of the root box.
+    #[error("sticks out of the root box")]
+    OutsideRoot,
+}
+
+/// An index or offset table that is inconsistent (see [`Invalid::Table`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TableRule {
+    /// The grid's cell offset table has the wrong length.
+    #[error("cell offset table has the wrong length")]
+    CellOffsetsLength,
+    /// The grid's cell offsets decrease somewhere.
+    #[error("cell offsets are not monotone")]
+    CellOffsetsNotMonotone,
+    /// The octree's node count is not 1 + 8 × its interior nodes.
+    #[error("node count is not 1 + 8 × interior")]
+    NodeCount,
+    /// A kd-tree leaf's reference range runs past the reference list.
+    #[error("a leaf's reference range runs past the reference list")]
+    RefsPastEnd,
+    /// The kd-tree's leaf list is not in ascending node order.
+    #[error("the leaf list is not in ascending node order")]
+    LeafListOrder,
+    /// Some nodes are not reachable from the root.
+    #[error("{reachable} of {nodes} nodes are reachable from the root")]
+    NodesReachable {
+        /// Nodes reached from the root.
+        reachable: usize,
+        /// Nodes in the table.
+        nodes: usize,
+    },
+    /// The walk reaches another number of leaves than the leaf list has.
+    #[error("{reachable} leaves are reachable from the root, the leaf list has {listed}")]
+    LeafCount {
+        /// Leaves the walk reaches.
+        reachable: usize,
+        /// Leaves listed.
+        listed: usize,
+    },
 }
 
 /// Which scheme to build, with its parameters.
@@ -485,7 +682,7 @@ impl Accel {
 
     /// The scheme's own invariants, then the leaf–object assignment where the scheme
     /// partitions space (not for the BVH, whose leaves overlap by design).
-    pub fn validate(&self, scene: &Scene, inclusion: Inclusion) -> Result<(), String> {
+    pub fn validate(&self, scene: &Scene, inclusion: Inclusion) -> Result<(), Invalid> {
         dispatch!(self, s => s.validate(scene))?;
         match self {
             Accel::Bvh(_) => Ok(()),
@@ -512,18 +709,22 @@ pub fn validate_leaves(
     leaves: &[LeafCell],
     root: Aabb,
     inclusion: Inclusion,
-) -> Result<(), String> {
+) -> Result<(), Invalid> {
     let total: f64 = leaves.iter().map(|l| l.bounds.volume() as f64).sum();
     let root_v = root.volume() as f64;
     if (total - root_v).abs() > 1e-4 * root_v.max(1e-30) {
-        return Err(format!(
-            "leaf volumes add to {total}, the root box has {root_v}"
-        ));
+        return Err(Invalid::Tiling {
+            total,
+            root: root_v,
+        });
     }
     for (i, l) in leaves.iter().enumerate() {
         let inside = l.bounds.intersection(root);
         if (inside.volume() as f64 - l.bounds.volume() as f64).abs() > 1e-4 * root_v {
-            return Err(format!("leaf {i} sticks out of the root box"));
+            return Err(Invalid::Leaf {
+                leaf: i,
+                rule: LeafRule::OutsideRoot,
+            });
         }
         let mut want: Vec<u32> = scene
             .objects
@@ -547,9 +748,10 @@ pub fn validate_leaves(
             })
             .collect();
         if !missing.is_empty() {
-            return Err(format!(
-                "leaf {i} misses objects {missing:?} that overlap it"
-            ));
+            return Err(Invalid::MissingObjects {
+                leaf: i,
+                objects: missing,
+            });
         }
         let extra: Vec<u32> = got
             .iter()
@@ -557,9 +759,10 @@ pub fn validate_leaves(
             .filter(|o| want.binary_search(o).is_err())
             .collect();
         if !extra.is_empty() {
-            return Err(format!(
-                "leaf {i} holds objects {extra:?} that do not overlap it"
-            ));
+            return Err(Invalid::ExtraObjects {
+                leaf: i,
+                objects: extra,
+            });
         }
     }
     Ok(())

@@ -3,8 +3,8 @@
 //! the three mid-plane crossings order the children a ray passes through.
 
 use super::{
-    Budget, BuildError, BuildOptions, Inclusion, LeafCell, LeafObjects, Meter, Scheme,
-    StructureStats, WirePiece,
+    known_objects, Budget, BuildError, BuildOptions, Inclusion, Invalid, LeafCell, LeafObjects,
+    LeafRule, Meter, Scheme, StructureStats, TableRule, WirePiece,
 };
 use crate::geom::Aabb;
 use crate::object::Object;
@@ -484,20 +484,21 @@ impl Scheme for Octree {
         }
     }
 
-    fn validate(&self, scene: &Scene) -> Result<(), String> {
+    fn validate(&self, scene: &Scene) -> Result<(), Invalid> {
         if self.nodes.len() != 1 + 8 * self.collect_interior() as usize {
-            return Err("node count is not 1 + 8 × interior".into());
+            return Err(Invalid::Table(TableRule::NodeCount));
         }
-        if self.refs.iter().any(|&o| o as usize >= scene.objects.len()) {
-            return Err("a leaf references an object that does not exist".into());
-        }
+        known_objects(&self.refs, scene)?;
         // Each leaf's stored box is the one the traversal derives.
         let mut stack = vec![(0u32, self.root)];
         while let Some((n, b)) = stack.pop() {
             let c = self.nodes[n as usize].child;
             if c & LEAF != 0 {
                 if self.leaf_box[(c & !LEAF) as usize] != b {
-                    return Err(format!("leaf {} has a stale box", c & !LEAF));
+                    return Err(Invalid::Leaf {
+                        leaf: (c & !LEAF) as usize,
+                        rule: LeafRule::StaleBox,
+                    });
                 }
             } else {
                 for oct in 0..8 {
