@@ -31,13 +31,13 @@ fn depth_colour(depth: u32) -> vec3<f32> {
 fn leaf_colour(leaf: u32, depth: u32, objects: u32) -> vec4<f32> {
     let mode = frame.step.z;
     let alpha = frame.heat.z;
-    if mode == 1u {
+    if mode == CELL_COLOUR_OCCUPANCY {
         if objects == 0u {
             return vec4<f32>(0.45, 0.45, 0.5, alpha * 0.5);
         }
         let x = log2(f32(objects) + 1.0) / log2(max(frame.heat.w, 1.0) + 1.0);
         return vec4<f32>(viridis(0.15 + 0.85 * x), alpha);
-    } else if mode == 2u {
+    } else if mode == CELL_COLOUR_VISIT_ORDER {
         let i = leaf * 2u;
         if i + 1u < arrayLength(&leaf_visit) {
             let e = leaf_visit[i];

@@ -1,5 +1,7 @@
 // Shared by every pass: the per-frame uniform and the per-ray storage buffers.
-// Prepended to each shader in Rust (see src/app/render/mod.rs, `shader_source`).
+// Prepended to each shader in Rust (see src/app/render/mod.rs, `shader_source`), after
+// the constants generated from src/app/render/palette.rs (NONE, OUTCOME_*, OBJECT_*,
+// CELL_COLOUR_*, COLOUR_MAP_*, VOLUME_*, TURBO_*, VIRIDIS_*).
 
 // Mirrors `FrameUniform` in src/app/render/gpu_types.rs (16-byte aligned, same padding).
 struct Frame {
@@ -12,49 +14,40 @@ struct Frame {
     // x, y: viewport size in pixels; z, w: heatmap texture size.
     viewport: vec4<f32>,
     // x: events shown (the step cursor); y: leaf entered at the cursor (or NONE);
-    // z: cell colour mode (0 depth, 1 occupancy, 2 visit order); w: leaves visited (n_s).
+    // z: cell colour mode (CELL_COLOUR_*); w: leaves visited (n_s).
     step: vec4<u32>,
-    // x: heatmap max; y: colour map (0 turbo, 1 viridis); z: cell line alpha; w: largest leaf occupancy.
+    // x: heatmap max; y: colour map (COLOUR_MAP_*, as a float); z: cell line alpha; w: largest leaf occupancy.
     heat: vec4<f32>,
     // x: 1 when a ray is selected; y: max leaf depth; z: 1 = draw only tested objects; w: unused.
     flags: vec4<u32>,
 };
 
 @group(0) @binding(0) var<uniform> frame: Frame;
-// Per object: 0 = not tested, else ((event index + 1) << 2) | outcome, where outcome
-// 1 = tested and missed, 2 = intersected but not the closest, 3 = the closest hit.
+// Per object: 0 = not tested, else ((event index + 1) << OUTCOME_BITS) | outcome, the
+// outcome being one of OUTCOME_MISSED, OUTCOME_BEYOND, OUTCOME_CLOSEST.
 @group(0) @binding(1) var<storage, read> object_state: array<u32>;
 // Per leaf, two words: (Leaf event index + 1, or 0 when not visited), visit ordinal (1-based).
 @group(0) @binding(2) var<storage, read> leaf_visit: array<u32>;
-
-const NONE: u32 = 0xffffffffu;
 
 fn turbo(x_in: f32) -> vec3<f32> {
     // Polynomial fit of Google's Turbo colour map (Mikhailov 2019).
     let x = clamp(x_in, 0.0, 1.0);
     let v4 = vec4<f32>(1.0, x, x * x, x * x * x);
     let v2 = v4.zw * v4.z;
-    let r = dot(v4, vec4<f32>(0.13572138, 4.61539260, -42.66032258, 132.13108234)) + dot(v2, vec2<f32>(-152.94239396, 59.28637943));
-    let g = dot(v4, vec4<f32>(0.09140261, 2.19418839, 4.84296658, -14.18503333)) + dot(v2, vec2<f32>(4.27729857, 2.82956604));
-    let b = dot(v4, vec4<f32>(0.10667330, 12.64194608, -60.58204836, 110.36276771)) + dot(v2, vec2<f32>(-89.90310912, 27.34824973));
+    let r = dot(v4, TURBO_R_LO) + dot(v2, TURBO_R_HI);
+    let g = dot(v4, TURBO_G_LO) + dot(v2, TURBO_G_HI);
+    let b = dot(v4, TURBO_B_LO) + dot(v2, TURBO_B_HI);
     return clamp(vec3<f32>(r, g, b), vec3<f32>(0.0), vec3<f32>(1.0));
 }
 
 fn viridis(x_in: f32) -> vec3<f32> {
     // Polynomial fit of matplotlib's viridis (sRGB-encoded output).
     let t = clamp(x_in, 0.0, 1.0);
-    let c0 = vec3<f32>(0.2777273272234177, 0.005407344544966578, 0.3340998053353061);
-    let c1 = vec3<f32>(0.1050930431085774, 1.404613529898575, 1.384590162594685);
-    let c2 = vec3<f32>(-0.3308618287255563, 0.214847559468213, 0.09509516302823659);
-    let c3 = vec3<f32>(-4.634230498983486, -5.799100973351585, -19.33244095627987);
-    let c4 = vec3<f32>(6.228269936347081, 14.17993336680509, 56.69055260068105);
-    let c5 = vec3<f32>(4.776384997670288, -13.74514537774601, -65.35303263337234);
-    let c6 = vec3<f32>(-5.435455855934631, 4.645852612178535, 26.3124352495832);
-    return clamp(c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * (c5 + t * c6))))), vec3<f32>(0.0), vec3<f32>(1.0));
+    return clamp(VIRIDIS_C0 + t * (VIRIDIS_C1 + t * (VIRIDIS_C2 + t * (VIRIDIS_C3 + t * (VIRIDIS_C4 + t * (VIRIDIS_C5 + t * VIRIDIS_C6))))), vec3<f32>(0.0), vec3<f32>(1.0));
 }
 
 fn colour_map(x: f32) -> vec3<f32> {
-    if frame.heat.y > 0.5 {
+    if u32(frame.heat.y + 0.5) == COLOUR_MAP_VIRIDIS {
         return viridis(x);
     }
     return turbo(x);
@@ -62,22 +55,21 @@ fn colour_map(x: f32) -> vec3<f32> {
 
 // Base colour of an object given its per-ray test state and the step cursor.
 fn object_colour(object: u32) -> vec3<f32> {
-    let untested = vec3<f32>(0.72, 0.74, 0.78);
     if frame.flags.x == 0u || object == NONE || object >= arrayLength(&object_state) {
-        return untested;
+        return OBJECT_IDLE;
     }
     let s = object_state[object];
-    if s == 0u || (s >> 2u) > frame.step.x {
+    if s == 0u || (s >> OUTCOME_BITS) > frame.step.x {
         // Not tested (yet): dimmed so that the tested ones stand out.
-        return vec3<f32>(0.55, 0.57, 0.62);
+        return OBJECT_UNTESTED;
     }
-    let outcome = s & 3u;
-    if outcome == 3u {
-        return vec3<f32>(0.15, 0.85, 0.25); // the closest hit
-    } else if outcome == 2u {
-        return vec3<f32>(0.95, 0.75, 0.1); // intersected, not the closest
+    let outcome = s & OUTCOME_MASK;
+    if outcome == OUTCOME_CLOSEST {
+        return OBJECT_CLOSEST;
+    } else if outcome == OUTCOME_BEYOND {
+        return OBJECT_BEYOND;
     }
-    return vec3<f32>(0.95, 0.25, 0.2); // tested and missed
+    return OBJECT_MISSED;
 }
 
 // False when only tested objects are drawn and this one is not (yet) tested.
@@ -86,7 +78,7 @@ fn object_visible(object: u32) -> bool {
         return true;
     }
     let s = object_state[object];
-    return s != 0u && (s >> 2u) <= frame.step.x;
+    return s != 0u && (s >> OUTCOME_BITS) <= frame.step.x;
 }
 
 fn shade(base: vec3<f32>, normal: vec3<f32>) -> vec3<f32> {

@@ -1,6 +1,6 @@
 // Translucent SDF volumes, sphere-traced inside their bounding boxes:
-// kind 0 = candidate space of a cell (box ⊕ ball of radius r, a rounded box),
-// kind 1 = intersection space of the ray (capsule of radius r around the segment).
+// kind VOLUME_CANDIDATE = candidate space of a cell (box ⊕ ball of radius r, a rounded box),
+// kind VOLUME_INTERSECTION = intersection space of the ray (capsule of radius r around the segment).
 
 struct VolumeIn {
     // kind 0: box centre; kind 1: segment start. w: radius r.
@@ -20,21 +20,21 @@ struct VolumeOut {
 };
 
 fn bounds_min(a: vec4<f32>, b: vec4<f32>, kind: u32) -> vec3<f32> {
-    if kind == 0u {
+    if kind == VOLUME_CANDIDATE {
         return a.xyz - b.xyz - vec3<f32>(a.w);
     }
     return min(a.xyz, b.xyz) - vec3<f32>(a.w);
 }
 
 fn bounds_max(a: vec4<f32>, b: vec4<f32>, kind: u32) -> vec3<f32> {
-    if kind == 0u {
+    if kind == VOLUME_CANDIDATE {
         return a.xyz + b.xyz + vec3<f32>(a.w);
     }
     return max(a.xyz, b.xyz) + vec3<f32>(a.w);
 }
 
 fn sdf(p: vec3<f32>, a: vec4<f32>, b: vec4<f32>, kind: u32) -> f32 {
-    if kind == 0u {
+    if kind == VOLUME_CANDIDATE {
         // Distance to the box, minus r: the Minkowski sum with a ball.
         let q = abs(p - a.xyz) - b.xyz;
         return length(max(q, vec3<f32>(0.0))) + min(max(q.x, max(q.y, q.z)), 0.0) - a.w;

@@ -1,13 +1,15 @@
 //! Every `shaders/*.wgsl` is parsed and validated with naga; all failures are reported
 //! at once. Files whose first line says `standalone` are validated as they are; the
-//! others with `shaders/common.wgsl` prepended, as the renderer loads them.
+//! others as the renderer loads them (`shader_source`: the constants generated from
+//! Rust, then `shaders/common.wgsl`, then the file).
+
+use accelscope::app::render::shader_source;
 
 use std::path::PathBuf;
 
 #[test]
 fn every_shader_parses_and_validates() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders");
-    let common = std::fs::read_to_string(dir.join("common.wgsl")).expect("common.wgsl");
     let mut entries: Vec<PathBuf> = std::fs::read_dir(&dir)
         .expect("shaders/")
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -26,15 +28,17 @@ fn every_shader_parses_and_validates() {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let standalone = name == "common.wgsl"
-            || body
-                .lines()
-                .next()
-                .is_some_and(|l| l.contains("standalone"));
+        let standalone = body
+            .lines()
+            .next()
+            .is_some_and(|l| l.contains("standalone"));
         let source = if standalone {
             body.clone()
+        } else if name == "common.wgsl" {
+            // On its own: what every other shader starts with.
+            shader_source("")
         } else {
-            format!("{common}\n{body}")
+            shader_source(&body)
         };
         let module = match naga::front::wgsl::parse_str(&source) {
             Ok(m) => m,

@@ -1273,38 +1273,43 @@ fn legend_ui(app: &AccelApp, ui: &mut egui::Ui, rect: egui::Rect, heat_on: bool,
                     });
                     return;
                 }
-                swatch(ui, Color32::from_rgb(38, 217, 64), "closest hit");
+                use super::plots::{colour_map_rgb, palette_colour};
+                use super::render::draw_data::{CANDIDATE_COLOUR, INTERSECTION_COLOUR, RAY_COLOUR};
+                use super::render::palette;
+                swatch(ui, palette_colour(palette::OBJECT_CLOSEST), "closest hit");
                 swatch(
                     ui,
-                    Color32::from_rgb(242, 191, 26),
+                    palette_colour(palette::OBJECT_BEYOND),
                     "intersected, not closest",
                 );
-                swatch(ui, Color32::from_rgb(242, 64, 51), "tested, missed");
+                swatch(ui, palette_colour(palette::OBJECT_MISSED), "tested, missed");
                 if !app.settings.view.layers.tested_only {
-                    swatch(ui, Color32::from_rgb(140, 145, 158), "not tested");
+                    swatch(ui, palette_colour(palette::OBJECT_UNTESTED), "not tested");
                 }
+                swatch(ui, opaque(RAY_COLOUR), "ray (orange: inside visited cells)");
                 swatch(
                     ui,
-                    Color32::from_rgb(255, 240, 80),
-                    "ray (orange: inside visited cells)",
-                );
-                swatch(
-                    ui,
-                    Color32::from_rgb(48, 18, 59),
+                    colour_map_rgb(ColourMap::Turbo, 0.0),
                     "visited cells: first (blue) … last (red)",
                 );
                 swatch(
                     ui,
-                    Color32::from_rgb(70, 140, 255),
+                    opaque(CANDIDATE_COLOUR),
                     "candidate space: cell + ball r",
                 );
                 swatch(
                     ui,
-                    Color32::from_rgb(255, 200, 40),
+                    opaque(INTERSECTION_COLOUR),
                     "intersection space: cylinder r",
                 );
             });
     });
+}
+
+/// A packed RGBA8 draw colour without its alpha, for a legend swatch.
+fn opaque(rgba: u32) -> Color32 {
+    let [r, g, b, _] = rgba.to_le_bytes();
+    Color32::from_rgb(r, g, b)
 }
 
 /// The layers a frame draws: `layers`, without the leaf wireframes when `hide_cells`

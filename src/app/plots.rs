@@ -243,44 +243,13 @@ pub fn histogram_ui(ui: &mut egui::Ui, outcomes: &[TraceOutcome], s_values: &[(S
     });
 }
 
-/// A CPU copy of the shaders' colour maps, for legends.
+/// The shaders' colour map at `x`, for legends.
 pub fn colour_map_rgb(map: super::render::ColourMap, x: f32) -> Color32 {
-    let t = x.clamp(0.0, 1.0);
-    let rgb = match map {
-        super::render::ColourMap::Turbo => {
-            let (t2, t3) = (t * t, t * t * t);
-            let (t4, t5) = (t3 * t, t3 * t2);
-            [
-                0.135_721_38 + 4.615_392_6 * t - 42.660_32 * t2 + 132.131_08 * t3 - 152.942_39 * t4
-                    + 59.286_38 * t5,
-                0.091_402_61 + 2.194_188_4 * t + 4.842_966_6 * t2 - 14.185_033 * t3
-                    + 4.277_298_6 * t4
-                    + 2.829_566 * t5,
-                0.106_673_3 + 12.641_946 * t - 60.582_05 * t2 + 110.362_77 * t3 - 89.903_11 * t4
-                    + 27.348_25 * t5,
-            ]
-        }
-        super::render::ColourMap::Viridis => {
-            let c = [
-                [0.277_727_3, 0.005_407_344, 0.334_099_8],
-                [0.105_093_04, 1.404_613_5, 1.384_590_2],
-                [-0.330_861_83, 0.214_847_56, 0.095_095_16],
-                [-4.634_230_5, -5.799_101, -19.332_441],
-                [6.228_27, 14.179_933, 56.690_55],
-                [4.776_385, -13.745_145, -65.353_03],
-                [-5.435_456, 4.645_852_6, 26.312_435],
-            ];
-            let mut out = [0.0f32; 3];
-            for (ch, o) in out.iter_mut().enumerate() {
-                let mut v = c[6][ch];
-                for k in (0..6).rev() {
-                    v = c[k][ch] + t * v;
-                }
-                *o = v;
-            }
-            out
-        }
-    };
-    let b = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-    Color32::from_rgb(b(rgb[0]), b(rgb[1]), b(rgb[2]))
+    palette_colour(super::render::palette::colour_map(map, x))
+}
+
+/// A palette colour in [0, 1] as an egui colour.
+pub fn palette_colour(c: [f32; 3]) -> Color32 {
+    let [r, g, b] = super::render::palette::rgb8(c);
+    Color32::from_rgb(r, g, b)
 }

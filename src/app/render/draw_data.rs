@@ -5,6 +5,10 @@
 use super::gpu_types::{
     rgba, BoxInstance, LineVertex, MeshVertex, SphereInstance, VolumeInstance, NONE,
 };
+use super::palette::{
+    OUTCOME_BEYOND, OUTCOME_BITS, OUTCOME_CLOSEST, OUTCOME_MISSED, VOLUME_CANDIDATE,
+    VOLUME_INTERSECTION,
+};
 use crate::engine::geom::{Aabb, Ray};
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
@@ -212,7 +216,7 @@ impl RayDraw {
                 let e = at(t_end);
                 [e.x, e.y, e.z, 0.0]
             },
-            ids: [INTERSECTION_COLOUR, 1, 0, 0],
+            ids: [INTERSECTION_COLOUR, VOLUME_INTERSECTION, 0, 0],
         });
         for (e, ev) in record.events.iter().enumerate() {
             let stamp = e as u32 + 1;
@@ -243,7 +247,7 @@ impl RayDraw {
                         volumes.push(VolumeInstance {
                             a: [c.x, c.y, c.z, radius],
                             b: [h.x, h.y, h.z, 0.0],
-                            ids: [CANDIDATE_COLOUR, 0, stamp, 0],
+                            ids: [CANDIDATE_COLOUR, VOLUME_CANDIDATE, stamp, 0],
                         });
                     }
                 }
@@ -253,14 +257,16 @@ impl RayDraw {
                     };
                     let closest = hit.is_some_and(|h| h.object == object);
                     let outcome = match t {
-                        None => 1,
-                        Some(_) if closest => 3,
-                        Some(_) => 2,
+                        None => OUTCOME_MISSED,
+                        Some(_) if closest => OUTCOME_CLOSEST,
+                        Some(_) => OUTCOME_BEYOND,
                     };
-                    // A later test of the same object (no mailbox) keeps the best outcome.
-                    if *s == 0 || (*s & 3) < outcome {
-                        let first = if *s == 0 { stamp } else { *s >> 2 };
-                        *s = (first << 2) | outcome;
+                    // A later test of the same object (no mailbox) keeps the best outcome
+                    // (the codes rise from missed to closest).
+                    let mask = (1 << OUTCOME_BITS) - 1;
+                    if *s == 0 || (*s & mask) < outcome {
+                        let first = if *s == 0 { stamp } else { *s >> OUTCOME_BITS };
+                        *s = (first << OUTCOME_BITS) | outcome;
                     }
                 }
                 TraceEvent::Inner { .. } | TraceEvent::MailboxSkip { .. } => {}

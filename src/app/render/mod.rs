@@ -8,6 +8,7 @@
 pub mod draw_data;
 pub mod gpu_types;
 pub mod offscreen;
+pub mod palette;
 
 use draw_data::{RayDraw, SceneDraw, WireDraw};
 use eframe::egui_wgpu::wgpu;
@@ -16,6 +17,7 @@ use gpu_types::{
     BoxInstance, FrameUniform, LineVertex, MeshVertex, SphereInstance, VolumeInstance,
 };
 use serde::{Deserialize, Serialize};
+use std::mem::size_of;
 use wgpu::util::DeviceExt;
 
 /// Colour format of the view target: display-encoded (sRGB) values in a plain RGBA8 texture.
@@ -67,9 +69,10 @@ pub const SHADERS: &[(&str, &str)] = &[
 /// The blit shader (standalone).
 pub const BLIT_WGSL: &str = include_str!("../../../shaders/blit.wgsl");
 
-/// The full source of a shader: [`COMMON_WGSL`] followed by the file.
+/// The full source of a shader: the constants shared with Rust ([`palette::wgsl`]),
+/// [`COMMON_WGSL`], then the file.
 pub fn shader_source(body: &str) -> String {
-    format!("{COMMON_WGSL}\n{body}")
+    format!("{}\n{COMMON_WGSL}\n{body}", palette::wgsl())
 }
 
 /// Which leaves are drawn as wireframes.
@@ -514,7 +517,11 @@ impl Renderer {
         let sphere_mod = module("spheres.wgsl");
         let spheres = make(
             PipelineSpec {
-                buffers: &[Some(instance_layout(32, &SPHERE_ATTRS, inst))],
+                buffers: &[Some(instance_layout(
+                    size_of::<SphereInstance>(),
+                    &SPHERE_ATTRS,
+                    inst,
+                ))],
                 depth_write: true,
                 blend: false,
                 ..PipelineSpec::new("spheres", &sphere_mod)
@@ -524,7 +531,11 @@ impl Renderer {
         let mesh_mod = module("mesh.wgsl");
         let mesh = make(
             PipelineSpec {
-                buffers: &[Some(instance_layout(32, &MESH_ATTRS, vert))],
+                buffers: &[Some(instance_layout(
+                    size_of::<MeshVertex>(),
+                    &MESH_ATTRS,
+                    vert,
+                ))],
                 depth_write: true,
                 blend: false,
                 ..PipelineSpec::new("mesh", &mesh_mod)
@@ -535,7 +546,11 @@ impl Renderer {
         let wire = make(
             PipelineSpec {
                 vs: "vs_wire",
-                buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
+                buffers: &[Some(instance_layout(
+                    size_of::<BoxInstance>(),
+                    &BOX_ATTRS,
+                    inst,
+                ))],
                 topology: wgpu::PrimitiveTopology::LineList,
                 ..PipelineSpec::new("cell wireframes", &box_mod)
             },
@@ -544,7 +559,11 @@ impl Renderer {
         let rect = make(
             PipelineSpec {
                 vs: "vs_rect",
-                buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
+                buffers: &[Some(instance_layout(
+                    size_of::<BoxInstance>(),
+                    &BOX_ATTRS,
+                    inst,
+                ))],
                 topology: wgpu::PrimitiveTopology::LineList,
                 ..PipelineSpec::new("split rectangles", &box_mod)
             },
@@ -553,7 +572,11 @@ impl Renderer {
         let fill = make(
             PipelineSpec {
                 vs: "vs_fill",
-                buffers: &[Some(instance_layout(48, &BOX_ATTRS, inst))],
+                buffers: &[Some(instance_layout(
+                    size_of::<BoxInstance>(),
+                    &BOX_ATTRS,
+                    inst,
+                ))],
                 ..PipelineSpec::new("visited cells", &box_mod)
             },
             &layout,
@@ -561,7 +584,11 @@ impl Renderer {
         let line_mod = module("lines.wgsl");
         let lines = make(
             PipelineSpec {
-                buffers: &[Some(instance_layout(32, &LINE_ATTRS, vert))],
+                buffers: &[Some(instance_layout(
+                    size_of::<LineVertex>(),
+                    &LINE_ATTRS,
+                    vert,
+                ))],
                 topology: wgpu::PrimitiveTopology::LineList,
                 ..PipelineSpec::new("lines", &line_mod)
             },
@@ -570,7 +597,11 @@ impl Renderer {
         let vol_mod = module("volumes.wgsl");
         let volumes = make(
             PipelineSpec {
-                buffers: &[Some(instance_layout(48, &VOLUME_ATTRS, inst))],
+                buffers: &[Some(instance_layout(
+                    size_of::<VolumeInstance>(),
+                    &VOLUME_ATTRS,
+                    inst,
+                ))],
                 // Back faces only: the march runs from the eye (or the box) to them.
                 cull: Some(wgpu::Face::Front),
                 ..PipelineSpec::new("volumes", &vol_mod)
@@ -737,19 +768,12 @@ impl Renderer {
             step: [
                 frame.cursor,
                 frame.current_leaf.unwrap_or(gpu_types::NONE),
-                match frame.cell_colour {
-                    CellColour::Depth => 0,
-                    CellColour::Occupancy => 1,
-                    CellColour::VisitOrder => 2,
-                },
+                frame.cell_colour.code(),
                 ray.n_s,
             ],
             heat: [
                 frame.heat.map(|h| h.max).unwrap_or(1.0),
-                match frame.heat.map(|h| h.map) {
-                    Some(ColourMap::Viridis) => 1.0,
-                    _ => 0.0,
-                },
+                frame.heat.map_or(ColourMap::Turbo, |h| h.map).code() as f32,
                 frame.cell_alpha,
                 scene.map(|s| s.max_occupancy as f32).unwrap_or(1.0),
             ],
