@@ -4,7 +4,6 @@
 //! A measurement, not a test.
 
 use accelscope::app::camera::OrbitCamera;
-use accelscope::app::headless::BACKGROUND;
 use accelscope::app::render::draw_data::{SceneDraw, WireDraw};
 use accelscope::app::render::{
     CellColour, CellFilter, FrameParams, Layers, Renderer, ViewTarget, SAMPLE_COUNT,
@@ -65,12 +64,6 @@ fn main() -> anyhow::Result<()> {
             for i in 0..frames {
                 cam.orbit(glam::Vec2::new(3.0 * i as f32, 0.0));
                 let frame = FrameParams {
-                    clip_from_world: cam
-                        .clip_from_world(size[0] as f32 / size[1] as f32, &scene.bounds),
-                    eye_in_world: cam.eye_in_world(),
-                    size_px: size,
-                    cursor: 0,
-                    current_leaf: None,
                     layers: Layers {
                         cells,
                         tested_only: false,
@@ -78,8 +71,7 @@ fn main() -> anyhow::Result<()> {
                     },
                     cell_colour: CellColour::Depth,
                     cell_alpha: 0.15,
-                    heat: None,
-                    background: BACKGROUND,
+                    ..FrameParams::new(&cam, &scene.bounds, size[0] as f32 / size[1] as f32, size)
                 };
                 r.prepare(&gpu.queue, &frame, Some(&scene_gpu), None, None);
                 let mut enc = gpu.device.create_command_encoder(&Default::default());

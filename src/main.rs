@@ -245,11 +245,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let opts = accelscope::engine::tables::TableOptions {
                 rays,
                 seed,
-                mailbox: mailbox == cli::args::OnOff::On,
-                kd_split: match kd_split {
-                    cli::args::SplitArg::Sah => accelscope::engine::schemes::KdSplit::Sah,
-                    cli::args::SplitArg::Extrema => accelscope::engine::schemes::KdSplit::Extrema,
-                },
+                mailbox: mailbox.into(),
+                kd_split: kd_split.into(),
                 all_steps,
                 regime: regime == cli::args::RegimeArg::Paper,
                 ..Default::default()

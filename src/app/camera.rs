@@ -83,6 +83,19 @@ impl OrbitCamera {
         (near, far)
     }
 
+    /// The camera a scene opens with: its own view (an NFF file's), else the default
+    /// orbit fitted to its bounds.
+    pub fn for_scene(scene: &crate::engine::scene::Scene) -> Self {
+        match scene.view {
+            Some(v) => Self::from_view(&v),
+            None => {
+                let mut c = Self::default();
+                c.fit(&scene.bounds);
+                c
+            }
+        }
+    }
+
     /// Frames `bounds` so that it fills the view.
     pub fn fit(&mut self, bounds: &Aabb) {
         if bounds.is_empty() {

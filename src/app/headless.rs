@@ -13,8 +13,7 @@ use crate::engine::trace::{Mailbox, TraceError, TraceRecord};
 use glam::Vec3;
 use std::path::Path;
 
-/// Background colour of the view.
-pub const BACKGROUND: [f32; 3] = [0.09, 0.10, 0.13];
+pub use super::render::BACKGROUND;
 
 /// What to render.
 #[derive(Clone, Debug)]
@@ -71,16 +70,7 @@ pub enum HeadlessError {
 
 /// The camera the request asks for, or one fitted to the scene.
 pub fn camera_for(scene: &Scene, camera: Option<OrbitCamera>) -> OrbitCamera {
-    camera.unwrap_or_else(|| {
-        let mut c = scene
-            .view
-            .map(|v| OrbitCamera::from_view(&v))
-            .unwrap_or_default();
-        if scene.view.is_none() {
-            c.fit(&scene.bounds);
-        }
-        c
-    })
+    camera.unwrap_or_else(|| OrbitCamera::for_scene(scene))
 }
 
 /// Traces one ray with the event record.
@@ -129,19 +119,19 @@ pub fn render_rgba(
     });
     let [w, h] = req.size_px;
     let frame = FrameParams {
-        clip_from_world: camera.clip_from_world(w as f32 / h.max(1) as f32, &scene.bounds),
-        eye_in_world: camera.eye_in_world(),
-        size_px: req.size_px,
         cursor: record.as_ref().map(|r| r.events.len() as u32).unwrap_or(0),
-        current_leaf: None,
         layers: req.layers,
         cell_colour: req.cell_colour,
-        cell_alpha: 0.5,
         heat: heat.as_ref().map(|(m, hv)| HeatParams {
             max: req.heat_max.unwrap_or_else(|| hv.max(*m)),
             map: req.colour_map,
         }),
-        background: BACKGROUND,
+        ..FrameParams::new(
+            &camera,
+            &scene.bounds,
+            w as f32 / h.max(1) as f32,
+            req.size_px,
+        )
     };
     let heat_slice = heat.as_ref().map(|(m, hv)| (hv.values(*m), hv.size_px));
     Ok(gpu.render_rgba(

@@ -537,15 +537,7 @@ impl AccelApp {
 
     fn fit_camera(&mut self) {
         if let Some((_, b)) = &self.built {
-            let bounds = b.scene.bounds;
-            self.camera = match b.scene.view {
-                Some(v) => OrbitCamera::from_view(&v),
-                None => {
-                    let mut c = OrbitCamera::default();
-                    c.fit(&bounds);
-                    c
-                }
-            };
+            self.camera = OrbitCamera::for_scene(&b.scene);
             self.camera_fitted = true;
         }
     }

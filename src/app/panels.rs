@@ -1177,11 +1177,6 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
         _ => 1.0,
     };
     let frame = FrameParams {
-        clip_from_world: app
-            .camera
-            .clip_from_world(size_px[0] as f32 / size_px[1] as f32, &bounds),
-        eye_in_world: app.camera.eye_in_world(),
-        size_px: render_px,
         cursor: app.cursor as u32,
         current_leaf: app.current_leaf(),
         layers: frame_layers(v.layers, moving && !v.cells_while_moving),
@@ -1191,7 +1186,12 @@ fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -
             max: heat_max,
             map: v.colour_map,
         }),
-        background: super::headless::BACKGROUND,
+        ..FrameParams::new(
+            &app.camera,
+            &bounds,
+            size_px[0] as f32 / size_px[1] as f32,
+            render_px,
+        )
     };
     if app.gpu {
         let cb = super::view3d::ViewCallback {

@@ -57,6 +57,39 @@ pub enum BvhArg {
     Cwbvh,
 }
 
+impl From<OnOff> for bool {
+    fn from(v: OnOff) -> bool {
+        v == OnOff::On
+    }
+}
+
+impl From<InclusionArg> for Inclusion {
+    fn from(v: InclusionArg) -> Inclusion {
+        match v {
+            InclusionArg::Bbox => Inclusion::BBox,
+            InclusionArg::Exact => Inclusion::Exact,
+        }
+    }
+}
+
+impl From<SplitArg> for KdSplit {
+    fn from(v: SplitArg) -> KdSplit {
+        match v {
+            SplitArg::Sah => KdSplit::Sah,
+            SplitArg::Extrema => KdSplit::Extrema,
+        }
+    }
+}
+
+impl From<BvhArg> for BvhKind {
+    fn from(v: BvhArg) -> BvhKind {
+        match v {
+            BvhArg::Bvh2 => BvhKind::Bvh2,
+            BvhArg::Cwbvh => BvhKind::CwBvh,
+        }
+    }
+}
+
 /// Ray kinds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum RayKindArg {
@@ -218,16 +251,10 @@ impl SchemeArgs {
                 traversal_cost: self.traversal_cost,
                 intersection_cost: self.intersection_cost,
                 empty_bonus: self.empty_bonus,
-                split: match self.split {
-                    SplitArg::Sah => KdSplit::Sah,
-                    SplitArg::Extrema => KdSplit::Extrema,
-                },
+                split: self.split.into(),
             }),
             SchemeArg::Bvh => SchemeConfig::Bvh(BvhConfig {
-                kind: match self.bvh {
-                    BvhArg::Bvh2 => BvhKind::Bvh2,
-                    BvhArg::Cwbvh => BvhKind::CwBvh,
-                },
+                kind: self.bvh.into(),
             }),
         })
     }
@@ -235,10 +262,7 @@ impl SchemeArgs {
     /// The build options.
     pub fn build_options(&self) -> BuildOptions {
         let mut o = BuildOptions {
-            inclusion: match self.inclusion {
-                InclusionArg::Bbox => Inclusion::BBox,
-                InclusionArg::Exact => Inclusion::Exact,
-            },
+            inclusion: self.inclusion.into(),
             ..Default::default()
         };
         if let Some(m) = self.memory_limit_mib {
@@ -249,6 +273,6 @@ impl SchemeArgs {
 
     /// Whether mailboxing is on.
     pub fn mailbox(&self) -> bool {
-        self.mailbox == OnOff::On
+        self.mailbox.into()
     }
 }

@@ -65,16 +65,12 @@ pub struct FigureArgs {
 impl FigureArgs {
     /// The set-up's build options and mailbox.
     fn setup(&self) -> (BuildOptions, bool) {
-        let inclusion = match self.inclusion {
-            super::args::InclusionArg::Bbox => Inclusion::BBox,
-            super::args::InclusionArg::Exact => Inclusion::Exact,
-        };
         (
             BuildOptions {
-                inclusion,
+                inclusion: self.inclusion.into(),
                 ..BuildOptions::default()
             },
-            self.mailbox == super::args::OnOff::On,
+            self.mailbox.into(),
         )
     }
 
@@ -86,11 +82,7 @@ impl FigureArgs {
                 super::args::InclusionArg::Bbox => "bbox",
                 super::args::InclusionArg::Exact => "exact",
             },
-            if self.mailbox == super::args::OnOff::On {
-                "on"
-            } else {
-                "off"
-            }
+            if self.mailbox.into() { "on" } else { "off" }
         )
     }
 }

@@ -186,6 +186,34 @@ pub struct FrameParams {
     pub background: [f32; 3],
 }
 
+impl FrameParams {
+    /// A frame of `size_px` pixels seen by `camera` around `bounds` with the given
+    /// aspect ratio: the whole record shown, the default layers and colours, no
+    /// heatmap. Callers change what their view differs in.
+    pub fn new(
+        camera: &super::camera::OrbitCamera,
+        bounds: &crate::engine::geom::Aabb,
+        aspect: f32,
+        size_px: [u32; 2],
+    ) -> Self {
+        Self {
+            clip_from_world: camera.clip_from_world(aspect, bounds),
+            eye_in_world: camera.eye_in_world(),
+            size_px,
+            cursor: 0,
+            current_leaf: None,
+            layers: Layers::default(),
+            cell_colour: CellColour::default(),
+            cell_alpha: 0.5,
+            heat: None,
+            background: BACKGROUND,
+        }
+    }
+}
+
+/// Background colour of the view (display-encoded RGB).
+pub const BACKGROUND: [f32; 3] = [0.09, 0.10, 0.13];
+
 /// Colour, depth and resolve textures of one view.
 pub struct ViewTarget {
     /// Size in pixels.
