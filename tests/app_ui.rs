@@ -7,6 +7,7 @@
 use accelscope::app::render::offscreen::Gpu;
 use accelscope::app::state::Settings;
 use accelscope::app::AccelApp;
+use accelscope::engine::figures;
 use accelscope::engine::rng::Pcg32;
 use eframe::egui::{self, accesskit::Role};
 use egui_kittest::kittest::Queryable;
@@ -632,24 +633,38 @@ fn the_sweep_measures_the_paper_regime_beside_the_current_settings() {
         a.sweep().is_some()
     });
     let s = h.state().sweep().expect("sweep").clone();
-    let paper = s
-        .regime
-        .as_ref()
-        .expect("a Poisson scene has the regime's series");
-    assert_eq!((s.grid_n_i.len(), paper.grid_n_i.len()), (8, 8));
-    assert_eq!((s.kd_n_s.len(), paper.kd_n_s.len()), (5, 5));
-    // Real measurements: coarser cells test more spheres in both series, and the two
-    // series differ (in this small box the rays in use leave it before most hits, and
-    // bbox inclusion and repeated tests add tests: the effects).
-    for v in [&s.grid_n_i, &paper.grid_n_i] {
-        assert!(v.iter().all(|p| p.mean > 0.0 && p.ci95 > 0.0), "{v:?}");
-        assert!(v.windows(2).all(|w| w[1].mean > w[0].mean), "{v:?}");
+    // The app measures the figures' own points, those of `accelscope figure`.
+    let (f7, f8) = (&s.figure7, &s.figure8);
+    let d: Vec<f64> = f7.grid_setup.iter().map(|p| p.x).collect();
+    assert_eq!(d, figures::FIG7_GRID_D);
+    assert_eq!(
+        f7.grid_regime.len(),
+        d.len(),
+        "a Poisson scene has the regime's series"
+    );
+    let x: Vec<f64> = f8.kdtree.iter().map(|p| p.x).collect();
+    assert_eq!(x, figures::FIG8_RHO_A3);
+    assert_eq!(f8.kd_regime.len(), x.len());
+    // Real measurements: coarser cells test more spheres in the regime (a mailbox,
+    // exact inclusion) and, from d = 1 on, in the set-up, whose repeated tests without
+    // a mailbox rise again in the finest cells; and the two series differ (in this
+    // small box the rays in use leave it before most hits, and bbox inclusion and
+    // repeated tests add tests: the effects).
+    for (v, from) in [(&f7.grid_setup, 3), (&f7.grid_regime, 0)] {
+        assert!(
+            v.iter().all(|p| p.n_i.mean > 0.0 && p.n_i.ci95 > 0.0),
+            "{v:?}"
+        );
+        assert!(
+            v[from..].windows(2).all(|w| w[1].n_i.mean > w[0].n_i.mean),
+            "{v:?}"
+        );
     }
-    assert!(s
-        .grid_n_i
+    assert!(f7
+        .grid_setup
         .iter()
-        .zip(&paper.grid_n_i)
-        .any(|(a, b)| (a.mean - b.mean).abs() > a.ci95 + b.ci95));
+        .zip(&f7.grid_regime)
+        .any(|(a, b)| (a.n_i.mean - b.n_i.mean).abs() > a.n_i.ci95 + b.n_i.ci95));
     h.get_by_label("grid, paper's regime (measured)");
     save_frame(&mut h, "figure7-app.png");
     h.get_by_label("Figure 8: E[N_S] vs ρa³").click();

@@ -9,6 +9,7 @@
 
 pub mod batch;
 pub mod export;
+pub mod figures;
 pub mod geom;
 pub mod mem;
 pub mod object;

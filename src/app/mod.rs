@@ -29,6 +29,11 @@ use worker::{BatchResults, Built, JobKind, JobResult, SweepResults, Worker};
 use crate::engine::batch::MeanCi;
 use crate::engine::trace::{TraceEvent, TraceRecord};
 
+/// Seed of the background batch's rays and of the sweeps' scenes and rays.
+const BATCH_SEED: u64 = 1;
+/// Rays per point of the Figure 7 and 8 sweeps.
+const SWEEP_RAYS: usize = 3000;
+
 /// How the app is started.
 #[derive(Clone, Debug, Default)]
 pub struct AppOptions {
@@ -445,7 +450,7 @@ impl AccelApp {
             sch.config(),
             sch.build_options(),
             self.settings.batch_rays.max(1),
-            1,
+            BATCH_SEED,
             sch.mailbox_on(),
             sch.paper_regime,
         );
@@ -743,7 +748,8 @@ impl AccelApp {
                         self.sweep_generation,
                         b.scene.clone(),
                         r,
-                        3000,
+                        SWEEP_RAYS,
+                        BATCH_SEED,
                         sch.build_options(),
                         sch.mailbox_on(),
                     );

@@ -2,7 +2,9 @@
 //! Figure 8 (E\[N_S\] against ρa³ at a/r = 2) and the histogram of n_i per ray against
 //! the geometric law of §4.
 
-use super::worker::{SweepPoint, SweepResults};
+use super::worker::SweepResults;
+use crate::engine::batch::MeanCi;
+use crate::engine::figures::Point;
 use crate::engine::theory;
 use crate::engine::trace::TraceOutcome;
 use eframe::egui::{self, Color32};
@@ -30,24 +32,29 @@ fn curve(name: &str, f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> Line<'static> 
 fn error_bars<'a>(
     plot_ui: &mut egui_plot::PlotUi<'a>,
     name: &str,
-    pts: &[SweepPoint],
+    pts: &[(f64, MeanCi)],
     colour: Color32,
 ) {
-    for p in pts {
+    for (x, m) in pts {
         plot_ui.line(
             Line::new(
                 name.to_string(),
-                PlotPoints::from(vec![[p.x, p.mean - p.ci95], [p.x, p.mean + p.ci95]]),
+                PlotPoints::from(vec![[*x, m.mean - m.ci95], [*x, m.mean + m.ci95]]),
             )
             .color(colour),
         );
     }
-    let xy: Vec<[f64; 2]> = pts.iter().map(|p| [p.x, p.mean]).collect();
+    let xy: Vec<[f64; 2]> = pts.iter().map(|(x, m)| [*x, m.mean]).collect();
     plot_ui.points(
         Points::new(name.to_string(), PlotPoints::from(xy))
             .radius(3.5)
             .color(colour),
     );
+}
+
+/// A measured series as (x, mean with CI) pairs of the chosen per-ray mean.
+fn series(points: &[Point], value: fn(&Point) -> MeanCi) -> Vec<(f64, MeanCi)> {
+    points.iter().map(|p| (p.x, value(p))).collect()
 }
 
 /// The measured point of the scheme shown now, drawn the same way on both figures.
@@ -56,11 +63,13 @@ fn current_point(plot_ui: &mut egui_plot::PlotUi<'_>, current: Option<(&str, Mea
         error_bars(
             plot_ui,
             &format!("{name} now (measured)"),
-            &[SweepPoint {
-                x: m.x,
-                mean: m.mean,
-                ci95: m.ci95,
-            }],
+            &[(
+                m.x,
+                MeanCi {
+                    mean: m.mean,
+                    ci95: m.ci95,
+                },
+            )],
             Color32::from_rgb(255, 80, 200),
         );
     }
@@ -99,17 +108,18 @@ pub fn figure7_ui(
                 .color(Color32::from_rgb(80, 220, 120)),
         );
         if let Some(s) = sweep {
+            let f = &s.figure7;
             error_bars(
                 plot_ui,
                 "grid, current settings (measured)",
-                &s.grid_n_i,
+                &series(&f.grid_setup, |p| p.n_i),
                 Color32::from_rgb(255, 170, 60),
             );
-            if let Some(p) = &s.regime {
+            if !f.grid_regime.is_empty() {
                 error_bars(
                     plot_ui,
                     "grid, paper's regime (measured)",
-                    &p.grid_n_i,
+                    &series(&f.grid_regime, |p| p.n_i),
                     Color32::from_rgb(230, 230, 230),
                 );
             }
@@ -132,7 +142,7 @@ pub fn figure8_ui(
     let a = 2.0 * r;
     let rho_of = move |x: f64| x / (a * a * a);
     figure_plot("figure8", "ρa³", "E[N_S]", ui).show(ui, |plot_ui| {
-        let (lo, hi) = (0.03, 1.0);
+        let (lo, hi) = (0.01, 2.0);
         plot_ui.line(
             curve("grid", |x| theory::grid_n_s(rho_of(x), a, r), lo, hi)
                 .color(Color32::from_rgb(90, 160, 255)),
@@ -161,38 +171,31 @@ pub fn figure8_ui(
                 .color(Color32::from_rgb(80, 220, 120)),
         );
         if let Some(s) = sweep {
+            let f = &s.figure8;
             error_bars(
                 plot_ui,
                 "grid, current settings (measured)",
-                &s.grid_n_s,
+                &series(&f.grid, |p| p.n_s),
                 Color32::from_rgb(120, 190, 255),
             );
             error_bars(
                 plot_ui,
                 "kd-tree, current settings (measured)",
-                &s.kd_n_s,
+                &series(&f.kdtree, |p| p.n_s),
                 Color32::from_rgb(140, 255, 160),
             );
-            if let Some(p) = &s.regime {
-                // §5 counts boundaries: the regime's points are drawn less the start cell.
-                let less_one = |v: &[SweepPoint]| -> Vec<SweepPoint> {
-                    v.iter()
-                        .map(|q| SweepPoint {
-                            mean: q.mean - 1.0,
-                            ..*q
-                        })
-                        .collect()
-                };
+            // §5 counts boundaries: the regime's points hold N_S less the start cell.
+            if !f.grid_regime.is_empty() {
                 error_bars(
                     plot_ui,
                     "grid, paper's regime, N_S − 1 (measured)",
-                    &less_one(&p.grid_n_s),
+                    &series(&f.grid_regime, |p| p.n_s),
                     Color32::from_rgb(230, 230, 230),
                 );
                 error_bars(
                     plot_ui,
                     "kd-tree, paper's regime, N_S − 1 (measured)",
-                    &less_one(&p.kd_n_s),
+                    &series(&f.kd_regime, |p| p.n_s),
                     Color32::from_rgb(255, 230, 120),
                 );
             }

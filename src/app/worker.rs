@@ -8,11 +8,13 @@ use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatValues};
 use super::render::draw_data::{SceneDraw, WireDraw};
 use crate::engine::batch::{trace_all, trace_all_leaf_counts, LeafCounts, Progress, RaySummary};
+use crate::engine::figures;
 use crate::engine::geom::Ray;
 use crate::engine::perf::{measure_cost, optimal_grid_d, CostFit};
 use crate::engine::predict::{self, Analysis, PredictError, RayContext};
 use crate::engine::rays::random_rays;
 use crate::engine::regime;
+#[cfg(test)]
 use crate::engine::scene::poisson::{generate, PoissonParams};
 use crate::engine::scene::{load_scene, Scene, SceneError, SceneSpec};
 use crate::engine::schemes::{
@@ -53,30 +55,15 @@ pub struct BatchResults {
     pub n_s_set: Option<(Arc<Vec<Ray>>, RaySummary)>,
 }
 
-/// One measured point of a sweep.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SweepPoint {
-    /// The x value (a/r, or ρa³).
-    pub x: f64,
-    /// Measured mean.
-    pub mean: f64,
-    /// 95% half-width.
-    pub ci95: f64,
-}
-
-/// Measured points for Figures 7 and 8.
+/// Measured points for Figures 7 and 8 ([`figures`]): the grid (Figure 7), the grid
+/// and the kd-tree (Figure 8), at the current settings and, for Poisson scenes, in the
+/// paper's regime.
 #[derive(Clone, Debug, Default)]
 pub struct SweepResults {
-    /// Figure 7: grid E\[N_I\] against a/r.
-    pub grid_n_i: Vec<SweepPoint>,
-    /// Figure 8: grid E\[N_S\] against ρa³ at a/r = 2.
-    pub grid_n_s: Vec<SweepPoint>,
-    /// Figure 8: kd-tree E\[N_S\] against ρa³ (a = 2r).
-    pub kd_n_s: Vec<SweepPoint>,
-    /// The same three series measured in the paper's regime (exact inclusion, mailbox,
-    /// §4.3 kd-tree, deep rays: isotropic for N_I, axis-parallel for N_S), on fields
-    /// large enough for the rays to stay in them.
-    pub regime: Option<Box<SweepResults>>,
+    /// Figure 7: E\[N_I\] against a/r.
+    pub figure7: figures::Figure7,
+    /// Figure 8: E\[N_S\] against ρa³ at a/r = 2.
+    pub figure8: figures::Figure8,
 }
 
 /// The paper's cost model T = T_o + N_I·T_I + N_S·T_S measured on this machine for
@@ -123,9 +110,9 @@ pub enum JobError {
     /// A ray could not be traced.
     #[error(transparent)]
     Trace(#[from] TraceError),
-    /// The paper's regime found no room for its ray origins outside the spheres.
-    #[error("no room for the regime's origins outside the spheres of {0}")]
-    NoRegimeRoom(String),
+    /// A figure's sweep failed.
+    #[error(transparent)]
+    Figure(#[from] figures::FigureError),
 }
 
 /// Kinds of job; one of each runs at a time.
@@ -386,127 +373,54 @@ impl Worker {
         );
     }
 
-    /// Runs the Figure 7 and Figure 8 sweeps with `n_rays` rays per point.
+    /// Runs the Figure 7 sweep over `scene` (spheres of radius `radius`) and the
+    /// Figure 8 sweep over Poisson scenes of that radius ([`figures`]), with `n_rays`
+    /// rays per point and `seed` for the scenes and rays; both in the paper's regime
+    /// too when `scene` is a Poisson scene.
+    #[allow(clippy::too_many_arguments)]
     pub fn sweep(
         &mut self,
         generation: u64,
         scene: Arc<Scene>,
         radius: f64,
         n_rays: usize,
+        seed: u64,
         options: BuildOptions,
         mailbox: bool,
     ) {
-        const D: [f64; 8] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
-        const RHO_A3: [f64; 5] = [0.05, 0.1, 0.2, 0.4, 0.8];
-        let passes = if scene.model.is_some() { 2 } else { 1 };
-        let total = passes * n_rays * (D.len() + 2 * RHO_A3.len());
+        let plan = figures::Plan {
+            setup: figures::Setup { options, mailbox },
+            rays: n_rays,
+            seed,
+            regime: scene.model.is_some(),
+            octree: false,
+        };
+        let total = figures::figure7_rays(&plan, false) + figures::figure8_rays(&plan);
         self.spawn(
             JobKind::Sweep,
             generation,
             total,
             "running the sweeps".into(),
             move |progress, send| {
-                // One measured point: the current settings with random rays, or the
-                // paper's regime with its own rays (isotropic for N_I, axis-parallel
-                // for N_S).
-                let point = |scene: &Scene,
-                             cfg: &SchemeConfig,
-                             x: f64,
-                             n_s: bool,
-                             paper: bool|
-                 -> Result<Option<SweepPoint>, JobError> {
-                    let (cfg, opts, mb) = if paper {
-                        let exact = BuildOptions {
-                            inclusion: crate::engine::schemes::Inclusion::Exact,
-                            ..options
-                        };
-                        (regime::paper_config(cfg), exact, true)
-                    } else {
-                        (cfg.clone(), options, mailbox)
-                    };
-                    let accel = Accel::build(scene, &cfg, &opts)?;
-                    let rays = if paper {
-                        let (iso, axis) = regime::regime_sets(scene, n_rays, 1)
-                            .ok_or_else(|| JobError::NoRegimeRoom(scene.name.clone()))?;
-                        if n_s {
-                            axis
-                        } else {
-                            iso
-                        }
-                    } else {
-                        random_rays(scene, n_rays, 1)
-                    };
-                    let Some(out) = trace_all(scene, &accel, &rays, mb, Some(progress))? else {
+                let run = || -> Result<Option<SweepResults>, figures::FigureError> {
+                    let Some(figure7) =
+                        figures::figure7(&scene, radius, &plan, false, Some(progress), |_| {})?
+                    else {
                         return Ok(None);
                     };
-                    let s = RaySummary::of(&out);
-                    let m = if n_s { s.n_s } else { s.n_i };
-                    Ok(Some(SweepPoint {
-                        x,
-                        mean: m.mean,
-                        ci95: m.ci95,
-                    }))
+                    let figure8 = figures::figure8(
+                        figures::QUICK_SPHERES,
+                        radius,
+                        &plan,
+                        Some(progress),
+                        |_| {},
+                    )?;
+                    Ok(figure8.map(|figure8| SweepResults { figure7, figure8 }))
                 };
-                let run = |out: &mut SweepResults, paper: bool| -> Result<bool, JobError> {
-                    for d in D {
-                        let cfg = SchemeConfig::Grid(GridConfig {
-                            resolution: GridResolution::Refinement(d),
-                        });
-                        match point(&scene, &cfg, d, false, paper)? {
-                            Some(p) => out.grid_n_i.push(p),
-                            None => return Ok(false),
-                        }
-                    }
-                    // Figure 8: a = 2r, so ρa³ = 8ρr³; vary ρ at fixed r. The regime
-                    // needs a field 7.5 free paths across, 14/(ρ²r⁶) spheres, to keep
-                    // 98% of its rays in it (docs/THEORY.md §4), up to 2·10⁵.
-                    for x in RHO_A3 {
-                        let a = 2.0 * radius.max(1e-6);
-                        let rho = x / (a * a * a);
-                        let n = if paper {
-                            ((14.0 / (rho * rho * radius.max(1e-6).powi(6))) as usize)
-                                .clamp(3000, 200_000)
-                        } else {
-                            3000
-                        };
-                        let s = generate(&PoissonParams {
-                            n,
-                            rho,
-                            radius,
-                            seed: 9,
-                        })?;
-                        let grid = SchemeConfig::Grid(GridConfig {
-                            resolution: GridResolution::Refinement(2.0),
-                        });
-                        match point(&s, &grid, x, true, paper)? {
-                            Some(p) => out.grid_n_s.push(p),
-                            None => return Ok(false),
-                        }
-                        let kd = SchemeConfig::KdTree(Default::default());
-                        match point(&s, &kd, x, true, paper)? {
-                            Some(p) => out.kd_n_s.push(p),
-                            None => return Ok(false),
-                        }
-                    }
-                    Ok(true)
-                };
-                let mut current = SweepResults::default();
-                let mut paper = SweepResults::default();
-                let poisson = scene.model.is_some();
-                let done = run(&mut current, false).and_then(|ok| {
-                    if ok && poisson {
-                        run(&mut paper, true)
-                    } else {
-                        Ok(ok)
-                    }
-                });
-                if poisson {
-                    current.regime = Some(Box::new(paper));
-                }
-                match done {
-                    Ok(true) => send(JobResult::Sweep(generation, Ok(current))),
-                    Ok(false) => {}
-                    Err(e) => send(JobResult::Sweep(generation, Err(e))),
+                match run() {
+                    Ok(Some(s)) => send(JobResult::Sweep(generation, Ok(s))),
+                    Ok(None) => {} // cancelled
+                    Err(e) => send(JobResult::Sweep(generation, Err(e.into()))),
                 }
             },
         );

@@ -8,16 +8,13 @@
 //! left side bearing, which opens gaps inside words ("ob ject").
 
 use ab_glyph::{Font as _, FontRef, PxScale, ScaleFont as _};
-use accelscope::engine::batch::{trace_all, MeanCi, RaySummary};
-use accelscope::engine::geom::Ray;
-use accelscope::engine::rays::random_rays;
-use accelscope::engine::regime;
-use accelscope::engine::scene::poisson::{generate, PoissonParams};
-use accelscope::engine::scene::Scene;
-use accelscope::engine::schemes::{
-    Accel, BuildOptions, GridConfig, GridResolution, Inclusion, KdConfig, OctreeConfig,
-    SchemeConfig,
+use accelscope::engine::batch::MeanCi;
+use accelscope::engine::figures::{
+    self, Figure7, Figure8, Measured, Plan, Point, Setup, FIG7_RHO, FIG8_D, FIG8_RHO_A3,
+    REGIME_MAX_SPHERES, SPHERES,
 };
+use accelscope::engine::scene::poisson::generate;
+use accelscope::engine::schemes::BuildOptions;
 use accelscope::engine::theory;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -87,24 +84,15 @@ impl FigureArgs {
     }
 }
 
-/// Spheres in every measured scene.
-const SPHERES: usize = 20_000;
-/// The most spheres of a regime scene for Figure 8.
-const REGIME_MAX_SPHERES: usize = 200_000;
 /// Sphere radius r of every measured scene.
 const RADIUS: f64 = 1.0;
-/// Intensity ρ of Figure 7's scene (the default `poisson:` scene's).
-const FIG7_RHO: f64 = 0.05;
-/// Figure 7's measured grid refinement levels d = a/r.
-const FIG7_GRID_D: [f64; 10] = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0];
-/// Figure 7's octree depths; the leaf edge is the root edge / 2^depth.
-const FIG7_OCTREE_DEPTHS: [u32; 5] = [4, 5, 6, 7, 8];
 /// Figure 7's x range (d).
 const FIG7_D_RANGE: (f64, f64) = (0.25, 6.0);
-/// Figure 8's cell edge over radius, a/r ("normal refinement").
-const FIG8_D: f64 = 2.0;
-/// Figure 8's measured intensities ρ; with a = 2r, ρa³ runs from 0.01 to 2.
-const FIG8_RHOS: [f64; 9] = [0.00125, 0.0025, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.25];
+/// Figure 8's smallest and largest measured intensity ρ (ρa³ from 0.01 to 2 at a = 2r).
+const FIG8_RHO_RANGE: (f64, f64) = (
+    FIG8_RHO_A3[0] / (FIG8_D * FIG8_D * FIG8_D),
+    FIG8_RHO_A3[FIG8_RHO_A3.len() - 1] / (FIG8_D * FIG8_D * FIG8_D),
+);
 
 /// The family name the figures' text uses, registered once from egui's bundled font.
 const FONT: &str = "sans-serif";
@@ -374,293 +362,53 @@ impl<'a> DrawingBackend for TextBackend<'a> {
 
 // ---------------------------------------------------------------- measurement
 
-/// One measured point: where it sits on the x axis and the per-ray means.
-#[derive(Clone, Copy, Debug)]
-struct Point {
-    /// The x coordinate: d = a/r (Figure 7) or ρa³ (Figure 8).
-    x: f64,
-    /// The leaf edge a the point was measured with.
-    a: f64,
-    /// Ray–object tests per ray.
-    n_i: MeanCi,
-    /// Leaves visited per ray.
-    n_s: MeanCi,
-    /// Leaves plus interior nodes visited per ray (traversal steps).
-    steps: MeanCi,
-}
-
-/// Builds `config` over `scene`, traces `rays` (with a mailbox if `mailbox`) and
-/// summarises them.
-fn measure(
-    scene: &Scene,
-    rays: &[Ray],
-    config: &SchemeConfig,
-    opts: &BuildOptions,
-    mailbox: bool,
-) -> Result<(Accel, RaySummary, MeanCi)> {
-    let accel = Accel::build(scene, config, opts)
-        .with_context(|| format!("building the {} over {}", config.name(), scene.name))?;
-    let out = trace_all(scene, &accel, rays, mailbox, None)?.context("the batch was cancelled")?;
-    let steps = MeanCi::of(
-        out.iter()
-            .map(|o| f64::from(o.counters.n_s) + f64::from(o.counters.n_inner)),
-    );
-    Ok((accel, RaySummary::of(&out), steps))
-}
-
-/// A point measured in the paper's regime (exact inclusion, mailbox, the regime's
-/// leaf rules and its deep rays: isotropic for N_I, axis-parallel for N_S). Its `n_s`
-/// holds the steps §5 counts: the leaves less the one the ray starts in.
-fn regime_point(
-    scene: &Scene,
-    config: &SchemeConfig,
-    opts: &BuildOptions,
-    x: f64,
-    a: f64,
-    n_rays: usize,
-    seed: u64,
-) -> Result<(Point, f64)> {
-    let exact = BuildOptions {
-        inclusion: Inclusion::Exact,
-        ..*opts
-    };
-    let cfg = regime::paper_config(config);
-    let (iso, axis) = regime::regime_sets(scene, n_rays, seed).with_context(|| {
-        format!(
-            "{}: no room for the regime's origins outside the spheres",
-            scene.name
-        )
-    })?;
-    let (_, s_i, _) = measure(scene, &iso, &cfg, &exact, true)?;
-    let (_, s_s, steps) = measure(scene, &axis, &cfg, &exact, true)?;
-    let n_s = MeanCi {
-        mean: s_s.n_s.mean - 1.0,
-        ci95: s_s.n_s.ci95,
-    };
-    let left = s_i.left_fraction().max(s_s.left_fraction());
-    Ok((
-        Point {
-            x,
-            a,
-            n_i: s_i.n_i,
-            n_s,
-            steps,
-        },
-        left,
-    ))
-}
-
-/// A point from a summary.
-fn point(x: f64, a: f64, s: &RaySummary, steps: MeanCi) -> Point {
-    Point {
-        x,
-        a,
-        n_i: s.n_i,
-        n_s: s.n_s,
-        steps,
+/// The engine's plan for `args`: its set-up beside the regime, its rays and seed, and
+/// every series.
+fn plan(args: &FigureArgs) -> Plan {
+    let (options, mailbox) = args.setup();
+    Plan {
+        setup: Setup { options, mailbox },
+        rays: args.rays,
+        seed: args.seed,
+        regime: true,
+        octree: true,
     }
 }
 
-/// Prints one measured point, so a run leaves its numbers in the terminal too.
-fn report(what: &str, p: &Point) {
-    println!(
-        "  {what:<22} x {:>7.4}  a {:>6.3}  n_i {:>7.3} ± {:<6.3}  n_s {:>8.3} ± {:<6.3}  n_s+n_inner {:>8.3} ± {:.3}",
-        p.x, p.a, p.n_i.mean, p.n_i.ci95, p.n_s.mean, p.n_s.ci95, p.steps.mean, p.steps.ci95
-    );
+/// Prints each scene and point as it is measured, so a run leaves its numbers in the
+/// terminal too.
+fn report(m: Measured<'_>) {
+    match m {
+        Measured::Scene { params, x } => println!("  {params}: ρa³ = {x:.4}"),
+        Measured::Point { series, point: p } => println!(
+            "  {series:<22} x {:>7.4}  a {:>6.3}  n_i {:>7.3} ± {:<6.3}  n_s {:>8.3} ± {:<6.3}  n_s+n_inner {:>8.3} ± {:.3}",
+            p.x, p.a, p.n_i.mean, p.n_i.ci95, p.n_s.mean, p.n_s.ci95, p.steps.mean, p.steps.ci95
+        ),
+    }
 }
 
-/// Figure 7's measured series.
-struct Figure7Data {
-    grid_setup: Vec<Point>,
-    grid_regime: Vec<Point>,
-    octree: Vec<Point>,
-    kdtree: Point,
-    kd_regime: Point,
-    /// The largest share of regime rays that left the field before a hit.
-    left: f64,
-}
-
-/// Figure 7: one Poisson scene (n = 20000, ρ = 0.05, r = 1), grids at several d with
-/// both inclusion rules, the octree refined to its minimum cells at several depths,
-/// and the default kd-tree.
-fn measure_figure7(args: &FigureArgs) -> Result<Figure7Data> {
-    let params = PoissonParams {
-        n: SPHERES,
-        rho: FIG7_RHO,
-        radius: RADIUS,
-        seed: args.seed,
-    };
+/// Figure 7 measured on its Poisson scene (`figures::figure7_params`).
+fn measure_figure7(args: &FigureArgs) -> Result<Figure7> {
+    let params = figures::figure7_params(args.seed);
     let scene = generate(&params).with_context(|| format!("generating {params}"))?;
-    let rays = random_rays(&scene, args.rays, args.seed);
-    let (setup, mailbox) = args.setup();
     println!(
         "figure 7: {} random rays on {params} ({}), and the paper's regime",
-        rays.len(),
+        args.rays,
         args.setup_label()
     );
-    let mut grid_setup = Vec::new();
-    let mut grid_regime = Vec::new();
-    let mut left: f64 = 0.0;
-    for d in FIG7_GRID_D {
-        let cfg = SchemeConfig::Grid(GridConfig {
-            resolution: GridResolution::Refinement(d),
-        });
-        let (_, s, steps) = measure(&scene, &rays, &cfg, &setup, mailbox)?;
-        let p = point(d, d * RADIUS, &s, steps);
-        report("grid", &p);
-        grid_setup.push(p);
-        let (p, l) = regime_point(&scene, &cfg, &setup, d, d * RADIUS, args.rays, args.seed)?;
-        report("grid, paper's regime", &p);
-        left = left.max(l);
-        grid_regime.push(p);
-    }
-    let mut octree = Vec::new();
-    for depth in FIG7_OCTREE_DEPTHS {
-        let cfg = SchemeConfig::Octree(OctreeConfig {
-            max_depth: depth,
-            refine_to_min: true,
-            cubic_root: true,
-            ..OctreeConfig::default()
-        });
-        let (accel, s, steps) = measure(&scene, &rays, &cfg, &setup, mailbox)?;
-        let a = f64::from(accel.root_box().extent().max_element()) / 2f64.powi(depth as i32);
-        let p = point(a / RADIUS, a, &s, steps);
-        report(&format!("octree, depth {depth}"), &p);
-        octree.push(p);
-    }
-    let cfg = SchemeConfig::KdTree(KdConfig::default());
-    let (_, s, steps) = measure(&scene, &rays, &cfg, &setup, mailbox)?;
-    // The paper's kd-tree cell is a = 2r (§4.3), so its point sits at d = 2.
-    let kdtree = point(2.0, 2.0 * RADIUS, &s, steps);
-    report("kd-tree (SAH)", &kdtree);
-    let (kd_regime, l) = regime_point(
-        &scene,
-        &cfg,
-        &setup,
-        2.0,
-        2.0 * RADIUS,
-        args.rays,
-        args.seed,
-    )?;
-    report("kd-tree, paper's regime", &kd_regime);
-    Ok(Figure7Data {
-        grid_setup,
-        grid_regime,
-        octree,
-        kdtree,
-        kd_regime,
-        left: left.max(l),
-    })
+    figures::figure7(&scene, RADIUS, &plan(args), true, None, report)?
+        .context("the measurement was cancelled")
 }
 
-/// Figure 8's measured series, one point per ρ each.
-struct Figure8Data {
-    grid: Vec<Point>,
-    octree: Vec<Point>,
-    kdtree: Vec<Point>,
-    grid_regime: Vec<Point>,
-    kd_regime: Vec<Point>,
-    /// Per ρ, the share of the regime's rays that left the field before a hit.
-    left: Vec<f64>,
-}
-
-/// Figure 8: Poisson scenes (n = 20000, r = 1) at several ρ, with the grid at d = 2,
-/// an octree whose minimum cells have edge exactly 2r, and the default kd-tree.
-fn measure_figure8(args: &FigureArgs) -> Result<Figure8Data> {
-    let (setup, mailbox) = args.setup();
+/// Figure 8 measured on its Poisson scenes.
+fn measure_figure8(args: &FigureArgs) -> Result<Figure8> {
     println!(
         "figure 8: {} random rays per scene, n = {SPHERES}, r = {RADIUS}, a = {FIG8_D}r, {}; and the paper's regime",
         args.rays,
         args.setup_label()
     );
-    let a = FIG8_D * RADIUS;
-    let mut data = Figure8Data {
-        grid: Vec::new(),
-        octree: Vec::new(),
-        kdtree: Vec::new(),
-        grid_regime: Vec::new(),
-        kd_regime: Vec::new(),
-        left: Vec::new(),
-    };
-    for rho in FIG8_RHOS {
-        let params = PoissonParams {
-            n: SPHERES,
-            rho,
-            radius: RADIUS,
-            seed: args.seed,
-        };
-        let scene = generate(&params).with_context(|| format!("generating {params}"))?;
-        let rays = random_rays(&scene, args.rays, args.seed);
-        let x = rho * a.powi(3);
-        println!("  {params}: ρa³ = {x:.4}");
-        let opts = setup;
-
-        let grid = SchemeConfig::Grid(GridConfig {
-            resolution: GridResolution::Refinement(FIG8_D),
-        });
-        let (_, s, steps) = measure(&scene, &rays, &grid, &opts, mailbox)?;
-        let p = point(x, a, &s, steps);
-        report("grid", &p);
-        data.grid.push(p);
-
-        let (depth, octree_opts) = octree_for_leaf_edge(&scene, a);
-        let octree = SchemeConfig::Octree(OctreeConfig {
-            max_depth: depth,
-            refine_to_min: true,
-            cubic_root: true,
-            ..OctreeConfig::default()
-        });
-        let octree_opts = BuildOptions {
-            inclusion: setup.inclusion,
-            ..octree_opts
-        };
-        let (accel, s, steps) = measure(&scene, &rays, &octree, &octree_opts, mailbox)?;
-        let leaf = f64::from(accel.root_box().extent().max_element()) / 2f64.powi(depth as i32);
-        let p = point(rho * leaf.powi(3), leaf, &s, steps);
-        report(&format!("octree, depth {depth}"), &p);
-        data.octree.push(p);
-
-        let kd = SchemeConfig::KdTree(KdConfig::default());
-        let (_, s, steps) = measure(&scene, &rays, &kd, &opts, mailbox)?;
-        let p = point(x, a, &s, steps);
-        report("kd-tree (SAH)", &p);
-        data.kdtree.push(p);
-
-        // The regime needs a field 7.5 free paths across, 14/(ρ²r⁶) spheres at r = 1, to
-        // keep 98% of its rays in it (docs/THEORY.md §4), up to 2·10⁵.
-        let deep = PoissonParams {
-            n: ((14.0 / (rho * rho)) as usize).clamp(SPHERES, REGIME_MAX_SPHERES),
-            ..params
-        };
-        let deep = generate(&deep).with_context(|| format!("generating {deep}"))?;
-        let (p, l1) = regime_point(&deep, &grid, &opts, x, a, args.rays, args.seed)?;
-        report("grid, paper's regime", &p);
-        data.grid_regime.push(p);
-        let (p, l2) = regime_point(&deep, &kd, &opts, x, a, args.rays, args.seed)?;
-        report("kd-tree, paper's regime", &p);
-        data.kd_regime.push(p);
-        data.left.push(l1.max(l2));
-    }
-    Ok(data)
-}
-
-/// The octree depth, and build options whose root margin pads the bounding cube to
-/// `leaf · 2^depth`, that make the octree's minimum cells exactly `leaf` wide.
-///
-/// Without the padding the leaf edge would be the scene's extent over a power of two,
-/// anywhere within a factor √2 of `leaf`. The padding is empty space outside the
-/// scene, which rays only cross on their way out.
-fn octree_for_leaf_edge(scene: &Scene, leaf: f64) -> (u32, BuildOptions) {
-    let extent = f64::from(scene.bounds.extent().max_element()).max(leaf);
-    let depth = (extent / leaf).log2().ceil().max(0.0) as u32;
-    let cube = leaf * 2f64.powi(depth as i32);
-    // The root box grows by margin · extent on each side (`BuildOptions::root_box`).
-    let margin = ((cube / extent - 1.0) / 2.0).max(0.0);
-    let opts = BuildOptions {
-        root_margin: margin as f32,
-        ..BuildOptions::default()
-    };
-    (depth, opts)
+    figures::figure8(SPHERES, RADIUS, &plan(args), None, report)?
+        .context("the measurement was cancelled")
 }
 
 // ---------------------------------------------------------------- drawing
@@ -717,7 +465,7 @@ type Area<'a> = DrawingArea<TextBackend<'a>, Shift>;
 type Chart<'a, 'b, X, Y> = ChartContext<'a, TextBackend<'b>, Cartesian2d<X, Y>>;
 
 /// A measured series as it is drawn and listed in the legend.
-struct Measured<'p> {
+struct Series<'p> {
     points: &'p [Point],
     /// Which of a point's per-ray means is plotted.
     value: fn(&Point) -> MeanCi,
@@ -731,14 +479,14 @@ struct Measured<'p> {
 /// Draws a measured series: markers with vertical 95% error bars, labelled for the legend.
 fn draw_points<'a, 'b: 'a, X, Y>(
     chart: &mut Chart<'a, 'b, X, Y>,
-    series: &Measured<'_>,
+    series: &Series<'_>,
     sz: &Sizes,
 ) -> Result<()>
 where
     X: Ranged<ValueType = f64>,
     Y: Ranged<ValueType = f64>,
 {
-    let Measured {
+    let Series {
         colour,
         marker,
         filled,
@@ -992,7 +740,7 @@ fn draw_notes(foot: &Area<'_>, lines: &[&str], sz: &Sizes, h: f64) -> Result<()>
 }
 
 /// Figure 7: E[N_I] against d = a/r.
-fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()> {
+fn figure7(root: &Area<'_>, data: &Figure7, args: &FigureArgs) -> Result<()> {
     let sz = Sizes::for_height(args.height);
     let (lo, hi) = FIG7_D_RANGE;
     let measured_top = data
@@ -1000,7 +748,8 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
         .iter()
         .chain(&data.grid_regime)
         .chain(&data.octree)
-        .chain([&data.kdtree, &data.kd_regime])
+        .chain(&data.kdtree)
+        .chain(&data.kd_regime)
         .map(|p| p.n_i.mean + p.n_i.ci95)
         .fold(theory::grid_n_i_upper(hi), f64::max);
     let y_top = (measured_top * 1.08 / 5.0).ceil() * 5.0;
@@ -1062,7 +811,7 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
     let n_i = |p: &Point| p.n_i;
     let setup = args.setup_label();
     let measured = [
-        Measured {
+        Series {
             points: &data.grid_regime,
             value: n_i,
             colour: GRID_RGB,
@@ -1070,7 +819,7 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
             filled: true,
             label: "measured grid, paper's regime".into(),
         },
-        Measured {
+        Series {
             points: &data.grid_setup,
             value: n_i,
             colour: EXACT_RGB,
@@ -1078,7 +827,7 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
             filled: false,
             label: format!("measured grid, {setup}"),
         },
-        Measured {
+        Series {
             points: &data.octree,
             value: n_i,
             colour: OCTREE_RGB,
@@ -1086,16 +835,16 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
             filled: false,
             label: format!("measured octree refined to minimum cells (depths 4–8), {setup}"),
         },
-        Measured {
-            points: std::slice::from_ref(&data.kd_regime),
+        Series {
+            points: data.kd_regime.as_slice(),
             value: n_i,
             colour: KD_RGB,
             marker: Marker::Square,
             filled: true,
             label: "measured kd-tree (§4.3), paper's regime, at a = 2r".into(),
         },
-        Measured {
-            points: std::slice::from_ref(&data.kdtree),
+        Series {
+            points: data.kdtree.as_slice(),
             value: n_i,
             colour: KD_RGB,
             marker: Marker::Square,
@@ -1112,7 +861,7 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
         &foot,
         &[
             &format!(
-                "Measured: Poisson spheres n = {SPHERES}, ρ = {FIG7_RHO}, r = {RADIUS}, seed {}; {} rays per point; bars: 95% CI. \
+                "Series: Poisson spheres n = {SPHERES}, ρ = {FIG7_RHO}, r = {RADIUS}, seed {}; {} rays per point; bars: 95% CI. \
                  Paper's regime (filled): exact inclusion, mailbox, deep isotropic rays ({:.1}% left the field).",
                 args.seed, args.rays, 100.0 * data.left
             ),
@@ -1128,7 +877,7 @@ fn figure7(root: &Area<'_>, data: &Figure7Data, args: &FigureArgs) -> Result<()>
 }
 
 /// Figure 8: E[N_S] against ρa³ at a/r = 2, log–log.
-fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()> {
+fn figure8(root: &Area<'_>, data: &Figure8, args: &FigureArgs) -> Result<()> {
     let sz = Sizes::for_height(args.height);
     let a = FIG8_D * RADIUS;
     let x_of = |rho: f64| rho * a.powi(3);
@@ -1228,7 +977,7 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
     let steps = |p: &Point| p.steps;
     let setup = args.setup_label();
     let measured = [
-        Measured {
+        Series {
             points: &data.grid_regime,
             value: leaves,
             colour: GRID_RGB,
@@ -1236,7 +985,7 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             filled: true,
             label: "measured grid, paper's regime, steps (leaves − 1)".into(),
         },
-        Measured {
+        Series {
             points: &data.kd_regime,
             value: leaves,
             colour: KD_RGB,
@@ -1244,7 +993,7 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             filled: true,
             label: "measured kd-tree (§4.3), paper's regime, steps (leaves − 1)".into(),
         },
-        Measured {
+        Series {
             points: &data.grid,
             value: leaves,
             colour: GRID_RGB,
@@ -1252,7 +1001,7 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             filled: false,
             label: format!("measured grid, leaves n_s, {setup}"),
         },
-        Measured {
+        Series {
             points: &data.octree,
             value: leaves,
             colour: OCTREE_RGB,
@@ -1260,7 +1009,7 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             filled: false,
             label: format!("measured octree (refined to a = 2r), leaves n_s, {setup}"),
         },
-        Measured {
+        Series {
             points: &data.octree,
             value: steps,
             colour: OCTREE_RGB,
@@ -1268,7 +1017,7 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             filled: false,
             label: "measured octree, traversal steps n_s + n_inner".into(),
         },
-        Measured {
+        Series {
             points: &data.kdtree,
             value: leaves,
             colour: KD_RGB,
@@ -1286,10 +1035,10 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
         &foot,
         &[
             &format!(
-                "Measured: Poisson spheres n = {SPHERES}, r = {RADIUS}, ρ from {} to {}, seed {}; {} rays per scene; bars: 95% CI. \
+                "Series: Poisson spheres n = {SPHERES}, r = {RADIUS}, ρ from {} to {}, seed {}; {} rays per scene; bars: 95% CI. \
                  Open markers: {}.",
-                FIG8_RHOS[0],
-                FIG8_RHOS[FIG8_RHOS.len() - 1],
+                FIG8_RHO_RANGE.0,
+                FIG8_RHO_RANGE.1,
                 args.seed,
                 args.rays,
                 args.setup_label()
@@ -1305,8 +1054,8 @@ fn figure8(root: &Area<'_>, data: &Figure8Data, args: &FigureArgs) -> Result<()>
             &format!(
                 "but at small ρa³ the box of n spheres is only a few mean free paths 1/(ρπr²) wide ({:.1} at ρa³ = {:.2}), \
                  so rays leave it early.",
-                scene_width_in_free_paths(FIG8_RHOS[0]),
-                x_of(FIG8_RHOS[0])
+                scene_width_in_free_paths(FIG8_RHO_RANGE.0),
+                x_of(FIG8_RHO_RANGE.0)
             ),
         ],
         &sz,
