@@ -1,0 +1,366 @@
+//! Choosing a kd-tree node's split: the SAH over sorted events (exact, small nodes)
+//! or bins (large nodes), and the §4.3 extrema planes.
+
+use super::build::{Builder, Item, EXACT_MAX};
+use super::*;
+
+/// Bins on the longest axis for the binned SAH.
+pub(super) const BINS: usize = 32;
+
+// Event kinds, in their order at equal positions: End < Planar < Start.
+pub(super) const END: u64 = 0;
+pub(super) const PLANAR: u64 = 1;
+pub(super) const START: u64 = 2;
+
+/// An event as one sortable integer: the position's bits in total order, then the kind.
+#[inline]
+pub(super) fn ev_key(pos: f32, kind: u64) -> u64 {
+    let b = pos.to_bits();
+    let s = if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    };
+    (u64::from(s) << 2) | kind
+}
+
+/// The position of an event key.
+#[inline]
+pub(super) fn ev_pos(k: u64) -> f32 {
+    let s = (k >> 2) as u32;
+    f32::from_bits(if s & 0x8000_0000 != 0 {
+        s & 0x7fff_ffff
+    } else {
+        !s
+    })
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Side {
+    Left,
+    Right,
+    Both,
+}
+
+#[derive(Clone, Copy)]
+pub(super) struct Split {
+    pub(super) axis: usize,
+    pub(super) pos: f32,
+    pub(super) planar_left: bool,
+}
+
+impl Split {
+    /// Which side of the plane an object clipped to `it` goes to: an object that
+    /// ends on the plane goes left, one that starts on it goes right, and one lying
+    /// in it goes to the side the SAH chose.
+    #[inline]
+    pub(super) fn side(self, it: &Item) -> Side {
+        let (lo, hi) = (it.lo[self.axis], it.hi[self.axis]);
+        if lo == hi {
+            if lo < self.pos || (lo == self.pos && self.planar_left) {
+                Side::Left
+            } else {
+                Side::Right
+            }
+        } else if hi <= self.pos {
+            Side::Left
+        } else if lo >= self.pos {
+            Side::Right
+        } else {
+            Side::Both
+        }
+    }
+}
+
+/// The children's surface areas for planes across one axis of a node's box: each is
+/// linear in the plane's position, `2·(e1·e2 + l·(e1 + e2))` for a child of length `l`.
+pub(super) struct AxisArea {
+    pub(super) lo: f32,
+    pub(super) hi: f32,
+    pub(super) cap: f32,
+    pub(super) side: f32,
+    pub(super) inv_sa: f32,
+}
+
+impl AxisArea {
+    pub(super) fn new(nb: &Aabb, axis: usize, sa: f32) -> Self {
+        let e = nb.extent();
+        let (e1, e2) = (e[(axis + 1) % 3], e[(axis + 2) % 3]);
+        Self {
+            lo: nb.min[axis],
+            hi: nb.max[axis],
+            cap: 2.0 * e1 * e2,
+            side: 2.0 * (e1 + e2),
+            inv_sa: 1.0 / sa,
+        }
+    }
+
+    /// The left and right children's surface areas over the node's.
+    #[inline]
+    pub(super) fn ratios(&self, p: f32) -> (f32, f32) {
+        (
+            (self.cap + (p - self.lo) * self.side) * self.inv_sa,
+            (self.cap + (self.hi - p) * self.side) * self.inv_sa,
+        )
+    }
+}
+
+/// Box starts and ends counted into [`BINS`] bins on one axis of a node: at candidate
+/// plane `planes[j]` (0 < j < BINS), the objects left of it are those counted in
+/// `starts[..j]` and those right of it all but the ones in `ends[..j]`.
+pub(super) struct Bins {
+    pub(super) planes: [f32; BINS],
+    pub(super) starts: [u32; BINS],
+    pub(super) ends: [u32; BINS],
+}
+
+impl Bins {
+    pub(super) fn count(nb: &Aabb, axis: usize, items: &[Item]) -> Self {
+        let (lo, ext) = (nb.min[axis], nb.extent()[axis]);
+        let k = BINS as f32 / ext;
+        // Computed once; `sah_binned` splits at exactly these values.
+        let planes: [f32; BINS] = std::array::from_fn(|j| lo + ext * (j as f32 / BINS as f32));
+        // The bin b with planes[b] <= x < planes[b + 1] (`upper`: planes[b] < x <=
+        // planes[b + 1]), settled against the exact planes, so that the counts at every
+        // candidate agree with how `Split::side` will send the objects: a box that
+        // starts on a plane goes right, one that ends on it or lies in it goes left.
+        let bin = |x: f32, upper: bool| -> usize {
+            // `as` saturates: below the box is bin 0.
+            let mut b = (((x - lo) * k) as usize).min(BINS - 1);
+            let below = |b: usize| if upper { x <= planes[b] } else { x < planes[b] };
+            while b > 0 && below(b) {
+                b -= 1;
+            }
+            while b + 1 < BINS && !below(b + 1) {
+                b += 1;
+            }
+            b
+        };
+        let mut starts = [0u32; BINS];
+        let mut ends = [0u32; BINS];
+        for it in items {
+            let (a, z) = (it.lo[axis], it.hi[axis]);
+            // A planar object at a plane goes left (`planar_left`), like an end.
+            starts[bin(a, a == z)] += 1;
+            ends[bin(z, true)] += 1;
+        }
+        Self {
+            planes,
+            starts,
+            ends,
+        }
+    }
+}
+
+impl Builder<'_> {
+    /// The SAH cost of a split with `l` objects below and `r` above, where `pl` and
+    /// `pr` are the children's surface-area ratios. The bonus discounts the
+    /// intersection term only (as pbrt does), so cutting off a sliver of empty space
+    /// is never free.
+    #[inline]
+    pub(super) fn cost(&self, pl: f32, pr: f32, l: usize, r: usize) -> f32 {
+        let lambda = if l == 0 || r == 0 {
+            1.0 - self.cfg.empty_bonus
+        } else {
+            1.0
+        };
+        self.cfg.traversal_cost
+            + lambda * self.cfg.intersection_cost * (pl * l as f32 + pr * r as f32)
+    }
+
+    /// The exact SAH: a sweep over each axis's sorted events (Wald & Havran 2006, §4.2),
+    /// for nodes of at most [`EXACT_MAX`] objects, whose events fit on the stack.
+    pub(super) fn sah_exact(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
+        let sa = nb.surface_area();
+        if sa.is_nan() || sa <= 0.0 {
+            return None;
+        }
+        let items = &self.buf[s..];
+        let n = items.len();
+        debug_assert!(n <= EXACT_MAX);
+        let mut buf = [0u64; 2 * EXACT_MAX];
+        let mut best: Option<(Split, f32)> = None;
+        for axis in 0..3 {
+            if nb.max[axis] <= nb.min[axis] {
+                continue;
+            }
+            let (lo, hi) = (nb.min[axis], nb.max[axis]);
+            // Events on the node's faces are no candidates, and objects clipped to the
+            // node have many: those on the lower face are counted as the sweep would
+            // count them before its first candidate, those on the upper face would be
+            // counted after its last, so neither is sorted.
+            let (mut nl, mut nr) = (0usize, n);
+            let mut m = 0;
+            let mut event = |p: f32, kind: u64| {
+                if p <= lo {
+                    nl += usize::from(kind != END);
+                    nr -= usize::from(kind != START);
+                } else if p < hi || p.is_nan() {
+                    buf[m] = ev_key(p, kind);
+                    m += 1;
+                }
+            };
+            // -0 and +0 are one position (`+ 0.0` turns -0 into +0).
+            for it in items {
+                let (a, z) = (it.lo[axis] + 0.0, it.hi[axis] + 0.0);
+                if a == z {
+                    event(a, PLANAR);
+                } else {
+                    event(a, START);
+                    event(z, END);
+                }
+            }
+            let keys = &mut buf[..m];
+            keys.sort_unstable();
+            let area = AxisArea::new(nb, axis, sa);
+            let mut i = 0;
+            while i < m {
+                let at = keys[i] >> 2;
+                // The events at this position, counted by kind without a store.
+                let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
+                loop {
+                    let kind = keys[i] & 3;
+                    pe += usize::from(kind == END);
+                    pp += usize::from(kind == PLANAR);
+                    ps += usize::from(kind == START);
+                    i += 1;
+                    if i == m || keys[i] >> 2 != at {
+                        break;
+                    }
+                }
+                let p = ev_pos(at << 2);
+                nr -= pp + pe;
+                if p > lo && p < hi {
+                    let (pl, pr) = area.ratios(p);
+                    let cl = self.cost(pl, pr, nl + pp, nr);
+                    // Planar objects go to the cheaper side; without any, both are one.
+                    let cr = if pp == 0 {
+                        cl
+                    } else {
+                        self.cost(pl, pr, nl, nr + pp)
+                    };
+                    let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
+                    if best.as_ref().is_none_or(|b| c < b.1) {
+                        best = Some((
+                            Split {
+                                axis,
+                                pos: p,
+                                planar_left,
+                            },
+                            c,
+                        ));
+                    }
+                }
+                nl += ps + pp;
+            }
+        }
+        best
+    }
+
+    /// The binned SAH: counts of box starts and ends in [`BINS`] equal bins per axis,
+    /// from one pass over the objects, and the cost at each bin boundary.
+    pub(super) fn sah_binned(&self, nb: &Aabb, s: usize, axis: usize) -> Option<(Split, f32)> {
+        let sa = nb.surface_area();
+        if sa.is_nan() || sa <= 0.0 {
+            return None;
+        }
+        let items = &self.buf[s..];
+        if nb.max[axis] <= nb.min[axis] {
+            return None;
+        }
+        let Bins {
+            planes,
+            starts,
+            ends,
+        } = Bins::count(nb, axis, items);
+        let mut best: Option<(Split, f32)> = None;
+        let area = AxisArea::new(nb, axis, sa);
+        let (mut nl, mut nr) = (0usize, items.len());
+        for j in 1..BINS {
+            nl += starts[j - 1] as usize;
+            nr -= ends[j - 1] as usize;
+            let p = planes[j];
+            if !(p > nb.min[axis] && p < nb.max[axis]) {
+                continue;
+            }
+            let (pl, pr) = area.ratios(p);
+            let c = self.cost(pl, pr, nl, nr);
+            if best.as_ref().is_none_or(|b| c < b.1) {
+                best = Some((
+                    Split {
+                        axis,
+                        pos: p,
+                        planar_left: true,
+                    },
+                    c,
+                ));
+            }
+        }
+        best
+    }
+
+    /// The §4.3 rule: cut the largest empty slab off, else split at the extremum
+    /// nearest the spatial median of the longest axis.
+    pub(super) fn extrema(&self, nb: &Aabb, s: usize) -> Option<Split> {
+        let items = &self.buf[s..];
+        let ext = nb.extent();
+        let mut best: Option<(f32, Split)> = None;
+        for axis in 0..3 {
+            if ext[axis] <= 0.0 || items.is_empty() {
+                continue;
+            }
+            let lo = items
+                .iter()
+                .map(|it| it.lo[axis])
+                .fold(f32::INFINITY, f32::min);
+            let hi = items
+                .iter()
+                .map(|it| it.hi[axis])
+                .fold(f32::NEG_INFINITY, f32::max);
+            for (gap, pos, planar_left) in [
+                (lo - nb.min[axis], lo, false),
+                (nb.max[axis] - hi, hi, true),
+            ] {
+                let rel = gap / ext[axis];
+                if rel > 1e-6
+                    && pos > nb.min[axis]
+                    && pos < nb.max[axis]
+                    && best.as_ref().is_none_or(|b| rel > b.0)
+                {
+                    best = Some((
+                        rel,
+                        Split {
+                            axis,
+                            pos,
+                            planar_left,
+                        },
+                    ));
+                }
+            }
+        }
+        if let Some((_, s)) = best {
+            return Some(s);
+        }
+        if items.len() <= (self.cfg.leaf_size as usize).max(1) {
+            return None;
+        }
+        let axis = ext.max_position();
+        let median = nb.center()[axis];
+        // The extremum nearest the median; the lower one on a tie.
+        items
+            .iter()
+            .flat_map(|it| [it.lo[axis], it.hi[axis]])
+            .filter(|&p| p > nb.min[axis] && p < nb.max[axis])
+            .min_by(|x, y| {
+                (x - median)
+                    .abs()
+                    .total_cmp(&(y - median).abs())
+                    .then(x.total_cmp(y))
+            })
+            .map(|pos| Split {
+                axis,
+                pos,
+                planar_left: true,
+            })
+    }
+}
