@@ -6,6 +6,10 @@
 //! overlap and do not tile the root box. A ray therefore cannot stop at the first leaf
 //! that holds a hit; it stops when every node left on the stack starts beyond the
 //! closest hit so far.
+//!
+//! Here: the configuration, the build over obvhs and the [`Scheme`] queries. The CWBVH
+//! node decoding is in `cwbvh.rs`, the two traversals in `traverse.rs`, the structure's
+//! invariants in `validate.rs`.
 
 use crate::geom::{Aabb, Ray, ROBUST_FAR};
 use crate::scene::Scene;
@@ -24,6 +28,12 @@ use obvhs::cwbvh::CwBvh;
 use obvhs::BvhBuildParams;
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
+
+mod cwbvh;
+mod traverse;
+mod validate;
+
+use cwbvh::*;
 
 /// Which `obvhs` hierarchy to build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -115,46 +125,6 @@ const STACK_CAPACITY: usize = 192;
 /// about two per object), CWBVH nodes and our leaf tables.
 const BUILD_BYTES_PER_OBJECT: u64 = 512;
 
-/// One pending node or leaf with the ray interval in its box.
-#[derive(Clone, Copy, Debug, Default)]
-struct Entry {
-    id: u32,
-    t0: f32,
-    t1: f32,
-}
-
-/// A fixed-size stack whose overflow is an error.
-struct Stack {
-    items: [Entry; STACK_CAPACITY],
-    len: usize,
-}
-
-impl Stack {
-    fn new() -> Self {
-        Self {
-            items: [Entry::default(); STACK_CAPACITY],
-            len: 0,
-        }
-    }
-
-    #[inline]
-    fn push(&mut self, e: Entry) -> Result<(), TraceError> {
-        let slot = self
-            .items
-            .get_mut(self.len)
-            .ok_or(TraceError::StackOverflow(STACK_CAPACITY))?;
-        *slot = e;
-        self.len += 1;
-        Ok(())
-    }
-
-    #[inline]
-    fn pop(&mut self) -> Option<Entry> {
-        self.len = self.len.checked_sub(1)?;
-        Some(self.items[self.len])
-    }
-}
-
 /// Converts our box to obvhs's.
 fn to_obvhs(b: &Aabb) -> obvhs::aabb::Aabb {
     obvhs::aabb::Aabb::new(Vec3A::from(b.min), Vec3A::from(b.max))
@@ -165,119 +135,9 @@ fn from_obvhs(b: &obvhs::aabb::Aabb) -> Aabb {
     Aabb::new(Vec3::from(b.min), Vec3::from(b.max))
 }
 
-/// The world-space scale of one quantisation step of a CWBVH node, per axis.
-#[inline]
-fn cw_extent(node: &CwBvhNode) -> Vec3A {
-    node.compute_extent()
-}
-
-/// Decodes child `slot`'s quantised box: `p + q · e` per plane (Ylitie et al. 2017, §3.1),
-/// the same arithmetic as `CwBvhNode::child_aabb`. Traversal, `leaves()` and
-/// validation all decode through here, so they agree to the bit.
-#[inline(always)]
-fn cw_child_box(node: &CwBvhNode, slot: usize, e: Vec3A, p: Vec3A) -> obvhs::aabb::Aabb {
-    let lo = Vec3A::new(
-        node.child_min_x[slot] as f32,
-        node.child_min_y[slot] as f32,
-        node.child_min_z[slot] as f32,
-    );
-    let hi = Vec3A::new(
-        node.child_max_x[slot] as f32,
-        node.child_max_y[slot] as f32,
-        node.child_max_z[slot] as f32,
-    );
-    obvhs::aabb::Aabb::new(lo * e + p, hi * e + p)
-}
-
-/// Child `slot`'s decoded box as our box.
-fn cw_child_cell(node: &CwBvhNode, slot: usize) -> Aabb {
-    from_obvhs(&cw_child_box(node, slot, cw_extent(node), node.p.into()))
-}
-
-/// True for a CWBVH child slot that holds an interior node.
-#[inline]
-fn cw_is_inner(node: &CwBvhNode, slot: usize) -> bool {
-    node.imask & (1 << slot) != 0
-}
-
-/// The ray in SIMD lanes, for clipping against obvhs's boxes without conversion.
-struct RayLanes {
-    origin: Vec3A,
-    inv_dir: Vec3A,
-    /// All of `1 / dir` is finite, so no slab product can be `0 · ∞ = NaN` and the
-    /// SIMD minima and maxima equal `f32::min` / `f32::max`.
-    fast: bool,
-}
-
-impl RayLanes {
-    fn new(ray: &Ray) -> Self {
-        Self {
-            origin: ray.origin.into(),
-            inv_dir: ray.inv_dir.into(),
-            fast: ray.inv_dir.is_finite(),
-        }
-    }
-}
-
-/// The ray's interval in `b`, clipped to `[t_min, t_max]`: bit-identical to
-/// [`Aabb::clip`] (same products, same minima and maxima), but branch-free SIMD for
-/// every ray that is not axis-parallel; those take `Aabb::clip` itself.
-#[inline(always)]
-fn clip(b: &obvhs::aabb::Aabb, ray: &Ray, lanes: &RayLanes) -> Option<(f32, f32)> {
-    if !lanes.fast {
-        return from_obvhs(b).clip(ray);
-    }
-    let ta = (b.min - lanes.origin) * lanes.inv_dir;
-    let tb = (b.max - lanes.origin) * lanes.inv_dir;
-    let t0 = ta.min(tb).max_element().max(ray.t_min);
-    let t1 = (ta.max(tb).min_element() * ROBUST_FAR).min(ray.t_max);
-    (t0 <= t1).then_some((t0, t1))
-}
-
 /// True when `outer` holds `inner` (closed boxes; an empty `inner` fits anywhere).
 fn box_holds(outer: &Aabb, inner: &Aabb) -> bool {
     inner.is_empty() || (outer.min.cmple(inner.min).all() && inner.max.cmple(outer.max).all())
-}
-
-/// Widens CWBVH child `slot` of `node` by whole quantisation steps until its decoded
-/// box holds `exact`. The f32 round trip of quantisation can lose an ulp; this makes
-/// the decoded boxes conservative, so no hit is ever culled. Returns false if the
-/// 8-bit range does not allow it (validation then reports the leak).
-fn cw_widen_slot(node: &mut CwBvhNode, slot: usize, exact: &Aabb) -> bool {
-    // 256 steps per plane cover the whole 8-bit range, so the loop always ends.
-    for _ in 0..256 {
-        let b = cw_child_cell(node, slot);
-        if box_holds(&b, exact) {
-            return true;
-        }
-        let mins = [
-            &mut node.child_min_x[slot],
-            &mut node.child_min_y[slot],
-            &mut node.child_min_z[slot],
-        ];
-        let mut moved = false;
-        for (a, q) in mins.into_iter().enumerate() {
-            if b.min[a] > exact.min[a] && *q > 0 {
-                *q -= 1;
-                moved = true;
-            }
-        }
-        let maxs = [
-            &mut node.child_max_x[slot],
-            &mut node.child_max_y[slot],
-            &mut node.child_max_z[slot],
-        ];
-        for (a, q) in maxs.into_iter().enumerate() {
-            if b.max[a] < exact.max[a] && *q < u8::MAX {
-                *q += 1;
-                moved = true;
-            }
-        }
-        if !moved {
-            return false;
-        }
-    }
-    false
 }
 
 impl Bvh {
@@ -445,245 +305,6 @@ impl Bvh {
     fn step_bound(&self) -> u64 {
         2 * (self.node_count() as u64 + self.leaf_count() as u64) + 8
     }
-
-    /// Front-to-back traversal of the binary BVH.
-    fn trace_bvh2<S: TraceSink>(
-        &self,
-        tree: &Bvh2,
-        tracer: &mut Tracer<'_, S>,
-    ) -> Result<(), TraceError> {
-        let ray = tracer.ray;
-        let lanes = RayLanes::new(&ray);
-        let root = &tree.nodes[0];
-        // Clip the ray to the root box; a miss visits nothing.
-        let Some((t0, t1)) = clip(root.aabb(), &ray, &lanes) else {
-            return Ok(());
-        };
-        let root = Entry {
-            id: self.bvh2_id(root, 0),
-            t0,
-            t1,
-        };
-        self.walk(tracer, root, |id, tracer, stack, next| {
-            let first = tree.nodes[id as usize].first_index as usize;
-            let mut near = self.bvh2_child(tree, first, &ray, &lanes, tracer.t_best);
-            let mut far = self.bvh2_child(tree, first + 1, &ray, &lanes, tracer.t_best);
-            // Order the children by entry distance so the nearer one goes first.
-            if let (Some(a), Some(b)) = (near, far) {
-                if b.t0 < a.t0 {
-                    std::mem::swap(&mut near, &mut far);
-                }
-            }
-            match (near, far) {
-                (Some(a), Some(b)) => {
-                    stack.push(b)?;
-                    *next = Some(a);
-                }
-                (Some(a), None) | (None, Some(a)) => *next = Some(a),
-                (None, None) => {}
-            }
-            Ok(())
-        })
-    }
-
-    /// The loop both layouts share: take the near child kept from the last step (else
-    /// the top of the stack), prune it if a hit found since lies before its box, test a
-    /// leaf's objects (other leaves may overlap it, so a hit does not stop the walk), or
-    /// let `expand` push an interior node's children and pick the next one.
-    #[inline(always)]
-    fn walk<S: TraceSink>(
-        &self,
-        tracer: &mut Tracer<'_, S>,
-        root: Entry,
-        mut expand: impl FnMut(
-            u32,
-            &mut Tracer<'_, S>,
-            &mut Stack,
-            &mut Option<Entry>,
-        ) -> Result<(), TraceError>,
-    ) -> Result<(), TraceError> {
-        let mut stack = Stack::new();
-        let mut next = Some(root);
-        loop {
-            tracer.step()?;
-            let Some(e) = next.take().or_else(|| stack.pop()) else {
-                return Ok(());
-            };
-            if e.t0 > tracer.t_best {
-                continue;
-            }
-            if e.id & LEAF_BIT != 0 {
-                let leaf = e.id & !LEAF_BIT;
-                let l = leaf as usize;
-                let range = self.leaf_offsets[l] as usize..self.leaf_offsets[l + 1] as usize;
-                let packed = self.packed.get(range.clone());
-                tracer.visit_leaf_packed(leaf, e.t0, e.t1, &self.leaf_objects[range], packed);
-                continue;
-            }
-            tracer.enter_inner(e.id);
-            expand(e.id, tracer, &mut stack, &mut next)?;
-        }
-    }
-
-    /// The stack id of BVH2 node `i`.
-    #[inline]
-    fn bvh2_id(&self, node: &Bvh2Node, i: usize) -> u32 {
-        if node.is_leaf() {
-            self.node_leaf[i] | LEAF_BIT
-        } else {
-            i as u32
-        }
-    }
-
-    /// Clips the ray to BVH2 node `i`'s box; `None` if it misses or starts past `t_best`.
-    #[inline]
-    fn bvh2_child(
-        &self,
-        tree: &Bvh2,
-        i: usize,
-        ray: &Ray,
-        lanes: &RayLanes,
-        t_best: f32,
-    ) -> Option<Entry> {
-        let node = &tree.nodes[i];
-        let (t0, t1) = clip(node.aabb(), ray, lanes)?;
-        (t0 <= t_best).then(|| Entry {
-            id: self.bvh2_id(node, i),
-            t0,
-            t1,
-        })
-    }
-
-    /// Front-to-back traversal of the compressed wide BVH.
-    fn trace_cwbvh<S: TraceSink>(
-        &self,
-        tree: &CwBvh,
-        tracer: &mut Tracer<'_, S>,
-    ) -> Result<(), TraceError> {
-        let ray = tracer.ray;
-        let lanes = RayLanes::new(&ray);
-        // Clip the ray to the exact root box; a miss visits nothing.
-        let Some((t0, t1)) = clip(&to_obvhs(&self.root), &ray, &lanes) else {
-            return Ok(());
-        };
-        self.walk(
-            tracer,
-            Entry { id: 0, t0, t1 },
-            |id, tracer, stack, next| {
-                let node = &tree.nodes[id as usize];
-                // Decode all eight child boxes and clip the ray to them.
-                let (c0s, c1s) = cw_clip_children(node, &ray, &lanes);
-                let mut leaf = self.node_leaf[id as usize];
-                // Children hit before t_best, kept sorted by entry distance, farthest first.
-                let mut hits = [Entry::default(); 8];
-                let mut n_hits = 0;
-                for slot in 0..8 {
-                    if node.is_child_empty(slot) {
-                        continue;
-                    }
-                    let id = if cw_is_inner(node, slot) {
-                        node.child_node_index(slot)
-                    } else {
-                        // Leaf children are numbered in slot order from the node's first leaf.
-                        leaf += 1;
-                        (leaf - 1) | LEAF_BIT
-                    };
-                    let (c0, c1) = (c0s[slot], c1s[slot]);
-                    if c0 > c1 || c0 > tracer.t_best {
-                        continue;
-                    }
-                    // Insert by descending entry distance so the nearest ends up last.
-                    let mut k = n_hits;
-                    while k > 0 && hits[k - 1].t0 < c0 {
-                        hits[k] = hits[k - 1];
-                        k -= 1;
-                    }
-                    hits[k] = Entry { id, t0: c0, t1: c1 };
-                    n_hits += 1;
-                }
-                if let Some((nearest, rest)) = hits[..n_hits].split_last() {
-                    // Push the farther children; go on with the nearest one directly.
-                    for &h in rest {
-                        stack.push(h)?;
-                    }
-                    *next = Some(*nearest);
-                }
-                Ok(())
-            },
-        )
-    }
-}
-
-/// The ray's intervals `(t0, t1)` in all eight decoded child boxes of `node` (empty
-/// slots included; `t0 > t1` means a miss), clipped to `[t_min, t_max]`.
-/// Bit-identical to `clip(&cw_child_box(..))` per slot; the fast path is laid out as
-/// structure-of-arrays so the compiler can run the eight slabs in SIMD lanes.
-#[inline(always)]
-fn cw_clip_children(node: &CwBvhNode, ray: &Ray, lanes: &RayLanes) -> ([f32; 8], [f32; 8]) {
-    let mut t0 = [ray.t_min; 8];
-    let mut t1 = [f32::INFINITY; 8];
-    if !lanes.fast {
-        let (e, p) = (cw_extent(node), Vec3A::from(node.p));
-        for slot in 0..8 {
-            if let Some((a, b)) = clip(&cw_child_box(node, slot, e, p), ray, lanes) {
-                (t0[slot], t1[slot]) = (a, b);
-            } else {
-                (t0[slot], t1[slot]) = (f32::INFINITY, f32::NEG_INFINITY);
-            }
-        }
-        return (t0, t1);
-    }
-    let e = cw_extent(node);
-    let p = Vec3A::from(node.p);
-    let planes = [
-        (&node.child_min_x, &node.child_max_x),
-        (&node.child_min_y, &node.child_max_y),
-        (&node.child_min_z, &node.child_max_z),
-    ];
-    for (a, (q_lo, q_hi)) in planes.into_iter().enumerate() {
-        let (ea, pa, oa, ia) = (e[a], p[a], lanes.origin[a], lanes.inv_dir[a]);
-        for c in 0..8 {
-            // Decode the two planes (q · e + p), then their ray distances.
-            let ta = (q_lo[c] as f32 * ea + pa - oa) * ia;
-            let tb = (q_hi[c] as f32 * ea + pa - oa) * ia;
-            // No NaN can occur here (finite inverse direction), so the order of the
-            // minima and maxima does not change the result.
-            t0[c] = t0[c].max(ta.min(tb));
-            t1[c] = t1[c].min(ta.max(tb));
-        }
-    }
-    // As in `clip`: the far distance is scaled by 1 + 2γ₃, then clipped to t_max.
-    for t in &mut t1 {
-        *t = (*t * ROBUST_FAR).min(ray.t_max);
-    }
-    (t0, t1)
-}
-
-/// Makes every CWBVH child box of `node_index` and below hold the exact union of its
-/// objects' boxes (see [`cw_widen_slot`]), returning the node's exact box.
-fn cw_make_conservative(
-    tree: &mut CwBvh,
-    prims: &[obvhs::aabb::Aabb],
-    node_index: usize,
-) -> obvhs::aabb::Aabb {
-    let mut total = obvhs::aabb::Aabb::INVALID;
-    for slot in 0..8 {
-        let node = tree.nodes[node_index];
-        if node.is_child_empty(slot) {
-            continue;
-        }
-        let exact = if cw_is_inner(&node, slot) {
-            cw_make_conservative(tree, prims, node.child_node_index(slot) as usize)
-        } else {
-            let (first, count) = node.child_primitives(slot);
-            (first..first + count).fold(obvhs::aabb::Aabb::INVALID, |b, k| {
-                b.union(&prims[tree.primitive_indices[k as usize] as usize])
-            })
-        };
-        cw_widen_slot(&mut tree.nodes[node_index], slot, &from_obvhs(&exact));
-        total = total.union(&exact);
-    }
-    total
 }
 
 impl Scheme for Bvh {
@@ -751,100 +372,7 @@ impl Scheme for Bvh {
     }
 
     fn validate(&self, scene: &Scene) -> Result<(), Invalid> {
-        if scene.objects.len() != self.n_objects {
-            return Err(Invalid::OtherScene {
-                built: self.n_objects,
-                scene: scene.objects.len(),
-            });
-        }
-        // Every object is referenced by exactly one leaf (no spatial splits).
-        let mut refs = vec![0u32; self.n_objects];
-        for &o in &self.leaf_objects {
-            let r = refs.get_mut(o as usize).ok_or(Invalid::UnknownObject {
-                object: o,
-                n_objects: self.n_objects,
-            })?;
-            *r += 1;
-        }
-        if let Some((o, r)) = refs.iter().enumerate().find(|(_, &r)| r != 1) {
-            return Err(Invalid::Referenced {
-                object: o,
-                leaves: *r,
-            });
-        }
-        // Each leaf is reached exactly once, its box holds its objects' boxes, and its
-        // depth is within the recorded maximum.
-        let mut seen = vec![false; self.leaf_count()];
-        let mut err = None;
-        self.for_each_leaf(|leaf, bounds, depth| {
-            if err.is_some() {
-                return;
-            }
-            let l = leaf as usize;
-            if l >= seen.len() || seen[l] {
-                err = Some(Invalid::Leaf {
-                    leaf: l,
-                    rule: LeafRule::ReachedTwice,
-                });
-                return;
-            }
-            seen[l] = true;
-            if depth > self.max_depth {
-                err = Some(Invalid::Leaf {
-                    leaf: l,
-                    rule: LeafRule::TooDeep {
-                        depth,
-                        max: self.max_depth,
-                    },
-                });
-            }
-            for &o in self.leaf_ids(leaf) {
-                let ob = scene.objects[o as usize].bounds();
-                if !box_holds(&bounds, &ob) {
-                    err = Some(Invalid::Leaf {
-                        leaf: l,
-                        rule: LeafRule::DoesNotHold {
-                            leaf_box: bounds,
-                            object: o,
-                            object_box: ob,
-                        },
-                    });
-                }
-            }
-        });
-        if let Some(e) = err {
-            return Err(e);
-        }
-        if let Some(l) = seen.iter().position(|s| !s) {
-            return Err(Invalid::Leaf {
-                leaf: l,
-                rule: LeafRule::Unreachable,
-            });
-        }
-        let all = scene
-            .objects
-            .iter()
-            .fold(Aabb::EMPTY, |b, o| b.union(o.bounds()));
-        if !box_holds(&self.root, &all) {
-            return Err(Invalid::RootTooSmall {
-                root: self.root,
-                objects: all,
-            });
-        }
-        // The traversal keeps at most one pending sibling per BVH2 level and seven per
-        // CWBVH level; a deeper tree could overflow the fixed stack on some rays.
-        let per_level = if self.kind == BvhKind::CwBvh { 7 } else { 1 };
-        if self.max_depth as usize * per_level > STACK_CAPACITY {
-            return Err(Invalid::TooDeep {
-                depth: self.max_depth,
-                capacity: STACK_CAPACITY,
-            });
-        }
-        match &self.tree {
-            BvhTree::Empty => Ok(()),
-            BvhTree::Bvh2(t) => validate_bvh2_nesting(t),
-            BvhTree::CwBvh(t) => validate_cwbvh_nesting(t),
-        }
+        self.check(scene)
     }
 }
 
@@ -886,90 +414,6 @@ impl Bvh {
             }
         }
     }
-}
-
-/// Every BVH2 child box lies inside its parent's box (exactly: obvhs refits parents as
-/// unions of their children).
-fn validate_bvh2_nesting(t: &Bvh2) -> Result<(), Invalid> {
-    let mut todo = vec![0usize];
-    let mut visited = 0usize;
-    while let Some(i) = todo.pop() {
-        visited += 1;
-        if visited > t.nodes.len() {
-            return Err(Invalid::Cycle);
-        }
-        let node = &t.nodes[i];
-        if node.is_leaf() {
-            continue;
-        }
-        let parent = from_obvhs(node.aabb());
-        for c in [node.first_index as usize, node.first_index as usize + 1] {
-            let child = t
-                .nodes
-                .get(c)
-                .ok_or(Invalid::Dangling { node: i, child: c })?;
-            let cb = from_obvhs(child.aabb());
-            if !box_holds(&parent, &cb) {
-                return Err(Invalid::Nesting {
-                    node: i,
-                    child: c,
-                    child_box: cb,
-                    parent,
-                });
-            }
-            todo.push(c);
-        }
-    }
-    Ok(())
-}
-
-/// Every CWBVH node's decoded child boxes lie inside the box its parent decodes for it,
-/// up to one quantisation step of the node: the node's own frame starts at its exact
-/// minimum but rounds its maximum up to whole steps.
-fn validate_cwbvh_nesting(t: &CwBvh) -> Result<(), Invalid> {
-    // (node, its parent's index and the box the parent gives it)
-    let mut todo = vec![(0usize, None::<(usize, Aabb)>)];
-    let mut visited = 0usize;
-    while let Some((i, parent)) = todo.pop() {
-        visited += 1;
-        if visited > t.nodes.len() {
-            return Err(Invalid::Cycle);
-        }
-        let node = t.nodes.get(i).ok_or(Invalid::Dangling {
-            node: parent.map_or(0, |p| p.0),
-            child: i,
-        })?;
-        let e = Vec3::from(cw_extent(node));
-        for slot in 0..8 {
-            if node.is_child_empty(slot) {
-                continue;
-            }
-            let b = cw_child_cell(node, slot);
-            if let Some((_, pb)) = parent {
-                // One step of slack on the high side, plus f32 rounding on both.
-                let slack = pb.min.abs().max(pb.max.abs()) * 1e-6;
-                let grown = Aabb::new(pb.min - slack, pb.max + e + slack);
-                if !box_holds(&grown, &b) {
-                    return Err(Invalid::Nesting {
-                        node: i,
-                        child: slot,
-                        child_box: b,
-                        parent: pb,
-                    });
-                }
-            }
-            if cw_is_inner(node, slot) {
-                todo.push((node.child_node_index(slot) as usize, Some((i, b))));
-            }
-        }
-    }
-    if visited != t.nodes.len() {
-        return Err(Invalid::Table(TableRule::NodesReachable {
-            reachable: visited,
-            nodes: t.nodes.len(),
-        }));
-    }
-    Ok(())
 }
 
 #[cfg(test)]
