@@ -1,431 +1,22 @@
-//! `accelscope figure`: the paper's Figures 7 and 8 (§6) as PNGs drawn with plotters.
-//! The closed forms of `engine::theory` are the curves; means with 95% intervals
-//! measured on Poisson sphere scenes are the points.
-//!
-//! The text is set in egui's bundled Ubuntu Light (`epaint_default_fonts`), so no
-//! system font is needed. The font is registered with plotters' `ab_glyph` renderer,
-//! but [`TextBackend`] lays the glyphs out itself: plotters 0.3.7 drops each glyph's
-//! left side bearing, which opens gaps inside words ("ob ject").
+//! Drawing Figures 7 and 8: curves, bands, measured points with error bars, legends
+//! and notes.
 
-use ab_glyph::{Font as _, FontRef, PxScale, ScaleFont as _};
-use accelscope::engine::batch::MeanCi;
-use accelscope::engine::figures::{
-    self, Figure7, Figure8, Measured, Plan, Point, Setup, FIG7_RHO, FIG8_D, FIG8_RHO_A3,
-    REGIME_MAX_SPHERES, SPHERES,
-};
-use accelscope::engine::scene::poisson::generate;
-use accelscope::engine::schemes::BuildOptions;
-use accelscope::engine::theory;
-use anyhow::{bail, Context, Result};
-use clap::Args;
-use plotters::chart::MeshStyle;
-use plotters::coord::ranged1d::ValueFormatter;
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
-use plotters_backend::text_anchor::{HPos, VPos};
-use plotters_backend::{BackendColor, BackendCoord, BackendTextStyle, DrawingErrorKind};
-use std::io::{BufWriter, Write};
-use std::path::Path;
-use std::sync::OnceLock;
-use std::time::Instant;
-
-/// Arguments of `accelscope figure`.
-#[derive(Args, Debug, Clone)]
-pub struct FigureArgs {
-    /// Which figure: 7 (E[N_I] against d = a/r) or 8 (E[N_S] against ρa³ at a/r = 2).
-    #[arg(value_parser = clap::value_parser!(u8).range(7..=8))]
-    pub number: u8,
-    /// The PNG to write.
-    #[arg(long)]
-    pub out: std::path::PathBuf,
-    /// Random rays traced for every measured point.
-    #[arg(long, default_value_t = 5000)]
-    pub rays: usize,
-    /// Seed of the Poisson scenes and of the rays.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(320..=8192))]
-    pub width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(240..=8192))]
-    pub height: u32,
-    /// The set-up measured beside the paper's regime: its inclusion rule.
-    #[arg(long, value_enum, default_value_t = super::args::InclusionArg::Bbox)]
-    pub inclusion: super::args::InclusionArg,
-    /// The set-up measured beside the paper's regime: mailboxing.
-    #[arg(long, value_enum, default_value_t = super::args::OnOff::Off)]
-    pub mailbox: super::args::OnOff,
-}
-
-impl FigureArgs {
-    /// The set-up's build options and mailbox.
-    fn setup(&self) -> (BuildOptions, bool) {
-        (
-            BuildOptions {
-                inclusion: self.inclusion.into(),
-                ..BuildOptions::default()
-            },
-            self.mailbox.into(),
-        )
-    }
-
-    /// The set-up in words, for legends and notes.
-    fn setup_label(&self) -> String {
-        format!(
-            "{} inclusion, mailbox {}, random rays",
-            match self.inclusion {
-                super::args::InclusionArg::Bbox => "bbox",
-                super::args::InclusionArg::Exact => "exact",
-            },
-            if self.mailbox.into() { "on" } else { "off" }
-        )
-    }
-}
-
-/// Sphere radius r of every measured scene.
-const RADIUS: f64 = 1.0;
-/// Figure 7's x range (d).
-const FIG7_D_RANGE: (f64, f64) = (0.25, 6.0);
-/// Figure 8's smallest and largest measured intensity ρ (ρa³ from 0.01 to 2 at a = 2r).
-const FIG8_RHO_RANGE: (f64, f64) = (
-    FIG8_RHO_A3[0] / (FIG8_D * FIG8_D * FIG8_D),
-    FIG8_RHO_A3[FIG8_RHO_A3.len() - 1] / (FIG8_D * FIG8_D * FIG8_D),
-);
-
-/// The family name the figures' text uses, registered once from egui's bundled font.
-const FONT: &str = "sans-serif";
-
-// Colours per scheme, shared by the curves and the points.
-const GRID_RGB: RGBColor = RGBColor(31, 100, 180);
-const EXACT_RGB: RGBColor = RGBColor(120, 170, 225);
-const OCTREE_RGB: RGBColor = RGBColor(30, 140, 60);
-const KD_RGB: RGBColor = RGBColor(200, 40, 40);
-
-/// `accelscope figure`: measures, draws and writes the PNG; prints where it wrote.
-pub fn figure(args: &FigureArgs) -> Result<()> {
-    if args.rays == 0 {
-        bail!("--rays 0: expected at least 1 ray per measured point");
-    }
-    let started = Instant::now();
-    // Create the file first, so that a bad path fails before the measurements run.
-    let file = std::fs::File::create(&args.out)
-        .with_context(|| format!("{}: cannot create", args.out.display()))?;
-    let result = render(args).and_then(|rgb| write_png(file, &args.out, args, &rgb));
-    if result.is_err() {
-        // Leave no empty or partial PNG behind; the error is what matters.
-        let _ = std::fs::remove_file(&args.out);
-    }
-    result?;
-    println!(
-        "wrote figure {} to {} ({} x {} px, {:.1} s)",
-        args.number,
-        args.out.display(),
-        args.width,
-        args.height,
-        started.elapsed().as_secs_f64()
-    );
-    Ok(())
-}
-
-/// Measures and draws the figure into an RGB buffer of `width × height` pixels.
-fn render(args: &FigureArgs) -> Result<Vec<u8>> {
-    register_fonts()?;
-    let font = FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT)
-        .map_err(|e| anyhow::anyhow!("the bundled Ubuntu Light font: {e}"))?;
-    let mut rgb = vec![0u8; args.width as usize * args.height as usize * 3];
-    {
-        let root = TextBackend {
-            inner: BitMapBackend::with_buffer(&mut rgb, (args.width, args.height)),
-            font,
-        }
-        .into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        match args.number {
-            7 => figure7(&root, &measure_figure7(args)?, args)?,
-            8 => figure8(&root, &measure_figure8(args)?, args)?,
-            n => bail!("figure {n}: expected 7 or 8"),
-        }
-        root.present().map_err(plot_error)?;
-    }
-    Ok(rgb)
-}
-
-/// Registers the bundled font for the family plotters' defaults ask for.
-fn register_fonts() -> Result<()> {
-    static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| {
-        register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_ok()
-    });
-    if !ok {
-        bail!("the bundled Ubuntu Light font could not be loaded");
-    }
-    Ok(())
-}
-
-/// Plotters' drawing errors carry the backend's error type; one message is enough.
-fn plot_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> anyhow::Error {
-    anyhow::anyhow!("drawing the figure failed: {e}")
-}
-
-/// Encodes the buffer as an 8-bit RGB PNG into the already created file.
-fn write_png(file: std::fs::File, path: &Path, args: &FigureArgs, rgb: &[u8]) -> Result<()> {
-    let mut w = BufWriter::new(file);
-    let mut enc = png::Encoder::new(&mut w, args.width, args.height);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut png = enc
-        .write_header()
-        .with_context(|| format!("{}: write failed", path.display()))?;
-    png.write_image_data(rgb)
-        .and_then(|_| png.finish())
-        .with_context(|| format!("{}: write failed", path.display()))?;
-    w.flush()
-        .with_context(|| format!("{}: write failed", path.display()))
-}
-
-// ---------------------------------------------------------------- text
-
-/// A bitmap backend that sets text with ab_glyph, placing every glyph at its own
-/// pixel bounds (plotters' ab_glyph renderer drops the left side bearing). Everything
-/// else goes to the wrapped [`BitMapBackend`]. All text uses the one bundled font.
-struct TextBackend<'a> {
-    inner: BitMapBackend<'a>,
-    font: FontRef<'static>,
-}
-
-/// A line of text laid out at the origin: glyphs with their pen positions, the
-/// advance width and the line height (ascent − descent).
-struct Line {
-    glyphs: Vec<ab_glyph::Glyph>,
-    width: f32,
-    height: f32,
-}
-
-impl TextBackend<'_> {
-    fn layout(&self, text: &str, size: f64) -> Line {
-        let scale = PxScale::from(size as f32);
-        let font = self.font.as_scaled(scale);
-        let mut x = 0.0f32;
-        let mut prev = None;
-        let mut glyphs = Vec::with_capacity(text.len());
-        for c in text.chars() {
-            let id = font.glyph_id(c);
-            if let Some(p) = prev {
-                x += font.kern(p, id);
-            }
-            glyphs.push(id.with_scale_and_position(scale, ab_glyph::point(x, font.ascent())));
-            x += font.h_advance(id);
-            prev = Some(id);
-        }
-        Line {
-            glyphs,
-            width: x,
-            height: font.ascent() - font.descent(),
-        }
-    }
-}
-
-type BitMapError<'a> = <BitMapBackend<'a> as DrawingBackend>::ErrorType;
-
-impl<'a> DrawingBackend for TextBackend<'a> {
-    type ErrorType = BitMapError<'a>;
-
-    fn get_size(&self) -> (u32, u32) {
-        self.inner.get_size()
-    }
-
-    fn ensure_prepared(&mut self) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.ensure_prepared()
-    }
-
-    fn present(&mut self) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.present()
-    }
-
-    fn draw_pixel(
-        &mut self,
-        point: BackendCoord,
-        color: BackendColor,
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.draw_pixel(point, color)
-    }
-
-    fn draw_line<S: plotters_backend::BackendStyle>(
-        &mut self,
-        from: BackendCoord,
-        to: BackendCoord,
-        style: &S,
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.draw_line(from, to, style)
-    }
-
-    fn draw_rect<S: plotters_backend::BackendStyle>(
-        &mut self,
-        upper_left: BackendCoord,
-        bottom_right: BackendCoord,
-        style: &S,
-        fill: bool,
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.draw_rect(upper_left, bottom_right, style, fill)
-    }
-
-    fn draw_path<S: plotters_backend::BackendStyle, I: IntoIterator<Item = BackendCoord>>(
-        &mut self,
-        path: I,
-        style: &S,
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.draw_path(path, style)
-    }
-
-    fn draw_circle<S: plotters_backend::BackendStyle>(
-        &mut self,
-        center: BackendCoord,
-        radius: u32,
-        style: &S,
-        fill: bool,
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.draw_circle(center, radius, style, fill)
-    }
-
-    fn fill_polygon<S: plotters_backend::BackendStyle, I: IntoIterator<Item = BackendCoord>>(
-        &mut self,
-        vert: I,
-        style: &S,
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.fill_polygon(vert, style)
-    }
-
-    fn blit_bitmap(
-        &mut self,
-        pos: BackendCoord,
-        size: (u32, u32),
-        src: &[u8],
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.blit_bitmap(pos, size, src)
-    }
-
-    fn draw_text<T: BackendTextStyle>(
-        &mut self,
-        text: &str,
-        style: &T,
-        pos: BackendCoord,
-    ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        let color = style.color();
-        if color.alpha == 0.0 {
-            return Ok(());
-        }
-        let line = self.layout(text, style.size());
-        // Offset of the line box from the anchor, before any rotation.
-        let dx = match style.anchor().h_pos {
-            HPos::Left => 0.0,
-            HPos::Right => -line.width,
-            HPos::Center => -line.width / 2.0,
-        };
-        let dy = match style.anchor().v_pos {
-            VPos::Top => 0.0,
-            VPos::Center => -line.height / 2.0,
-            VPos::Bottom => -line.height,
-        };
-        let trans = style.transform();
-        for g in line.glyphs {
-            let Some(outline) = self.font.outline_glyph(g) else {
-                continue; // a space or a glyph without an outline
-            };
-            let b = outline.px_bounds();
-            let mut pixels = Vec::new();
-            outline.draw(|x, y, coverage| pixels.push((x, y, coverage)));
-            for (x, y, coverage) in pixels {
-                let gx = (b.min.x + dx).round() as i32 + x as i32;
-                let gy = (b.min.y + dy).round() as i32 + y as i32;
-                let (tx, ty) = trans.transform(gx, gy);
-                let c = BackendColor {
-                    alpha: color.alpha * f64::from(coverage.min(1.0)),
-                    rgb: color.rgb,
-                };
-                self.inner.draw_pixel((pos.0 + tx, pos.1 + ty), c)?;
-            }
-        }
-        Ok(())
-    }
-
-    fn estimate_text_size<T: BackendTextStyle>(
-        &self,
-        text: &str,
-        style: &T,
-    ) -> Result<(u32, u32), DrawingErrorKind<Self::ErrorType>> {
-        let line = self.layout(text, style.size());
-        Ok((line.width.ceil() as u32, line.height.ceil() as u32))
-    }
-}
-
-// ---------------------------------------------------------------- measurement
-
-/// The engine's plan for `args`: its set-up beside the regime, its rays and seed, and
-/// every series.
-fn plan(args: &FigureArgs) -> Plan {
-    let (options, mailbox) = args.setup();
-    Plan {
-        setup: Setup { options, mailbox },
-        rays: args.rays,
-        seed: args.seed,
-        regime: true,
-        octree: true,
-    }
-}
-
-/// Prints each scene and point as it is measured, so a run leaves its numbers in the
-/// terminal too.
-fn report(m: Measured<'_>) {
-    match m {
-        Measured::Scene { params, x } => println!("  {params}: ρa³ = {x:.4}"),
-        Measured::Point { series, point: p } => println!(
-            "  {series:<22} x {:>7.4}  a {:>6.3}  n_i {:>7.3} ± {:<6.3}  n_s {:>8.3} ± {:<6.3}  n_s+n_inner {:>8.3} ± {:.3}",
-            p.x, p.a, p.n_i.mean, p.n_i.ci95, p.n_s.mean, p.n_s.ci95, p.steps.mean, p.steps.ci95
-        ),
-    }
-}
-
-/// Figure 7 measured on its Poisson scene (`figures::figure7_params`).
-fn measure_figure7(args: &FigureArgs) -> Result<Figure7> {
-    let params = figures::figure7_params(args.seed);
-    let scene = generate(&params).with_context(|| format!("generating {params}"))?;
-    println!(
-        "figure 7: {} random rays on {params} ({}), and the paper's regime",
-        args.rays,
-        args.setup_label()
-    );
-    figures::figure7(&scene, RADIUS, &plan(args), true, None, report)?
-        .context("the measurement was cancelled")
-}
-
-/// Figure 8 measured on its Poisson scenes.
-fn measure_figure8(args: &FigureArgs) -> Result<Figure8> {
-    println!(
-        "figure 8: {} random rays per scene, n = {SPHERES}, r = {RADIUS}, a = {FIG8_D}r, {}; and the paper's regime",
-        args.rays,
-        args.setup_label()
-    );
-    figures::figure8(SPHERES, RADIUS, &plan(args), None, report)?
-        .context("the measurement was cancelled")
-}
-
-// ---------------------------------------------------------------- drawing
+use super::text::TextBackend;
+use super::*;
 
 /// Font sizes scaled to the image height, so `--height` keeps the layout.
-struct Sizes {
-    caption: f64,
-    label: f64,
-    tick: f64,
-    legend: f64,
-    note: f64,
-    marker: i32,
-    line: u32,
+pub(super) struct Sizes {
+    pub(super) caption: f64,
+    pub(super) label: f64,
+    pub(super) tick: f64,
+    pub(super) legend: f64,
+    pub(super) note: f64,
+    pub(super) marker: i32,
+    pub(super) line: u32,
 }
 
 impl Sizes {
-    fn for_height(h: u32) -> Self {
+    pub(super) fn for_height(h: u32) -> Self {
         let h = f64::from(h);
         Self {
             caption: (h * 0.034).max(12.0),
@@ -440,44 +31,44 @@ impl Sizes {
 }
 
 /// Evenly spaced samples of `[lo, hi]` (linear) for the theory curves.
-fn linspace(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
+pub(super) fn linspace(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
     (0..n).map(move |i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
 }
 
 /// Evenly spaced samples of `[lo, hi]` on a log scale.
-fn logspace(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
+pub(super) fn logspace(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
     let (l, h) = (lo.ln(), hi.ln());
     (0..n).map(move |i| (l + (h - l) * i as f64 / (n - 1) as f64).exp())
 }
 
 /// The shape of a measured series' markers.
 #[derive(Clone, Copy)]
-enum Marker {
+pub(super) enum Marker {
     Circle,
     Triangle,
     Square,
 }
 
 /// The drawing area every figure is drawn on.
-type Area<'a> = DrawingArea<TextBackend<'a>, Shift>;
+pub(super) type Area<'a> = DrawingArea<TextBackend<'a>, Shift>;
 
 /// The plotters chart every figure draws on, whatever its axes' scales.
-type Chart<'a, 'b, X, Y> = ChartContext<'a, TextBackend<'b>, Cartesian2d<X, Y>>;
+pub(super) type Chart<'a, 'b, X, Y> = ChartContext<'a, TextBackend<'b>, Cartesian2d<X, Y>>;
 
 /// A measured series as it is drawn and listed in the legend.
-struct Series<'p> {
-    points: &'p [Point],
+pub(super) struct Series<'p> {
+    pub(super) points: &'p [Point],
     /// Which of a point's per-ray means is plotted.
-    value: fn(&Point) -> MeanCi,
-    colour: RGBColor,
-    marker: Marker,
+    pub(super) value: fn(&Point) -> MeanCi,
+    pub(super) colour: RGBColor,
+    pub(super) marker: Marker,
     /// Filled markers, or open ones (white inside).
-    filled: bool,
-    label: String,
+    pub(super) filled: bool,
+    pub(super) label: String,
 }
 
 /// Draws a measured series: markers with vertical 95% error bars, labelled for the legend.
-fn draw_points<'a, 'b: 'a, X, Y>(
+pub(super) fn draw_points<'a, 'b: 'a, X, Y>(
     chart: &mut Chart<'a, 'b, X, Y>,
     series: &Series<'_>,
     sz: &Sizes,
@@ -593,27 +184,30 @@ where
 
 /// How a theory curve is stroked.
 #[derive(Clone, Copy)]
-enum Stroke {
+pub(super) enum Stroke {
     Solid,
     /// Dashes of 8 px with gaps of 5 px, for the lower of two bounds.
     Dashed,
 }
 
 /// A theory curve as it is drawn and listed in the legend.
-struct Curve {
-    points: Vec<(f64, f64)>,
-    style: ShapeStyle,
-    stroke: Stroke,
-    label: &'static str,
+pub(super) struct Curve {
+    pub(super) points: Vec<(f64, f64)>,
+    pub(super) style: ShapeStyle,
+    pub(super) stroke: Stroke,
+    pub(super) label: &'static str,
 }
 
 /// `f` sampled at every x of `xs`.
-fn sample(xs: &[f64], f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+pub(super) fn sample(xs: &[f64], f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
     xs.iter().map(|&x| (x, f(x))).collect()
 }
 
 /// Draws a theory curve with a legend entry stroked like it.
-fn draw_curve<'a, 'b: 'a, X, Y>(chart: &mut Chart<'a, 'b, X, Y>, curve: Curve) -> Result<()>
+pub(super) fn draw_curve<'a, 'b: 'a, X, Y>(
+    chart: &mut Chart<'a, 'b, X, Y>,
+    curve: Curve,
+) -> Result<()>
 where
     X: Ranged<ValueType = f64>,
     Y: Ranged<ValueType = f64>,
@@ -643,7 +237,7 @@ where
 }
 
 /// Fills the region between two theory curves sampled at `xs`, without a legend entry.
-fn draw_band<'a, 'b: 'a, X, Y>(
+pub(super) fn draw_band<'a, 'b: 'a, X, Y>(
     chart: &mut Chart<'a, 'b, X, Y>,
     xs: &[f64],
     upper: impl Fn(f64) -> f64,
@@ -666,7 +260,7 @@ where
 }
 
 /// Starts a figure's chart on `plot`: the caption, the margin and the label areas.
-fn chart_builder<'a, 'b>(
+pub(super) fn chart_builder<'a, 'b>(
     plot: &'a Area<'b>,
     caption: &str,
     sz: &Sizes,
@@ -682,7 +276,7 @@ fn chart_builder<'a, 'b>(
 }
 
 /// The mesh's look both figures share; the caller adds its own labels and draws it.
-fn mesh<'a, 'c, 'b, X, Y>(
+pub(super) fn mesh<'a, 'c, 'b, X, Y>(
     chart: &'c mut Chart<'a, 'b, X, Y>,
     x_desc: &str,
     y_desc: &str,
@@ -703,7 +297,7 @@ where
 }
 
 /// Draws the legend box of every labelled series at `position`.
-fn draw_legend<'a, 'b: 'a, X, Y>(
+pub(super) fn draw_legend<'a, 'b: 'a, X, Y>(
     chart: &mut Chart<'a, 'b, X, Y>,
     position: SeriesLabelPosition,
     sz: &Sizes,
@@ -725,7 +319,7 @@ where
 }
 
 /// Draws lines of small text under a figure, one below the other from its left margin.
-fn draw_notes(foot: &Area<'_>, lines: &[&str], sz: &Sizes, h: f64) -> Result<()> {
+pub(super) fn draw_notes(foot: &Area<'_>, lines: &[&str], sz: &Sizes, h: f64) -> Result<()> {
     let x0 = (h * 0.02) as i32;
     for (i, text) in lines.iter().enumerate() {
         let y = (sz.note * (1.35 * i as f64)) as i32;
@@ -740,7 +334,7 @@ fn draw_notes(foot: &Area<'_>, lines: &[&str], sz: &Sizes, h: f64) -> Result<()>
 }
 
 /// Figure 7: E[N_I] against d = a/r.
-fn figure7(root: &Area<'_>, data: &Figure7, args: &FigureArgs) -> Result<()> {
+pub(super) fn figure7(root: &Area<'_>, data: &Figure7, args: &FigureArgs) -> Result<()> {
     let sz = Sizes::for_height(args.height);
     let (lo, hi) = FIG7_D_RANGE;
     let measured_top = data
@@ -877,7 +471,7 @@ fn figure7(root: &Area<'_>, data: &Figure7, args: &FigureArgs) -> Result<()> {
 }
 
 /// Figure 8: E[N_S] against ρa³ at a/r = 2, log–log.
-fn figure8(root: &Area<'_>, data: &Figure8, args: &FigureArgs) -> Result<()> {
+pub(super) fn figure8(root: &Area<'_>, data: &Figure8, args: &FigureArgs) -> Result<()> {
     let sz = Sizes::for_height(args.height);
     let a = FIG8_D * RADIUS;
     let x_of = |rho: f64| rho * a.powi(3);
@@ -1065,6 +659,6 @@ fn figure8(root: &Area<'_>, data: &Figure8, args: &FigureArgs) -> Result<()> {
 
 /// The edge of the cube of `SPHERES` centres at intensity ρ, in mean free paths
 /// `E[t*] = 1 / (ρπr²)` (eq. 1).
-fn scene_width_in_free_paths(rho: f64) -> f64 {
+pub(super) fn scene_width_in_free_paths(rho: f64) -> f64 {
     (SPHERES as f64 / rho).cbrt() / theory::mean_free_path(rho, RADIUS)
 }
