@@ -13,6 +13,7 @@ mod panels;
 pub mod plots;
 pub mod render;
 pub mod state;
+pub mod theory;
 pub mod view3d;
 pub mod worker;
 
@@ -830,8 +831,8 @@ impl AccelApp {
 
     /// The theory for the current settings: (lower, upper) of E[N_I] and E[N_S],
     /// equal bounds for a value; with the refinement level d = a/r used.
-    fn theory(&self) -> panels::Theory {
-        panels::Theory::of(self.built.as_ref().map(|b| &b.1))
+    fn theory(&self) -> theory::Theory {
+        theory::Theory::of(self.built.as_ref().map(|b| &b.1))
     }
 
     fn current_leaf(&self) -> Option<u32> {

@@ -1,0 +1,331 @@
+//! The egui panels: Scene, Scheme, Ray, View on the left; Results, Step-through and
+//! Cell inspector on the right; Plots at the bottom; the 3D view in the middle.
+//!
+//! Here: the panel state, the layout and the shared widgets. The left panels are in
+//! `settings.rs`, Results, the cost model and Plots in `results.rs`, Step-through and
+//! the cell inspector in `inspect.rs`, the 3D view and its legend in `view.rs`.
+
+use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams, Layers};
+use super::state::{RaySpec, SceneKind, SchemeKind, Settings, PRESETS};
+use super::worker::JobKind;
+use super::{AccelApp, Command};
+use crate::engine::batch::MeanCi;
+use crate::engine::schemes::{Inclusion, KdSplit, StructureStats};
+use crate::engine::trace::TraceEvent;
+use eframe::egui::{self, Color32, RichText};
+use glam::{Vec2, Vec3};
+
+mod inspect;
+mod results;
+mod settings;
+mod view;
+
+use inspect::{inspector_ui, step_ui};
+use results::{plots_ui, results_ui};
+use settings::{ray_ui, scene_ui, scheme_ui, view_settings_ui};
+use view::view_ui;
+
+/// Text buffers and other UI-only state (not persisted).
+pub struct UiState {
+    /// Typed ρ.
+    pub rho: String,
+    /// Typed r.
+    pub radius: String,
+    /// Why the typed ρ is refused.
+    pub rho_error: Option<String>,
+    /// Why the typed r is refused.
+    pub radius_error: Option<String>,
+    /// Why the scene settings are refused.
+    pub scene_error: Option<String>,
+    /// Typed ray origin and direction.
+    pub ray_text: [String; 6],
+    /// Why the typed ray is refused.
+    pub ray_error: Option<String>,
+    /// Scene file path.
+    pub path: String,
+    /// Session file path.
+    pub session_path: String,
+    /// Folder for exports.
+    pub export_dir: String,
+    /// Seed counter for "random ray".
+    pub random_seed: u64,
+    /// Which plot is shown.
+    pub plot: PlotTab,
+    /// Whether the plots panel is open.
+    pub plots_open: bool,
+}
+
+/// The plot tabs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlotTab {
+    /// Figure 7.
+    Figure7,
+    /// Figure 8.
+    Figure8,
+    /// Histogram.
+    Histogram,
+}
+
+impl UiState {
+    /// Buffers showing `s`.
+    pub fn from_settings(s: &Settings) -> Self {
+        let mut u = Self {
+            rho: s.scene.rho.to_string(),
+            radius: s.scene.radius.to_string(),
+            rho_error: None,
+            radius_error: None,
+            scene_error: None,
+            ray_text: Default::default(),
+            ray_error: None,
+            path: s.scene.path.clone(),
+            session_path: super::state::default_session_path().display().to_string(),
+            export_dir: std::env::temp_dir().display().to_string(),
+            random_seed: 0,
+            plot: PlotTab::Figure7,
+            plots_open: true,
+        };
+        if let Some(r) = s.ray {
+            u.sync_ray_fields(&r);
+        }
+        u
+    }
+
+    /// Shows `r` in the typed-ray fields.
+    pub fn sync_ray_fields(&mut self, r: &RaySpec) {
+        for i in 0..3 {
+            self.ray_text[i] = format!("{:.4}", r.origin[i]);
+            self.ray_text[i + 3] = format!("{:.4}", r.dir[i]);
+        }
+        self.ray_error = None;
+    }
+}
+
+/// A collapsing section of a side panel, open at start.
+fn section_ui<R>(ui: &mut egui::Ui, title: &str, add_contents: impl FnOnce(&mut egui::Ui) -> R) {
+    egui::CollapsingHeader::new(title)
+        .default_open(true)
+        .show(ui, add_contents);
+}
+
+/// Draws the whole UI; returns whether the view is being dragged.
+pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -> bool {
+    egui::Panel::top("top").show(ui, |ui| top_bar_ui(app, ui, commands));
+    egui::Panel::bottom("status").show(ui, |ui| status_ui(app, ui));
+    egui::Panel::left("left")
+        .resizable(true)
+        .default_size(290.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                section_ui(ui, "Scene", |ui| scene_ui(app, ui, commands));
+                section_ui(ui, "Scheme", |ui| scheme_ui(app, ui));
+                section_ui(ui, "Ray", |ui| ray_ui(app, ui, commands));
+                section_ui(ui, "View", |ui| view_settings_ui(app, ui, commands));
+            });
+        });
+    egui::Panel::right("right")
+        .resizable(true)
+        .default_size(320.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                if !app.settings.note.is_empty() {
+                    section_ui(ui, "About this preset", |ui| ui.label(&app.settings.note));
+                }
+                section_ui(ui, "Results", |ui| results_ui(app, ui, commands));
+                section_ui(ui, "Step-through", |ui| step_ui(app, ui, commands));
+                section_ui(ui, "Cell inspector", |ui| inspector_ui(app, ui));
+            });
+        });
+    if app.ui.plots_open {
+        egui::Panel::bottom("plots")
+            .resizable(true)
+            .default_size(230.0)
+            .show(ui, |ui| plots_ui(app, ui, commands));
+    }
+    let mut dragging = false;
+    egui::CentralPanel::default()
+        .frame(egui::Frame::NONE)
+        .show(ui, |ui| dragging = view_ui(app, ui, commands));
+    dragging
+}
+
+fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
+    ui.horizontal_wrapped(|ui| {
+        ui.strong("accelscope");
+        egui::ComboBox::from_label("preset")
+            .selected_text(app.settings.preset.clone().unwrap_or_else(|| "Presets…".into()))
+            .width(260.0)
+            .show_ui(ui, |ui| {
+                for p in PRESETS {
+                    if ui.selectable_label(app.settings.preset.as_deref() == Some(p.name), p.name).clicked() {
+                        commands.push(Command::Preset(p.name.to_string()));
+                    }
+                }
+            });
+        ui.separator();
+        let l = ui.label("Session:");
+        ui.add(egui::TextEdit::singleline(&mut app.ui.session_path).desired_width(170.0))
+            .labelled_by(l.id);
+        if ui.button("Save").on_hover_text("Write the settings and camera to this JSON file").clicked() {
+            commands.push(Command::SaveSession(app.ui.session_path.clone().into()));
+        }
+        if ui.button("Load").on_hover_text("Read settings from this JSON file; a corrupt file gives defaults and a message").clicked() {
+            commands.push(Command::LoadSession(app.ui.session_path.clone().into()));
+        }
+        ui.separator();
+        let l = ui.label("Export to:");
+        ui.add(egui::TextEdit::singleline(&mut app.ui.export_dir).desired_width(120.0))
+            .labelled_by(l.id);
+        if ui.button("Save screenshot").on_hover_text("The whole window as PNG").clicked() {
+            commands.push(Command::SaveScreenshot);
+        }
+        let [w, h] = &mut app.settings.view.export_size;
+        ui.add(egui::DragValue::new(w).range(16..=7680).suffix(" w"));
+        ui.add(egui::DragValue::new(h).range(16..=4320).suffix(" h"));
+        if ui.button("Export view").on_hover_text("Render only the 3D view offscreen at this size (up to 7680×4320)").clicked() {
+            commands.push(Command::ExportView(app.settings.view.export_size));
+        }
+        if ui.button("Export stats").on_hover_text("accelscope-results.csv (means, CIs, theory) and accelscope-rays.csv (per-ray records)").clicked() {
+            commands.push(Command::ExportStats);
+        }
+        ui.checkbox(&mut app.ui.plots_open, "Plots");
+    });
+}
+
+fn status_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
+    ui.horizontal(|ui| {
+        if let Some(r) = app.worker.running(super::worker::JobKind::Build) {
+            let done = r.progress.done.load(std::sync::atomic::Ordering::Relaxed);
+            ui.add(
+                egui::ProgressBar::new(done as f32 / r.total.max(1) as f32)
+                    .desired_width(160.0)
+                    .show_percentage(),
+            );
+            ui.label(&r.what);
+        } else if let Some(r) = app.worker.running(super::worker::JobKind::Heat) {
+            let done = r.progress.done.load(std::sync::atomic::Ordering::Relaxed);
+            ui.add(
+                egui::ProgressBar::new(done as f32 / r.total.max(1) as f32)
+                    .desired_width(160.0)
+                    .show_percentage(),
+            );
+            ui.label(&r.what);
+        }
+        if app.frame_secs > 0.0 {
+            // egui draws only when something changes: an idle view is not a frozen one.
+            if app.idle() && !ui.ctx().has_requested_repaint() {
+                ui.label("idle")
+                    .on_hover_text("The view redraws when something changes");
+            } else {
+                ui.label(format!("{:.0} fps", 1.0 / app.frame_secs.max(1e-4)));
+            }
+        }
+        if let Some(m) = app.messages.last() {
+            let colour = if m.error {
+                Color32::from_rgb(255, 110, 110)
+            } else {
+                ui.visuals().text_color()
+            };
+            ui.label(RichText::new(&m.text).color(colour));
+        }
+    });
+}
+
+/// What a number field shows and accepts.
+struct NumberField<'a> {
+    /// The label before the field, also used in its error messages.
+    label: &'a str,
+    /// The hover text of the label and the field.
+    tip: &'a str,
+    /// Whether 0 is valid (otherwise the value must be > 0).
+    allow_zero: bool,
+}
+
+/// A slider (drawn by `slider_ui`) with a number field under it for typing the value:
+/// moving the slider rewrites the field's text and clears its error.
+fn slider_with_field_ui(
+    ui: &mut egui::Ui,
+    slider_ui: impl FnOnce(&mut egui::Ui, &mut f64),
+    field: NumberField<'_>,
+    text: &mut String,
+    error: &mut Option<String>,
+    target: &mut f64,
+) {
+    let before = *target;
+    slider_ui(ui, target);
+    if *target != before {
+        *text = target.to_string();
+        *error = None;
+    }
+    number_field_ui(ui, field, text, error, target);
+}
+
+/// A text field for a positive number: marks itself red and says why when the text is
+/// not a valid value, and writes `target` only when it is.
+fn number_field_ui(
+    ui: &mut egui::Ui,
+    field: NumberField<'_>,
+    text: &mut String,
+    error: &mut Option<String>,
+    target: &mut f64,
+) {
+    let NumberField {
+        label,
+        tip,
+        allow_zero,
+    } = field;
+    ui.horizontal(|ui| {
+        let l = ui.label(label).on_hover_text(tip);
+        let mut edit = egui::TextEdit::singleline(text).desired_width(80.0);
+        if error.is_some() {
+            edit = edit.text_color(Color32::from_rgb(255, 110, 110));
+        }
+        let resp = ui.add(edit).labelled_by(l.id).on_hover_text(tip);
+        if resp.changed() {
+            *error = match text.trim().parse::<f64>() {
+                Err(_) => Some(format!("{label}: '{text}' is not a number")),
+                Ok(v) if !v.is_finite() => Some(format!("{label} must be finite, got {v}")),
+                Ok(v) if v < 0.0 || (!allow_zero && v == 0.0) => Some(format!(
+                    "{label} must be {} 0, got {v}",
+                    if allow_zero { "≥" } else { ">" }
+                )),
+                Ok(v) => {
+                    *target = v;
+                    None
+                }
+            };
+        }
+    });
+    if let Some(e) = error {
+        ui.colored_label(
+            Color32::from_rgb(255, 110, 110),
+            format!("{e}; keeping the last good scene"),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::view::frame_layers;
+    use super::*;
+
+    /// While a big scene's camera moves only the leaf wireframes go, and the visited
+    /// cells of the selected ray stay; a still camera draws every layer asked for.
+    #[test]
+    fn moving_hides_only_the_leaf_wireframes() {
+        for cells in [CellFilter::All, CellFilter::NonEmpty, CellFilter::Off] {
+            let l = Layers {
+                cells,
+                ..Default::default()
+            };
+            assert_eq!(frame_layers(l, false), l);
+            let moving = frame_layers(l, true);
+            assert_eq!(moving.cells, CellFilter::Off);
+            assert_eq!(Layers { cells, ..moving }, l);
+        }
+        let visited = Layers {
+            cells: CellFilter::Visited,
+            ..Default::default()
+        };
+        assert_eq!(frame_layers(visited, true), visited);
+    }
+}
