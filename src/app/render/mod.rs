@@ -5,10 +5,21 @@
 //! added when it arrives, [`Renderer::upload_wires`]), that of a selected ray into a
 //! [`RayGpu`]; what changes every frame is a [`FrameParams`].
 
+//!
+//! Here: the formats, the shader sources, the GPU-side buffers and the draw calls. The
+//! view's parameters are in `params.rs`, the pipelines in `pipelines.rs`, the blit
+//! into egui's pass in `blit.rs`.
+mod blit;
 pub mod draw_data;
 pub mod gpu_types;
 pub mod offscreen;
 pub mod palette;
+mod params;
+mod pipelines;
+
+pub use blit::Blitter;
+pub use params::*;
+use pipelines::Pipelines;
 
 use draw_data::{RayDraw, SceneDraw, WireDraw};
 use eframe::egui_wgpu::wgpu;
@@ -74,145 +85,6 @@ pub const BLIT_WGSL: &str = include_str!("../../../shaders/blit.wgsl");
 pub fn shader_source(body: &str) -> String {
     format!("{}\n{COMMON_WGSL}\n{body}", palette::wgsl())
 }
-
-/// Which leaves are drawn as wireframes.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum CellFilter {
-    /// None.
-    Off,
-    /// Every leaf.
-    All,
-    /// Leaves holding objects.
-    #[default]
-    NonEmpty,
-    /// Only the leaves the selected ray visits.
-    Visited,
-}
-
-/// How leaf wireframes are coloured.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum CellColour {
-    /// By depth in the tree.
-    #[default]
-    Depth,
-    /// By the number of objects (log scale).
-    Occupancy,
-    /// By the order in which the selected ray visits them.
-    VisitOrder,
-}
-
-/// Whether leaves shown as `cells` and coloured by `colour` are drawn as the
-/// subdivision's wireframe ([`draw_data::WireDraw`]) instead of one box per leaf: every
-/// leaf, by depth. The app and headless renders ask for the wireframe only then.
-pub fn draws_wireframe(cells: CellFilter, colour: CellColour) -> bool {
-    cells == CellFilter::All && colour == CellColour::Depth
-}
-
-/// The colour map of the heatmap.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum ColourMap {
-    /// Google's Turbo.
-    #[default]
-    Turbo,
-    /// Matplotlib's viridis.
-    Viridis,
-}
-
-/// Which layers are drawn.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct Layers {
-    /// Spheres and meshes.
-    pub objects: bool,
-    /// With a ray selected, draw only the objects it tested (so far).
-    pub tested_only: bool,
-    /// Leaf wireframes (see [`CellFilter`]).
-    pub cells: CellFilter,
-    /// Visited cells, filled and outlined in traversal order.
-    pub visited_cells: bool,
-    /// The selected ray with its markers.
-    pub ray: bool,
-    /// Candidate space of the visited non-empty cells.
-    pub candidate_space: bool,
-    /// Intersection space of the ray.
-    pub intersection_space: bool,
-}
-
-impl Default for Layers {
-    fn default() -> Self {
-        Self {
-            objects: true,
-            tested_only: true,
-            cells: CellFilter::NonEmpty,
-            visited_cells: true,
-            ray: true,
-            candidate_space: true,
-            intersection_space: true,
-        }
-    }
-}
-
-/// Heatmap display settings.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct HeatParams {
-    /// Value shown at the top of the colour map; larger values saturate.
-    pub max: f32,
-    /// Colour map.
-    pub map: ColourMap,
-}
-
-/// Everything that changes per frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FrameParams {
-    /// World to clip space.
-    pub clip_from_world: Mat4,
-    /// Eye position.
-    pub eye_in_world: Vec3,
-    /// Viewport size in pixels.
-    pub size_px: [u32; 2],
-    /// Events shown (the step cursor).
-    pub cursor: u32,
-    /// The leaf entered at the cursor.
-    pub current_leaf: Option<u32>,
-    /// Layers.
-    pub layers: Layers,
-    /// Cell colouring.
-    pub cell_colour: CellColour,
-    /// Opacity of the leaf wireframes.
-    pub cell_alpha: f32,
-    /// Heatmap instead of the shaded objects.
-    pub heat: Option<HeatParams>,
-    /// Background colour (display-encoded RGB).
-    pub background: [f32; 3],
-}
-
-impl FrameParams {
-    /// A frame of `size_px` pixels seen by `camera` around `bounds` with the given
-    /// aspect ratio: the whole record shown, the default layers and colours, no
-    /// heatmap. Callers change what their view differs in.
-    pub fn new(
-        camera: &super::camera::OrbitCamera,
-        bounds: &crate::engine::geom::Aabb,
-        aspect: f32,
-        size_px: [u32; 2],
-    ) -> Self {
-        Self {
-            clip_from_world: camera.clip_from_world(aspect, bounds),
-            eye_in_world: camera.eye_in_world(),
-            size_px,
-            cursor: 0,
-            current_leaf: None,
-            layers: Layers::default(),
-            cell_colour: CellColour::default(),
-            cell_alpha: 0.5,
-            heat: None,
-            background: BACKGROUND,
-        }
-    }
-}
-
-/// Background colour of the view (display-encoded RGB).
-pub const BACKGROUND: [f32; 3] = [0.09, 0.10, 0.13];
 
 /// Colour, depth and resolve textures of one view.
 pub struct ViewTarget {
@@ -323,17 +195,10 @@ pub struct HeatGpu {
 
 /// Pipelines and the uniform buffer.
 pub struct Renderer {
+    pipelines: Pipelines,
     frame_buffer: wgpu::Buffer,
     frame_layout: wgpu::BindGroupLayout,
     heat_layout: wgpu::BindGroupLayout,
-    spheres: wgpu::RenderPipeline,
-    mesh: wgpu::RenderPipeline,
-    wire: wgpu::RenderPipeline,
-    rect: wgpu::RenderPipeline,
-    fill: wgpu::RenderPipeline,
-    lines: wgpu::RenderPipeline,
-    volumes: wgpu::RenderPipeline,
-    heatmap: wgpu::RenderPipeline,
     no_ray: RayGpu,
     /// The static index lists of the instanced primitives (see [`INDICES`]).
     indices: wgpu::Buffer,
@@ -379,57 +244,6 @@ fn buffer_init<T: bytemuck::Pod>(
             usage,
         })
     })
-}
-
-fn instance_layout(
-    stride: usize,
-    attributes: &'static [wgpu::VertexAttribute],
-    step_mode: wgpu::VertexStepMode,
-) -> wgpu::VertexBufferLayout<'static> {
-    wgpu::VertexBufferLayout {
-        array_stride: stride as u64,
-        step_mode,
-        attributes,
-    }
-}
-
-const SPHERE_ATTRS: [wgpu::VertexAttribute; 3] =
-    wgpu::vertex_attr_array![0 => Float32x4, 1 => Uint32, 2 => Uint32];
-const MESH_ATTRS: [wgpu::VertexAttribute; 3] =
-    wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32];
-const BOX_ATTRS: [wgpu::VertexAttribute; 3] =
-    wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Uint32x4];
-const LINE_ATTRS: [wgpu::VertexAttribute; 3] =
-    wgpu::vertex_attr_array![0 => Float32x3, 1 => Uint32, 2 => Uint32];
-const VOLUME_ATTRS: [wgpu::VertexAttribute; 3] =
-    wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Uint32x4];
-
-struct PipelineSpec<'a> {
-    label: &'a str,
-    module: &'a wgpu::ShaderModule,
-    vs: &'a str,
-    buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
-    topology: wgpu::PrimitiveTopology,
-    cull: Option<wgpu::Face>,
-    depth_write: bool,
-    blend: bool,
-}
-
-impl<'a> PipelineSpec<'a> {
-    /// The common case: `vs_main` and `fs_main`, no vertex buffers, a triangle list with no
-    /// culling, depth tested but not written, alpha blended. Specs override what differs.
-    fn new(label: &'a str, module: &'a wgpu::ShaderModule) -> Self {
-        Self {
-            label,
-            module,
-            vs: "vs_main",
-            buffers: &[],
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            cull: None,
-            depth_write: false,
-            blend: true,
-        }
-    }
 }
 
 impl Renderer {
@@ -484,166 +298,7 @@ impl Renderer {
             bind_group_layouts: &[Some(&frame_layout), Some(&heat_layout)],
             immediate_size: 0,
         });
-        let module = |name: &str| {
-            let body = SHADERS
-                .iter()
-                .find(|(n, _)| *n == name)
-                .map(|(_, s)| *s)
-                .unwrap_or_default();
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(name),
-                source: wgpu::ShaderSource::Wgsl(shader_source(body).into()),
-            })
-        };
-        let make = |spec: PipelineSpec, layout: &wgpu::PipelineLayout| {
-            let blend = if spec.blend {
-                Some(wgpu::BlendState::ALPHA_BLENDING)
-            } else {
-                None
-            };
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(spec.label),
-                layout: Some(layout),
-                vertex: wgpu::VertexState {
-                    module: spec.module,
-                    entry_point: Some(spec.vs),
-                    compilation_options: Default::default(),
-                    buffers: spec.buffers,
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: spec.topology,
-                    cull_mode: spec.cull,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(spec.depth_write),
-                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: wgpu::MultisampleState {
-                    count: samples,
-                    ..Default::default()
-                },
-                fragment: Some(wgpu::FragmentState {
-                    module: spec.module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOUR_FORMAT,
-                        blend,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let inst = wgpu::VertexStepMode::Instance;
-        let vert = wgpu::VertexStepMode::Vertex;
-        let sphere_mod = module("spheres.wgsl");
-        let spheres = make(
-            PipelineSpec {
-                buffers: &[Some(instance_layout(
-                    size_of::<SphereInstance>(),
-                    &SPHERE_ATTRS,
-                    inst,
-                ))],
-                depth_write: true,
-                blend: false,
-                ..PipelineSpec::new("spheres", &sphere_mod)
-            },
-            &layout,
-        );
-        let mesh_mod = module("mesh.wgsl");
-        let mesh = make(
-            PipelineSpec {
-                buffers: &[Some(instance_layout(
-                    size_of::<MeshVertex>(),
-                    &MESH_ATTRS,
-                    vert,
-                ))],
-                depth_write: true,
-                blend: false,
-                ..PipelineSpec::new("mesh", &mesh_mod)
-            },
-            &layout,
-        );
-        let box_mod = module("boxes.wgsl");
-        let wire = make(
-            PipelineSpec {
-                vs: "vs_wire",
-                buffers: &[Some(instance_layout(
-                    size_of::<BoxInstance>(),
-                    &BOX_ATTRS,
-                    inst,
-                ))],
-                topology: wgpu::PrimitiveTopology::LineList,
-                ..PipelineSpec::new("cell wireframes", &box_mod)
-            },
-            &layout,
-        );
-        let rect = make(
-            PipelineSpec {
-                vs: "vs_rect",
-                buffers: &[Some(instance_layout(
-                    size_of::<BoxInstance>(),
-                    &BOX_ATTRS,
-                    inst,
-                ))],
-                topology: wgpu::PrimitiveTopology::LineList,
-                ..PipelineSpec::new("split rectangles", &box_mod)
-            },
-            &layout,
-        );
-        let fill = make(
-            PipelineSpec {
-                vs: "vs_fill",
-                buffers: &[Some(instance_layout(
-                    size_of::<BoxInstance>(),
-                    &BOX_ATTRS,
-                    inst,
-                ))],
-                ..PipelineSpec::new("visited cells", &box_mod)
-            },
-            &layout,
-        );
-        let line_mod = module("lines.wgsl");
-        let lines = make(
-            PipelineSpec {
-                buffers: &[Some(instance_layout(
-                    size_of::<LineVertex>(),
-                    &LINE_ATTRS,
-                    vert,
-                ))],
-                topology: wgpu::PrimitiveTopology::LineList,
-                ..PipelineSpec::new("lines", &line_mod)
-            },
-            &layout,
-        );
-        let vol_mod = module("volumes.wgsl");
-        let volumes = make(
-            PipelineSpec {
-                buffers: &[Some(instance_layout(
-                    size_of::<VolumeInstance>(),
-                    &VOLUME_ATTRS,
-                    inst,
-                ))],
-                // Back faces only: the march runs from the eye (or the box) to them.
-                cull: Some(wgpu::Face::Front),
-                ..PipelineSpec::new("volumes", &vol_mod)
-            },
-            &layout,
-        );
-        let heat_mod = module("heatmap.wgsl");
-        let heatmap = make(
-            PipelineSpec {
-                blend: false,
-                ..PipelineSpec::new("heatmap", &heat_mod)
-            },
-            &heat_pipeline_layout,
-        );
+        let pipelines = Pipelines::new(device, samples, &layout, &heat_pipeline_layout);
         let no_ray = make_ray_gpu(device, &frame_layout, &frame_buffer, None);
         let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("primitive indices"),
@@ -657,14 +312,7 @@ impl Renderer {
             frame_buffer,
             frame_layout,
             heat_layout,
-            spheres,
-            mesh,
-            wire,
-            rect,
-            fill,
-            lines,
-            volumes,
-            heatmap,
+            pipelines,
         }
     }
 
@@ -864,7 +512,7 @@ impl Renderer {
         let selected = ray.selected && layers.ray;
         match (frame.heat, heat) {
             (Some(_), Some(h)) => {
-                pass.set_pipeline(&self.heatmap);
+                pass.set_pipeline(&self.pipelines.heatmap);
                 pass.set_bind_group(1, &h.bind_group, &[]);
                 pass.draw(0..3, 0..1);
                 pass.set_bind_group(0, &ray.bind_group, &[]);
@@ -872,10 +520,16 @@ impl Renderer {
             _ => {
                 if let (Some(s), true) = (scene, layers.objects) {
                     if let Some(buf) = &s.spheres {
-                        self.draw_indexed(&mut pass, &self.spheres, buf, IMPOSTOR, 0..s.n_spheres);
+                        self.draw_indexed(
+                            &mut pass,
+                            &self.pipelines.spheres,
+                            buf,
+                            IMPOSTOR,
+                            0..s.n_spheres,
+                        );
                     }
                     if let Some(buf) = &s.mesh {
-                        draw_buffer(&mut pass, &self.mesh, buf, 0..s.n_mesh, 0..1);
+                        draw_buffer(&mut pass, &self.pipelines.mesh, buf, 0..s.n_mesh, 0..1);
                     }
                 }
             }
@@ -887,10 +541,10 @@ impl Renderer {
         });
         if let Some(s) = split_wires {
             if let Some(buf) = &s.wire_rects {
-                self.draw_indexed(&mut pass, &self.rect, buf, OUTLINE, 0..s.n_rects);
+                self.draw_indexed(&mut pass, &self.pipelines.rect, buf, OUTLINE, 0..s.n_rects);
             }
             if let Some(buf) = &s.wire_lines {
-                self.draw_indexed(&mut pass, &self.wire, buf, SEGMENT, 0..s.n_lines);
+                self.draw_indexed(&mut pass, &self.pipelines.wire, buf, SEGMENT, 0..s.n_lines);
             }
         } else if let Some(s) = scene {
             let cells = match layers.cells {
@@ -900,23 +554,29 @@ impl Renderer {
                 CellFilter::Visited => None,
             };
             if let Some((buf, n)) = cells {
-                self.draw_indexed(&mut pass, &self.wire, buf, EDGES, 0..n);
+                self.draw_indexed(&mut pass, &self.pipelines.wire, buf, EDGES, 0..n);
             }
         }
         if selected {
             if let Some(m) = &ray.markers {
-                self.draw_indexed(&mut pass, &self.spheres, m, IMPOSTOR, 0..ray.n_markers);
+                self.draw_indexed(
+                    &mut pass,
+                    &self.pipelines.spheres,
+                    m,
+                    IMPOSTOR,
+                    0..ray.n_markers,
+                );
             }
             if let Some(v) = &ray.visited {
                 if layers.visited_cells || layers.cells == CellFilter::Visited {
-                    self.draw_indexed(&mut pass, &self.wire, v, EDGES, 0..ray.n_visited);
+                    self.draw_indexed(&mut pass, &self.pipelines.wire, v, EDGES, 0..ray.n_visited);
                 }
                 if layers.visited_cells {
-                    self.draw_indexed(&mut pass, &self.fill, v, FACES, 0..ray.n_visited);
+                    self.draw_indexed(&mut pass, &self.pipelines.fill, v, FACES, 0..ray.n_visited);
                 }
             }
             if let Some(l) = &ray.lines {
-                draw_buffer(&mut pass, &self.lines, l, 0..ray.n_lines, 0..1);
+                draw_buffer(&mut pass, &self.pipelines.lines, l, 0..ray.n_lines, 0..1);
             }
             if let Some(v) = &ray.volumes {
                 // Instance 0 is the intersection space; the rest are candidate spaces.
@@ -927,7 +587,7 @@ impl Renderer {
                     1
                 };
                 if first < last {
-                    draw_buffer(&mut pass, &self.volumes, v, 0..36, first..last);
+                    draw_buffer(&mut pass, &self.pipelines.volumes, v, 0..36, first..last);
                 }
             }
         }
@@ -1018,109 +678,5 @@ fn make_ray_gpu(
         n_volumes: d_ref.volumes.len() as u32,
         n_s: d_ref.n_s,
         selected: d.is_some(),
-    }
-}
-
-/// Copies a [`ViewTarget`] into another render pass (egui's).
-pub struct Blitter {
-    pipeline: wgpu::RenderPipeline,
-    layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
-}
-
-impl Blitter {
-    /// A blitter that writes to `target_format`.
-    pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Self {
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("blit"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("blit"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("blit.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(BLIT_WGSL.into()),
-        });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("blit"),
-            layout: Some(&pl),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: Default::default(),
-            depth_stencil: None,
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some(if target_format.is_srgb() {
-                    "fs_srgb"
-                } else {
-                    "fs_main"
-                }),
-                compilation_options: Default::default(),
-                targets: &[Some(target_format.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("blit"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
-        Self {
-            pipeline,
-            layout,
-            sampler,
-        }
-    }
-
-    /// A bind group that reads `target`.
-    pub fn bind(&self, device: &wgpu::Device, target: &ViewTarget) -> wgpu::BindGroup {
-        device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("blit"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&target.resolved_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-            ],
-        })
-    }
-
-    /// Draws the bound target over the current viewport.
-    pub fn paint(&self, pass: &mut wgpu::RenderPass<'_>, bind_group: &wgpu::BindGroup) {
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, bind_group, &[]);
-        pass.draw(0..3, 0..1);
     }
 }
