@@ -190,38 +190,11 @@ pub struct AccelApp {
     pub settings: Settings,
     ui: panels::UiState,
     worker: Worker,
-    generation: u64,
-    requested: Option<(SceneSettings, SchemeSettings, usize)>,
-    scene_of_built: Option<SceneSettings>,
-    built: Option<(u64, Built)>,
-    results: Option<BatchResults>,
-    /// The prediction and its effects for the current batch, once computed.
-    analysis: Option<std::sync::Arc<crate::engine::predict::Analysis>>,
-    /// The last batch's results and prediction while a new batch runs: shown marked
-    /// stale, never as current.
-    previous: Option<(
-        BatchResults,
-        Option<std::sync::Arc<crate::engine::predict::Analysis>>,
-    )>,
-    /// The cost model for the current structure, once measured.
-    cost: Option<worker::CostResults>,
-    record: Option<TraceRecord>,
-    ray_draw: Option<(u64, Arc<RayDraw>)>,
-    ray_generation: u64,
-    cursor: usize,
-    playing: bool,
-    play_accum: f32,
-    heat: Option<(u64, heatmap::HeatValues)>,
-    heat_upload: Option<(u64, view3d::HeatUpload)>,
-    /// The wireframe of the structure in `built`, with its generation: accepted only
-    /// for that structure and cleared when it is replaced.
-    wires: Option<(u64, Arc<render::draw_data::WireDraw>)>,
-    /// The generation whose wireframe was asked for.
-    wires_requested: Option<u64>,
-    heat_key: Option<(u64, [u32; 2], [u32; 8], heatmap::HeatMetric)>,
-    heat_generation: u64,
-    sweep: Option<SweepResults>,
-    sweep_generation: u64,
+    structure: StructureState,
+    batch: BatchState,
+    selected: SelectedRay,
+    heat: HeatState,
+    sweep: SweepState,
     camera: OrbitCamera,
     camera_fitted: bool,
     view_size_px: [u32; 2],
@@ -235,6 +208,82 @@ pub struct AccelApp {
     frame_secs: f32,
     persist: bool,
     ctx: egui::Context,
+}
+
+/// The structure on screen, the one asked for, and its wireframe. `generation` counts
+/// the builds asked for: results of older ones are dropped when they arrive.
+#[derive(Default)]
+struct StructureState {
+    generation: u64,
+    requested: Option<(SceneSettings, SchemeSettings, usize)>,
+    scene_of_built: Option<SceneSettings>,
+    built: Option<(u64, Built)>,
+    /// The wireframe of the structure in `built`, with its generation: accepted only
+    /// for that structure and cleared when it is replaced.
+    wires: Option<(u64, Arc<render::draw_data::WireDraw>)>,
+    /// The generation whose wireframe was asked for.
+    wires_requested: Option<u64>,
+}
+
+impl StructureState {
+    /// Forgets the structure and what was asked for, so the next request builds a
+    /// fresh scene; the generation goes on counting.
+    fn forget(&mut self) {
+        *self = Self {
+            generation: self.generation,
+            ..Self::default()
+        };
+    }
+}
+
+/// What the current batch measured, and what is derived from it.
+#[derive(Default)]
+struct BatchState {
+    results: Option<BatchResults>,
+    /// The prediction and its effects for the current batch, once computed.
+    analysis: Option<Arc<crate::engine::predict::Analysis>>,
+    /// The last batch's results and prediction while a new batch runs: shown marked
+    /// stale, never as current.
+    previous: Option<(BatchResults, Option<Arc<crate::engine::predict::Analysis>>)>,
+    /// The cost model for the current structure, once measured.
+    cost: Option<worker::CostResults>,
+}
+
+/// The selected ray: its record, its draw data (with the generation it was made for)
+/// and the step-through cursor.
+#[derive(Default)]
+struct SelectedRay {
+    record: Option<TraceRecord>,
+    draw: Option<(u64, Arc<RayDraw>)>,
+    generation: u64,
+    cursor: usize,
+    playing: bool,
+    play_accum: f32,
+}
+
+impl SelectedRay {
+    /// Drops the ray's record and draw data (the ray itself is a setting).
+    fn clear(&mut self) {
+        self.record = None;
+        self.draw = None;
+    }
+}
+
+/// The heatmap: its values and upload, the key they were computed for, and the
+/// generation of the request.
+#[derive(Default)]
+struct HeatState {
+    values: Option<(u64, heatmap::HeatValues)>,
+    upload: Option<(u64, view3d::HeatUpload)>,
+    key: Option<(u64, [u32; 2], [u32; 8], heatmap::HeatMetric)>,
+    generation: u64,
+}
+
+/// The Figure 7 and 8 sweeps and the generation of the last request.
+#[derive(Default)]
+struct SweepState {
+    results: Option<SweepResults>,
+    generation: u64,
 }
 
 const SETTINGS_KEY: &str = "accelscope-settings";
@@ -270,28 +319,11 @@ impl AccelApp {
             camera_fitted: settings.camera.is_some(),
             settings,
             worker: Worker::new(Arc::new(move || wake_ctx.request_repaint())),
-            generation: 0,
-            requested: None,
-            scene_of_built: None,
-            built: None,
-            results: None,
-            analysis: None,
-            previous: None,
-            cost: None,
-            record: None,
-            ray_draw: None,
-            ray_generation: 0,
-            cursor: 0,
-            playing: false,
-            play_accum: 0.0,
-            heat: None,
-            heat_upload: None,
-            wires: None,
-            wires_requested: None,
-            heat_key: None,
-            heat_generation: 0,
-            sweep: None,
-            sweep_generation: 0,
+            structure: StructureState::default(),
+            batch: BatchState::default(),
+            selected: SelectedRay::default(),
+            heat: HeatState::default(),
+            sweep: SweepState::default(),
             view_size_px: [1, 1],
             hovered_leaf: None,
             gpu,
@@ -338,52 +370,52 @@ impl AccelApp {
 
     /// The current results, if the batch is done.
     pub fn results(&self) -> Option<&BatchResults> {
-        self.results.as_ref()
+        self.batch.results.as_ref()
     }
 
     /// The sweeps' points for Figures 7 and 8, once run.
     pub fn sweep(&self) -> Option<&SweepResults> {
-        self.sweep.as_ref()
+        self.sweep.results.as_ref()
     }
 
     /// The prediction and effects for the current batch, once computed.
     pub fn analysis(&self) -> Option<&crate::engine::predict::Analysis> {
-        self.analysis.as_deref()
+        self.batch.analysis.as_deref()
     }
 
     /// The last batch's prediction while a new batch runs (stale).
     pub fn previous_analysis(&self) -> Option<&crate::engine::predict::Analysis> {
-        self.previous.as_ref().and_then(|p| p.1.as_deref())
+        self.batch.previous.as_ref().and_then(|p| p.1.as_deref())
     }
 
     /// The last batch's results while a new batch runs (stale).
     pub fn previous_results(&self) -> Option<&BatchResults> {
-        self.previous.as_ref().map(|p| &p.0)
+        self.batch.previous.as_ref().map(|p| &p.0)
     }
 
     /// The cost model measured for the current structure, once it is in.
     pub fn cost(&self) -> Option<worker::CostResults> {
-        self.cost
+        self.batch.cost
     }
 
     /// The built scene and structure.
     pub fn built(&self) -> Option<&Built> {
-        self.built.as_ref().map(|b| &b.1)
+        self.structure.built.as_ref().map(|b| &b.1)
     }
 
     /// The current structure's wireframe, once asked for and computed.
     pub fn wireframe(&self) -> Option<&render::draw_data::WireDraw> {
-        self.wires.as_ref().map(|w| &*w.1)
+        self.structure.wires.as_ref().map(|w| &*w.1)
     }
 
     /// The selected ray's record.
     pub fn record(&self) -> Option<&TraceRecord> {
-        self.record.as_ref()
+        self.selected.record.as_ref()
     }
 
     /// The step cursor (events shown).
     pub fn cursor(&self) -> usize {
-        self.cursor
+        self.selected.cursor
     }
 
     /// Status messages so far.
@@ -411,18 +443,18 @@ impl AccelApp {
             self.settings.scheme.clone(),
             self.settings.batch_rays,
         );
-        if self.requested.as_ref() == Some(&key) {
+        if self.structure.requested.as_ref() == Some(&key) {
             return;
         }
         // The sweeps belong to a scene and to an inclusion and mailbox setting: drop
         // them when those change, rather than show them as current.
-        if let Some((scene, scheme, _)) = &self.requested {
+        if let Some((scene, scheme, _)) = &self.structure.requested {
             let s = &self.settings.scheme;
             if *scene != key.0
                 || (scheme.build_options().inclusion, scheme.mailbox_on())
                     != (s.build_options().inclusion, s.mailbox_on())
             {
-                self.sweep = None;
+                self.sweep.results = None;
             }
         }
         let spec = match self.settings.scene.spec() {
@@ -433,19 +465,19 @@ impl AccelApp {
             }
         };
         self.ui.scene_error = None;
-        let reuse = match (&self.built, &self.scene_of_built) {
+        let reuse = match (&self.structure.built, &self.structure.scene_of_built) {
             (Some((_, b)), Some(s)) if *s == self.settings.scene => Some(b.scene.clone()),
             _ => None,
         };
-        self.generation += 1;
-        if let Some(r) = self.results.take() {
-            self.previous = Some((r, self.analysis.take()));
+        self.structure.generation += 1;
+        if let Some(r) = self.batch.results.take() {
+            self.batch.previous = Some((r, self.batch.analysis.take()));
         }
-        self.analysis = None;
-        self.cost = None;
+        self.batch.analysis = None;
+        self.batch.cost = None;
         let sch = &self.settings.scheme;
         self.worker.build(
-            self.generation,
+            self.structure.generation,
             spec,
             reuse,
             sch.config(),
@@ -455,7 +487,7 @@ impl AccelApp {
             sch.mailbox_on(),
             sch.paper_regime,
         );
-        self.requested = Some(key);
+        self.structure.requested = Some(key);
     }
 
     fn handle_results(&mut self) {
@@ -464,14 +496,15 @@ impl AccelApp {
         }
         for r in self.worker.poll() {
             match r {
-                JobResult::Built(g, res) if g == self.generation => match res {
+                JobResult::Built(g, res) if g == self.structure.generation => match res {
                     Ok(b) => {
                         let new_scene = self
+                            .structure
                             .built
                             .as_ref()
                             .is_none_or(|(_, old)| !Arc::ptr_eq(&old.scene, &b.scene));
-                        if let Some((s, _, _)) = &self.requested {
-                            self.scene_of_built = Some(s.clone());
+                        if let Some((s, _, _)) = &self.structure.requested {
+                            self.structure.scene_of_built = Some(s.clone());
                         }
                         for w in &b.scene.warnings {
                             self.messages.push(Message {
@@ -479,9 +512,9 @@ impl AccelApp {
                                 error: false,
                             });
                         }
-                        self.built = Some((g, b));
+                        self.structure.built = Some((g, b));
                         // The last structure's wireframe; this one's is asked for when shown.
-                        self.wires = None;
+                        self.structure.wires = None;
                         if new_scene && !self.camera_fitted {
                             self.fit_camera();
                         }
@@ -495,30 +528,36 @@ impl AccelApp {
                         self.error(format!("build failed: {e}"));
                     }
                 },
-                JobResult::Batch(g, b) if g == self.generation => match b {
+                JobResult::Batch(g, b) if g == self.structure.generation => match b {
                     Ok(b) => {
-                        self.results = Some(b);
-                        self.previous = None;
+                        self.batch.results = Some(b);
+                        self.batch.previous = None;
                     }
                     // The previous batch stays, marked stale.
                     Err(e) => self.error(format!("tracing the batch failed: {e}")),
                 },
-                JobResult::Analysis(g, a) if g == self.generation => match a {
-                    Ok(a) => self.analysis = Some(a),
+                JobResult::Analysis(g, a) if g == self.structure.generation => match a {
+                    Ok(a) => self.batch.analysis = Some(a),
                     Err(e) => self.error(format!("prediction failed: {e}")),
                 },
                 // For the structure on screen, which a failed rebuild keeps.
-                JobResult::Wires(g, w) if self.built.as_ref().is_some_and(|(bg, _)| *bg == g) => {
-                    self.wires = Some((g, w));
+                JobResult::Wires(g, w)
+                    if self
+                        .structure
+                        .built
+                        .as_ref()
+                        .is_some_and(|(bg, _)| *bg == g) =>
+                {
+                    self.structure.wires = Some((g, w));
                 }
-                JobResult::Cost(g, c) if g == self.generation => self.cost = c,
-                JobResult::Heat(g, h) if g == self.heat_generation => {
-                    self.heat = Some((g, h));
+                JobResult::Cost(g, c) if g == self.structure.generation => self.batch.cost = c,
+                JobResult::Heat(g, h) if g == self.heat.generation => {
+                    self.heat.values = Some((g, h));
                     self.update_heat_upload();
                 }
-                JobResult::Sweep(g, s) if g == self.sweep_generation => match s {
+                JobResult::Sweep(g, s) if g == self.sweep.generation => match s {
                     Ok(s) => {
-                        self.sweep = Some(s);
+                        self.sweep.results = Some(s);
                         self.info("sweeps done: measured points added to Figures 7 and 8".into());
                     }
                     Err(e) => self.error(format!("sweep failed: {e}")),
@@ -529,7 +568,7 @@ impl AccelApp {
     }
 
     fn update_heat_upload(&mut self) {
-        self.heat_upload = self.heat.as_ref().map(|(g, h)| {
+        self.heat.upload = self.heat.values.as_ref().map(|(g, h)| {
             let m = self.settings.view.heat_metric;
             (
                 *g * 4 + m as u64,
@@ -542,7 +581,7 @@ impl AccelApp {
     }
 
     fn fit_camera(&mut self) {
-        if let Some((_, b)) = &self.built {
+        if let Some((_, b)) = &self.structure.built {
             self.camera = OrbitCamera::for_scene(&b.scene);
             self.camera_fitted = true;
         }
@@ -550,7 +589,7 @@ impl AccelApp {
 
     /// A ray from near the scene's −x face towards +x, slightly tilted.
     fn default_ray(&self) -> Option<RaySpec> {
-        let (_, b) = self.built.as_ref()?;
+        let (_, b) = self.structure.built.as_ref()?;
         let bb = b.scene.bounds;
         if bb.is_empty() {
             return None;
@@ -567,9 +606,9 @@ impl AccelApp {
     /// Traces the selected ray again (after a rebuild or a new ray) and rebuilds its
     /// draw data from the record.
     fn retrace(&mut self) {
-        let (Some((_, b)), Some(r)) = (&self.built, self.settings.ray) else {
-            self.record = None;
-            self.ray_draw = None;
+        let (Some((_, b)), Some(r)) = (&self.structure.built, self.settings.ray) else {
+            self.selected.record = None;
+            self.selected.draw = None;
             return;
         };
         match headless::trace_record(
@@ -588,11 +627,11 @@ impl AccelApp {
                     &b.scene.bounds,
                     radius,
                 );
-                self.ray_generation += 1;
-                self.ray_draw = Some((self.ray_generation, Arc::new(d)));
-                self.cursor = rec.events.len();
-                self.playing = false;
-                self.record = Some(rec);
+                self.selected.generation += 1;
+                self.selected.draw = Some((self.selected.generation, Arc::new(d)));
+                self.selected.cursor = rec.events.len();
+                self.selected.playing = false;
+                self.selected.record = Some(rec);
                 self.ui.sync_ray_fields(&r);
             }
             Err(e) => {
@@ -621,13 +660,9 @@ impl AccelApp {
                     self.camera = c;
                 }
                 // Force a fresh scene.
-                self.requested = None;
-                self.scene_of_built = None;
-                self.built = None;
-                self.wires = None;
-                self.record = None;
-                self.ray_draw = None;
-                self.heat_key = None;
+                self.structure.forget();
+                self.selected.clear();
+                self.heat.key = None;
                 self.request_rebuild_if_changed();
             }
             Command::Preset(name) => match state::preset(&name) {
@@ -645,7 +680,7 @@ impl AccelApp {
                 });
             }
             Command::RandomRay => {
-                if let Some((_, b)) = &self.built {
+                if let Some((_, b)) = &self.structure.built {
                     self.ui.random_seed = self.ui.random_seed.wrapping_add(1);
                     let rays =
                         crate::engine::rays::random_rays(&b.scene, 1, 1000 + self.ui.random_seed);
@@ -659,42 +694,48 @@ impl AccelApp {
             }
             Command::SetRay(r) => self.set_ray(r),
             Command::Step(dir) => {
-                if let Some(rec) = &self.record {
+                if let Some(rec) = &self.selected.record {
                     let stops = step_stops(&rec.events);
-                    self.cursor = if dir > 0 {
+                    self.selected.cursor = if dir > 0 {
                         stops
                             .iter()
                             .copied()
-                            .find(|&s| s > self.cursor)
+                            .find(|&s| s > self.selected.cursor)
                             .unwrap_or(rec.events.len())
                     } else {
                         stops
                             .iter()
                             .copied()
                             .rev()
-                            .find(|&s| s < self.cursor)
+                            .find(|&s| s < self.selected.cursor)
                             .unwrap_or(0)
                     };
                 }
             }
             Command::SetCursor(c) => {
-                self.cursor = c.min(self.record.as_ref().map(|r| r.events.len()).unwrap_or(0));
+                self.selected.cursor = c.min(
+                    self.selected
+                        .record
+                        .as_ref()
+                        .map(|r| r.events.len())
+                        .unwrap_or(0),
+                );
             }
             Command::Play(p) => {
                 if p {
-                    if let Some(rec) = &self.record {
-                        if self.cursor >= rec.events.len() {
-                            self.cursor = 0;
+                    if let Some(rec) = &self.selected.record {
+                        if self.selected.cursor >= rec.events.len() {
+                            self.selected.cursor = 0;
                         }
                     }
                 }
-                self.playing = p;
-                self.play_accum = 0.0;
+                self.selected.playing = p;
+                self.selected.play_accum = 0.0;
             }
             Command::Fit => self.fit_camera(),
             Command::ViewAlong(d) => self.camera.look_along(d),
             Command::ViewAlongRay => {
-                if let Some(rec) = &self.record {
+                if let Some(rec) = &self.selected.record {
                     let d = rec.dir.normalize_or(Vec3::Z);
                     self.camera.target = rec.origin + d * self.camera.distance * 0.5;
                     self.camera.look_along(d);
@@ -741,12 +782,12 @@ impl AccelApp {
                 self.info(format!("opening {}", p.display()));
             }
             Command::RunSweep => {
-                if let Some((_, b)) = &self.built {
-                    self.sweep_generation += 1;
+                if let Some((_, b)) = &self.structure.built {
+                    self.sweep.generation += 1;
                     let r = b.scene.model.map(|m| m.radius).unwrap_or(1.0);
                     let sch = &self.settings.scheme;
                     self.worker.sweep(
-                        self.sweep_generation,
+                        self.sweep.generation,
                         b.scene.clone(),
                         r,
                         SWEEP_RAYS,
@@ -761,7 +802,7 @@ impl AccelApp {
     }
 
     fn export_view(&mut self, size: [u32; 2]) {
-        let Some((_, b)) = &self.built else {
+        let Some((_, b)) = &self.structure.built else {
             self.error("export view: no scene yet".into());
             return;
         };
@@ -797,7 +838,7 @@ impl AccelApp {
     }
 
     fn export_stats(&mut self) {
-        let Some(b) = &self.results else {
+        let Some(b) = &self.batch.results else {
             self.error("export stats: the batch is not done yet".into());
             return;
         };
@@ -809,7 +850,7 @@ impl AccelApp {
     }
 
     fn result_rows(&self) -> Vec<export::ResultRow> {
-        let Some(b) = &self.results else {
+        let Some(b) = &self.batch.results else {
             return Vec::new();
         };
         let th = self.theory();
@@ -832,12 +873,12 @@ impl AccelApp {
     /// The theory for the current settings: (lower, upper) of E[N_I] and E[N_S],
     /// equal bounds for a value; with the refinement level d = a/r used.
     fn theory(&self) -> theory::Theory {
-        theory::Theory::of(self.built.as_ref().map(|b| &b.1))
+        theory::Theory::of(self.structure.built.as_ref().map(|b| &b.1))
     }
 
     fn current_leaf(&self) -> Option<u32> {
-        let rec = self.record.as_ref()?;
-        rec.events[..self.cursor.min(rec.events.len())]
+        let rec = self.selected.record.as_ref()?;
+        rec.events[..self.selected.cursor.min(rec.events.len())]
             .iter()
             .rev()
             .find_map(|e| match e {
@@ -847,20 +888,20 @@ impl AccelApp {
     }
 
     fn advance_playback(&mut self, dt: f32) {
-        if !self.playing {
+        if !self.selected.playing {
             return;
         }
-        let Some(n) = self.record.as_ref().map(|r| r.events.len()) else {
-            self.playing = false;
+        let Some(n) = self.selected.record.as_ref().map(|r| r.events.len()) else {
+            self.selected.playing = false;
             return;
         };
-        self.play_accum += dt * self.settings.view.play_speed.max(0.01);
-        while self.play_accum >= 1.0 {
-            self.play_accum -= 1.0;
+        self.selected.play_accum += dt * self.settings.view.play_speed.max(0.01);
+        while self.selected.play_accum >= 1.0 {
+            self.selected.play_accum -= 1.0;
             self.run_command(Command::Step(1));
         }
-        if self.cursor >= n {
-            self.playing = false;
+        if self.selected.cursor >= n {
+            self.selected.playing = false;
         }
         self.ctx.request_repaint();
     }
@@ -872,14 +913,16 @@ impl AccelApp {
         if !render::draws_wireframe(v.layers.cells, v.cell_colour) {
             return;
         }
-        let Some((g, b)) = &self.built else { return };
+        let Some((g, b)) = &self.structure.built else {
+            return;
+        };
         // After the batch, which the live update waits for (or once the build job is
         // over, when it has no batch).
-        if self.results.is_none() && self.worker.running(JobKind::Build).is_some() {
+        if self.batch.results.is_none() && self.worker.running(JobKind::Build).is_some() {
             return;
         }
-        if self.wires_requested != Some(*g) {
-            self.wires_requested = Some(*g);
+        if self.structure.wires_requested != Some(*g) {
+            self.structure.wires_requested = Some(*g);
             self.worker.wires(*g, b.accel.clone());
         }
     }
@@ -888,7 +931,9 @@ impl AccelApp {
         if !self.settings.view.heatmap || dragging {
             return;
         }
-        let Some((g, b)) = &self.built else { return };
+        let Some((g, b)) = &self.structure.built else {
+            return;
+        };
         let [w, h] = self.view_size_px;
         // The heatmap is traced at up to 480 pixels across, then stretched over the view.
         let scale = (480.0 / w.max(1) as f32).min(1.0);
@@ -908,14 +953,14 @@ impl AccelApp {
             self.settings.scheme.mailbox_on() as u32,
         ];
         let key = (*g, size, cam_key, heatmap::HeatMetric::NI);
-        if self.heat_key == Some(key) {
+        if self.heat.key == Some(key) {
             return;
         }
-        self.heat_key = Some(key);
-        self.heat_generation += 1;
+        self.heat.key = Some(key);
+        self.heat.generation += 1;
         let b = b.clone();
         self.worker.heat(
-            self.heat_generation,
+            self.heat.generation,
             &b,
             c,
             size,
@@ -924,7 +969,8 @@ impl AccelApp {
     }
 
     fn handle_screenshot_exit(&mut self, ctx: &egui::Context) {
-        let ready = self.built.is_some() && self.results.is_some() && self.worker.idle();
+        let ready =
+            self.structure.built.is_some() && self.batch.results.is_some() && self.worker.idle();
         let Some(s) = &mut self.screenshot_exit else {
             return;
         };

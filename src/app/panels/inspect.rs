@@ -3,7 +3,7 @@
 use super::*;
 
 pub(super) fn step_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
-    let Some(rec) = &app.record else {
+    let Some(rec) = &app.selected.record else {
         ui.label("No ray selected.");
         return;
     };
@@ -12,7 +12,7 @@ pub(super) fn step_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
         if ui.button("Back").clicked() {
             commands.push(Command::Step(-1));
         }
-        if app.playing {
+        if app.selected.playing {
             if ui.button("Pause").clicked() {
                 commands.push(Command::Play(false));
             }
@@ -28,14 +28,14 @@ pub(super) fn step_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
             .logarithmic(true)
             .text("cells/s"),
     );
-    let mut c = app.cursor;
+    let mut c = app.selected.cursor;
     if ui
         .add(egui::Slider::new(&mut c, 0..=n).text("events"))
         .changed()
     {
         commands.push(Command::SetCursor(c));
     }
-    let sum = crate::app::render::draw_data::StepSummary::at(&rec.events, app.cursor);
+    let sum = crate::app::render::draw_data::StepSummary::at(&rec.events, app.selected.cursor);
     ui.label(format!(
         "running n_i = {}, n_s = {} (empty {}), inner = {}",
         sum.n_i, sum.n_s, sum.n_empty, sum.n_inner
@@ -111,7 +111,7 @@ pub(super) fn inspector_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
         ids.join(", "),
         if cell.objects.len() > 40 { ", …" } else { "" }
     ));
-    if let Some(r) = &app.results {
+    if let Some(r) = &app.batch.results {
         let v = r.leaf_rays.get(l as usize).copied().unwrap_or(0);
         ui.label(format!("visited by {v} of {} batch rays", r.summary.count));
     }

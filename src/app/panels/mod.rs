@@ -6,8 +6,10 @@
 //! the cell inspector in `inspect.rs`, the 3D view and its legend in `view.rs`.
 
 use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams, Layers};
-use super::state::{RaySpec, SceneKind, SchemeKind, Settings, PRESETS};
-use super::worker::JobKind;
+use super::state::{
+    RaySpec, SceneKind, SceneSettings, SchemeKind, SchemeSettings, Settings, ViewSettings, PRESETS,
+};
+use super::worker::{Built, JobKind};
 use super::{AccelApp, Command};
 use crate::engine::batch::MeanCi;
 use crate::engine::schemes::{Inclusion, KdSplit, StructureStats};
@@ -116,10 +118,20 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         .default_size(290.0)
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
-                section_ui(ui, "Scene", |ui| scene_ui(app, ui, commands));
-                section_ui(ui, "Scheme", |ui| scheme_ui(app, ui));
-                section_ui(ui, "Ray", |ui| ray_ui(app, ui, commands));
-                section_ui(ui, "View", |ui| view_settings_ui(app, ui, commands));
+                section_ui(ui, "Scene", |ui| {
+                    let built = app.structure.built.as_ref().map(|(_, b)| b);
+                    scene_ui(&mut app.settings.scene, &mut app.ui, built, ui, commands)
+                });
+                section_ui(ui, "Scheme", |ui| {
+                    let s = &mut app.settings;
+                    scheme_ui(&mut s.scheme, &mut s.batch_rays, ui)
+                });
+                section_ui(ui, "Ray", |ui| ray_ui(&mut app.ui, ui, commands));
+                section_ui(ui, "View", |ui| {
+                    if view_settings_ui(&mut app.settings.view, ui, commands) {
+                        app.update_heat_upload();
+                    }
+                });
             });
         });
     egui::Panel::right("right")

@@ -28,12 +28,12 @@ pub(super) fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut V
         .on_hover_text("The model's parameters and the refinement level d = a/r the theory uses");
     }
     let running = app.worker.running(JobKind::Build).is_some();
-    let (batch, stale) = match (&app.results, app.previous_results()) {
+    let (batch, stale) = match (&app.batch.results, app.previous_results()) {
         (Some(b), _) => (Some(b.clone()), false),
         (None, Some(p)) if running => (Some(p.clone()), true),
         _ => (None, false),
     };
-    if running && app.results.is_none() {
+    if running && app.batch.results.is_none() {
         ui.horizontal(|ui| {
             ui.spinner();
             ui.label("tracing the batch…");
@@ -229,11 +229,11 @@ pub(super) fn effects_ui(ui: &mut egui::Ui, a: &crate::engine::predict::Analysis
 /// structure, its prediction against the measured time per ray, and the grid a/r it
 /// recommends.
 pub(super) fn cost_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
-    if app.results.is_none() {
+    if app.batch.results.is_none() {
         return;
     }
     ui.separator();
-    let Some(c) = app.cost else {
+    let Some(c) = app.batch.cost else {
         if app.worker.running(JobKind::Build).is_none() {
             ui.label("cost model: could not be fitted (too few rays)");
         } else {
@@ -301,7 +301,7 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
     });
     let th = app.theory();
     let name = app.settings.scheme.kind.label();
-    let current_ni = match (&app.results, th.d) {
+    let current_ni = match (&app.batch.results, th.d) {
         (Some(b), Some(d)) => Some((
             name,
             crate::app::plots::Measured {
@@ -313,11 +313,13 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
         _ => None,
     };
     match app.ui.plot {
-        PlotTab::Figure7 => crate::app::plots::figure7_ui(ui, current_ni, app.sweep.as_ref()),
+        PlotTab::Figure7 => {
+            crate::app::plots::figure7_ui(ui, current_ni, app.sweep.results.as_ref())
+        }
         PlotTab::Figure8 => {
             let r = th.rho_r.map(|x| x.1).unwrap_or(1.0);
             // The current point belongs on Figure 8 only at a/r = 2.
-            let current = match (&app.results, th.d, th.rho_r) {
+            let current = match (&app.batch.results, th.d, th.rho_r) {
                 (Some(b), Some(d), Some((rho, r))) if (d - 2.0).abs() < 1e-6 => {
                     let a = d * r;
                     Some((
@@ -331,7 +333,7 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
                 }
                 _ => None,
             };
-            crate::app::plots::figure8_ui(ui, r, current, app.sweep.as_ref());
+            crate::app::plots::figure8_ui(ui, r, current, app.sweep.results.as_ref());
         }
         PlotTab::Histogram => {
             // §4's geometric law assumes each test succeeds with one probability s,
@@ -354,7 +356,11 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
             } else {
                 ui.label("No law drawn: with these settings the tests are not one geometric sequence (cells hold several objects, bbox inclusion and repeated tests change s from cell to cell, and rays leave the box). Tick \"paper's assumptions\" in Results for §4's geometric law.");
             }
-            let outcomes = app.results.as_ref().map_or(&[][..], |b| &b.outcomes[..]);
+            let outcomes = app
+                .batch
+                .results
+                .as_ref()
+                .map_or(&[][..], |b| &b.outcomes[..]);
             crate::app::plots::histogram_ui(ui, outcomes, &s_values);
         }
     }

@@ -1,9 +1,15 @@
-//! The left panels: Scene, Scheme, Ray and View settings.
+//! The left panels: Scene, Scheme, Ray and View settings. Each gets only what it
+//! edits (a part of the settings and of the form state) and what it shows.
 
 use super::*;
 
-pub(super) fn scene_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
-    let s = &mut app.settings.scene;
+pub(super) fn scene_ui(
+    s: &mut SceneSettings,
+    form: &mut UiState,
+    built: Option<&Built>,
+    ui: &mut egui::Ui,
+    commands: &mut Vec<Command>,
+) {
     ui.horizontal(|ui| {
         ui.selectable_value(&mut s.kind, SceneKind::Poisson, "Poisson spheres")
             .on_hover_text(
@@ -32,8 +38,8 @@ pub(super) fn scene_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
                     tip: "Type ρ (> 0)",
                     allow_zero: false,
                 },
-                &mut app.ui.rho,
-                &mut app.ui.rho_error,
+                &mut form.rho,
+                &mut form.rho_error,
                 &mut s.rho,
             );
             slider_with_field_ui(
@@ -47,8 +53,8 @@ pub(super) fn scene_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
                     tip: "Type r (≥ 0)",
                     allow_zero: true,
                 },
-                &mut app.ui.radius,
-                &mut app.ui.radius_error,
+                &mut form.radius,
+                &mut form.radius_error,
                 &mut s.radius,
             );
             let side = (s.n as f64 / s.rho.max(1e-12)).cbrt();
@@ -75,21 +81,21 @@ pub(super) fn scene_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
         SceneKind::File => {
             let l = ui.label("OBJ or NFF file (or drop one on the window):");
             ui.horizontal(|ui| {
-                ui.add(egui::TextEdit::singleline(&mut app.ui.path).desired_width(180.0))
+                ui.add(egui::TextEdit::singleline(&mut form.path).desired_width(180.0))
                     .labelled_by(l.id);
                 if ui.button("Open").clicked() {
-                    commands.push(Command::OpenFile(app.ui.path.clone().into()));
+                    commands.push(Command::OpenFile(form.path.clone().into()));
                 }
             });
         }
     }
-    if let Some(e) = &app.ui.scene_error {
+    if let Some(e) = &form.scene_error {
         ui.colored_label(
             Color32::from_rgb(255, 110, 110),
             format!("{e}; keeping the last good scene"),
         );
     }
-    if let Some(b) = app.built() {
+    if let Some(b) = built {
         ui.label(format!(
             "{}: {} objects",
             b.scene.name,
@@ -98,8 +104,7 @@ pub(super) fn scene_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
     }
 }
 
-pub(super) fn scheme_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
-    let s = &mut app.settings.scheme;
+pub(super) fn scheme_ui(s: &mut SchemeSettings, batch_rays: &mut usize, ui: &mut egui::Ui) {
     egui::ComboBox::from_label("scheme")
         .selected_text(s.kind.label())
         .show_ui(ui, |ui| {
@@ -153,7 +158,7 @@ pub(super) fn scheme_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
     ui.checkbox(&mut s.mailbox, "mailboxing")
         .on_hover_text("Test each object at most once per ray");
     ui.add(
-        egui::Slider::new(&mut app.settings.batch_rays, 100..=100_000)
+        egui::Slider::new(batch_rays, 100..=100_000)
             .logarithmic(true)
             .text("batch rays"),
     )
@@ -162,7 +167,7 @@ pub(super) fn scheme_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
     );
 }
 
-pub(super) fn ray_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
+pub(super) fn ray_ui(form: &mut UiState, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
     ui.label("Click in the view to shoot a ray through that pixel.");
     ui.horizontal(|ui| {
         if ui.button("Random ray").clicked() {
@@ -178,16 +183,14 @@ pub(super) fn ray_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<C
             for (c, axis) in ["x", "y", "z"].iter().enumerate() {
                 let l = ui.label(*axis);
                 ui.add(
-                    egui::TextEdit::singleline(&mut app.ui.ray_text[row * 3 + c])
-                        .desired_width(56.0),
+                    egui::TextEdit::singleline(&mut form.ray_text[row * 3 + c]).desired_width(56.0),
                 )
                 .labelled_by(l.id);
             }
         });
     }
     if ui.button("Shoot typed ray").clicked() {
-        let vals: Result<Vec<f32>, String> = app
-            .ui
+        let vals: Result<Vec<f32>, String> = form
             .ray_text
             .iter()
             .map(|t| {
@@ -201,26 +204,30 @@ pub(super) fn ray_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<C
                 if v.iter().all(|x| x.is_finite())
                     && (v[3] != 0.0 || v[4] != 0.0 || v[5] != 0.0) =>
             {
-                app.ui.ray_error = None;
+                form.ray_error = None;
                 commands.push(Command::SetRay(RaySpec {
                     origin: [v[0], v[1], v[2]],
                     dir: [v[3], v[4], v[5]],
                 }));
             }
             Ok(_) => {
-                app.ui.ray_error =
-                    Some("the values must be finite and the direction non-zero".into())
+                form.ray_error = Some("the values must be finite and the direction non-zero".into())
             }
-            Err(e) => app.ui.ray_error = Some(e),
+            Err(e) => form.ray_error = Some(e),
         }
     }
-    if let Some(e) = &app.ui.ray_error {
+    if let Some(e) = &form.ray_error {
         ui.colored_label(Color32::from_rgb(255, 110, 110), e);
     }
 }
 
-pub(super) fn view_settings_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
-    let v = &mut app.settings.view;
+/// Returns whether the heatmap's upload must be redone (it was switched on or off, or
+/// its metric changed).
+pub(super) fn view_settings_ui(
+    v: &mut ViewSettings,
+    ui: &mut egui::Ui,
+    commands: &mut Vec<Command>,
+) -> bool {
     ui.horizontal(|ui| {
         if ui.button("Fit").clicked() {
             commands.push(Command::Fit);
@@ -301,7 +308,5 @@ pub(super) fn view_settings_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: 
     });
     ui.add(egui::Slider::new(&mut v.heat_max, 0.0..=200.0).text("max (0 = auto)"))
         .on_hover_text("Values above the max saturate");
-    if before != (v.heatmap, v.heat_metric) {
-        app.update_heat_upload();
-    }
+    before != (v.heatmap, v.heat_metric)
 }

@@ -77,14 +77,14 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
     ];
     let bounds = app.built().map(|b| b.scene.bounds).unwrap_or_default();
     let v = &app.settings.view;
-    let heat_on = v.heatmap && app.heat_upload.is_some();
-    let heat_max = match (&app.heat, v.heat_max) {
+    let heat_on = v.heatmap && app.heat.upload.is_some();
+    let heat_max = match (&app.heat.values, v.heat_max) {
         (_, m) if m > 0.0 => m,
         (Some((_, h)), _) => h.max(v.heat_metric),
         _ => 1.0,
     };
     let frame = FrameParams {
-        cursor: app.cursor as u32,
+        cursor: app.selected.cursor as u32,
         current_leaf: app.current_leaf(),
         layers: frame_layers(v.layers, moving && !v.cells_while_moving),
         cell_colour: v.cell_colour,
@@ -103,11 +103,15 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
     if app.gpu {
         let cb = crate::app::view3d::ViewCallback {
             frame,
-            scene: app.built.as_ref().map(|(g, b)| (*g, b.draw.clone())),
-            wires: app.wires.clone(),
-            ray: app.ray_draw.clone(),
+            scene: app
+                .structure
+                .built
+                .as_ref()
+                .map(|(g, b)| (*g, b.draw.clone())),
+            wires: app.structure.wires.clone(),
+            ray: app.selected.draw.clone(),
             heat: if heat_on {
-                app.heat_upload.clone()
+                app.heat.upload.clone()
             } else {
                 None
             },
