@@ -205,15 +205,12 @@ fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
 
 fn status_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
-        if let Some(r) = app.worker.running(super::worker::JobKind::Build) {
-            let done = r.progress.done.load(std::sync::atomic::Ordering::Relaxed);
-            ui.add(
-                egui::ProgressBar::new(done as f32 / r.total.max(1) as f32)
-                    .desired_width(160.0)
-                    .show_percentage(),
-            );
-            ui.label(&r.what);
-        } else if let Some(r) = app.worker.running(super::worker::JobKind::Heat) {
+        // The build's progress, else the heatmap's.
+        let running = app
+            .worker
+            .running(JobKind::Build)
+            .or_else(|| app.worker.running(JobKind::Heat));
+        if let Some(r) = running {
             let done = r.progress.done.load(std::sync::atomic::Ordering::Relaxed);
             ui.add(
                 egui::ProgressBar::new(done as f32 / r.total.max(1) as f32)
