@@ -6,9 +6,9 @@ use crate::engine::predict::PaperValues;
 /// Theory for the current settings.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Theory {
-    /// E[N_I]: (lower, upper); equal for a value.
+    /// E\[N_I\]: (lower, upper); equal for a value.
     pub n_i: Option<(f64, f64)>,
-    /// E[N_S]: (lower, upper).
+    /// E\[N_S\]: (lower, upper).
     pub n_s: Option<(f64, f64)>,
     /// The refinement level d = a/r the theory uses.
     pub d: Option<f64>,
