@@ -1,9 +1,16 @@
-//! Step-through of the selected ray and the cell inspector.
+//! Step-through of the selected ray and the cell inspector. Each gets what it shows and
+//! edits, not the whole app.
 
 use super::*;
 
-pub(super) fn step_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
-    let Some(rec) = &app.selected.record else {
+/// The step-through of the `selected` ray; `play_speed` is the view setting it edits.
+pub(super) fn step_ui(
+    selected: &SelectedRay,
+    play_speed: &mut f32,
+    ui: &mut egui::Ui,
+    commands: &mut Vec<Command>,
+) {
+    let Some(rec) = &selected.record else {
         ui.label("No ray selected.");
         return;
     };
@@ -12,7 +19,7 @@ pub(super) fn step_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
         if ui.button("Back").clicked() {
             commands.push(Command::Step(-1));
         }
-        if app.selected.playing {
+        if selected.playing {
             if ui.button("Pause").clicked() {
                 commands.push(Command::Play(false));
             }
@@ -24,18 +31,18 @@ pub(super) fn step_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
         }
     });
     ui.add(
-        egui::Slider::new(&mut app.settings.view.play_speed, 0.25..=30.0)
+        egui::Slider::new(play_speed, 0.25..=30.0)
             .logarithmic(true)
             .text("cells/s"),
     );
-    let mut c = app.selected.cursor;
+    let mut c = selected.cursor;
     if ui
         .add(egui::Slider::new(&mut c, 0..=n).text("events"))
         .changed()
     {
         commands.push(Command::SetCursor(c));
     }
-    let sum = crate::app::render::draw_data::StepSummary::at(&rec.events, app.selected.cursor);
+    let sum = crate::app::render::draw_data::StepSummary::at(&rec.events, selected.cursor);
     ui.label(format!(
         "running n_i = {}, n_s = {} (empty {}), inner = {}",
         sum.n_i, sum.n_s, sum.n_empty, sum.n_inner
@@ -80,17 +87,24 @@ pub(super) fn step_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
     };
 }
 
-pub(super) fn inspector_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
-    let Some(b) = app.built() else { return };
-    let leaf = app.hovered_leaf.or_else(|| app.current_leaf());
-    let Some(l) = leaf else {
+/// The cell inspector: the `hovered` leaf of `built`, else the leaf of the current
+/// step, with how many of the batch's rays visited it.
+pub(super) fn inspector_ui(
+    built: Option<&Built>,
+    hovered: Option<u32>,
+    current: Option<u32>,
+    batch: Option<&BatchResults>,
+    ui: &mut egui::Ui,
+) {
+    let Some(b) = built else { return };
+    let Some(l) = hovered.or(current) else {
         ui.label("Hover over an object in the view to inspect the cell where its eye ray hits.");
         return;
     };
     let Some(cell) = b.leaves.get(l as usize) else {
         return;
     };
-    ui.label(if app.hovered_leaf.is_some() {
+    ui.label(if hovered.is_some() {
         "cell under the pointer"
     } else {
         "cell of the current step"
@@ -111,7 +125,7 @@ pub(super) fn inspector_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
         ids.join(", "),
         if cell.objects.len() > 40 { ", …" } else { "" }
     ));
-    if let Some(r) = &app.batch.results {
+    if let Some(r) = batch {
         let v = r.leaf_rays.get(l as usize).copied().unwrap_or(0);
         ui.label(format!("visited by {v} of {} batch rays", r.summary.count));
     }

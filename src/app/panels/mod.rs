@@ -9,8 +9,11 @@ use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams, 
 use super::state::{
     RaySpec, SceneKind, SceneSettings, SchemeKind, SchemeSettings, Settings, ViewSettings, PRESETS,
 };
-use super::worker::{Built, JobKind};
+use super::theory::Theory;
+use super::worker::Worker;
+use super::worker::{BatchResults, Built, JobKind};
 use super::{AccelApp, Command};
+use super::{BatchState, SelectedRay, StructureState, SweepState};
 use crate::engine::batch::MeanCi;
 use crate::engine::schemes::{Inclusion, KdSplit, StructureStats};
 use crate::engine::trace::TraceEvent;
@@ -23,7 +26,7 @@ mod settings;
 mod view;
 
 use inspect::{inspector_ui, step_ui};
-use results::{plots_ui, results_ui};
+use results::{plots_ui, results_ui, Shown};
 use settings::{ray_ui, scene_ui, scheme_ui, view_settings_ui};
 use view::view_ui;
 
@@ -102,6 +105,25 @@ impl UiState {
     }
 }
 
+/// What the Results, cost and Plots panels show, borrowed from the app's derived
+/// state only (not the settings, which they edit beside it).
+fn shown<'a>(
+    theory: Theory,
+    structure: &'a StructureState,
+    batch: &'a BatchState,
+    sweep: &'a SweepState,
+    worker: &Worker,
+) -> Shown<'a> {
+    Shown {
+        theory,
+        built: structure.built.as_ref().map(|(_, b)| b),
+        batch,
+        sweep: sweep.results.as_ref(),
+        building: worker.running(JobKind::Build).is_some(),
+        sweeping: worker.running(JobKind::Sweep).is_some(),
+    }
+}
+
 /// A collapsing section of a side panel, open at start.
 fn section_ui<R>(ui: &mut egui::Ui, title: &str, add_contents: impl FnOnce(&mut egui::Ui) -> R) {
     egui::CollapsingHeader::new(title)
@@ -142,16 +164,51 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                 if !app.settings.note.is_empty() {
                     section_ui(ui, "About this preset", |ui| ui.label(&app.settings.note));
                 }
-                section_ui(ui, "Results", |ui| results_ui(app, ui, commands));
-                section_ui(ui, "Step-through", |ui| step_ui(app, ui, commands));
-                section_ui(ui, "Cell inspector", |ui| inspector_ui(app, ui));
+                section_ui(ui, "Results", |ui| {
+                    let shown = shown(
+                        app.theory(),
+                        &app.structure,
+                        &app.batch,
+                        &app.sweep,
+                        &app.worker,
+                    );
+                    results_ui(&mut app.settings.scheme, &shown, ui, commands)
+                });
+                section_ui(ui, "Step-through", |ui| {
+                    step_ui(
+                        &app.selected,
+                        &mut app.settings.view.play_speed,
+                        ui,
+                        commands,
+                    )
+                });
+                section_ui(ui, "Cell inspector", |ui| {
+                    let current = app.current_leaf();
+                    let built = app.structure.built.as_ref().map(|(_, b)| b);
+                    inspector_ui(
+                        built,
+                        app.hovered_leaf,
+                        current,
+                        app.batch.results.as_ref(),
+                        ui,
+                    )
+                });
             });
         });
     if app.ui.plots_open {
         egui::Panel::bottom("plots")
             .resizable(true)
             .default_size(230.0)
-            .show(ui, |ui| plots_ui(app, ui, commands));
+            .show(ui, |ui| {
+                let shown = shown(
+                    app.theory(),
+                    &app.structure,
+                    &app.batch,
+                    &app.sweep,
+                    &app.worker,
+                );
+                plots_ui(&mut app.ui.plot, &app.settings.scheme, &shown, ui, commands)
+            });
     }
     let mut dragging = false;
     egui::CentralPanel::default()

@@ -1,7 +1,27 @@
 //! Results (measured, predicted and the paper's values, with the effects between
-//! them), the cost model, and the Plots.
+//! them), the cost model, and the Plots. They get what they show ([`Shown`]) and the
+//! settings they edit, not the whole app.
 
 use super::*;
+use crate::app::theory::Theory;
+use crate::app::worker::SweepResults;
+use crate::app::BatchState;
+
+/// What the Results, cost and Plots panels show.
+pub(super) struct Shown<'a> {
+    /// The closed forms for the structure on screen.
+    pub(super) theory: Theory,
+    /// The structure on screen.
+    pub(super) built: Option<&'a Built>,
+    /// The batch's measurements and what is derived from them.
+    pub(super) batch: &'a BatchState,
+    /// The sweeps' points, once run.
+    pub(super) sweep: Option<&'a SweepResults>,
+    /// A build and batch are running.
+    pub(super) building: bool,
+    /// The sweeps are running.
+    pub(super) sweeping: bool,
+}
 
 pub(super) fn fmt_bounds(b: Option<(f64, f64)>) -> String {
     match b {
@@ -11,12 +31,17 @@ pub(super) fn fmt_bounds(b: Option<(f64, f64)>) -> String {
     }
 }
 
-pub(super) fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
-    let th = app.theory();
+pub(super) fn results_ui(
+    scheme: &mut SchemeSettings,
+    shown: &Shown<'_>,
+    ui: &mut egui::Ui,
+    commands: &mut Vec<Command>,
+) {
+    let th = shown.theory;
     let regime_tip = "The paper's assumptions (docs/THEORY.md §1): exact inclusion, each object tested at most once per ray (mailbox), the octree refined to the minimum cell, the kd-tree built by §4.3's extrema planes, and rays that start deep inside the Poisson field outside every sphere: isotropic directions for N_I (§4 averages over directions), axis-parallel ones for N_S (§5 counts cells along an axis). Overrides those settings while on.";
-    let poisson = app.built().is_some_and(|b| b.scene.model.is_some());
-    ui.add_enabled_ui(poisson || app.settings.scheme.paper_regime, |ui| {
-        ui.checkbox(&mut app.settings.scheme.paper_regime, "paper's assumptions")
+    let poisson = shown.built.is_some_and(|b| b.scene.model.is_some());
+    ui.add_enabled_ui(poisson || scheme.paper_regime, |ui| {
+        ui.checkbox(&mut scheme.paper_regime, "paper's assumptions")
             .on_hover_text(regime_tip)
             .on_disabled_hover_text("The paper's regime needs Poisson spheres");
     });
@@ -27,13 +52,16 @@ pub(super) fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut V
         ))
         .on_hover_text("The model's parameters and the refinement level d = a/r the theory uses");
     }
-    let running = app.worker.running(JobKind::Build).is_some();
-    let (batch, stale) = match (&app.batch.results, app.previous_results()) {
+    let running = shown.building;
+    let (batch, stale) = match (
+        &shown.batch.results,
+        shown.batch.previous.as_ref().map(|p| &p.0),
+    ) {
         (Some(b), _) => (Some(b.clone()), false),
         (None, Some(p)) if running => (Some(p.clone()), true),
         _ => (None, false),
     };
-    if running && app.batch.results.is_none() {
+    if running && shown.batch.results.is_none() {
         ui.horizontal(|ui| {
             ui.spinner();
             ui.label("tracing the batch…");
@@ -46,13 +74,13 @@ pub(super) fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut V
         if !running {
             ui.label("no batch results (cancelled, or a trace failed); change a parameter to run it again");
         }
-        cost_ui(app, ui);
+        cost_ui(scheme, shown, ui);
         return;
     };
     let analysis = if stale {
-        app.previous_analysis()
+        shown.batch.previous.as_ref().and_then(|p| p.1.as_deref())
     } else {
-        app.analysis()
+        shown.batch.analysis.as_deref()
     };
     let s = b.summary;
     let n_s_measured = b.n_s_set.as_ref().map_or(s.n_s, |(_, m)| m.n_s);
@@ -121,7 +149,7 @@ pub(super) fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut V
             "measured and predicted values are stale: they belong to the previous settings",
         );
     }
-    if app.settings.scheme.paper_regime && b.n_s_set.is_none() && !stale {
+    if scheme.paper_regime && b.n_s_set.is_none() && !stale {
         ui.colored_label(
             ui.visuals().warn_fg_color,
             "the paper's regime needs Poisson spheres with room outside them for its origins: these rays are random",
@@ -146,8 +174,8 @@ pub(super) fn results_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut V
         }
         None => {}
     }
-    cost_ui(app, ui);
-    if let Some(b) = app.built() {
+    cost_ui(scheme, shown, ui);
+    if let Some(b) = shown.built {
         let st: StructureStats = b.accel.stats();
         ui.separator();
         egui::Grid::new("structure").num_columns(2).show(ui, |ui| {
@@ -228,13 +256,13 @@ pub(super) fn effects_ui(ui: &mut egui::Ui, a: &crate::engine::predict::Analysis
 /// The paper's cost model T = T_o + N_I·T_I + N_S·T_S as measured for the current
 /// structure, its prediction against the measured time per ray, and the grid a/r it
 /// recommends.
-pub(super) fn cost_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
-    if app.batch.results.is_none() {
+pub(super) fn cost_ui(scheme: &mut SchemeSettings, shown: &Shown<'_>, ui: &mut egui::Ui) {
+    if shown.batch.results.is_none() {
         return;
     }
     ui.separator();
-    let Some(c) = app.batch.cost else {
-        if app.worker.running(JobKind::Build).is_none() {
+    let Some(c) = shown.batch.cost else {
+        if !shown.building {
             ui.label("cost model: could not be fitted (too few rays)");
         } else {
             ui.horizontal(|ui| {
@@ -279,29 +307,35 @@ pub(super) fn cost_ui(app: &mut AccelApp, ui: &mut egui::Ui) {
                 .on_hover_text("Switch to the grid at this a/r")
                 .clicked()
             {
-                app.settings.scheme.kind = SchemeKind::Grid;
-                app.settings.scheme.grid_d = ((d * 100.0).round() / 100.0).clamp(0.25, 8.0);
+                scheme.kind = SchemeKind::Grid;
+                scheme.grid_d = ((d * 100.0).round() / 100.0).clamp(0.25, 8.0);
             }
         });
     }
 }
 
-pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
+pub(super) fn plots_ui(
+    tab: &mut PlotTab,
+    scheme: &SchemeSettings,
+    shown: &Shown<'_>,
+    ui: &mut egui::Ui,
+    commands: &mut Vec<Command>,
+) {
     ui.horizontal(|ui| {
-        ui.selectable_value(&mut app.ui.plot, PlotTab::Figure7, "Figure 7: E[N_I] vs a/r");
-        ui.selectable_value(&mut app.ui.plot, PlotTab::Figure8, "Figure 8: E[N_S] vs ρa³");
-        ui.selectable_value(&mut app.ui.plot, PlotTab::Histogram, "n_i histogram");
-        let running = app.worker.running(crate::app::worker::JobKind::Sweep).is_some();
-        if ui.add_enabled(!running, egui::Button::new("Run sweep")).on_hover_text("Measure grid points for Figure 7 (a/r = 0.5…8) and grid and kd-tree points for Figure 8").clicked() {
+        ui.selectable_value(tab, PlotTab::Figure7, "Figure 7: E[N_I] vs a/r");
+        ui.selectable_value(tab, PlotTab::Figure8, "Figure 8: E[N_S] vs ρa³");
+        ui.selectable_value(tab, PlotTab::Histogram, "n_i histogram");
+        let running = shown.sweeping;
+        if ui.add_enabled(!running, egui::Button::new("Run sweep")).on_hover_text("Measure the grid's points of Figure 7 (a/r = 0.25…6) and the grid's and the kd-tree's of Figure 8 (ρa³ = 0.01…2), at the current settings and, for Poisson spheres, in the paper's regime").clicked() {
             commands.push(Command::RunSweep);
         }
         if running {
             ui.spinner();
         }
     });
-    let th = app.theory();
-    let name = app.settings.scheme.kind.label();
-    let current_ni = match (&app.batch.results, th.d) {
+    let th = shown.theory;
+    let name = scheme.kind.label();
+    let current_ni = match (&shown.batch.results, th.d) {
         (Some(b), Some(d)) => Some((
             name,
             crate::app::plots::Measured {
@@ -312,14 +346,12 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
         )),
         _ => None,
     };
-    match app.ui.plot {
-        PlotTab::Figure7 => {
-            crate::app::plots::figure7_ui(ui, current_ni, app.sweep.results.as_ref())
-        }
+    match *tab {
+        PlotTab::Figure7 => crate::app::plots::figure7_ui(ui, current_ni, shown.sweep),
         PlotTab::Figure8 => {
             let r = th.rho_r.map(|x| x.1).unwrap_or(1.0);
             // The current point belongs on Figure 8 only at a/r = 2.
-            let current = match (&app.batch.results, th.d, th.rho_r) {
+            let current = match (&shown.batch.results, th.d, th.rho_r) {
                 (Some(b), Some(d), Some((rho, r))) if (d - 2.0).abs() < 1e-6 => {
                     let a = d * r;
                     Some((
@@ -333,13 +365,13 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
                 }
                 _ => None,
             };
-            crate::app::plots::figure8_ui(ui, r, current, app.sweep.results.as_ref());
+            crate::app::plots::figure8_ui(ui, r, current, shown.sweep);
         }
         PlotTab::Histogram => {
             // §4's geometric law assumes each test succeeds with one probability s,
             // independently: the paper's regime. Elsewhere no law fits, and none is drawn.
             let mut s_values = Vec::new();
-            if app.settings.scheme.paper_regime {
+            if scheme.paper_regime {
                 if let Some((lo, hi)) = th.n_i {
                     if (lo - hi).abs() > 1e-9 {
                         s_values.push(("s upper (ray along an axis)".to_string(), 1.0 / lo));
@@ -348,7 +380,12 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
                         s_values.push(("s (theory)".to_string(), 1.0 / lo));
                     }
                 }
-                if let Some(p) = app.analysis().and_then(|a| a.predicted.as_ref()) {
+                if let Some(p) = shown
+                    .batch
+                    .analysis
+                    .as_deref()
+                    .and_then(|a| a.predicted.as_ref())
+                {
                     if p.n_i >= 1.0 {
                         s_values.push(("s = 1/predicted N_I".to_string(), 1.0 / p.n_i));
                     }
@@ -356,7 +393,7 @@ pub(super) fn plots_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec
             } else {
                 ui.label("No law drawn: with these settings the tests are not one geometric sequence (cells hold several objects, bbox inclusion and repeated tests change s from cell to cell, and rays leave the box). Tick \"paper's assumptions\" in Results for §4's geometric law.");
             }
-            let outcomes = app
+            let outcomes = shown
                 .batch
                 .results
                 .as_ref()
