@@ -127,7 +127,7 @@ enum Command {
         /// Scene spec.
         #[arg(long, default_value = "poisson:n=100000,rho=0.05,r=1,seed=1")]
         scene: String,
-        /// Random rays.
+        /// Random rays (at least 1).
         #[arg(long, default_value_t = 100_000)]
         rays: usize,
         /// Seed for the rays.
@@ -145,9 +145,9 @@ enum Command {
             default_value = "1.5,0.5,0.3,0.2,0.15,0.1"
         )]
         kd_ci: Vec<f32>,
-        /// Only these schemes (grid, octree, kdtree, bvh), comma-separated.
-        #[arg(long, value_delimiter = ',')]
-        schemes: Vec<String>,
+        /// Only these schemes, comma-separated.
+        #[arg(long, value_enum, value_delimiter = ',')]
+        schemes: Vec<cli::args::SchemeArg>,
         /// Output format.
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,

@@ -2,12 +2,13 @@
 //! unit vectors, so every `t` is a distance.
 
 use crate::geom::{Ray, RayError};
+use crate::mem::{check_alloc, TooLarge};
 use crate::rng::Pcg32;
 use crate::scene::{Scene, View};
 use glam::Vec3;
 use std::path::Path;
 
-/// Why rays could not be read.
+/// Why a ray set could not be read or made.
 #[derive(Debug, thiserror::Error)]
 pub enum RaysError {
     /// A malformed line of a rays file.
@@ -28,6 +29,31 @@ pub enum RaysError {
         /// What was wrong.
         msg: String,
     },
+    /// A ray set with no rays: every mean would be 0 ± 0 of nothing.
+    #[error("{what}: no rays; expected at least 1")]
+    Empty {
+        /// What asked for the rays, as the user named it.
+        what: String,
+    },
+    /// A ray set larger than this process can hold.
+    #[error(transparent)]
+    TooLarge(#[from] TooLarge),
+}
+
+/// Bytes a traced ray takes: the ray and its outcome.
+pub const BYTES_PER_RAY: u64 =
+    (std::mem::size_of::<Ray>() + std::mem::size_of::<crate::trace::TraceOutcome>()) as u64;
+
+/// Checks a ray count from the user or a file before anything is allocated for it: at
+/// least one ray, and `n` rays of `bytes_each` bytes within the memory guard
+/// ([`crate::mem::check_alloc`]). `what` names the option or file, for the message.
+pub fn check_ray_count(what: &str, n: u64, bytes_each: u64) -> Result<(), RaysError> {
+    if n == 0 {
+        return Err(RaysError::Empty {
+            what: what.to_string(),
+        });
+    }
+    Ok(check_alloc(what, n, bytes_each)?)
 }
 
 /// `n` random rays: origins uniform in the scene box, directions uniform on the sphere.
@@ -62,16 +88,28 @@ pub fn default_view(scene: &Scene, resolution: [u32; 2]) -> View {
 }
 
 /// Eye rays through the (W+1)×(H+1) pixel corners of `view`, as the SPD testing
-/// procedure shoots them: the corner rays span the full view angle.
-pub fn camera_rays(view: &View) -> Vec<Ray> {
+/// procedure shoots them: the corner rays span the full view angle. A resolution whose
+/// corners do not fit the memory guard is an error.
+pub fn camera_rays(view: &View) -> Result<Vec<Ray>, RaysError> {
     let [w, h] = view.resolution;
     let (w, h) = (w.max(1), h.max(1));
+    let corners = (u64::from(w) + 1).saturating_mul(u64::from(h) + 1);
+    let count = if corners == u64::MAX {
+        "more than 2^64".to_string()
+    } else {
+        corners.to_string()
+    };
+    check_ray_count(
+        &format!("view resolution {w} × {h} ({count} corner rays)"),
+        corners,
+        BYTES_PER_RAY,
+    )?;
     let fwd = (view.at - view.from).normalize_or(-Vec3::Z);
     let right = fwd.cross(view.up).normalize_or(Vec3::X);
     let up = right.cross(fwd);
     let half = (view.angle_deg.to_radians() * 0.5).tan();
     let aspect = w as f32 / h as f32;
-    let mut out = Vec::with_capacity((w as usize + 1) * (h as usize + 1));
+    let mut out = Vec::with_capacity(usize::try_from(corners).unwrap_or(0));
     for j in 0..=h {
         for i in 0..=w {
             let u = (2.0 * i as f32 / w as f32 - 1.0) * half * aspect.max(1.0);
@@ -81,12 +119,12 @@ pub fn camera_rays(view: &View) -> Vec<Ray> {
             }
         }
     }
-    out
+    Ok(out)
 }
 
 /// Camera rays for a scene: its NFF view if it has one, else [`default_view`] with
 /// about `n` rays.
-pub fn scene_camera_rays(scene: &Scene, n: usize) -> Vec<Ray> {
+pub fn scene_camera_rays(scene: &Scene, n: usize) -> Result<Vec<Ray>, RaysError> {
     let view = scene.view.unwrap_or_else(|| {
         let side = ((n as f64).sqrt().round() as u32).saturating_sub(1).max(1);
         default_view(scene, [side, side])
@@ -313,7 +351,7 @@ mod tests {
             hither: 0.0,
             resolution: [4, 4],
         };
-        let rays = camera_rays(&v);
+        let rays = camera_rays(&v).expect("rays");
         assert_eq!(rays.len(), 25);
         // The corner ray of a 90° view points at (-1, 1, -1) normalised.
         let c = Vec3::new(-1.0, 1.0, -1.0).normalize();

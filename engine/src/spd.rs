@@ -4,7 +4,7 @@
 //! rays being depth 1. Also the random-walk path rays of the paper's Tables 6–7.
 
 use crate::geom::Ray;
-use crate::rays::{camera_rays, default_view};
+use crate::rays::{camera_rays, check_ray_count, default_view, RaysError, BYTES_PER_RAY};
 use crate::rng::Pcg32;
 use crate::scene::Scene;
 use crate::schemes::Accel;
@@ -72,13 +72,24 @@ pub struct SpdResult {
     pub rays: Vec<(Ray, RayRole, TraceOutcome)>,
 }
 
+/// Why the SPD or path ray set could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SpdError {
+    /// The set's size: no rays, or more than memory holds.
+    #[error(transparent)]
+    Rays(#[from] RaysError),
+    /// A ray could not be traced.
+    #[error(transparent)]
+    Trace(#[from] TraceError),
+}
+
 /// Runs the SPD procedure with `accel` over the scene's NFF view (or a default view
 /// at 512×512 when it has none).
-pub fn spd_rays(scene: &Scene, accel: &Accel, mailbox: bool) -> Result<SpdResult, TraceError> {
+pub fn spd_rays(scene: &Scene, accel: &Accel, mailbox: bool) -> Result<SpdResult, SpdError> {
     let view = scene
         .view
         .unwrap_or_else(|| default_view(scene, [512, 512]));
-    let eye = camera_rays(&view);
+    let eye = camera_rays(&view)?;
     let eps = surface_epsilon(scene);
     let n = scene.objects.len();
     let per_eye: Vec<Result<EyeTree, TraceError>> = eye
@@ -211,7 +222,11 @@ pub fn path_rays(
     n_paths: usize,
     max_depth: u32,
     seed: u64,
-) -> Result<Vec<Ray>, TraceError> {
+) -> Result<Vec<Ray>, SpdError> {
+    // A camera path and a light path per path asked for, each up to `max_depth` rays.
+    let both = (n_paths as u64).saturating_mul(2);
+    let per_path = BYTES_PER_RAY.saturating_mul(u64::from(max_depth.max(1)));
+    check_ray_count(&format!("{n_paths} paths of each kind"), both, per_path)?;
     let view = scene
         .view
         .unwrap_or_else(|| default_view(scene, [512, 512]));

@@ -4,7 +4,7 @@
 
 use crate::batch::{trace_all, MeanCi, RaySummary};
 use crate::geom::Ray;
-use crate::rays::{random_rays, scene_camera_rays};
+use crate::rays::{check_ray_count, random_rays, scene_camera_rays, BYTES_PER_RAY};
 use crate::rng::Pcg32;
 use crate::scene::poisson::{generate, PoissonParams};
 use crate::scene::Scene;
@@ -29,6 +29,9 @@ pub enum TablesError {
     /// A traversal failed.
     #[error(transparent)]
     Trace(#[from] crate::trace::TraceError),
+    /// The ray set could not be made.
+    #[error(transparent)]
+    Rays(#[from] crate::rays::RaysError),
     /// The batch was cancelled.
     #[error("cancelled")]
     Cancelled,
@@ -175,10 +178,16 @@ pub struct Table {
 }
 
 /// The rays of a table cell.
-pub fn table_rays(scene: &Scene, kind: TableRays, n: usize, seed: u64) -> Vec<Ray> {
-    match kind {
+pub fn table_rays(
+    scene: &Scene,
+    kind: TableRays,
+    n: usize,
+    seed: u64,
+) -> Result<Vec<Ray>, crate::rays::RaysError> {
+    check_ray_count(&format!("--rays {n}"), n as u64, BYTES_PER_RAY)?;
+    Ok(match kind {
         TableRays::Random => random_rays(scene, n, seed),
-        TableRays::Camera => scene_camera_rays(scene, n),
+        TableRays::Camera => scene_camera_rays(scene, n)?,
         TableRays::Surface => {
             let mut rng = Pcg32::new(seed, 0x5f);
             let mut out = Vec::with_capacity(n);
@@ -196,7 +205,7 @@ pub fn table_rays(scene: &Scene, kind: TableRays, n: usize, seed: u64) -> Vec<Ra
             }
             out
         }
-    }
+    })
 }
 
 /// The leaf edge a of both grid and octree: the scene box's longest edge over 2^6.
@@ -260,7 +269,7 @@ pub fn measure_cell(
     })?;
     let a = leaf_edge(&scene);
     let d = a / r;
-    let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1));
+    let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1))?;
     let (iso, axis) = if o.regime {
         crate::regime::regime_sets(&scene, rays_per_cell, seed.wrapping_add(1))
             .ok_or(TablesError::TooDense(n, rho))?

@@ -238,6 +238,38 @@ pub enum TheoryError {
         /// The value given.
         value: f64,
     },
+    /// The parameters are valid but a closed form is not a finite number at them.
+    #[error("rho = {rho:?}, radius = {radius:?}, d = {d:?}: {quantity} is not a finite number at these values; expected smaller magnitudes")]
+    OutOfRange {
+        /// ρ.
+        rho: f64,
+        /// r.
+        radius: f64,
+        /// d.
+        d: f64,
+        /// The first quantity that is not finite, as `report`'s JSON names it.
+        quantity: String,
+    },
+}
+
+/// The JSON path of the first number of `v` that is not finite (serde writes those as
+/// null).
+fn first_non_finite(v: &serde_json::Value, path: &str) -> Option<String> {
+    match v {
+        serde_json::Value::Null => Some(path.to_string()),
+        serde_json::Value::Number(n) if !n.as_f64().is_some_and(f64::is_finite) => {
+            Some(path.to_string())
+        }
+        serde_json::Value::Object(m) => m.iter().find_map(|(k, x)| {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            first_non_finite(x, &p)
+        }),
+        _ => None,
+    }
 }
 
 /// Uniform-grid predictions (§4.1, §5.1).
@@ -321,7 +353,7 @@ pub fn report(rho: f64, radius: f64, d: f64) -> Result<TheoryReport, TheoryError
     let r = positive("radius", radius)?;
     let d = positive("d", d)?;
     let a = d * r;
-    Ok(TheoryReport {
+    let report = TheoryReport {
         rho,
         radius: r,
         d,
@@ -347,7 +379,18 @@ pub fn report(rho: f64, radius: f64, d: f64) -> Result<TheoryReport, TheoryError
             n_i: kdtree_n_i(),
             n_s: kdtree_n_s(rho, r),
         },
-    })
+    };
+    // Every closed form at these values, or the first that overflows.
+    let json = serde_json::to_value(&report).unwrap_or(serde_json::Value::Null);
+    match first_non_finite(&json, "") {
+        Some(quantity) => Err(TheoryError::OutOfRange {
+            rho,
+            radius: r,
+            d,
+            quantity,
+        }),
+        None => Ok(report),
+    }
 }
 
 #[cfg(test)]
@@ -623,7 +666,9 @@ mod tests {
             (0.05, 1.0, f64::NAN, "d"),
         ] {
             let err = report(rho, r, d).expect_err("invalid");
-            let TheoryError::InvalidParameter { name: got, .. } = &err;
+            let TheoryError::InvalidParameter { name: got, .. } = &err else {
+                panic!("{err}");
+            };
             assert_eq!(*got, name);
             let msg = err.to_string();
             assert!(
@@ -631,5 +676,16 @@ mod tests {
                 "{msg}"
             );
         }
+    }
+
+    /// Valid parameters at which a closed form overflows are refused, naming it.
+    #[test]
+    fn overflowing_closed_forms_are_refused() {
+        for (rho, r, d) in [(1e300, 1e300, 2.0), (1e-300, 1e-300, 1e300)] {
+            let err = report(rho, r, d).expect_err("out of range");
+            assert!(matches!(err, TheoryError::OutOfRange { .. }), "{err}");
+            assert!(err.to_string().contains("is not a finite number"), "{err}");
+        }
+        assert!(report(0.05, 1.0, 2.0).is_ok());
     }
 }

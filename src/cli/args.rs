@@ -1,5 +1,6 @@
 //! Command-line arguments shared by the subcommands that build a scheme and shoot rays.
 
+use accelscope::engine::rays::{check_ray_count, BYTES_PER_RAY};
 use accelscope::engine::schemes::{
     BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, Inclusion, KdConfig, KdSplit,
     OctreeConfig, SchemeConfig,
@@ -19,6 +20,18 @@ pub enum SchemeArg {
     Kdtree,
     /// BVH built with obvhs.
     Bvh,
+}
+
+impl SchemeArg {
+    /// The scheme's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            SchemeArg::Grid => "grid",
+            SchemeArg::Octree => "octree",
+            SchemeArg::Kdtree => "kdtree",
+            SchemeArg::Bvh => "bvh",
+        }
+    }
 }
 
 /// on/off switches.
@@ -182,11 +195,14 @@ pub struct SchemeArgs {
     pub memory_limit_mib: Option<u64>,
 }
 
+/// The rays `stats` and `trace` shoot unless told otherwise.
+pub const DEFAULT_RAYS: usize = 10_000;
+
 /// Ray selection.
 #[derive(Args, Debug, Clone)]
 pub struct RayArgs {
-    /// Number of rays (for `camera` without an NFF view: about this many).
-    #[arg(long, default_value_t = 10_000)]
+    /// Number of rays, at least 1 (for `camera` without an NFF view: about this many).
+    #[arg(long, default_value_t = DEFAULT_RAYS)]
     pub rays: usize,
     /// Seed for random rays.
     #[arg(long, default_value_t = 1)]
@@ -201,6 +217,74 @@ pub struct RayArgs {
     /// Measure in the paper's regime (Poisson scenes only); see `docs/THEORY.md`.
     #[arg(long, value_enum, default_value_t = RegimeArg::AsSet)]
     pub regime: RegimeArg,
+}
+
+impl RayArgs {
+    /// Refuses ray options that the chosen rays do not use, and a ray count of 0 or one
+    /// too large for memory, before anything is allocated.
+    pub fn check(&self) -> Result<()> {
+        let defaults = RayArgs {
+            rays: DEFAULT_RAYS,
+            seed: 1,
+            ray_kind: RayKindArg::Random,
+            rays_file: None,
+            regime: RegimeArg::AsSet,
+        };
+        let mut unused = Vec::new();
+        let source = if self.rays_file.is_some() {
+            if self.ray_kind != defaults.ray_kind {
+                unused.push("--ray-kind");
+            }
+            if self.rays != defaults.rays {
+                unused.push("--rays");
+            }
+            if self.seed != defaults.seed {
+                unused.push("--seed");
+            }
+            "--rays-file (the file gives the rays)"
+        } else {
+            match self.ray_kind {
+                RayKindArg::Spd => {
+                    if self.rays != defaults.rays {
+                        unused.push("--rays");
+                    }
+                    if self.seed != defaults.seed {
+                        unused.push("--seed");
+                    }
+                    "--ray-kind spd (the SPD procedure shoots its ray tree through the view's pixel corners)"
+                }
+                RayKindArg::Camera => {
+                    if self.seed != defaults.seed {
+                        unused.push("--seed");
+                    }
+                    "--ray-kind camera (the rays go through the view's pixel corners)"
+                }
+                _ => "",
+            }
+        };
+        if !unused.is_empty() {
+            bail!(
+                "{} {} not apply to {source}; leave {} out",
+                unused.join(", "),
+                if unused.len() == 1 { "does" } else { "do" },
+                if unused.len() == 1 { "it" } else { "them" },
+            );
+        }
+        if self.rays_file.is_none() && self.ray_kind != RayKindArg::Spd {
+            // The paper's regime traces two sets of this many rays.
+            let sets = if self.regime == RegimeArg::Paper {
+                2
+            } else {
+                1
+            };
+            check_ray_count(
+                &format!("--rays {}", self.rays),
+                self.rays as u64,
+                sets * BYTES_PER_RAY,
+            )?;
+        }
+        Ok(())
+    }
 }
 
 fn parse_resolution(s: &str) -> Result<[u32; 3], String> {
@@ -218,8 +302,68 @@ fn parse_resolution(s: &str) -> Result<[u32; 3], String> {
 }
 
 impl SchemeArgs {
-    /// The scheme configuration these arguments describe.
+    /// The options given (set away from their defaults) that the chosen scheme does not
+    /// use, by flag.
+    pub fn unused_options(&self) -> Vec<&'static str> {
+        use SchemeArg::{Bvh, Grid, Kdtree, Octree};
+        let kd = KdConfig::default();
+        let options: [(&str, bool, &[SchemeArg]); 13] = [
+            ("--d", self.d.is_some(), &[Grid]),
+            ("--resolution", self.resolution.is_some(), &[Grid]),
+            ("--woo", self.woo.is_some(), &[Grid]),
+            ("--max-depth", self.max_depth.is_some(), &[Octree, Kdtree]),
+            ("--leaf-size", self.leaf_size.is_some(), &[Octree, Kdtree]),
+            ("--refine-to-min", self.refine_to_min, &[Octree]),
+            ("--cubic-root", self.cubic_root, &[Octree]),
+            (
+                "--traversal-cost",
+                self.traversal_cost != kd.traversal_cost,
+                &[Kdtree],
+            ),
+            (
+                "--intersection-cost",
+                self.intersection_cost != kd.intersection_cost,
+                &[Kdtree],
+            ),
+            (
+                "--empty-bonus",
+                self.empty_bonus != kd.empty_bonus,
+                &[Kdtree],
+            ),
+            ("--split", self.split != SplitArg::Sah, &[Kdtree]),
+            ("--bvh", self.bvh != BvhArg::Cwbvh, &[Bvh]),
+            // A BVH partitions objects, not space: no cell to include an object in.
+            (
+                "--inclusion",
+                self.inclusion != InclusionArg::Bbox,
+                &[Grid, Octree, Kdtree],
+            ),
+        ];
+        options
+            .iter()
+            .filter(|(_, given, applies)| *given && !applies.contains(&self.scheme))
+            .map(|(flag, _, _)| *flag)
+            .collect()
+    }
+
+    /// The scheme configuration these arguments describe; an option given for another
+    /// scheme is an error that names it.
     pub fn config(&self) -> Result<SchemeConfig> {
+        let unused = self.unused_options();
+        if !unused.is_empty() {
+            bail!(
+                "{} {} not apply to --scheme {}; leave {} out or choose the scheme {} for",
+                unused.join(", "),
+                if unused.len() == 1 { "does" } else { "do" },
+                self.scheme.name(),
+                if unused.len() == 1 { "it" } else { "them" },
+                if unused.len() == 1 {
+                    "it is"
+                } else {
+                    "they are"
+                },
+            );
+        }
         Ok(match self.scheme {
             SchemeArg::Grid => {
                 let given = [

@@ -1,6 +1,7 @@
 //! `accelscope bench`: every scheme against obvhs's own traversals, in one process,
 //! on the same scene and rays.
 
+use super::args::SchemeArg;
 use super::Format;
 #[cfg(feature = "app")]
 use accelscope::app::worker::live_update_secs;
@@ -8,7 +9,7 @@ use accelscope::engine::perf::{
     bench_scheme, interleaved_ratios, mailbox_cost, optimal_grid_d, BenchRow, MailboxCost,
     PeerTracer,
 };
-use accelscope::engine::rays::random_rays;
+use accelscope::engine::rays::{check_ray_count, random_rays, BYTES_PER_RAY};
 use accelscope::engine::scene::Scene;
 use accelscope::engine::schemes::{
     Accel, BuildOptions, BvhConfig, BvhKind, GridConfig, GridResolution, KdConfig, OctreeConfig,
@@ -148,11 +149,12 @@ pub fn bench(
     seed: u64,
     grid_ds: &[f64],
     kd_cis: &[f32],
-    schemes: &[String],
+    schemes: &[SchemeArg],
     format: Format,
 ) -> Result<()> {
-    let want = |s: &str| schemes.is_empty() || schemes.iter().any(|x| x == s);
+    let want = |s: &str| schemes.is_empty() || schemes.iter().any(|x| x.name() == s);
     let scene = super::scene_from(scene_spec)?;
+    check_ray_count(&format!("--rays {n_rays}"), n_rays as u64, BYTES_PER_RAY)?;
     let rays = random_rays(&scene, n_rays, seed);
     let cost_rays = n_rays.min(50_000);
     let mut rows: Vec<BenchRow> = Vec::new();

@@ -16,7 +16,7 @@ use accelscope::engine::schemes::{Accel, BuildOptions, Inclusion, SchemeConfig, 
 use accelscope::engine::spd::{path_rays, spd_rays, Invariants};
 use accelscope::engine::trace::{TraceMode, TraceOutcome};
 use anyhow::{bail, Context, Result};
-use args::{RayArgs, RayKindArg, RegimeArg, SchemeArgs};
+use args::{RayArgs, RayKindArg, RegimeArg, SchemeArgs, DEFAULT_RAYS};
 use clap::ValueEnum;
 use serde::Serialize;
 use std::io::Write;
@@ -65,7 +65,15 @@ pub fn shoot(scene: &Scene, accel: &Accel, ra: &RayArgs, mailbox: bool) -> Resul
     } else {
         match ra.ray_kind {
             RayKindArg::Random => random_rays(scene, ra.rays, ra.seed),
-            RayKindArg::Camera => scene_camera_rays(scene, ra.rays),
+            RayKindArg::Camera => {
+                if scene.view.is_some() && ra.rays != DEFAULT_RAYS {
+                    bail!(
+                        "--rays does not apply to --ray-kind camera on {}: its NFF view sets the resolution",
+                        scene.name
+                    );
+                }
+                scene_camera_rays(scene, ra.rays)?
+            }
             RayKindArg::Lines => line_rays(scene.bounds, ra.rays, ra.seed),
             RayKindArg::Spd => {
                 let r = spd_rays(scene, accel, mailbox)?;
@@ -152,8 +160,9 @@ pub struct Measured {
 /// Loads the scene, applies the regime, builds and traces. Notes on overridden
 /// options go to stderr.
 pub fn measure(sa: &SchemeArgs, ra: &RayArgs) -> Result<Measured> {
-    let scene = scene_from(&sa.scene)?;
+    ra.check()?;
     let mut config = sa.config()?;
+    let scene = scene_from(&sa.scene)?;
     let mut options = sa.build_options();
     let mut mailbox = sa.mailbox();
     let lines = ray_mode(ra) == TraceMode::Through;

@@ -153,11 +153,15 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             if (from - at).length_squared() == 0.0 {
                 bail!("--camera '{s}': the eye and the look-at point must differ");
             }
+            let fov = v.get(6).copied().unwrap_or(45.0);
+            if !(fov > 0.0 && fov < 180.0) {
+                bail!("--camera '{s}': field of view {fov}: expected degrees in (0, 180)");
+            }
             Some(OrbitCamera::from_view(&View {
                 from,
                 at,
                 up: Vec3::Y,
-                angle_deg: v.get(6).copied().unwrap_or(45.0),
+                angle_deg: fov,
                 hither: 0.0,
                 resolution: size_px,
             }))

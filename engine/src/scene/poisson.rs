@@ -21,9 +21,6 @@ const SCHEME_BYTES_PER_OBJECT: u64 = (std::mem::size_of::<Aabb>() + 8) as u64;
 /// A fixed allowance for everything that does not scale with `n`.
 const FIXED_MARGIN_BYTES: u64 = 16 << 20;
 
-/// Used when `/proc/meminfo` cannot be read (not Linux, or a sandbox without /proc).
-const FALLBACK_MEMORY_BYTES: u64 = 8 << 30;
-
 /// Parameters of the Poisson sphere scene.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PoissonParams {
@@ -113,22 +110,9 @@ pub fn generate(p: &PoissonParams) -> Result<Scene, SceneError> {
     Ok(scene)
 }
 
-/// Bytes of memory available to new allocations: `MemAvailable` of `/proc/meminfo`,
-/// or 8 GiB where that cannot be read.
+/// Bytes of memory this process may still allocate ([`crate::mem::available_bytes`]).
 pub fn available_memory_bytes() -> u64 {
-    std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|text| parse_mem_available(&text))
-        .unwrap_or(FALLBACK_MEMORY_BYTES)
-}
-
-/// `MemAvailable:  123456 kB` → bytes.
-fn parse_mem_available(meminfo: &str) -> Option<u64> {
-    let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let mut words = line.split_whitespace().skip(1);
-    let kib: u64 = words.next()?.parse().ok()?;
-    // The kernel always writes kB; anything else is a format we do not know.
-    (words.next() == Some("kB")).then(|| kib.saturating_mul(1024))
+    crate::mem::available_bytes()
 }
 
 /// Estimated bytes of a scene of `n` objects, with the room a scheme will need.
@@ -417,14 +401,5 @@ mod tests {
         } else {
             eprintln!("skipping the n = 10^9 refusal: this machine has the memory for it");
         }
-    }
-
-    #[test]
-    fn meminfo_parsing() {
-        let text = "MemTotal:       24683612 kB\nMemFree: 1 kB\nMemAvailable:   1000 kB\n";
-        assert_eq!(parse_mem_available(text), Some(1_024_000));
-        assert_eq!(parse_mem_available("MemTotal: 5 kB\n"), None);
-        assert_eq!(parse_mem_available("MemAvailable: x kB\n"), None);
-        assert!(available_memory_bytes() > 0);
     }
 }

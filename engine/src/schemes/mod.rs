@@ -558,15 +558,10 @@ impl Default for BuildOptions {
     }
 }
 
-/// Half of the machine's available memory (from `/proc/meminfo`), or 4 GiB when unknown.
+/// Half of the memory this process may still allocate ([`crate::mem::available_bytes`]:
+/// the machine's, its address-space limit's and its cgroup's, whichever is least).
 pub fn default_memory_limit() -> u64 {
-    let avail = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
-        s.lines()
-            .find(|l| l.starts_with("MemAvailable:"))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|kb| kb.parse::<u64>().ok())
-    });
-    avail.map(|kb| kb * 1024 / 2).unwrap_or(4 << 30)
+    crate::mem::available_bytes() / 2
 }
 
 /// A built structure of any kind.

@@ -17,6 +17,7 @@ use accelscope::engine::figures::{
     self, Figure7, Figure8, Measured, Plan, Point, Setup, FIG7_RHO, FIG8_D, FIG8_RHO_A3,
     REGIME_MAX_SPHERES, SPHERES,
 };
+use accelscope::engine::rays::{check_ray_count, BYTES_PER_RAY};
 use accelscope::engine::scene::poisson::generate;
 use accelscope::engine::schemes::BuildOptions;
 use accelscope::engine::theory;
@@ -115,9 +116,12 @@ const KD_RGB: RGBColor = RGBColor(200, 40, 40);
 
 /// `accelscope figure`: measures, draws and writes the PNG; prints where it wrote.
 pub fn figure(args: &FigureArgs) -> Result<()> {
-    if args.rays == 0 {
-        bail!("--rays 0: expected at least 1 ray per measured point");
-    }
+    // A regime point traces two sets of this many rays.
+    check_ray_count(
+        &format!("--rays {}", args.rays),
+        args.rays as u64,
+        2 * BYTES_PER_RAY,
+    )?;
     let started = Instant::now();
     // Create the file first, so that a bad path fails before the measurements run.
     let file = std::fs::File::create(&args.out)
