@@ -559,3 +559,64 @@ fn long_traversals_stay_within_their_step_bounds() {
         println!("{cfg:?}: depth {depth}, 2000 rays within the bound");
     }
 }
+
+/// `trace`'s outputs appear together and whole, or not at all: a failing output
+/// leaves no other output behind and replaces nothing, and two outputs naming one
+/// file are refused before anything is traced.
+#[test]
+fn trace_outputs_are_all_or_none() {
+    let dir = std::env::temp_dir().join(format!("accelscope-trace-outputs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = |name: &str| dir.join(name).display().to_string();
+    let listing = || {
+        let mut v: Vec<String> = std::fs::read_dir(&dir)
+            .expect("read dir")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let base = ["trace", "--rays", "200", "--scene", "poisson:n=50,seed=2"];
+    std::fs::write(dir.join("rays.csv"), "kept\n").expect("old rays file");
+    // The cells go to a folder that does not exist: no rays file is written either,
+    // and the old one stays.
+    let (rays, missing) = (path("rays.csv"), path("no/such/cells.csv"));
+    let args: Vec<&str> = base
+        .iter()
+        .copied()
+        .chain(["--out", &rays, "--cells", &missing])
+        .collect();
+    let (code, stderr, _) = run_binary(&args);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("cells.csv: cannot create"), "{stderr}");
+    assert_eq!(listing(), ["rays.csv"]);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("rays.csv")).expect("rays"),
+        "kept\n"
+    );
+    // One file named by three outputs.
+    let x = path("x.csv");
+    let args: Vec<&str> = base
+        .iter()
+        .copied()
+        .chain(["--out", &x, "--cells", &x, "--objects", &x])
+        .collect();
+    let (code, stderr, _) = run_binary(&args);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("named by two outputs"), "{stderr}");
+    assert_eq!(listing(), ["rays.csv"]);
+    // All three, written whole.
+    let (cells, objects) = (path("cells.csv"), path("objects.csv"));
+    let args: Vec<&str> = base
+        .iter()
+        .copied()
+        .chain(["--out", &rays, "--cells", &cells, "--objects", &objects])
+        .collect();
+    let (code, stderr, _) = run_binary(&args);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(listing(), ["cells.csv", "objects.csv", "rays.csv"]);
+    let text = std::fs::read_to_string(dir.join("rays.csv")).expect("rays");
+    assert_eq!(text.lines().count(), 201, "a header and 200 rays");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -13,6 +13,7 @@ pub mod figures;
 pub mod geom;
 pub mod mem;
 pub mod object;
+pub mod output;
 pub mod perf;
 pub mod predict;
 pub mod rays;

@@ -2,8 +2,8 @@
 
 use super::render::offscreen::{write_png, RenderError};
 use super::worker::BatchResults;
+use crate::engine::output::Outputs;
 use eframe::egui;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Writes an egui screenshot as PNG.
@@ -48,12 +48,15 @@ pub fn write_stats(
             opt(r.theory_upper)
         ));
     }
-    std::fs::write(&results, text).map_err(|e| format!("{}: {e}", results.display()))?;
-    let file = std::fs::File::create(&rays).map_err(|e| format!("{}: {e}", rays.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    let io = |e: std::io::Error| format!("{}: {e}", rays.display());
+    // Both files appear whole, or neither does.
+    let mut out = Outputs::open([results.as_path(), rays.as_path()]).map_err(|e| e.to_string())?;
+    out.write(0, |w| w.write_all(text.as_bytes()))
+        .map_err(|e| e.to_string())?;
     // The same format as `accelscope trace --out`.
-    crate::engine::export::write_rays_csv(&mut w, &batch.rays, &batch.outcomes).map_err(io)?;
-    w.flush().map_err(io)?;
+    out.write(1, |w| {
+        crate::engine::export::write_rays_csv(w, &batch.rays, &batch.outcomes)
+    })
+    .map_err(|e| e.to_string())?;
+    out.commit().map_err(|e| e.to_string())?;
     Ok((results, rays))
 }

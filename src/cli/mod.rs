@@ -8,6 +8,7 @@ pub mod repro;
 use accelscope::engine::batch::{trace_all_mode, RaySummary};
 use accelscope::engine::export::{write_cells_csv, write_objects_csv, write_rays_csv};
 use accelscope::engine::geom::Ray;
+use accelscope::engine::output::Outputs;
 use accelscope::engine::predict::{self, PaperValues, RayContext};
 use accelscope::engine::rays::{random_rays, read_rays_csv, scene_camera_rays};
 use accelscope::engine::regime::{self, line_rays};
@@ -19,8 +20,7 @@ use anyhow::{bail, Context, Result};
 use args::{RayArgs, RayKindArg, RegimeArg, SchemeArgs, DEFAULT_RAYS};
 use clap::ValueEnum;
 use serde::Serialize;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Output formats.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -302,21 +302,28 @@ pub fn trace(
     cells: Option<PathBuf>,
     objects: Option<PathBuf>,
 ) -> Result<()> {
+    // The outputs open first, so a bad or repeated path fails before the trace; they
+    // appear together, whole, once all three are written.
+    let named = [&out, &cells, &objects];
+    let mut outputs = Outputs::open(named.iter().filter_map(|p| p.as_deref()))?;
     let m = measure(sa, ra)?;
     if m.shot_n_s.is_some() {
         eprintln!("note: trace writes the regime's isotropic (N_I) ray set; `stats --regime paper` also traces its axis-parallel N_S set");
     }
     let (scene, accel) = (&m.scene, &m.accel);
     let (rays, res) = (&m.shot.rays, &m.shot.outcomes);
-    if let Some(p) = &out {
-        write_file(p, |w| write_rays_csv(w, rays, res))?;
+    // Each given output's index among the opened ones.
+    let index = |k: usize| named[..k].iter().filter(|p| p.is_some()).count();
+    if out.is_some() {
+        outputs.write(index(0), |w| write_rays_csv(w, rays, res))?;
     }
-    if let Some(p) = &cells {
-        write_file(p, |w| write_cells_csv(w, &accel.leaves()))?;
+    if cells.is_some() {
+        outputs.write(index(1), |w| write_cells_csv(w, &accel.leaves()))?;
     }
-    if let Some(p) = &objects {
-        write_file(p, |w| write_objects_csv(w, scene))?;
+    if objects.is_some() {
+        outputs.write(index(2), |w| write_objects_csv(w, scene))?;
     }
+    outputs.commit()?;
     let s = RaySummary::of(res);
     println!(
         "{} rays on {} objects with the {}: {} hits, mean n_i {:.3}, n_s {:.3}, n_empty {:.3}, n_inner {:.3}",
@@ -335,19 +342,6 @@ pub fn trace(
         }
     }
     Ok(())
-}
-
-/// Writes a file through a buffered writer, naming the path in any error.
-pub fn write_file(
-    path: &Path,
-    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<()> {
-    let file = std::fs::File::create(path)
-        .with_context(|| format!("{}: cannot create", path.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    f(&mut w)
-        .and_then(|_| w.flush())
-        .with_context(|| format!("{}: write failed", path.display()))
 }
 
 #[derive(Serialize)]

@@ -3,6 +3,7 @@
 
 use super::draw_data::{RayDraw, SceneDraw, WireDraw};
 use super::{FrameParams, Renderer, ViewTarget, SAMPLE_COUNT};
+use crate::engine::output::Outputs;
 use eframe::egui_wgpu::wgpu;
 use std::path::Path;
 
@@ -25,13 +26,8 @@ pub enum RenderError {
     #[error("reading the image back from the GPU failed: {0}")]
     Readback(String),
     /// The PNG could not be written.
-    #[error("{path}: {msg}")]
-    Write {
-        /// The file.
-        path: String,
-        /// What went wrong.
-        msg: String,
-    },
+    #[error(transparent)]
+    Write(#[from] crate::engine::output::OutputError),
 }
 
 /// An own device and queue with a [`Renderer`].
@@ -171,17 +167,18 @@ impl Gpu {
 
 /// Writes tightly packed RGBA8 rows as a PNG.
 pub fn write_png(path: &Path, size_px: [u32; 2], rgba: &[u8]) -> Result<(), RenderError> {
-    let err = |msg: String| RenderError::Write {
-        path: path.display().to_string(),
-        msg,
-    };
-    let file = std::fs::File::create(path).map_err(|e| err(e.to_string()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size_px[0], size_px[1]);
-    enc.set_color(png::ColorType::Rgba);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| err(e.to_string()))?;
-    w.write_image_data(rgba).map_err(|e| err(e.to_string()))?;
-    w.finish().map_err(|e| err(e.to_string()))
+    // The PNG appears whole, or the old file stays.
+    let mut out = Outputs::open([path])?;
+    out.write(0, |w| {
+        let mut enc = png::Encoder::new(w, size_px[0], size_px[1]);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut png = enc.write_header().map_err(std::io::Error::other)?;
+        png.write_image_data(rgba)
+            .and_then(|_| png.finish())
+            .map_err(std::io::Error::other)
+    })?;
+    Ok(out.commit()?)
 }
 
 /// Reads a PNG as RGBA8 (for tests and reference images).

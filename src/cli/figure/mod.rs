@@ -17,6 +17,7 @@ use accelscope::engine::figures::{
     self, Figure7, Figure8, Measured, Plan, Point, Setup, FIG7_RHO, FIG8_D, FIG8_RHO_A3,
     REGIME_MAX_SPHERES, SPHERES,
 };
+use accelscope::engine::output::Outputs;
 use accelscope::engine::rays::{check_ray_count, BYTES_PER_RAY};
 use accelscope::engine::scene::poisson::generate;
 use accelscope::engine::schemes::BuildOptions;
@@ -30,8 +31,7 @@ use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 use plotters_backend::text_anchor::{HPos, VPos};
 use plotters_backend::{BackendColor, BackendCoord, BackendTextStyle, DrawingErrorKind};
-use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::io::Write;
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -123,15 +123,12 @@ pub fn figure(args: &FigureArgs) -> Result<()> {
         2 * BYTES_PER_RAY,
     )?;
     let started = Instant::now();
-    // Create the file first, so that a bad path fails before the measurements run.
-    let file = std::fs::File::create(&args.out)
-        .with_context(|| format!("{}: cannot create", args.out.display()))?;
-    let result = render(args).and_then(|rgb| write_png(file, &args.out, args, &rgb));
-    if result.is_err() {
-        // Leave no empty or partial PNG behind; the error is what matters.
-        let _ = std::fs::remove_file(&args.out);
-    }
-    result?;
+    // Open the output first, so that a bad path fails before the measurements run; it
+    // appears, whole, only once the PNG is written.
+    let mut output = Outputs::open([args.out.as_path()])?;
+    let rgb = render(args)?;
+    output.write(0, |w| write_png(w, args, &rgb))?;
+    output.commit()?;
     println!(
         "wrote figure {} to {} ({} x {} px, {:.1} s)",
         args.number,
@@ -183,20 +180,15 @@ fn plot_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) ->
     anyhow::anyhow!("drawing the figure failed: {e}")
 }
 
-/// Encodes the buffer as an 8-bit RGB PNG into the already created file.
-fn write_png(file: std::fs::File, path: &Path, args: &FigureArgs, rgb: &[u8]) -> Result<()> {
-    let mut w = BufWriter::new(file);
-    let mut enc = png::Encoder::new(&mut w, args.width, args.height);
+/// Encodes the buffer as an 8-bit RGB PNG.
+fn write_png(w: &mut dyn Write, args: &FigureArgs, rgb: &[u8]) -> std::io::Result<()> {
+    let mut enc = png::Encoder::new(w, args.width, args.height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut png = enc
-        .write_header()
-        .with_context(|| format!("{}: write failed", path.display()))?;
+    let mut png = enc.write_header().map_err(std::io::Error::other)?;
     png.write_image_data(rgb)
         .and_then(|_| png.finish())
-        .with_context(|| format!("{}: write failed", path.display()))?;
-    w.flush()
-        .with_context(|| format!("{}: write failed", path.display()))
+        .map_err(std::io::Error::other)
 }
 
 // ---------------------------------------------------------------- measurement
