@@ -620,3 +620,59 @@ fn trace_outputs_are_all_or_none() {
     assert_eq!(text.lines().count(), 201, "a header and 200 rays");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A fifo given as the scene, the rays file or an OBJ's material library is refused
+/// at once instead of blocking forever.
+#[test]
+#[cfg(unix)]
+fn fifos_are_refused_instead_of_blocking() {
+    let dir = std::env::temp_dir().join(format!("accelscope-fifos-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for name in ["scene.nff", "rays.csv", "lib.mtl"] {
+        let ok = std::process::Command::new("mkfifo")
+            .arg(dir.join(name))
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            eprintln!("skipped: mkfifo is not available");
+            return;
+        }
+    }
+    std::fs::write(
+        dir.join("mesh.obj"),
+        "mtllib lib.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    )
+    .expect("obj");
+    let p = |n: &str| dir.join(n).display().to_string();
+    let (scene, rays, mesh) = (p("scene.nff"), p("rays.csv"), p("mesh.obj"));
+    for (args, code, want) in [
+        (
+            vec!["stats", "--scene", scene.as_str()],
+            2,
+            "is not a regular file (a fifo)",
+        ),
+        (
+            vec![
+                "stats",
+                "--scene",
+                "poisson:n=20",
+                "--rays-file",
+                rays.as_str(),
+            ],
+            2,
+            "is not a regular file (a fifo)",
+        ),
+        (
+            vec!["stats", "--rays", "20", "--scene", mesh.as_str()],
+            0,
+            "material library 'lib.mtl' not used",
+        ),
+    ] {
+        let (got, stderr, took) = run_binary(&args);
+        assert_eq!(got, Some(code), "{args:?}: {stderr}");
+        assert!(stderr.contains(want), "{args:?}: {stderr}");
+        assert!(took < Duration::from_secs(5), "{args:?} took {took:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -11,6 +11,7 @@ pub mod batch;
 pub mod export;
 pub mod figures;
 pub mod geom;
+pub mod input;
 pub mod mem;
 pub mod object;
 pub mod output;

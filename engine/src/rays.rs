@@ -140,10 +140,10 @@ pub fn read_rays_csv(path: &Path) -> Result<Vec<Ray>, RaysError> {
         file: file.clone(),
         msg,
     };
-    if path.is_dir() {
-        return Err(fail("is a directory, expected a CSV file".into()));
-    }
-    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+    let bytes = crate::input::read_regular_file(path).map_err(|e| match e {
+        crate::input::ReadError::Directory => fail("is a directory, expected a CSV file".into()),
+        e => fail(e.to_string()),
+    })?;
     // Text never holds NUL; finding one means binary data, whatever the name.
     if let Some(at) = bytes.iter().position(|&b| b == 0) {
         return Err(fail(format!(

@@ -207,11 +207,12 @@ pub(crate) fn read_text_file(path: &Path, kind: &str) -> Result<String, SceneErr
         file: file.clone(),
         msg,
     };
-    let meta = std::fs::metadata(path).map_err(|e| fail(format!("cannot read: {e}")))?;
-    if meta.is_dir() {
-        return Err(fail(format!("is a directory, expected an {kind} file")));
-    }
-    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+    let bytes = crate::input::read_regular_file(path).map_err(|e| match e {
+        crate::input::ReadError::Directory => {
+            fail(format!("is a directory, expected an {kind} file"))
+        }
+        e => fail(e.to_string()),
+    })?;
     if bytes.iter().all(u8::is_ascii_whitespace) {
         return Err(fail(format!("empty file, expected an {kind} scene")));
     }
