@@ -326,7 +326,7 @@ const AXES: [Vec3; 6] = [
 ];
 
 /// Which generator made a ray, for the counts and the failure messages.
-const KINDS: [&str; 10] = [
+const KINDS: [&str; 11] = [
     "random",
     "axis-parallel",
     "±0 / 1e-30 (/ 1e-40) components",
@@ -337,9 +337,14 @@ const KINDS: [&str; 10] = [
     "from a vertex or edge midpoint",
     "from outside, aimed inside",
     "from a leaf corner, axis-parallel or diagonal",
+    "from far away (4e6, or 10^5 scene diagonals), axis-parallel",
 ];
 
-/// `n` rays of every kind in turn, deterministic for a seed.
+/// The index of the far-origin kind, made after the others.
+const FAR: usize = KINDS.len() - 1;
+
+/// `n` rays of every kind but the far one in turn, then `n / FAR` far ones;
+/// deterministic for a seed.
 fn rays(scene: &Scene, leaves: &[Aabb], n: usize, seed: u64, subnormal: bool) -> Vec<(usize, Ray)> {
     let mut rng = Pcg32::new(seed, 2);
     let b = if scene.bounds.is_empty() {
@@ -364,7 +369,7 @@ fn rays(scene: &Scene, leaves: &[Aabb], n: usize, seed: u64, subnormal: bool) ->
     let mut attempts = 0;
     while out.len() < n && attempts < 20 * n {
         attempts += 1;
-        let kind = out.len() % KINDS.len();
+        let kind = out.len() % FAR;
         let mut o = rng.in_box(c - e, c + e);
         let mut d = rng.on_sphere();
         match kind {
@@ -435,6 +440,18 @@ fn rays(scene: &Scene, leaves: &[Aabb], n: usize, seed: u64, subnormal: bool) ->
         }
         if let Ok(r) = Ray::new(o, d) {
             out.push((kind, r));
+        }
+    }
+    // Far origins, from a stream of their own (the kinds above keep their rays): every
+    // f32 step of t there is wider than a small scene's cells, so a traversal must not
+    // locate its cells in that t.
+    let mut far_rng = Pcg32::new(seed, 3);
+    for _ in 0..n / FAR {
+        let target = far_rng.in_box(b.min, b.max);
+        let far = 4e6f32.max(b.extent().length() * 1e5);
+        let d = AXES[far_rng.below(6) as usize];
+        if let Ok(r) = Ray::new(target - d * far, d) {
+            out.push((FAR, r));
         }
     }
     out

@@ -125,6 +125,29 @@ impl Aabb {
         (t0 <= t1).then_some((t0, t1))
     }
 
+    /// [`Aabb::clip`] in f64, for rays far from the box: at t of 4·10⁶, f32 steps of
+    /// t are 0.25–0.5 wide, larger than a small scene's cells.
+    pub fn clip_f64(&self, ray: &Ray) -> Option<(f64, f64)> {
+        let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+        for a in 0..3 {
+            let (o, d) = (f64::from(ray.origin[a]), f64::from(ray.dir[a]));
+            let (lo, hi) = (f64::from(self.min[a]), f64::from(self.max[a]));
+            if d == 0.0 {
+                // Parallel to the slab: inside for all t, or never.
+                if o < lo || o > hi {
+                    return None;
+                }
+                continue;
+            }
+            let (ta, tb) = ((lo - o) / d, (hi - o) / d);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+        let t0 = t0.max(f64::from(ray.t_min));
+        let t1 = (t1 * f64::from(ROBUST_FAR)).min(f64::from(ray.t_max));
+        (t0 <= t1).then_some((t0, t1))
+    }
+
     /// The raw slab interval of the infinite line, not clipped to the ray's range.
     /// Robust for zero direction components (Williams et al. 2005, with the
     /// `0 * inf = NaN` case resolved by the min/max order).

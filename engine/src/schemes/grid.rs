@@ -61,6 +61,10 @@ pub struct Grid {
     pub build_secs: f64,
 }
 
+/// A ray whose entry into the box is farther than this many box diagonals walks the
+/// grid from its entry point ([`Grid`]'s `trace`).
+const FAR_RAY: f32 = 1024.0;
+
 impl Grid {
     /// Builds the grid.
     pub fn build(scene: &Scene, c: &GridConfig, opts: &BuildOptions) -> Result<Self, BuildError> {
@@ -448,8 +452,21 @@ impl Scheme for Grid {
             return Ok(());
         };
         tr.set_step_bound((self.res.x + self.res.y + self.res.z) as u64 + 3);
+        // A ray from far away (4·10⁶ from a 0.15-wide mesh) reaches the box at a t
+        // whose f32 steps are larger than the cells: its walk starts from its entry
+        // point, found in f64, and the leaves get the walk's t shifted back.
+        let diagonal = (self.bounds.max - self.bounds.min).length();
+        let (origin, t0, t1, shift) = if t0 > FAR_RAY * diagonal {
+            let Some((a, b)) = self.bounds.clip_f64(&ray) else {
+                return Ok(());
+            };
+            let entry = ray.origin.as_dvec3() + ray.dir.as_dvec3() * a;
+            (entry.as_vec3(), 0.0, (b - a) as f32, a as f32)
+        } else {
+            (ray.origin, t0, t1, 0.0)
+        };
         // Locate the entry cell; on a face, take the cell the ray moves into.
-        let p = ray.at(t0);
+        let p = origin + ray.dir * t0;
         let mut cell = [0u32; 3];
         let mut step = [0i32; 3];
         let mut t_next = [f32::INFINITY; 3];
@@ -466,10 +483,10 @@ impl Scheme for Grid {
             cell[a] = c;
             if ray.dir[a] > 0.0 {
                 step[a] = 1;
-                t_next[a] = (self.boundary(a, c + 1) - ray.origin[a]) * ray.inv_dir[a];
+                t_next[a] = (self.boundary(a, c + 1) - origin[a]) * ray.inv_dir[a];
             } else if ray.dir[a] < 0.0 {
                 step[a] = -1;
-                t_next[a] = (self.boundary(a, c) - ray.origin[a]) * ray.inv_dir[a];
+                t_next[a] = (self.boundary(a, c) - origin[a]) * ray.inv_dir[a];
             }
         }
         let mut t_enter = t0;
@@ -481,7 +498,13 @@ impl Scheme for Grid {
             let range = self.ref_range(lin);
             let packed = self.packed.get(range.clone());
             self.touch_next(lin, &cell, &step, &t_next, t1);
-            if tr.visit_leaf_packed(lin, t_enter, t_exit, &self.refs[range], packed) || t_exit >= t1
+            if tr.visit_leaf_packed(
+                lin,
+                t_enter + shift,
+                t_exit + shift,
+                &self.refs[range],
+                packed,
+            ) || t_exit >= t1
             {
                 return Ok(());
             }
@@ -498,7 +521,7 @@ impl Scheme for Grid {
                 }
                 cell[a] = c as u32;
                 let b = if step[a] > 0 { cell[a] + 1 } else { cell[a] };
-                let t = (self.boundary(a, b) - ray.origin[a]) * ray.inv_dir[a];
+                let t = (self.boundary(a, b) - origin[a]) * ray.inv_dir[a];
                 t_next[a] = if crosses { t } else { t_next[a] };
             }
             t_enter = t_exit;

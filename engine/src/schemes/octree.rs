@@ -314,13 +314,17 @@ impl Octree {
 
     /// Visits node `node` (box `b`) for the ray segment `[t0, t1]`; returns true when
     /// the ray may stop. Recursion depth is bounded by [`MAX_OCTREE_DEPTH`].
+    /// Visits `node` (box `b`) over the ray's interval `[t0, t1]`. The parametric
+    /// distances are kept in f64: a ray starting far from a small scene (4·10⁶ away
+    /// from a 0.15-wide mesh) crosses the whole tree within a few f32 steps of t, where
+    /// f32 mid-plane distances would coincide and children be skipped.
     fn visit<S: TraceSink>(
         &self,
         tr: &mut Tracer<'_, S>,
         node: u32,
         b: Aabb,
-        t0: f32,
-        t1: f32,
+        t0: f64,
+        t1: f64,
         depth: u32,
     ) -> Result<bool, TraceError> {
         tr.step()?;
@@ -330,18 +334,18 @@ impl Octree {
         let child = self.nodes[node as usize].child;
         if child & LEAF != 0 {
             let leaf = child & !LEAF;
-            return Ok(tr.visit_leaf(leaf, t0, t1, self.leaf_objects(leaf)));
+            return Ok(tr.visit_leaf(leaf, t0 as f32, t1 as f32, self.leaf_objects(leaf)));
         }
         tr.enter_inner(node);
         let ray = tr.ray;
         let mid = b.center();
         // Parametric distance to each mid-plane (infinite when parallel).
-        let mut tm = [f32::INFINITY; 3];
+        let mut tm = [f64::INFINITY; 3];
         let mut oct = 0usize;
         for a in 0..3 {
             let d = ray.dir[a];
             if d != 0.0 {
-                tm[a] = (mid[a] - ray.origin[a]) * ray.inv_dir[a];
+                tm[a] = (f64::from(mid[a]) - f64::from(ray.origin[a])) / f64::from(d);
             }
             // Which half holds the ray just after t0.
             let upper = if d > 0.0 {
@@ -356,7 +360,7 @@ impl Octree {
             }
         }
         // Mid-plane crossings inside the segment, in ray order.
-        let mut cross: [(f32, usize); 3] = [(f32::INFINITY, 0); 3];
+        let mut cross: [(f64, usize); 3] = [(f64::INFINITY, 0); 3];
         let mut nc = 0;
         for (a, &t) in tm.iter().enumerate() {
             if t > t0 && t < t1 {
@@ -370,7 +374,7 @@ impl Octree {
         loop {
             // Crossings at the same t flip together, so no zero-length child is visited.
             let te = if k < nc { cross[k].0 } else { t1 };
-            if ts > tr.t_best {
+            if ts > f64::from(tr.t_best) {
                 return Ok(true);
             }
             let c = self.nodes[node as usize].child + oct as u32;
@@ -395,7 +399,7 @@ impl Octree {
 
 impl Scheme for Octree {
     fn trace<S: TraceSink>(&self, tr: &mut Tracer<'_, S>) -> Result<(), TraceError> {
-        let Some((t0, t1)) = self.root.clip(&tr.ray) else {
+        let Some((t0, t1)) = self.root.clip_f64(&tr.ray) else {
             return Ok(());
         };
         tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
