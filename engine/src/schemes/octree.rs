@@ -314,17 +314,15 @@ impl Octree {
 
     /// Visits node `node` (box `b`) for the ray segment `[t0, t1]`; returns true when
     /// the ray may stop. Recursion depth is bounded by [`MAX_OCTREE_DEPTH`].
-    /// Visits `node` (box `b`) over the ray's interval `[t0, t1]`. The parametric
-    /// distances are kept in f64: a ray starting far from a small scene (4·10⁶ away
-    /// from a 0.15-wide mesh) crosses the whole tree within a few f32 steps of t, where
-    /// f32 mid-plane distances would coincide and children be skipped.
+    #[allow(clippy::too_many_arguments)]
     fn visit<S: TraceSink>(
         &self,
         tr: &mut Tracer<'_, S>,
+        walk: &Walk,
         node: u32,
         b: Aabb,
-        t0: f64,
-        t1: f64,
+        t0: f32,
+        t1: f32,
         depth: u32,
     ) -> Result<bool, TraceError> {
         tr.step()?;
@@ -334,18 +332,19 @@ impl Octree {
         let child = self.nodes[node as usize].child;
         if child & LEAF != 0 {
             let leaf = child & !LEAF;
-            return Ok(tr.visit_leaf(leaf, t0 as f32, t1 as f32, self.leaf_objects(leaf)));
+            let objects = self.leaf_objects(leaf);
+            return Ok(tr.visit_leaf(leaf, t0 + walk.shift, t1 + walk.shift, objects));
         }
         tr.enter_inner(node);
         let ray = tr.ray;
         let mid = b.center();
         // Parametric distance to each mid-plane (infinite when parallel).
-        let mut tm = [f64::INFINITY; 3];
+        let mut tm = [f32::INFINITY; 3];
         let mut oct = 0usize;
         for a in 0..3 {
             let d = ray.dir[a];
             if d != 0.0 {
-                tm[a] = (f64::from(mid[a]) - f64::from(ray.origin[a])) / f64::from(d);
+                tm[a] = (mid[a] - walk.origin[a]) * ray.inv_dir[a];
             }
             // Which half holds the ray just after t0.
             let upper = if d > 0.0 {
@@ -353,14 +352,14 @@ impl Octree {
             } else if d < 0.0 {
                 tm[a] > t0
             } else {
-                ray.origin[a] >= mid[a]
+                walk.origin[a] >= mid[a]
             };
             if upper {
                 oct |= 1 << a;
             }
         }
         // Mid-plane crossings inside the segment, in ray order.
-        let mut cross: [(f64, usize); 3] = [(f64::INFINITY, 0); 3];
+        let mut cross: [(f32, usize); 3] = [(f32::INFINITY, 0); 3];
         let mut nc = 0;
         for (a, &t) in tm.iter().enumerate() {
             if t > t0 && t < t1 {
@@ -374,11 +373,11 @@ impl Octree {
         loop {
             // Crossings at the same t flip together, so no zero-length child is visited.
             let te = if k < nc { cross[k].0 } else { t1 };
-            if ts > f64::from(tr.t_best) {
+            if ts + walk.shift > tr.t_best {
                 return Ok(true);
             }
             let c = self.nodes[node as usize].child + oct as u32;
-            if self.visit(tr, c, child_box(&b, oct), ts, te, depth + 1)? {
+            if self.visit(tr, walk, c, child_box(&b, oct), ts, te, depth + 1)? {
                 return Ok(true);
             }
             if k >= nc {
@@ -397,13 +396,44 @@ impl Octree {
     }
 }
 
+/// A ray whose entry into the root is farther than this many root diagonals descends
+/// from its entry point (see `trace`).
+const FAR_RAY: f32 = 1024.0;
+
+/// Where a descent measures its t from: the ray's origin (`shift` 0), or for a far ray
+/// its entry point, `shift` along the ray.
+struct Walk {
+    origin: glam::Vec3,
+    shift: f32,
+}
+
 impl Scheme for Octree {
     fn trace<S: TraceSink>(&self, tr: &mut Tracer<'_, S>) -> Result<(), TraceError> {
-        let Some((t0, t1)) = self.root.clip_f64(&tr.ray) else {
+        let Some((t0, t1)) = self.root.clip(&tr.ray) else {
             return Ok(());
         };
         tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
-        self.visit(tr, 0, self.root, t0, t1, 0)?;
+        // A ray from far away (4·10⁶ from a 0.15-wide mesh) reaches the root at a t
+        // whose f32 steps are wider than the cells, where the mid-plane crossings would
+        // coincide: it descends from its entry point, found in f64, and the leaves get
+        // the descent's t shifted back.
+        let r = self.root;
+        let near = Walk {
+            origin: tr.ray.origin,
+            shift: 0.0,
+        };
+        if t0 > FAR_RAY * (r.max - r.min).length() {
+            let Some((a, b)) = r.clip_f64(&tr.ray) else {
+                return Ok(());
+            };
+            let walk = Walk {
+                origin: (tr.ray.origin.as_dvec3() + tr.ray.dir.as_dvec3() * a).as_vec3(),
+                shift: a as f32,
+            };
+            self.visit(tr, &walk, 0, r, 0.0, (b - a) as f32, 0)?;
+        } else {
+            self.visit(tr, &near, 0, r, t0, t1, 0)?;
+        }
         Ok(())
     }
 
