@@ -290,7 +290,28 @@ fn exit_quietly_on_broken_pipe() {
     }));
 }
 
+/// Mesa's Vulkan drivers print two errors on every run when `XDG_RUNTIME_DIR` is
+/// unset (a shell without a login session, CI): give them a private one, made before
+/// any thread starts.
+#[cfg(all(feature = "app", unix))]
+fn ensure_runtime_dir() {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    // One per user, as a login session's is.
+    let user = std::fs::metadata("/proc/self").map_or(std::process::id(), |m| m.uid());
+    let dir = std::env::temp_dir().join(format!("accelscope-runtime-{user}"));
+    if std::fs::create_dir_all(&dir).is_ok()
+        && std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok()
+    {
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(all(feature = "app", unix))]
+    ensure_runtime_dir();
     exit_quietly_on_broken_pipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,

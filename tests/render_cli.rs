@@ -41,7 +41,10 @@ fn no_adapter_gives_the_remedy_and_a_nonzero_exit() {
 fn render_writes_a_png_or_skips_without_adapter() {
     let out_png =
         std::env::temp_dir().join(format!("accelscope-render-{}.png", std::process::id()));
+    // Without a runtime dir (a shell with no login session) Mesa would print two
+    // errors; a successful render prints only where it wrote.
     let out = bin()
+        .env_remove("XDG_RUNTIME_DIR")
         .args([
             "render",
             "--scene",
@@ -69,6 +72,10 @@ fn render_writes_a_png_or_skips_without_adapter() {
         return;
     }
     assert!(out.status.success(), "stderr: {stderr}");
+    assert!(
+        !stderr.contains("XDG_RUNTIME_DIR") && stderr.trim().lines().count() == 1,
+        "stderr: {stderr}"
+    );
     let bytes = std::fs::read(&out_png).expect("png written");
     assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"));
     let _ = std::fs::remove_file(&out_png);

@@ -326,6 +326,17 @@ pub fn grid_setting(name: &str, g: &str) -> Result<(String, GridResolution)> {
 
 /// `accelscope spd`.
 pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFormat) -> Result<()> {
+    // The SPD procedure needs an NFF scene: its view, lights and surfaces.
+    let is_nff = scene_path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("nff"));
+    if !is_nff {
+        bail!(
+            "{}: spd needs an NFF scene (its view, lights and surfaces define the SPD ray tree); \
+             for other scenes use `stats --ray-kind camera`",
+            scene_path.display()
+        );
+    }
     let spec = SceneSpec::Nff(scene_path.to_path_buf());
     let scene = load_scene(&spec)?;
     let name = scene_path

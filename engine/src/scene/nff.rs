@@ -232,6 +232,11 @@ pub(crate) fn read_text_file(path: &Path, kind: &str) -> Result<String, SceneErr
     if text.starts_with('\u{feff}') {
         text.drain(..'\u{feff}'.len_utf8());
     }
+    // Lines end in LF, CRLF or a lone CR (classic Mac OS): all three count as one line
+    // break, so line numbers in messages are the editor's.
+    if text.contains('\r') {
+        text = text.replace("\r\n", "\n").replace('\r', "\n");
+    }
     Ok(text)
 }
 

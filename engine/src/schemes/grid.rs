@@ -77,7 +77,14 @@ impl Grid {
                         "grid refinement level d = {d}: expected a finite number > 0"
                     )));
                 }
-                let a = d * scene.characteristic_radius();
+                let r = scene.characteristic_radius();
+                let a = d * r;
+                if !(a.is_finite() && a > 0.0) {
+                    return Err(BuildError::InvalidParameter(format!(
+                        "grid cell edge a = d·r = {d} × {r} = {a}: expected a finite number > 0 \
+                         (the objects' radius r is {r}); give the grid --resolution or --woo instead"
+                    )));
+                }
                 let n = (ext.as_dvec3() / a).ceil().max(glam::DVec3::ONE);
                 check_axes(n.to_array())?;
                 (n.as_uvec3(), Vec3::splat(a as f32))

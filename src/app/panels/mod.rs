@@ -105,6 +105,19 @@ impl UiState {
     }
 }
 
+/// [`shown`] of the app's fields, borrowed apart from the settings.
+macro_rules! shown {
+    ($app:expr) => {
+        shown(
+            $app.theory(),
+            &$app.structure,
+            &$app.batch,
+            &$app.sweep,
+            &$app.worker,
+        )
+    };
+}
+
 /// What the Results, cost and Plots panels show, borrowed from the app's derived
 /// state only (not the settings, which they edit beside it).
 fn shown<'a>(
@@ -165,13 +178,7 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                     section_ui(ui, "About this preset", |ui| ui.label(&app.settings.note));
                 }
                 section_ui(ui, "Results", |ui| {
-                    let shown = shown(
-                        app.theory(),
-                        &app.structure,
-                        &app.batch,
-                        &app.sweep,
-                        &app.worker,
-                    );
+                    let shown = shown!(app);
                     results_ui(&mut app.settings.scheme, &shown, ui, commands)
                 });
                 section_ui(ui, "Step-through", |ui| {
@@ -200,13 +207,7 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
             .resizable(true)
             .default_size(230.0)
             .show(ui, |ui| {
-                let shown = shown(
-                    app.theory(),
-                    &app.structure,
-                    &app.batch,
-                    &app.sweep,
-                    &app.worker,
-                );
+                let shown = shown!(app);
                 plots_ui(&mut app.ui.plot, &app.settings.scheme, &shown, ui, commands)
             });
     }

@@ -153,27 +153,29 @@ impl KdTree {
                 )));
             }
         }
-        for (name, v, ok) in [
-            ("traversal cost", c.traversal_cost, c.traversal_cost >= 0.0),
+        for (name, v, ok, expected) in [
+            (
+                "traversal cost",
+                c.traversal_cost,
+                c.traversal_cost >= 0.0,
+                "≥ 0",
+            ),
             (
                 "intersection cost",
                 c.intersection_cost,
                 c.intersection_cost > 0.0,
+                "> 0",
             ),
             (
                 "empty bonus",
                 c.empty_bonus,
                 (0.0..1.0).contains(&c.empty_bonus),
+                "in [0, 1)",
             ),
         ] {
             if !(v.is_finite() && ok) {
                 return Err(BuildError::InvalidParameter(format!(
-                    "kd-tree {name} = {v}: expected a finite number{}",
-                    if name == "empty bonus" {
-                        " in [0, 1)"
-                    } else {
-                        " > 0"
-                    }
+                    "kd-tree {name} = {v}: expected a finite number {expected}"
                 )));
             }
         }
