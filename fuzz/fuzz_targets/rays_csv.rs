@@ -21,5 +21,9 @@ fuzz_target!(|data: &[u8]| {
             assert!(!msg.contains('\n'), "{msg:?}");
         }
         Err(RaysError::File { .. }) => {}
+        // Parsing text sizes no ray set: these come from the count checks only.
+        Err(e @ (RaysError::Empty { .. } | RaysError::TooLarge(_))) => {
+            panic!("parse_rays_csv gave a count error: {e}")
+        }
     }
 });
