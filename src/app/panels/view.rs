@@ -211,7 +211,8 @@ pub(super) fn legend_ui(
                 swatch(ui, opaque(RAY_COLOUR), "ray (orange: inside visited cells)");
                 swatch(
                     ui,
-                    colour_map_rgb(ColourMap::Turbo, 0.0),
+                    // A first cell of about ten: turbo at 1/10.
+                    colour_map_rgb(ColourMap::Turbo, 0.1),
                     "visited cells: first (blue) … last (red)",
                 );
                 swatch(
