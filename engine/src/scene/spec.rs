@@ -138,6 +138,12 @@ fn parse_triangles(body: &str, spec: &str) -> Result<TriangleParams, SceneError>
             "rho" => p.rho = parse_float(key, value, spec)?,
             "size" => {
                 (p.size_min, p.size_max) = match value.split_once("..") {
+                    // `1...2` would read as 1 to .2.
+                    Some((_, hi)) if hi.starts_with('.') => {
+                        return Err(SceneError::Spec(format!(
+                            "size = '{value}' in '{spec}': expected a number or a range min..max (two dots)"
+                        )));
+                    }
                     Some((lo, hi)) => (
                         parse_float(key, lo.trim(), spec)?,
                         parse_float(key, hi.trim(), spec)?,

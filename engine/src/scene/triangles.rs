@@ -124,9 +124,14 @@ pub fn generate(p: &TriangleParams) -> Result<Scene, SceneError> {
             }
             attempt += 1;
             if attempt == MAX_ATTEMPTS {
+                let why = if (half * half).is_finite() {
+                    "expected sizes large enough for f32 at this scene's scale"
+                } else {
+                    "its area overflows f32; expected sizes below 1e19"
+                };
                 return Err(SceneError::Spec(format!(
                     "{p}: triangle {i} of size {} stayed degenerate after {MAX_ATTEMPTS} \
-                     draws; expected sizes large enough for f32 at this scene's scale",
+                     draws; {why}",
                     2.0 * half
                 )));
             }
