@@ -125,6 +125,30 @@ impl Aabb {
         (t0 <= t1).then_some((t0, t1))
     }
 
+    /// Where a traversal that finds its cells in f32 t walks `ray`, whose interval in
+    /// this box is `[t0, t1]` (from [`Aabb::clip`]): from the ray's own origin, or,
+    /// when the ray enters more than [`FAR_RAY_DIAGONALS`] box diagonals away (4·10⁶
+    /// from a 0.15-wide mesh, where one f32 step of t is wider than a cell), from its
+    /// entry point found in f64, with the interval measured from there. `None` when
+    /// the f64 clip finds that the ray misses.
+    #[inline]
+    pub fn walk(&self, ray: &Ray, t0: f32, t1: f32) -> Option<(Walk, f32, f32)> {
+        let diagonal2 = (self.max - self.min).length_squared();
+        if t0 <= 0.0 || t0 * t0 <= FAR_RAY_DIAGONALS * FAR_RAY_DIAGONALS * diagonal2 {
+            let near = Walk {
+                origin: ray.origin,
+                shift: 0.0,
+            };
+            return Some((near, t0, t1));
+        }
+        let (a, b) = self.clip_f64(ray)?;
+        let far = Walk {
+            origin: (ray.origin.as_dvec3() + ray.dir.as_dvec3() * a).as_vec3(),
+            shift: a as f32,
+        };
+        Some((far, 0.0, (b - a) as f32))
+    }
+
     /// [`Aabb::clip`] in f64, for rays far from the box: at t of 4·10⁶, f32 steps of
     /// t are 0.25–0.5 wide, larger than a small scene's cells.
     pub fn clip_f64(&self, ray: &Ray) -> Option<(f64, f64)> {
@@ -186,6 +210,20 @@ pub enum RayError {
     /// The direction is the zero vector (or too short to normalise).
     #[error("ray direction {0:?} is zero")]
     ZeroDirection(Vec3),
+}
+
+/// Box diagonals beyond which a ray is walked from its entry point ([`Aabb::walk`]).
+pub const FAR_RAY_DIAGONALS: f32 = 1024.0;
+
+/// Where a traversal measures t from ([`Aabb::walk`]): the ray's origin (`shift` 0),
+/// or for a far ray its entry point, `shift` along the ray. A leaf's interval is the
+/// walk's plus `shift`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Walk {
+    /// The point t is measured from.
+    pub origin: Vec3,
+    /// Its t along the ray.
+    pub shift: f32,
 }
 
 /// A ray with a unit direction, so `t` is a distance.

@@ -61,10 +61,6 @@ pub struct Grid {
     pub build_secs: f64,
 }
 
-/// A ray whose entry into the box is farther than this many box diagonals walks the
-/// grid from its entry point ([`Grid`]'s `trace`).
-const FAR_RAY: f32 = 1024.0;
-
 impl Grid {
     /// Builds the grid.
     pub fn build(scene: &Scene, c: &GridConfig, opts: &BuildOptions) -> Result<Self, BuildError> {
@@ -459,19 +455,11 @@ impl Scheme for Grid {
             return Ok(());
         };
         tr.set_step_bound((self.res.x + self.res.y + self.res.z) as u64 + 3);
-        // A ray from far away (4·10⁶ from a 0.15-wide mesh) reaches the box at a t
-        // whose f32 steps are larger than the cells: its walk starts from its entry
-        // point, found in f64, and the leaves get the walk's t shifted back.
-        let diagonal = (self.bounds.max - self.bounds.min).length();
-        let (origin, t0, t1, shift) = if t0 > FAR_RAY * diagonal {
-            let Some((a, b)) = self.bounds.clip_f64(&ray) else {
-                return Ok(());
-            };
-            let entry = ray.origin.as_dvec3() + ray.dir.as_dvec3() * a;
-            (entry.as_vec3(), 0.0, (b - a) as f32, a as f32)
-        } else {
-            (ray.origin, t0, t1, 0.0)
+        // A far ray walks from its entry point (`Aabb::walk`); leaves get `shift` back.
+        let Some((walk, t0, t1)) = self.bounds.walk(&ray, t0, t1) else {
+            return Ok(());
         };
+        let (origin, shift) = (walk.origin, walk.shift);
         // Locate the entry cell; on a face, take the cell the ray moves into.
         let p = origin + ray.dir * t0;
         let mut cell = [0u32; 3];

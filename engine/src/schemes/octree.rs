@@ -6,7 +6,7 @@ use super::{
     known_objects, Budget, BuildError, BuildOptions, Inclusion, Invalid, LeafCell, LeafObjects,
     LeafRule, Meter, Scheme, StructureStats, TableRule, WirePiece,
 };
-use crate::geom::Aabb;
+use crate::geom::{Aabb, Walk};
 use crate::object::Object;
 use crate::scene::Scene;
 use crate::trace::{TraceError, TraceSink, Tracer};
@@ -396,44 +396,18 @@ impl Octree {
     }
 }
 
-/// A ray whose entry into the root is farther than this many root diagonals descends
-/// from its entry point (see `trace`).
-const FAR_RAY: f32 = 1024.0;
-
-/// Where a descent measures its t from: the ray's origin (`shift` 0), or for a far ray
-/// its entry point, `shift` along the ray.
-struct Walk {
-    origin: glam::Vec3,
-    shift: f32,
-}
-
 impl Scheme for Octree {
     fn trace<S: TraceSink>(&self, tr: &mut Tracer<'_, S>) -> Result<(), TraceError> {
         let Some((t0, t1)) = self.root.clip(&tr.ray) else {
             return Ok(());
         };
         tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
-        // A ray from far away (4·10⁶ from a 0.15-wide mesh) reaches the root at a t
-        // whose f32 steps are wider than the cells, where the mid-plane crossings would
-        // coincide: it descends from its entry point, found in f64, and the leaves get
-        // the descent's t shifted back.
-        let r = self.root;
-        let near = Walk {
-            origin: tr.ray.origin,
-            shift: 0.0,
+        // A far ray descends from its entry point (`Aabb::walk`), where f32
+        // mid-plane crossings would coincide; leaves get `shift` back.
+        let Some((walk, t0, t1)) = self.root.walk(&tr.ray, t0, t1) else {
+            return Ok(());
         };
-        if t0 > FAR_RAY * (r.max - r.min).length() {
-            let Some((a, b)) = r.clip_f64(&tr.ray) else {
-                return Ok(());
-            };
-            let walk = Walk {
-                origin: (tr.ray.origin.as_dvec3() + tr.ray.dir.as_dvec3() * a).as_vec3(),
-                shift: a as f32,
-            };
-            self.visit(tr, &walk, 0, r, 0.0, (b - a) as f32, 0)?;
-        } else {
-            self.visit(tr, &near, 0, r, t0, t1, 0)?;
-        }
+        self.visit(tr, &walk, 0, self.root, t0, t1, 0)?;
         Ok(())
     }
 
