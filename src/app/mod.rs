@@ -451,8 +451,8 @@ impl AccelApp {
         if let Some((scene, scheme, _)) = &self.structure.requested {
             let s = &self.settings.scheme;
             if *scene != key.0
-                || (scheme.build_options().inclusion, scheme.mailbox_on())
-                    != (s.build_options().inclusion, s.mailbox_on())
+                || (scheme.effective().inclusion, scheme.mailbox_on())
+                    != (s.effective().inclusion, s.mailbox_on())
             {
                 self.sweep.results = None;
             }

@@ -79,7 +79,7 @@ impl ColourMap {
     }
 }
 
-/// `map` at `x` in [0, 1] (clamped), as the shaders evaluate it: linear RGB in [0, 1].
+/// `map` at `x` in [0, 1] (clamped): the shaders' polynomial, in [0, 1] per channel.
 pub fn colour_map(map: ColourMap, x: f32) -> [f32; 3] {
     let t = x.clamp(0.0, 1.0);
     let coefficients: &[[f32; 3]] = match map {
