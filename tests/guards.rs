@@ -160,9 +160,10 @@ fn an_exploding_octree_is_refused_at_the_memory_limit() {
                 ..Default::default()
             },
         ),
-        // Objects that share a point are in all 8 children at every depth.
+        // Objects that share a point are in all 8 children at every depth; refined to
+        // the minimum cell, as asked, they fill every cell down to depth 20.
         (
-            "20 coincident spheres to depth 20",
+            "20 coincident spheres refined to depth 20",
             Scene::from_objects(
                 "coincident",
                 vec![
@@ -175,6 +176,7 @@ fn an_exploding_octree_is_refused_at_the_memory_limit() {
             ),
             OctreeConfig {
                 max_depth: MAX_OCTREE_DEPTH,
+                refine_to_min: true,
                 ..Default::default()
             },
         ),
@@ -333,11 +335,11 @@ fn the_binary_refuses_oversize_requests_quickly() {
     }
 }
 
-/// The octree that explodes under the *default* limit (half the available memory) is
-/// only refused once it has grown to gigabytes: there is no estimate before the build.
+/// Twenty spheres packed into a box far smaller than one of them overlap every cell at
+/// every depth. Under the default leaf rule the octree stops after `USELESS_SPLITS`
+/// splits that part nothing, instead of growing to gigabytes towards depth 20.
 #[test]
-#[ignore = "known bug: the octree has no up-front memory estimate; this takes minutes and GiBs"]
-fn an_exploding_octree_is_refused_quickly_under_the_default_limit() {
+fn an_octree_over_coincident_spheres_stops_splitting_at_once() {
     let (status, stderr, secs) = run_binary(&[
         "stats",
         "--scheme",
@@ -349,7 +351,7 @@ fn an_exploding_octree_is_refused_quickly_under_the_default_limit() {
         "--rays",
         "10",
     ]);
-    assert_eq!(status, Some(2), "{stderr}");
+    assert_eq!(status, Some(0), "{stderr}");
     assert!(secs < Duration::from_secs(2), "{secs:?}");
 }
 
@@ -408,6 +410,66 @@ fn every_scheme() -> Vec<SchemeConfig> {
             kind: BvhKind::CwBvh,
         }),
     ]
+}
+
+/// Many copies of one object (here 20 000 of one triangle, beside 300 spheres) build
+/// shallow trees in every scheme, where they once made the BVH a chain 10⁴ deep (PLOC
+/// merging equal boxes one pair per pass, O(n²)) and the octree split them down to its
+/// maximum depth: the octree stops after `USELESS_SPLITS` splits that part nothing, the
+/// BVH gives obvhs each box once. Every ray still finds brute force's hit.
+#[test]
+fn coincident_objects_build_shallow_trees() {
+    use accelscope::engine::schemes::brute;
+    // The spheres keep to one corner: a node that holds spheres too is parted by its
+    // split, and the copies there go down to the maximum depth as the leaf rule says.
+    let mut rng = Pcg32::new(8, 8);
+    let mut objects: Vec<Object> = (0..300)
+        .map(|_| Object::Sphere {
+            center: rng.in_box(Vec3::splat(6.0), Vec3::splat(18.0)),
+            radius: 1.0,
+        })
+        .collect();
+    let tri = Object::Triangle([
+        Vec3::ZERO,
+        Vec3::new(3.0, 0.0, 0.0),
+        Vec3::new(0.0, 3.0, 1.0),
+    ]);
+    objects.extend(std::iter::repeat_n(tri, 20_000));
+    let scene = Scene::from_objects("coincident", objects);
+    let mut rng = Pcg32::new(9, 9);
+    let rays: Vec<Ray> = (0..200)
+        .map(|i| {
+            let o = rng.in_box(Vec3::splat(-15.0), Vec3::splat(15.0));
+            // Every other ray is aimed at the triangle, so the copies are tested.
+            let d = if i % 2 == 0 {
+                (Vec3::new(1.0, 1.0, 0.3) - o).normalize()
+            } else {
+                rng.on_sphere()
+            };
+            Ray::new(o, d).expect("ray")
+        })
+        .collect();
+    for cfg in every_scheme() {
+        if matches!(cfg, SchemeConfig::Octree(c) if c.refine_to_min) {
+            continue; // The minimum cell everywhere is what it asks for.
+        }
+        let accel = Accel::build(&scene, &cfg, &BuildOptions::default()).expect("build");
+        let stats = accel.stats();
+        // A chain would be thousands deep.
+        assert!(stats.max_depth <= 48, "{cfg:?}: depth {}", stats.max_depth);
+        // Each copy sits in a handful of leaves, not in every leaf of a deep tree (the
+        // grid's cells are as many as its resolution rule makes them).
+        assert!(
+            matches!(cfg, SchemeConfig::Grid(_)) || stats.references < 40 * 20_000,
+            "{cfg:?}: {} references",
+            stats.references
+        );
+        for ray in &rays {
+            let got = accel.trace(&scene.objects, ray, None).expect("trace").hit;
+            let want = brute::closest_hit(&scene.objects, ray);
+            assert_eq!(got.map(|h| h.t), want.map(|h| h.t), "{cfg:?}");
+        }
+    }
 }
 
 /// Rays whose range is NaN, infinite, inverted or empty finish at once, with no hit

@@ -447,10 +447,17 @@ impl<'a> PeerTracer<'a> {
             BvhTree::CwBvh(t) => &t.primitive_indices[..],
             BvhTree::Empty => &[][..],
         };
+        // Gathered boxes (`Bvh::prim_objects`) make a primitive several objects, which
+        // the closure tests one by one instead of reading a packed sphere.
+        let packed = if bvh.prims_are_objects() {
+            PackedSpheres::new(&scene.objects, order)
+        } else {
+            PackedSpheres::default()
+        };
         Self {
             bvh,
             objects: &scene.objects,
-            packed: PackedSpheres::new(&scene.objects, order),
+            packed,
         }
     }
 
@@ -469,12 +476,17 @@ impl<'a> PeerTracer<'a> {
         let ray = obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.t_min, r.t_max);
         let mut hit = obvhs::ray::RayHit::none();
         let objects = self.objects;
+        let bvh = self.bvh;
         let packed = self.packed.as_slice();
         let mut f = |ray: &obvhs::ray::Ray, id: usize, idx: &[u32]| {
             *tests += 1;
             match packed {
                 Some(p) => intersect_sphere(p[id].truncate(), p[id].w, r, ray.tmax),
-                None => objects[idx[id] as usize].intersect(r, ray.tmax),
+                None => bvh
+                    .prim_objects(&idx[id])
+                    .iter()
+                    .filter_map(|&o| objects[o as usize].intersect(r, ray.tmax))
+                    .reduce(f32::min),
             }
             .unwrap_or(f32::INFINITY)
         };

@@ -53,6 +53,13 @@ const LEAF: u32 = 1 << 31;
 /// rayon's pool, when it has more than one thread), each by a builder of its own.
 const PARALLEL_MIN: usize = 4096;
 
+/// A split is useless when each child holds either all of its parent's objects or none:
+/// coincident objects, or objects that all span the node, which no centre plane can
+/// part. After this many useless splits in a row the node becomes a leaf, whatever its
+/// count (unless `refine_to_min` asks for the minimum cell everywhere). Without it, 10⁴
+/// copies of one triangle fill every cell down to `max_depth` with all 10⁴ of them.
+pub const USELESS_SPLITS: u32 = 2;
+
 /// An octree.
 #[derive(Clone, Debug)]
 pub struct Octree {
@@ -116,11 +123,12 @@ impl Builder<'_> {
         b: Aabb,
         depth: u32,
         objs: Vec<Item>,
+        useless: u32,
     ) -> Result<(), BuildError> {
         let n = objs.len() as u32;
         let split = depth < self.cfg.max_depth
             && n > 0
-            && (n > self.cfg.leaf_size || self.cfg.refine_to_min);
+            && (self.cfg.refine_to_min || (n > self.cfg.leaf_size && useless < USELESS_SPLITS));
         if !split {
             self.meter.charge(4 * u64::from(n) + LEAF_BYTES)?;
             let leaf = self.tree.leaf_box.len() as u32;
@@ -156,23 +164,34 @@ impl Builder<'_> {
             }
         }
         drop(objs);
-        if n as usize >= PARALLEL_MIN && rayon::current_num_threads() > 1 {
-            return self.build_children_in_parallel(first, &b, depth, subs);
+        let parallel = n as usize >= PARALLEL_MIN && rayon::current_num_threads() > 1;
+        if self.inclusion == Inclusion::Exact {
+            let keep =
+                |(oct, sub): (usize, &mut Vec<Item>)| self.included(sub, &child_box(&b, oct));
+            if parallel {
+                use rayon::prelude::*;
+                subs.par_iter_mut().enumerate().for_each(keep);
+            } else {
+                subs.iter_mut().enumerate().for_each(keep);
+            }
+        }
+        let useless = if subs.iter().all(|s| s.is_empty() || s.len() == n as usize) {
+            useless + 1
+        } else {
+            0
+        };
+        if parallel {
+            return self.build_children_in_parallel(first, &b, depth, subs, useless);
         }
         for (oct, sub) in subs.into_iter().enumerate() {
-            let cb = child_box(&b, oct);
-            let sub = self.included(sub, &cb);
-            self.build(first + oct, cb, depth + 1, sub)?;
+            self.build(first + oct, child_box(&b, oct), depth + 1, sub, useless)?;
         }
         Ok(())
     }
 
-    /// The items of `sub` that child box `cb` keeps under the inclusion rule.
-    fn included(&self, mut sub: Vec<Item>, cb: &Aabb) -> Vec<Item> {
-        if self.inclusion == Inclusion::Exact {
-            sub.retain(|it| self.objects[it.id as usize].overlaps_box_exact(cb));
-        }
-        sub
+    /// Keeps the items of `sub` that child box `cb` holds under exact inclusion.
+    fn included(&self, sub: &mut Vec<Item>, cb: &Aabb) {
+        sub.retain(|it| self.objects[it.id as usize].overlaps_box_exact(cb));
     }
 
     /// Builds the eight children of the node whose child block starts at `first` at
@@ -184,6 +203,7 @@ impl Builder<'_> {
         b: &Aabb,
         depth: u32,
         subs: [Vec<Item>; 8],
+        useless: u32,
     ) -> Result<(), BuildError> {
         use rayon::prelude::*;
         let this = &*self;
@@ -192,7 +212,6 @@ impl Builder<'_> {
             .enumerate()
             .map(|(oct, sub)| {
                 let cb = child_box(b, oct);
-                let sub = this.included(sub, &cb);
                 let mut child = Builder {
                     objects: this.objects,
                     cfg: this.cfg,
@@ -200,7 +219,7 @@ impl Builder<'_> {
                     meter: Meter::new(this.meter.budget),
                     tree: Octree::empty(cb),
                 };
-                child.build(0, cb, depth + 1, sub)?;
+                child.build(0, cb, depth + 1, sub, useless)?;
                 child.meter.settle()?;
                 Ok(child.tree)
             })
@@ -278,7 +297,7 @@ impl Octree {
             meter: Meter::new(&budget),
             tree: Octree::empty(root),
         };
-        b.build(0, root, 0, all)?;
+        b.build(0, root, 0, all, 0)?;
         b.meter.settle()?;
         Ok(b.tree)
     }

@@ -59,10 +59,79 @@ pub struct BvhConfig {
 pub enum BvhTree {
     /// No objects: `obvhs` is not asked to build over zero primitives.
     Empty,
-    /// A binary BVH; primitive ids in `primitive_indices` are scene object ids.
+    /// A binary BVH; primitive ids in `primitive_indices` are scene object ids, or
+    /// box groups when the scene has [`Bvh::prim_objects`] groups.
     Bvh2(Bvh2),
-    /// A compressed wide BVH; primitive ids in `primitive_indices` are scene object ids.
+    /// A compressed wide BVH; primitive ids as for [`BvhTree::Bvh2`].
     CwBvh(CwBvh),
+}
+
+/// Objects gathered by identical bounding boxes: group `g` holds the scene ids
+/// `members[offsets[g]..offsets[g + 1]]`, in increasing order.
+#[derive(Clone, Debug)]
+struct BoxGroups {
+    offsets: Vec<u32>,
+    members: Vec<u32>,
+}
+
+impl BoxGroups {
+    /// The scene objects of primitive `prim` under `groups` (itself when there are none).
+    fn objects<'a>(groups: &'a Option<BoxGroups>, prim: &'a u32) -> &'a [u32] {
+        match groups {
+            None => std::slice::from_ref(prim),
+            Some(g) => {
+                let p = *prim as usize;
+                &g.members[g.offsets[p] as usize..g.offsets[p + 1] as usize]
+            }
+        }
+    }
+}
+
+/// When more than this many objects share one bounding box, `obvhs` is given each
+/// distinct box once. Its PLOC pairs a node with its lowest-cost neighbour and breaks
+/// ties towards the later one, so k equal boxes merge one pair per pass: O(k²) time
+/// and a chain k deep (10⁴ copies of one triangle took 4 s and 1 400 interior nodes a
+/// ray). Pairs of equal boxes (the two triangles of an axis-aligned quad) are common
+/// and harmless, so they keep the plain build.
+pub const BOX_GROUP_MIN: usize = 8;
+
+/// The distinct boxes of `prims` and the objects of each, when some box is shared by
+/// more than [`BOX_GROUP_MIN`] objects; `None` otherwise.
+fn box_groups(prims: &[obvhs::aabb::Aabb]) -> Option<(Vec<obvhs::aabb::Aabb>, BoxGroups)> {
+    let key = |b: &obvhs::aabb::Aabb| {
+        let (lo, hi) = (b.min.to_array(), b.max.to_array());
+        [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]].map(f32::to_bits)
+    };
+    let mut index = std::collections::HashMap::with_capacity(prims.len());
+    let mut group = Vec::with_capacity(prims.len());
+    let mut sizes: Vec<u32> = Vec::new();
+    for b in prims {
+        let next = sizes.len() as u32;
+        let g = *index.entry(key(b)).or_insert(next);
+        if g == next {
+            sizes.push(0);
+        }
+        sizes[g as usize] += 1;
+        group.push(g);
+    }
+    if sizes.iter().all(|&k| k as usize <= BOX_GROUP_MIN) {
+        return None;
+    }
+    let mut offsets = Vec::with_capacity(sizes.len() + 1);
+    offsets.push(0u32);
+    for k in &sizes {
+        offsets.push(offsets[offsets.len() - 1] + k);
+    }
+    let mut fill = offsets[..sizes.len()].to_vec();
+    let mut members = vec![0u32; prims.len()];
+    let mut uniq = vec![obvhs::aabb::Aabb::INVALID; sizes.len()];
+    for (i, &g) in group.iter().enumerate() {
+        let g = g as usize;
+        members[fill[g] as usize] = i as u32;
+        fill[g] += 1;
+        uniq[g] = prims[i];
+    }
+    Some((uniq, BoxGroups { offsets, members }))
 }
 
 /// A BVH over a scene's object bounding boxes, with the tables our traversal and
@@ -92,6 +161,9 @@ pub struct Bvh {
     max_depth: u32,
     /// Objects in the scene the BVH was built over.
     n_objects: usize,
+    /// The objects behind each `obvhs` primitive, when boxes were gathered
+    /// ([`BOX_GROUP_MIN`]); `None` when primitive ids are scene ids.
+    groups: Option<BoxGroups>,
     /// Build time in seconds (set by [`crate::schemes::Accel::build`]).
     pub build_secs: f64,
 }
@@ -197,6 +269,7 @@ impl Bvh {
             interior: 0,
             max_depth: 0,
             n_objects: n,
+            groups: None,
             build_secs: 0.0,
         };
         if n == 0 {
@@ -204,6 +277,13 @@ impl Bvh {
         }
         let params = BvhBuildParams::medium_build();
         let mut core_time = Duration::ZERO;
+        let prims = match box_groups(&prims) {
+            Some((uniq, groups)) => {
+                bvh.groups = Some(groups);
+                uniq
+            }
+            None => prims,
+        };
         match c.kind {
             BvhKind::Bvh2 => {
                 let tree = build_bvh2(&prims, params, &mut core_time);
@@ -235,8 +315,7 @@ impl Bvh {
                 self.node_leaf[i] = self.leaf_offsets.len() as u32 - 1;
                 let first = node.first_index as usize;
                 let ids = &tree.primitive_indices[first..first + node.prim_count as usize];
-                self.leaf_objects.extend_from_slice(ids);
-                self.leaf_offsets.push(self.leaf_objects.len() as u32);
+                self.push_leaf(ids);
                 self.max_depth = self.max_depth.max(depth);
             } else {
                 self.interior += 1;
@@ -265,13 +344,32 @@ impl Bvh {
                 } else {
                     let (first, count) = node.child_primitives(slot);
                     let ids = &tree.primitive_indices[first as usize..(first + count) as usize];
-                    self.leaf_objects.extend_from_slice(ids);
-                    self.leaf_offsets.push(self.leaf_objects.len() as u32);
+                    self.push_leaf(ids);
                     // A leaf child sits one level below the node that holds it.
                     self.max_depth = self.max_depth.max(depth + 1);
                 }
             }
         }
+    }
+
+    /// Appends a leaf holding the objects of `obvhs` primitives `prims`.
+    fn push_leaf(&mut self, prims: &[u32]) {
+        for p in prims {
+            self.leaf_objects
+                .extend_from_slice(BoxGroups::objects(&self.groups, p));
+        }
+        self.leaf_offsets.push(self.leaf_objects.len() as u32);
+    }
+
+    /// The scene objects that `obvhs` primitive `prim` stands for: itself, or every
+    /// object of its box group ([`BOX_GROUP_MIN`]).
+    pub fn prim_objects<'a>(&'a self, prim: &'a u32) -> &'a [u32] {
+        BoxGroups::objects(&self.groups, prim)
+    }
+
+    /// True when `obvhs` primitive ids are scene object ids (no box groups).
+    pub fn prims_are_objects(&self) -> bool {
+        self.groups.is_none()
     }
 
     /// The box of the whole hierarchy (empty for an empty scene).
