@@ -326,8 +326,15 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // One line: the outermost context and its causes.
-            let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+            // One line: the outermost context and its causes, each cause once (an
+            // error that prints its source, as `#[error("…: {0}")]` does, would
+            // otherwise repeat it).
+            let mut msg: Vec<String> = Vec::new();
+            for c in e.chain().map(|c| c.to_string()) {
+                if !msg.last().is_some_and(|m| m.contains(&c)) {
+                    msg.push(c);
+                }
+            }
             eprintln!("error: {}", msg.join(": "));
             ExitCode::from(2)
         }

@@ -6,12 +6,16 @@
 //! direction components of ±0, 1e-30 and subnormals, origins exactly on leaf faces,
 //! edges and corners, rays through mesh vertices and edge midpoints and along shared
 //! edges, zero-radius and coincident spheres, flat (zero-thickness) bounding boxes, all
-//! objects at one point, a single object and an empty scene. Every failure is
-//! collected and reported at once, each with the ray written out exactly.
+//! objects at one point, a single object, an empty scene, objects near the accepted
+//! ±1e12, and origins far away (4e6, or 10⁵ scene diagonals) in any direction. A ray
+//! whose origin is far from the scene's scale is checked against brute force on the
+//! same line started beside the scene, accepting any answer that a start one or two
+//! ulps away gives. Every failure is collected and reported at once, each with the ray
+//! written out exactly.
 
 mod common;
 
-use accelscope::engine::geom::{Aabb, Ray};
+use accelscope::engine::geom::{Aabb, Ray, MAX_COORDINATE};
 use accelscope::engine::object::{Object, Polygon};
 use accelscope::engine::rng::Pcg32;
 use accelscope::engine::scene::Scene;
@@ -186,6 +190,20 @@ fn box_polygons(lo: Vec3, hi: Vec3) -> Vec<Object> {
 }
 
 /// Every scene the properties run on, by name.
+/// `o` with every coordinate multiplied by `s`.
+fn scaled(o: &Object, s: f32) -> Object {
+    match o {
+        Object::Sphere { center, radius } => Object::Sphere {
+            center: *center * s,
+            radius: radius * s,
+        },
+        Object::Triangle(v) => Object::Triangle(v.map(|p| p * s)),
+        Object::Polygon(p) => Object::Polygon(
+            Polygon::new(p.verts.iter().map(|&v| v * s).collect()).expect("a scaled polygon"),
+        ),
+    }
+}
+
 fn scenes() -> Vec<(String, Scene)> {
     let mut rng = Pcg32::new(SEED, 1);
     let mut out: Vec<(String, Scene)> = Vec::new();
@@ -200,7 +218,12 @@ fn scenes() -> Vec<(String, Scene)> {
     let mut mixed = box_polygons(Vec3::new(-2.0, -2.0, -2.0), Vec3::new(2.0, 1.0, 3.0));
     mixed.extend(mixed_spheres(&mut rng, 20));
     mixed.extend(random_triangles(&mut rng, 20, 4.0, 1.0));
+    // The same objects scaled by 2^36 to reach 9.8e11, just inside the accepted ±1e12
+    // (geom::MAX_COORDINATE): a power of two scales f32 arithmetic exactly, so any
+    // disagreement there is an overflow.
+    let limit: Vec<Object> = mixed.iter().map(|o| scaled(o, 2f32.powi(36))).collect();
     add("polygons, spheres and triangles", mixed);
+    add("polygons, spheres and triangles near ±1e12", limit);
     let p = Vec3::new(1.0, 2.0, 3.0);
     let mut one_point: Vec<Object> = (0..12)
         .map(|_| Object::Sphere {
@@ -326,7 +349,7 @@ const AXES: [Vec3; 6] = [
 ];
 
 /// Which generator made a ray, for the counts and the failure messages.
-const KINDS: [&str; 11] = [
+const KINDS: [&str; 12] = [
     "random",
     "axis-parallel",
     "±0 / 1e-30 (/ 1e-40) components",
@@ -338,10 +361,13 @@ const KINDS: [&str; 11] = [
     "from outside, aimed inside",
     "from a leaf corner, axis-parallel or diagonal",
     "from far away (4e6, or 10^5 scene diagonals), axis-parallel",
+    "from far away, any direction (against brute force from near the scene)",
 ];
 
-/// The index of the far-origin kind, made after the others.
-const FAR: usize = KINDS.len() - 1;
+/// The index of the far-origin axis-parallel kind, made after the others.
+const FAR: usize = KINDS.len() - 2;
+/// The far kind in any direction, made last.
+const FAR_ANY: usize = KINDS.len() - 1;
 
 /// `n` rays of every kind but the far one in turn, then `n / FAR` far ones;
 /// deterministic for a seed.
@@ -446,15 +472,93 @@ fn rays(scene: &Scene, leaves: &[Aabb], n: usize, seed: u64, subnormal: bool) ->
     // f32 step of t there is wider than a small scene's cells, so a traversal must not
     // locate its cells in that t.
     let mut far_rng = Pcg32::new(seed, 3);
+    let far = 4e6f32
+        .max(b.extent().length() * 1e5)
+        .min(0.5 * MAX_COORDINATE);
     for _ in 0..n / FAR {
         let target = far_rng.in_box(b.min, b.max);
-        let far = 4e6f32.max(b.extent().length() * 1e5);
         let d = AXES[far_rng.below(6) as usize];
         if let Ok(r) = Ray::new(target - d * far, d) {
             out.push((FAR, r));
         }
     }
+    let mut any_rng = Pcg32::new(seed, 4);
+    for _ in 0..n / FAR {
+        let target = any_rng.in_box(b.min, b.max);
+        let d = any_rng.on_sphere();
+        if let Ok(r) = Ray::new(target - d * far, d) {
+            out.push((FAR_ANY, r));
+        }
+    }
     out
+}
+
+/// The f32 next to finite `x`, up or down (`f32::next_up` needs Rust 1.86).
+fn ulp_step(x: f32, up: bool) -> f32 {
+    if x == 0.0 {
+        let tiny = f32::from_bits(1);
+        return if up { tiny } else { -tiny };
+    }
+    let b = x.to_bits();
+    f32::from_bits(if (x > 0.0) == up { b + 1 } else { b - 1 })
+}
+
+/// The first hit of a far ray, from brute force on the same line started near the
+/// scene: the origin moved in f64 to a box diagonal before the box's centre.
+/// From the far origin itself f32 brute force is the imprecise side (its products of
+/// 4e6-sized differences lose the scene's detail). With it, the objects hit when that
+/// start is moved by one or two ulps on any axis: the schemes start from their own
+/// entry points, which round differently, so any of these answers is right for a ray
+/// that grazes a sphere or crosses an edge.
+fn far_reference(scene: &Scene, ray: &Ray) -> (Option<Hit>, Vec<Option<u32>>) {
+    let b = scene.bounds;
+    let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
+    // Just outside the box, where the start's f32 spacing is the scene's own (a point
+    // scene's box has no diagonal: a millionth of its distance from the origin).
+    let reach = f64::from(b.min.abs().max(b.max.abs()).max_element());
+    let diag = f64::from(b.extent().length()).max(1e-6 * reach).max(1e-30);
+    let t0 = ((b.center().as_dvec3() - o).dot(d) - diag).max(0.0);
+    let near = (o + d * t0).as_vec3();
+    let hit_from = |p: Vec3| {
+        Ray::new(p, ray.dir)
+            .ok()
+            .and_then(|r| brute::closest_hit(&scene.objects, &r))
+    };
+    let h = hit_from(near);
+    let mut objects = vec![h.map(|h| h.object)];
+    for a in 0..3 {
+        for step in [-2i32, -1, 1, 2] {
+            let mut p = near;
+            for _ in 0..step.abs() {
+                p[a] = ulp_step(p[a], step > 0);
+            }
+            let o = hit_from(p).map(|h| h.object);
+            if !objects.contains(&o) {
+                objects.push(o);
+            }
+        }
+    }
+    let central = h.map(|h| Hit {
+        object: h.object,
+        t: (t0 + f64::from(h.t)) as f32,
+    });
+    (central, objects)
+}
+
+/// True when a far ray's hit `got` is one of [`far_reference`]'s answers, and when it
+/// is the central one, at its distance within 1e-4 of it or of the scene's size: a
+/// triangle met almost edge-on moves its hit by 1e-5 for an ulp's shift of the start.
+fn far_agrees(
+    scene: &Scene,
+    got: Option<Hit>,
+    central: Option<Hit>,
+    objects: &[Option<u32>],
+) -> bool {
+    let scale = scene.bounds.extent().max_element().max(1e-3);
+    match (got, central) {
+        (Some(g), Some(w)) if g.object == w.object => (g.t - w.t).abs() <= 1e-4 * (w.t + scale),
+        _ => objects.contains(&got.map(|g| g.object)),
+    }
 }
 
 // ---------------------------------------------------------------------------------
@@ -472,14 +576,10 @@ struct Tally {
     /// several triangles, coincident spheres): the same first hit point, found in
     /// another leaf.
     ties: usize,
+    /// Far rays whose hit f32 does not decide: a start one or two ulps away hits
+    /// another object, or none ([`far_reference`]); either answer is accepted.
+    undecided: usize,
     per_kind: [usize; KINDS.len()],
-}
-
-/// One failed check, with what it was about so that known failures can be told apart.
-struct Failure {
-    scene: String,
-    scheme: &'static str,
-    msg: String,
 }
 
 /// True when the scheme's hit `got` is a tie with brute force's `want`: another object
@@ -503,9 +603,9 @@ fn describe(ray: &Ray) -> String {
 /// Builds every configuration over every scene, both inclusion rules, and compares
 /// each ray's first hit with brute force, with and without a mailbox. Returns the
 /// counts and one message per failure (at most three per structure).
-fn check_all(scenes: &[(String, Scene)], subnormal: bool) -> (Tally, Vec<Failure>) {
+fn check_all(scenes: &[(String, Scene)], subnormal: bool) -> (Tally, Vec<String>) {
     let mut tally = Tally::default();
-    let mut failures: Vec<Failure> = Vec::new();
+    let mut failures: Vec<String> = Vec::new();
     let mut seed = SEED;
     for (name, scene) in scenes {
         for cfg in configs() {
@@ -516,15 +616,10 @@ fn check_all(scenes: &[(String, Scene)], subnormal: bool) -> (Tally, Vec<Failure
                     ..Default::default()
                 };
                 let what = format!("[{name}] {cfg:?} {inclusion:?}");
-                let fail = |msg: String| Failure {
-                    scene: name.clone(),
-                    scheme: cfg.name(),
-                    msg,
-                };
                 let accel = match Accel::build(scene, &cfg, &opts) {
                     Ok(a) => a,
                     Err(e) => {
-                        failures.push(fail(format!("{what}: build failed: {e}")));
+                        failures.push(format!("{what}: build failed: {e}"));
                         continue;
                     }
                 };
@@ -533,15 +628,27 @@ fn check_all(scenes: &[(String, Scene)], subnormal: bool) -> (Tally, Vec<Failure
                 let mut mb = Mailbox::new(scene.objects.len());
                 let mut wrong = 0;
                 for (kind, ray) in rays(scene, &leaves, RAYS_PER_STRUCTURE, seed, subnormal) {
+                    // Every scheme traces a ray from far away (relative to the scene's
+                    // scale, `Aabb::rebase_far`) from where it enters.
+                    let far = accel.root_box().rebase_far(&ray).is_some();
+                    let (want, answers) = if far {
+                        let (w, answers) = far_reference(scene, &ray);
+                        tally.undecided += (answers.len() > 1) as usize;
+                        (w, answers)
+                    } else {
+                        (brute::closest_hit(&scene.objects, &ray), Vec::new())
+                    };
                     tally.rays += 1;
                     tally.per_kind[kind] += 1;
-                    let want = brute::closest_hit(&scene.objects, &ray);
                     tally.hits += want.is_some() as usize;
                     for mailbox in [false, true] {
                         tally.traces += 1;
                         let got = accel.trace(&scene.objects, &ray, mailbox.then_some(&mut mb));
                         let bad = match (got, want) {
                             (Ok(o), _) if o.hit == want => continue,
+                            (Ok(o), _) if far && far_agrees(scene, o.hit, want, &answers) => {
+                                continue
+                            }
                             (Ok(o), Some(w))
                                 if o.hit.is_some_and(|h| is_tie(scene, &ray, h, w)) =>
                             {
@@ -553,16 +660,16 @@ fn check_all(scenes: &[(String, Scene)], subnormal: bool) -> (Tally, Vec<Failure
                         };
                         wrong += 1;
                         if wrong <= 3 {
-                            failures.push(fail(format!(
+                            failures.push(format!(
                                 "{what} mailbox {mailbox}, {} ray {}: {bad}",
                                 KINDS[kind],
                                 describe(&ray)
-                            )));
+                            ));
                         }
                     }
                 }
                 if wrong > 3 {
-                    failures.push(fail(format!("{what}: … {wrong} wrong traces in all")));
+                    failures.push(format!("{what}: … {wrong} wrong traces in all"));
                 }
             }
         }
@@ -573,39 +680,18 @@ fn check_all(scenes: &[(String, Scene)], subnormal: bool) -> (Tally, Vec<Failure
 fn report(what: &str, tally: &Tally, secs: f64) {
     println!(
         "{what}: {} structures, {} rays, {} traces ({} rays hit, {} equal-distance ties \
-         on another object) in {secs:.1} s",
-        tally.structures, tally.rays, tally.traces, tally.hits, tally.ties
+         on another object; {} far rays undecided at f32 precision) in \
+         {secs:.1} s",
+        tally.structures, tally.rays, tally.traces, tally.hits, tally.ties, tally.undecided
     );
     for (k, n) in KINDS.iter().zip(tally.per_kind) {
         println!("  {n:>7} rays {k}");
     }
 }
 
-/// Scene and scheme pairs that fail today (checked at bc68033), with what goes wrong.
-/// Their failures are printed but do not fail
-/// [`every_scheme_agrees_with_brute_force_on_hard_rays`]; `known_failures_are_fixed`
-/// (ignored) fails on them until they are fixed.
-// Fixed since: "tiny triangles" / bvh (box padding now scales with the coordinates).
-const KNOWN: &[(&str, &str, &str)] = &[(
-    "one sphere",
-    "kdtree",
-    "the ray-sphere test reports a tangent hit a few ulps outside the sphere's own \
-         bounding box (a ray in the plane of a box face, moving away from it by 7e-31 per \
-         unit); the kd-tree, which splits exactly at that face, sends the ray to the empty \
-         side. Ray::new(Vec3::new(-1.75, -1.5, 1.00004), Vec3::new(0.70710677, \
-         -7.071068e-31, -0.70710677)) with KdSplit::Extrema",
-)];
-
-fn is_known(f: &Failure) -> bool {
-    KNOWN
-        .iter()
-        .any(|(scene, scheme, _)| f.scene == *scene && f.scheme == *scheme)
-}
-
 #[test]
 fn every_scheme_agrees_with_brute_force_on_hard_rays() {
-    let mut new = Vec::new();
-    let mut known = 0;
+    let mut all = Vec::new();
     for subnormal in [false, true] {
         let start = std::time::Instant::now();
         let (tally, failures) = check_all(&scenes(), subnormal);
@@ -618,50 +704,13 @@ fn every_scheme_agrees_with_brute_force_on_hard_rays() {
             &tally,
             start.elapsed().as_secs_f64(),
         );
-        for f in failures {
-            if is_known(&f) {
-                known += 1;
-                println!("known failure: {}", f.msg);
-            } else {
-                new.push(f.msg);
-            }
-        }
-    }
-    println!("{known} known failures (see KNOWN)");
-    assert!(
-        new.is_empty(),
-        "{} failures:\n{}",
-        new.len(),
-        new.join("\n")
-    );
-}
-
-/// Everything strict, the known failures included; also direction components that
-/// are subnormal (1e-40, whose reciprocal overflows to infinity).
-#[test]
-#[ignore = "fails until the KNOWN failures are fixed in the schemes"]
-fn known_failures_are_fixed() {
-    let mut all = Vec::new();
-    for subnormal in [false, true] {
-        let start = std::time::Instant::now();
-        let (tally, failures) = check_all(&scenes(), subnormal);
-        report(
-            if subnormal {
-                "with subnormals"
-            } else {
-                "strict"
-            },
-            &tally,
-            start.elapsed().as_secs_f64(),
-        );
         all.extend(failures);
     }
-    let msgs: Vec<&str> = all.iter().map(|f| f.msg.as_str()).collect();
     assert!(
         all.is_empty(),
         "{} failures:\n{}",
         all.len(),
-        msgs.join("\n")
+        all.join("\n")
     );
 }
 

@@ -149,6 +149,38 @@ impl Aabb {
         Some((far, 0.0, (b - a) as f32))
     }
 
+    /// For a ray whose origin lies outside the box by more than its diagonal and
+    /// reaches more than [`FAR_RAY_SCALES`] times the box's scale: the same line started at its entry point (found in f64), with its range
+    /// shifted to match, and the entry's t along the original ray. `None` for a near
+    /// ray, or one the f64 clip finds missing the box.
+    ///
+    /// From 4·10⁶ away, f32 differences of origin and object are rounded by 0.25–0.5,
+    /// more than a small scene's spheres; from the entry point every test has the
+    /// precision of the scene's own coordinates. Nearer, the origin's f32 spacing is
+    /// close to the scene's, and the ray is left as it is. The range starts at most one diagonal before the entry (nothing in the box lies
+    /// further back).
+    #[inline]
+    pub fn rebase_far(&self, ray: &Ray) -> Option<(Ray, f32)> {
+        if self.is_empty() {
+            return None;
+        }
+        let diagonal = (self.max - self.min).length();
+        let reach = self.min.abs().max(self.max.abs()).max_element();
+        let gap = (ray.origin - ray.origin.clamp(self.min, self.max)).length();
+        if gap <= diagonal || ray.origin.abs().max_element() <= FAR_RAY_SCALES * diagonal.max(reach)
+        {
+            return None;
+        }
+        let (a, _) = self.clip_f64(ray)?;
+        let origin = (ray.origin.as_dvec3() + ray.dir.as_dvec3() * a).as_vec3();
+        let back = f64::from(diagonal);
+        let t_min = (f64::from(ray.t_min) - a).max(-back) as f32;
+        let t_max = (f64::from(ray.t_max) - a) as f32;
+        let near = Ray::with_range(origin, ray.dir, t_min, t_max).ok()?;
+        // with_range keeps an already-unit direction bit for bit: the line is the same.
+        Some((near, a as f32))
+    }
+
     /// [`Aabb::clip`] in f64, for rays far from the box: at t of 4·10⁶, f32 steps of
     /// t are 0.25–0.5 wide, larger than a small scene's cells.
     pub fn clip_f64(&self, ray: &Ray) -> Option<(f64, f64)> {
@@ -210,7 +242,28 @@ pub enum RayError {
     /// The direction is the zero vector (or too short to normalise).
     #[error("ray direction {0:?} is zero")]
     ZeroDirection(Vec3),
+    /// The origin lies beyond [`MAX_COORDINATE`].
+    #[error("ray origin {0:?} is beyond the accepted coordinates ±{MAX_COORDINATE:e}")]
+    OriginOutOfRange(Vec3),
 }
+
+/// The largest coordinate magnitude the engine accepts, for objects (a vertex; a
+/// sphere's centre ± its radius) and ray origins alike. Scenes, structures and rays
+/// beyond it are refused with an error that names the value.
+///
+/// The bound is where the f32 intersection maths stays finite: with every point within
+/// ±L, the triangle test's largest intermediate is a product of three coordinate
+/// differences, at most (2√3·L)³ ≈ 4.2e37 at L = 1e12, under f32::MAX = 3.4e38; the
+/// sphere test squares distances up to 1.2e25. At 1e14 the triangle test's t overflows
+/// (a ray aimed at a triangle's interior missed it), and at r = 2e19 the sphere test's
+/// t was infinite.
+pub const MAX_COORDINATE: f32 = 1e12;
+
+/// How many times a box's scale (its diagonal, or its largest coordinate magnitude if
+/// that is larger) a ray's origin may reach before the ray is traced from its entry
+/// point ([`Aabb::rebase_far`]): beyond it the origin's f32 spacing is 8 times the
+/// scene's or more, three bits of the scene's precision lost in every object test.
+pub const FAR_RAY_SCALES: f32 = 8.0;
 
 /// Box diagonals beyond which a ray is walked from its entry point ([`Aabb::walk`]).
 pub const FAR_RAY_DIAGONALS: f32 = 1024.0;
@@ -258,6 +311,9 @@ impl Ray {
     pub fn with_range(origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Result<Self, RayError> {
         if !origin.is_finite() {
             return Err(RayError::NonFiniteOrigin(origin));
+        }
+        if origin.abs().max_element() > MAX_COORDINATE {
+            return Err(RayError::OriginOutOfRange(origin));
         }
         if !dir.is_finite() {
             return Err(RayError::NonFiniteDirection(dir));

@@ -40,8 +40,12 @@ pub enum ObjectError {
     #[error("a polygon needs at least 3 vertices, got {0}")]
     TooFewVertices(usize),
     /// A polygon whose vertices are collinear or coincident has no plane.
-    #[error("the polygon is degenerate (its vertices span no plane)")]
+    #[error("the polygon is degenerate (its vertices are collinear or coincident, so they span no plane)")]
     Degenerate,
+    /// The vertices span a plane, but the polygon's loops cancel: a self-intersecting
+    /// outline like a bow-tie, whose signed area is zero, has no normal to fit.
+    #[error("the polygon's signed area is zero (it crosses itself, like a bow-tie, and its loops cancel); split it into simple polygons")]
+    ZeroArea,
 }
 
 impl Polygon {
@@ -61,11 +65,25 @@ impl Polygon {
                 (a.x - b.x) * (a.y + b.y),
             );
         }
-        let len = n.length();
-        if len.is_nan() || len <= 0.0 || !len.is_finite() {
-            return Err(ObjectError::Degenerate);
+        // Divided by its largest component first, so that the length of a large
+        // polygon's n (components up to 1e25 within the accepted coordinates) does
+        // not overflow in its squares.
+        let m = n.abs().max_element();
+        if !(m > 0.0 && m.is_finite()) {
+            let spans_plane = verts.iter().any(|&a| {
+                verts.iter().any(|&b| {
+                    let (a, b) = (a - verts[0], b - verts[0]);
+                    let m = a.abs().max_element().max(b.abs().max_element());
+                    m > 0.0 && (a / m).cross(b / m) != Vec3::ZERO
+                })
+            });
+            return Err(if m == 0.0 && spans_plane {
+                ObjectError::ZeroArea
+            } else {
+                ObjectError::Degenerate
+            });
         }
-        let normal = n / len;
+        let normal = (n / m).normalize();
         Ok(Self {
             d: normal.dot(c),
             drop_axis: normal.abs().max_position(),

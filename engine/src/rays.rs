@@ -254,6 +254,7 @@ pub fn parse_rays_csv(text: &str, file: &str) -> Result<Vec<Ray>, RaysError> {
                     RayError::ZeroDirection(_) => {
                         "zero direction: expected a non-zero vector dx,dy,dz".to_string()
                     }
+                    e @ RayError::OriginOutOfRange(_) => e.to_string(),
                     e => format!("{e}: expected finite numbers"),
                 },
             )

@@ -258,6 +258,10 @@ pub struct Tracer<'a, S: TraceSink> {
     steps: u64,
     step_bound: u64,
     stop_slack: f32,
+    /// The t of `ray`'s origin along the ray asked for: 0, or for a far ray
+    /// ([`Tracer::rebase_far`]) where it enters the structure. Events and the hit are
+    /// reported with it added.
+    shift: f32,
 }
 
 impl<'a, S: TraceSink> Tracer<'a, S> {
@@ -282,6 +286,18 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             steps: 0,
             step_bound: u64::MAX,
             stop_slack: 0.0,
+            shift: 0.0,
+        }
+    }
+
+    /// Traces a ray that starts far from `root` (the structure's box) from where it
+    /// enters it ([`Aabb::rebase_far`]), so that every scheme traverses and tests it
+    /// with the precision of the scene's own coordinates. Call before the traversal.
+    pub fn rebase_far(&mut self, root: &crate::geom::Aabb) {
+        if let Some((near, shift)) = root.rebase_far(&self.ray) {
+            self.ray = near;
+            self.t_best = near.t_max;
+            self.shift = shift;
         }
     }
 
@@ -338,11 +354,13 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
         if objects.is_empty() {
             self.counters.n_empty += 1;
         }
-        self.sink.event(TraceEvent::Leaf {
-            leaf,
-            t_enter,
-            t_exit,
-        });
+        if S::RECORDS {
+            self.sink.event(TraceEvent::Leaf {
+                leaf,
+                t_enter: t_enter + self.shift,
+                t_exit: t_exit + self.shift,
+            });
+        }
         if S::MODE == TraceMode::Walk {
             return false;
         }
@@ -386,7 +404,12 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             }
             self.counters.n_i += 1;
             let t = isect(&self.ray, k, o, self.t_best);
-            self.sink.event(TraceEvent::Test { object: o, t });
+            if S::RECORDS {
+                self.sink.event(TraceEvent::Test {
+                    object: o,
+                    t: t.map(|t| t + self.shift),
+                });
+            }
             if let Some(t) = t {
                 self.offer(o, t);
             }
@@ -412,9 +435,13 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
 
     /// The outcome.
     pub fn finish(self) -> (TraceOutcome, S) {
+        let shift = self.shift;
         (
             TraceOutcome {
-                hit: self.hit,
+                hit: self.hit.map(|h| Hit {
+                    t: h.t + shift,
+                    ..h
+                }),
                 counters: self.counters,
             },
             self.sink,

@@ -140,7 +140,9 @@ pub enum RegimeArg {
 #[derive(Args, Debug, Clone)]
 pub struct SchemeArgs {
     /// Scene: `poisson:n=10000,rho=0.05,r=1,seed=7`, `triangles:n=…,rho=…,size=15..30,seed=…`,
-    /// or a path to an .obj or .nff file.
+    /// or a path to an .obj or .nff file. Every coordinate (a vertex, a sphere's centre ±
+    /// r, a ray origin) must lie within ±1e12, where the f32 intersection tests stay
+    /// finite; a scene or ray beyond it is refused.
     #[arg(long, default_value = "poisson:n=10000,rho=0.05,r=1,seed=1")]
     pub scene: String,
     /// Acceleration scheme.

@@ -7,7 +7,7 @@ pub mod poisson;
 pub mod spec;
 pub mod triangles;
 
-use crate::geom::Aabb;
+use crate::geom::{Aabb, MAX_COORDINATE};
 use crate::object::Object;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
@@ -136,6 +136,38 @@ impl Scene {
         }
     }
 
+    /// Checks that every object lies within ±[`MAX_COORDINATE`], the range where the
+    /// f32 intersection tests stay finite; the error names the first that does not.
+    /// The loaders and generators refuse such input with their own context already;
+    /// [`load_scene`] and every structure build check again, so a scene made any
+    /// other way is covered too.
+    pub fn check_range(&self) -> Result<(), SceneError> {
+        // NaN for a box that is not finite (glam's max would skip a NaN component).
+        let reach = |o: &Object| {
+            let b = o.bounds();
+            if b.min.is_finite() && b.max.is_finite() {
+                b.min.abs().max(b.max.abs()).max_element()
+            } else {
+                f32::NAN
+            }
+        };
+        match self
+            .objects
+            .iter()
+            .enumerate()
+            .find(|(_, o)| reach(o).is_nan() || reach(o) > MAX_COORDINATE)
+        {
+            None => Ok(()),
+            Some((i, o)) => Err(SceneError::OutOfRange(format!(
+                "{}: object {i} (a {}) reaches {:e}; expected coordinates within \
+                 ±{MAX_COORDINATE:e}, where the f32 intersection tests stay finite",
+                self.name,
+                o.kind_name(),
+                reach(o)
+            ))),
+        }
+    }
+
     /// A scene of just these objects.
     pub fn from_objects(name: impl Into<String>, objects: Vec<Object>) -> Self {
         let mut s = Self {
@@ -207,6 +239,9 @@ pub enum SceneError {
     /// The scene would not fit in the memory limit.
     #[error("{0}")]
     TooLarge(String),
+    /// An object lies beyond the accepted coordinates ([`Scene::check_range`]).
+    #[error("{0}")]
+    OutOfRange(String),
 }
 
 #[cfg(test)]
@@ -232,5 +267,24 @@ mod tests {
             Scene::from_objects("empty", vec![]).characteristic_radius(),
             1.0
         );
+    }
+
+    #[test]
+    fn objects_beyond_the_accepted_coordinates_are_named() {
+        let sphere = |x: f32, radius: f32| Object::Sphere {
+            center: Vec3::new(x, 0.0, 0.0),
+            radius,
+        };
+        let ok = Scene::from_objects("ok", vec![sphere(0.0, 1.0), sphere(-9e11, 1e11)]);
+        assert!(ok.check_range().is_ok());
+        let far = Scene::from_objects("far", vec![sphere(0.0, 1.0), sphere(2e12, 1.0)]);
+        let msg = far.check_range().expect_err("beyond").to_string();
+        assert!(
+            msg.starts_with("far: object 1 (a sphere) reaches 2e12")
+                && msg.contains("within ±1e12"),
+            "{msg}"
+        );
+        let nan = Scene::from_objects("nan", vec![sphere(f32::NAN, 1.0)]);
+        assert!(nan.check_range().is_err());
     }
 }

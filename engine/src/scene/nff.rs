@@ -18,10 +18,7 @@ const SUPPORTED: &str = "v, l, b, f, s, p, pp";
 /// The lines of a `v` block, in the order the NFF definition gives them.
 const VIEW_KEYS: [&str; 6] = ["from", "at", "up", "angle", "hither", "resolution"];
 
-/// The largest coordinate magnitude accepted. Larger ones are finite in f32 but their
-/// box extents, surface areas and cell counts overflow to infinity in the schemes
-/// (a sphere at ±3e38 gives a scene extent of inf), so they are refused here.
-pub const MAX_COORDINATE: f32 = 1e18;
+pub use crate::geom::MAX_COORDINATE;
 
 /// Vertices reserved up front for one polygon: a header may promise any count, and
 /// memory must only grow with vertices actually read.
@@ -673,13 +670,13 @@ pp 3
         let (line, msg) = parse_err("s 0 0 0 1\ns 3e38 0 0 1\ns -3e38 0 0 1\n");
         assert_eq!(line, 2);
         assert!(
-            msg.contains("expected centre ± radius within ±1e18"),
+            msg.contains("expected centre ± radius within ±1e12"),
             "{msg}"
         );
         assert_eq!(parse_err("s 0 0 0 2e18\n").0, 1);
         let (line, msg) = parse_err("s 0 0 0 1\np 3\n0 0 0\n1 0 0\n0 -5e20 0\n");
         assert_eq!(line, 5);
-        assert!(msg.contains("expected coordinates within ±1e18"), "{msg}");
+        assert!(msg.contains("expected coordinates within ±1e12"), "{msg}");
         let (line, msg) = parse_err("s 0 0 0 1\n\n\ns 0 0 0 -2\n");
         assert_eq!(
             (line, msg.as_str()),
@@ -745,7 +742,31 @@ pp 3
         // Degenerate: collinear vertices span no plane.
         let (line, msg) = parse_err("s 0 0 0 1\np 3\n0 0 0\n1 1 1\n2 2 2\n");
         assert_eq!(line, 2);
-        assert!(msg.contains("degenerate"), "{msg}");
+        assert!(
+            msg.contains("degenerate") && msg.contains("collinear"),
+            "{msg}"
+        );
+        // A planar bow-tie spans a plane; its two loops cancel.
+        let (line, msg) = parse_err("p 4\n0 0 0\n1 1 0\n1 0 0\n0 1 0\n");
+        assert_eq!(line, 1);
+        assert!(
+            msg.contains("bow-tie") && !msg.contains("span no plane"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn polygons_up_to_the_accepted_coordinates_have_a_plane() {
+        // Newell's normal has components near 1e24 here; its squared length would
+        // overflow f32 and call the polygon degenerate.
+        let nff = "p 3\n9e11 0 0\n0 9e11 0\n0 0 9e11\n";
+        let scene = parse_nff(nff, "t.nff").expect("a large triangle is accepted");
+        match &scene.objects[0] {
+            Object::Polygon(p) => {
+                assert!((p.normal - Vec3::splat(1.0 / 3f32.sqrt())).length() < 1e-6)
+            }
+            other => panic!("expected a polygon, got {other:?}"),
+        }
     }
 
     #[test]

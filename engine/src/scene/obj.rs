@@ -189,6 +189,10 @@ struct IndexKind {
     count: usize,
     /// The largest positive (1-based) index used, and its line.
     max_ref: Option<(usize, usize)>,
+    /// The same since tobj last closed a model (at `o`, `g` or `usemtl`): tobj
+    /// resolves a model's faces when it closes it, so a face there may refer forward
+    /// only to elements defined before the closing line.
+    open_ref: Option<(usize, usize)>,
 }
 
 /// Checks vertices and faces, mirroring how tobj reads them.
@@ -330,8 +334,13 @@ fn precheck(text: &str, file: &str) -> Result<Checked, SceneError> {
                                     ),
                                 ));
                             }
-                        } else if kind.max_ref.is_none_or(|(m, _)| x as usize > m) {
-                            kind.max_ref = Some((x as usize, line));
+                        } else {
+                            if kind.max_ref.is_none_or(|(m, _)| x as usize > m) {
+                                kind.max_ref = Some((x as usize, line));
+                            }
+                            if kind.open_ref.is_none_or(|(m, _)| x as usize > m) {
+                                kind.open_ref = Some((x as usize, line));
+                            }
                         }
                     }
                 }
@@ -343,10 +352,29 @@ fn precheck(text: &str, file: &str) -> Result<Checked, SceneError> {
                 }
                 checked.triangles += corners - 2;
             }
-            Some("l") => checked.polylines += 1,
-            Some("usemtl") if words.next().is_none() => {
-                return Err(err(line, "expected a material name after 'usemtl'".into()));
+            Some(kw @ ("o" | "g" | "usemtl")) => {
+                for (k, kind) in kinds.iter_mut().enumerate() {
+                    match kind.open_ref.take() {
+                        Some((max, at)) if max > kind.count && (k == 0 || kind.count > 0) => {
+                            return Err(err(
+                                at,
+                                format!(
+                                    "{} index {max} refers forward past the '{kw}' line \
+                                     {line}, before which only {} are defined; a face may \
+                                     refer only to elements defined before the next 'o', \
+                                     'g' or 'usemtl' line",
+                                    NAMES[k], kind.count
+                                ),
+                            ));
+                        }
+                        _ => {}
+                    }
+                }
+                if kw == "usemtl" && words.next().is_none() {
+                    return Err(err(line, "expected a material name after 'usemtl'".into()));
+                }
             }
+            Some("l") => checked.polylines += 1,
             _ => {}
         }
     }
@@ -563,7 +591,7 @@ mod tests {
         assert!(parse_err("v 1 0 0 0\n").1.contains("w = 0"));
         assert!(parse_err("v 0 3e38 0\n")
             .1
-            .contains("vertex 1 has the coordinate 3e38; expected coordinates within ±1e18"));
+            .contains("vertex 1 has the coordinate 3e38; expected coordinates within ±1e12"));
         assert!(parse_err("v 1 1 1 1e-30\n")
             .1
             .contains("the weight w = 0.000"));
@@ -571,6 +599,16 @@ mod tests {
         let (line, msg) = parse_err(&format!("{QUAD}f 1 2 3\nf 1 2 9\n"));
         assert_eq!(line, 6);
         assert_eq!(msg, "vertex index 9 is out of range; the file defines 4");
+        // tobj resolves a model's faces at the next 'o', so a reference forward past
+        // it failed with tobj's "face vertex index out of bounds" and no line.
+        let (line, msg) = parse_err("o a\nv 0 0 0\nv 1 0 0\nf 1 2 3\no b\nv 0 1 0\n");
+        assert_eq!(line, 4);
+        assert!(
+            msg.starts_with(
+                "vertex index 3 refers forward past the 'o' line 5, before which only 2"
+            ),
+            "{msg}"
+        );
         let (line, msg) = parse_err(&format!("{QUAD}f 0 1 2\n"));
         assert_eq!(line, 5);
         assert!(

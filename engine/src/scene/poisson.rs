@@ -65,8 +65,12 @@ impl PoissonParams {
         check_positive("rho", self.rho)?;
         check_non_negative("r", self.radius)?;
         check_f32("r", self.radius)?;
-        cube_half_side(self.n, self.rho)?;
-        Ok(())
+        let h = cube_half_side(self.n, self.rho)?;
+        check_reach(
+            &format!("n = {}, rho = {}, r = {}", self.n, self.rho, self.radius),
+            "spheres",
+            f64::from(h) + self.radius,
+        )
     }
 
     /// The cube holding the centres: volume `n/ρ`, centred at the origin.
@@ -178,6 +182,19 @@ pub(crate) fn check_f32(name: &str, x: f64) -> Result<(), SceneError> {
         return Err(SceneError::Spec(format!(
             "{name} = {x}: expected a number below {:e} (objects are stored in f32)",
             f32::MAX
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses parameters `what` whose `objects` would reach beyond
+/// [`crate::geom::MAX_COORDINATE`] from the origin.
+pub(crate) fn check_reach(what: &str, objects: &str, reach: f64) -> Result<(), SceneError> {
+    let limit = crate::geom::MAX_COORDINATE;
+    if reach > f64::from(limit) {
+        return Err(SceneError::Spec(format!(
+            "{what}: the {objects} would reach {reach:.3e}; expected coordinates within \
+             ±{limit:e}, where the f32 intersection tests stay finite"
         )));
     }
     Ok(())

@@ -3,7 +3,7 @@
 
 use super::poisson::{
     available_memory_bytes, check_count, check_f32, check_memory, check_non_negative,
-    check_positive, cube_half_side,
+    check_positive, check_reach, cube_half_side,
 };
 use super::{Scene, SceneError};
 use crate::geom::Aabb;
@@ -81,8 +81,15 @@ impl TriangleParams {
                 self.size_min, self.size_max
             )));
         }
-        cube_half_side(self.n, self.rho)?;
-        Ok(())
+        let h = cube_half_side(self.n, self.rho)?;
+        check_reach(
+            &format!(
+                "n = {}, rho = {}, size = {}",
+                self.n, self.rho, self.size_max
+            ),
+            "triangles",
+            f64::from(h) + 0.5 * self.size_max,
+        )
     }
 
     /// The cube holding the triangle centres: volume `n/ρ`, centred at the origin.
@@ -124,11 +131,7 @@ pub fn generate(p: &TriangleParams) -> Result<Scene, SceneError> {
             }
             attempt += 1;
             if attempt == MAX_ATTEMPTS {
-                let why = if (half * half).is_finite() {
-                    "expected sizes large enough for f32 at this scene's scale"
-                } else {
-                    "its area overflows f32; expected sizes below 1e19"
-                };
+                let why = "expected sizes large enough for f32 at this scene's scale";
                 return Err(SceneError::Spec(format!(
                     "{p}: triangle {i} of size {} stayed degenerate after {MAX_ATTEMPTS} \
                      draws; {why}",

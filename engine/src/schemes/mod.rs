@@ -595,6 +595,9 @@ impl Accel {
         config: &SchemeConfig,
         opts: &BuildOptions,
     ) -> Result<Self, BuildError> {
+        scene
+            .check_range()
+            .map_err(|e| BuildError::InvalidParameter(e.to_string()))?;
         let start = std::time::Instant::now();
         let mut accel = match config {
             SchemeConfig::Grid(c) => Accel::Grid(Grid::build(scene, c, opts)?),
@@ -636,6 +639,7 @@ impl Accel {
         sink: S,
     ) -> Result<(TraceOutcome, S), TraceError> {
         let mut tracer = Tracer::new(objects, *ray, mailbox, sink);
+        tracer.rebase_far(&self.root_box());
         dispatch!(self, s => s.trace(&mut tracer))?;
         Ok(tracer.finish())
     }
