@@ -391,7 +391,14 @@ fn intersect_triangle(v: &[Vec3; 3], ray: &Ray, t_max: f32) -> Option<f32> {
     let cz = s.z * c[kz];
     let t_scaled = u * az + vv * bz + w * cz;
     let t = t_scaled / det;
-    (t >= ray.t_min && t <= t_max && t.is_finite()).then_some(t)
+    // A triangle whose edges' cross product is zero (collinear or coincident vertices)
+    // has no area to hit; the shear's rounding can still leave it a sliver of one in
+    // ray space, hit at t ≈ 0 by rays that start on its line. Checked only for hits.
+    (t >= ray.t_min
+        && t <= t_max
+        && t.is_finite()
+        && (v[1] - v[0]).cross(v[2] - v[0]) != Vec3::ZERO)
+        .then_some(t)
 }
 
 /// Triangle–box overlap by the separating axis theorem (Akenine-Möller 2001), on a
@@ -437,6 +444,35 @@ pub fn triangle_overlaps_box(tri: &[Vec3; 3], b: &Aabb) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Triangles with collinear or coincident vertices are never hit, by rays from
+    /// anywhere, those starting on their line included: the OBJ loader keeps them and
+    /// says no ray hits them.
+    #[test]
+    fn zero_area_triangles_are_never_hit() {
+        let mut rng = crate::rng::Pcg32::new(5, 5);
+        let tris = [
+            [Vec3::ZERO, Vec3::splat(1.0), Vec3::splat(2.0)],
+            [Vec3::new(0.1, 0.2, 0.3); 3],
+            [Vec3::ZERO, Vec3::new(3.0, 1.0, 2.0), Vec3::new(6.0, 2.0, 4.0)],
+        ];
+        let mut hits = 0;
+        for v in &tris {
+            let o = Object::Triangle(*v);
+            for _ in 0..20_000 {
+                let s = rng.next_f32();
+                let on_line = v[0] + (v[2] - v[0]) * s;
+                let origin = if rng.below(2) == 0 {
+                    on_line
+                } else {
+                    on_line + rng.on_sphere() * 1e-6
+                };
+                let ray = Ray::new(origin, rng.on_sphere()).expect("ray");
+                hits += o.intersect(&ray, f32::INFINITY).is_some() as usize;
+            }
+        }
+        assert_eq!(hits, 0);
+    }
 
     fn ray(o: [f32; 3], d: [f32; 3]) -> Ray {
         Ray::new(Vec3::from(o), Vec3::from(d)).expect("valid ray")
