@@ -164,13 +164,18 @@ impl Aabb {
         if self.is_empty() {
             return None;
         }
-        let diagonal = (self.max - self.min).length();
-        let reach = self.min.abs().max(self.max.abs()).max_element();
-        let gap = (ray.origin - ray.origin.clamp(self.min, self.max)).length();
-        if gap <= diagonal || ray.origin.abs().max_element() <= FAR_RAY_SCALES * diagonal.max(reach)
-        {
+        // In squares, so that a near ray (nearly every ray) costs no square root.
+        let diagonal2 = (self.max - self.min).length_squared();
+        let gap2 = (ray.origin - ray.origin.clamp(self.min, self.max)).length_squared();
+        if gap2 <= diagonal2 {
             return None;
         }
+        let reach = self.min.abs().max(self.max.abs()).max_element();
+        let o = ray.origin.abs().max_element();
+        if o * o <= FAR_RAY_SCALES * FAR_RAY_SCALES * diagonal2.max(reach * reach) {
+            return None;
+        }
+        let diagonal = diagonal2.sqrt();
         let (a, _) = self.clip_f64(ray)?;
         let origin = (ray.origin.as_dvec3() + ray.dir.as_dvec3() * a).as_vec3();
         let back = f64::from(diagonal);
