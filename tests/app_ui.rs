@@ -202,10 +202,20 @@ fn results_show_the_cost_model_and_its_optimal_grid() {
         c.fit.rms_error.is_finite() && c.fit.rms_error >= 0.0,
         "{c:?}"
     );
-    let d = c.optimal_d.expect("a Poisson scene gets a recommended a/r");
+    h.get_by_label_contains("time per ray: predicted");
+    // A fit with a negative coefficient or a held-out error over 20% (timing noise on a
+    // busy machine) says so and recommends nothing; a trusted one recommends an a/r.
+    let grid = c.grid.expect("a Poisson scene gets a grid fit");
+    if let Some(why) = grid.distrust() {
+        assert_eq!(c.optimal_d, None, "{why}");
+        assert!(h.query_by_label_contains("optimal a/r ≈").is_none());
+        h.get_by_label_contains("not trustworthy");
+        println!("untrusted fit, so no optimum to use: {why}");
+        return;
+    }
+    let d = c.optimal_d.expect("a trusted grid fit recommends an a/r");
     assert!((0.1..=16.0).contains(&d), "{d}");
     h.get_by_label_contains("optimal a/r ≈");
-    h.get_by_label_contains("time per ray: predicted");
     h.get_by_label("use it").click();
     h.step();
     settle(&mut h);

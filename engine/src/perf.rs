@@ -271,10 +271,55 @@ pub fn measure_cost(
     Ok(fit_cost(&groups, t_i))
 }
 
+/// A cost fit's held-out error above which it recommends nothing.
+pub const MAX_HELDOUT_ERROR: f64 = 0.2;
+
+impl CostFit {
+    /// The relative error of the held-out prediction, |predicted − measured| / measured
+    /// (NaN when too few groups remained to hold some out).
+    pub fn heldout_error(&self) -> f64 {
+        (self.predicted_ns - self.heldout_measured_ns).abs() / self.heldout_measured_ns
+    }
+
+    /// Why the fit cannot be trusted, or `None`: a negative coefficient (a time cannot
+    /// be), or a held-out error above [`MAX_HELDOUT_ERROR`] or not measurable. A fit
+    /// like T_o = −61 ns with a 45% held-out error describes the noise, not the
+    /// structure, and recommends nothing.
+    pub fn distrust(&self) -> Option<String> {
+        let negative: Vec<String> = [
+            ("T_o", self.t_o_ns),
+            ("T_I", self.t_i_ns),
+            ("T_S", self.t_s_ns),
+        ]
+        .iter()
+        .filter(|(_, v)| *v < 0.0)
+        .map(|(k, v)| format!("{k} = {v:.1} ns is negative"))
+        .collect();
+        if !negative.is_empty() {
+            return Some(negative.join(", "));
+        }
+        let e = self.heldout_error();
+        if !e.is_finite() {
+            return Some("too few ray groups to check it on held-out rays".into());
+        }
+        (e > MAX_HELDOUT_ERROR).then(|| {
+            format!(
+                "its held-out error is {:.0}%, over {:.0}%",
+                100.0 * e,
+                100.0 * MAX_HELDOUT_ERROR
+            )
+        })
+    }
+}
+
 /// The grid refinement level d = a/r that minimises the predicted time per ray at
 /// (ρ, r), using the theory's E\[N_I\] (midpoint of the §4.1 bounds) and E\[N_S\]
-/// (§5.1) with the measured T_o, T_I and T_S. Searched over d in [0.1, 16].
-pub fn optimal_grid_d(fit: &CostFit, rho: f64, r: f64) -> f64 {
+/// (§5.1) with the measured T_o, T_I and T_S. Searched over d in [0.1, 16]. `None`
+/// when the fit is not to be trusted ([`CostFit::distrust`]).
+pub fn optimal_grid_d(fit: &CostFit, rho: f64, r: f64) -> Option<f64> {
+    if fit.distrust().is_some() {
+        return None;
+    }
     let cost = |d: f64| {
         let ni = 0.5 * (theory::grid_n_i_lower(d) + theory::grid_n_i_upper(d));
         let ns = theory::grid_n_s(rho, d * r, r);
@@ -289,7 +334,7 @@ pub fn optimal_grid_d(fit: &CostFit, rho: f64, r: f64) -> f64 {
         }
         d *= 1.01;
     }
-    best.1
+    Some(best.1)
 }
 
 /// Why a benchmark could not run.
@@ -603,14 +648,57 @@ mod tests {
             measured_ns: 0.0,
             n_i: 0.0,
             n_s: 0.0,
-            predicted_ns: 0.0,
-            heldout_measured_ns: 0.0,
+            predicted_ns: 100.0,
+            heldout_measured_ns: 110.0,
             rms_error: 0.0,
         };
-        assert!(optimal_grid_d(&fit(10.0, 0.0), 0.05, 1.0) < 0.11);
-        assert!(optimal_grid_d(&fit(0.0, 10.0), 0.05, 1.0) > 15.0);
-        let d = optimal_grid_d(&fit(50.0, 20.0), 0.05, 1.0);
+        let best = |f: &CostFit| optimal_grid_d(f, 0.05, 1.0).expect("a trusted fit");
+        assert!(best(&fit(10.0, 0.0)) < 0.11);
+        assert!(best(&fit(0.0, 10.0)) > 15.0);
+        let d = best(&fit(50.0, 20.0));
         assert!(d > 0.5 && d < 8.0, "{d}");
+    }
+
+    /// A negative coefficient or a held-out error over 20% is named, and recommends no
+    /// a/r (the app once showed T_o = −61 ns with 43–48% error and still an optimum).
+    #[test]
+    fn untrustworthy_fits_recommend_nothing() {
+        let ok = CostFit {
+            t_o_ns: 100.0,
+            t_i_ns: 5.0,
+            t_s_ns: 20.0,
+            measured_ns: 300.0,
+            n_i: 10.0,
+            n_s: 5.0,
+            predicted_ns: 290.0,
+            heldout_measured_ns: 300.0,
+            rms_error: 0.05,
+        };
+        assert_eq!(ok.distrust(), None);
+        assert!(optimal_grid_d(&ok, 0.05, 1.0).is_some());
+        let negative = CostFit {
+            t_o_ns: -61.0,
+            ..ok
+        };
+        assert_eq!(
+            negative.distrust().as_deref(),
+            Some("T_o = -61.0 ns is negative")
+        );
+        assert_eq!(optimal_grid_d(&negative, 0.05, 1.0), None);
+        let off = CostFit {
+            predicted_ns: 440.0,
+            ..ok
+        };
+        assert_eq!(
+            off.distrust().as_deref(),
+            Some("its held-out error is 47%, over 20%")
+        );
+        assert_eq!(optimal_grid_d(&off, 0.05, 1.0), None);
+        let unchecked = CostFit {
+            predicted_ns: f64::NAN,
+            ..ok
+        };
+        assert!(unchecked.distrust().is_some());
     }
 
     /// Groups at N_S = 1..=16 with N_I = 3·N_S + 1 and times from `time(n_i, n_s)`.

@@ -527,7 +527,7 @@ pub fn measure_costs(
                     .ok()
                     .and_then(|g| measure_cost(scene, &g, rays).ok().flatten())
             };
-            (grid, grid.map(|g| optimal_grid_d(&g, m.rho, m.radius)))
+            (grid, grid.and_then(|g| optimal_grid_d(&g, m.rho, m.radius)))
         }
         None => (None, None),
     };

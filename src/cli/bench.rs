@@ -232,7 +232,7 @@ pub fn bench(
         rows.iter()
             .find(|r| r.scheme == "grid")
             .and_then(|r| r.cost_model)
-            .map(|fit| optimal_grid_d(&fit, m.rho, m.radius))
+            .and_then(|fit| optimal_grid_d(&fit, m.rho, m.radius))
     });
     // The app's live update (rebuild, then leaves and draw data while 10k batch rays
     // are traced, on all threads) for each scheme at its default settings.
@@ -283,7 +283,10 @@ pub fn bench(
                             c.predicted_ns,
                             c.heldout_measured_ns,
                             c.rms_error * 100.0
-                        )
+                        ) + &c
+                            .distrust()
+                            .map(|why| format!(" untrusted: {why}"))
+                            .unwrap_or_default()
                     })
                     .unwrap_or_default();
                 println!(
@@ -340,8 +343,10 @@ pub fn bench(
                     each.join("; ")
                 );
             }
-            if let Some(d) = optimal {
-                println!("optimal grid a/r ≈ {d:.2} (the cost model with the grid's measured T_o, T_I, T_S and the §4.1/§5.1 theory)");
+            match optimal {
+                Some(d) => println!("optimal grid a/r ≈ {d:.2} (the cost model with the grid's measured T_o, T_I, T_S and the §4.1/§5.1 theory)"),
+                None if scene.model.is_some() => println!("optimal grid a/r: none recommended (the grid's cost fit is missing or untrusted)"),
+                None => {}
             }
             if let Some(m) = &live {
                 let each: Vec<String> = m.iter().map(|(k, v)| format!("{k} {v:.1}")).collect();

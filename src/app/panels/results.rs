@@ -295,6 +295,22 @@ pub(super) fn cost_ui(scheme: &mut SchemeSettings, shown: &Shown<'_>, ui: &mut e
          the rays: {:.0} ns.",
         f.measured_ns
     ));
+    if let Some(why) = f.distrust() {
+        ui.colored_label(
+            ui.visuals().warn_fg_color,
+            format!("this fit is not trustworthy: {why}; it recommends nothing"),
+        )
+        .on_hover_text(
+            "A time cannot be negative, and a model that misses the rays it did not see by \
+             more than 20% describes the noise of this machine rather than the structure. \
+             Rerun with more rays or on a quieter machine.",
+        );
+    } else if let Some(why) = c.grid.and_then(|g| g.distrust()) {
+        ui.colored_label(
+            ui.visuals().warn_fg_color,
+            format!("no a/r recommended: the grid's fit is not trustworthy ({why})"),
+        );
+    }
     if let Some(d) = c.optimal_d {
         ui.horizontal(|ui| {
             ui.strong(format!("optimal a/r ≈ {d:.2}")).on_hover_text(
