@@ -292,6 +292,41 @@ fn save_screenshot_writes_a_file() {
         .any(|m| !m.error && m.text.contains("accelscope-screenshot-1.png")));
 }
 
+/// The exported results say what they came from: scene, structure, rules and rays.
+#[test]
+fn exported_results_name_their_scene_scheme_and_settings() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("accelscope-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    step_until(&mut h, 120, "the batch did not finish", |a| {
+        a.results().is_some()
+    });
+    h.state_mut().set_export_dir(dir.display().to_string());
+    h.get_by_label("Export stats").click();
+    h.step();
+    let text = std::fs::read_to_string(dir.join("accelscope-results.csv")).expect("results");
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("# accelscope "), "{text}");
+    assert!(
+        lines[1].starts_with("# scene: poisson:n=200,rho=0.05")
+            && lines[1].ends_with("(200 objects)"),
+        "{text}"
+    );
+    assert!(lines[2].starts_with("# scheme: {\"KdTree\""), "{text}");
+    assert_eq!(
+        lines[3],
+        "# inclusion: BBox, mailbox: off, regime: as set (random rays)"
+    );
+    assert_eq!(lines[4], "# rays: 2000 (seed 1)");
+    assert_eq!(lines[5], "quantity,mean,ci95,theory_lower,theory_upper");
+    assert!(lines[6].starts_with("N_I,"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn export_to_an_unwritable_path_shows_the_error() {
     if !adapter_or_skip() {

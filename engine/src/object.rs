@@ -454,7 +454,11 @@ mod tests {
         let tris = [
             [Vec3::ZERO, Vec3::splat(1.0), Vec3::splat(2.0)],
             [Vec3::new(0.1, 0.2, 0.3); 3],
-            [Vec3::ZERO, Vec3::new(3.0, 1.0, 2.0), Vec3::new(6.0, 2.0, 4.0)],
+            [
+                Vec3::ZERO,
+                Vec3::new(3.0, 1.0, 2.0),
+                Vec3::new(6.0, 2.0, 4.0),
+            ],
         ];
         let mut hits = 0;
         for v in &tris {

@@ -31,13 +31,17 @@ pub struct ResultRow {
 pub fn write_stats(
     dir: &Path,
     stem: &str,
+    provenance: &[String],
     rows: &[ResultRow],
     batch: &BatchResults,
 ) -> Result<(PathBuf, PathBuf), String> {
     let results = dir.join(format!("{stem}-results.csv"));
     let rays = dir.join(format!("{stem}-rays.csv"));
     let opt = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
-    let mut text = String::from("quantity,mean,ci95,theory_lower,theory_upper\n");
+    // What the numbers came from, as `#` lines before the header (the rays file keeps
+    // the `trace --out` format, which `--rays-file` reads back).
+    let mut text: String = provenance.iter().map(|l| format!("# {l}\n")).collect();
+    text.push_str("quantity,mean,ci95,theory_lower,theory_upper\n");
     for r in rows {
         text.push_str(&format!(
             "{},{},{},{},{}\n",

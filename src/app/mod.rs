@@ -843,10 +843,47 @@ impl AccelApp {
             return;
         };
         let rows = self.result_rows();
-        match export::write_stats(Path::new(&self.ui.export_dir), "accelscope", &rows, b) {
+        let provenance = self.provenance(b);
+        match export::write_stats(
+            Path::new(&self.ui.export_dir),
+            "accelscope",
+            &provenance,
+            &rows,
+            b,
+        ) {
             Ok((a, r)) => self.info(format!("wrote {} and {}", a.display(), r.display())),
             Err(e) => self.error(format!("export stats: {e}")),
         }
+    }
+
+    /// What the exported numbers came from: the scene, the structure as built, the
+    /// inclusion and mailbox rules, and the batch's rays.
+    fn provenance(&self, b: &worker::BatchResults) -> Vec<String> {
+        let s = self.settings.scheme.effective();
+        let mut lines = vec![format!("accelscope {}", env!("CARGO_PKG_VERSION"))];
+        if let Some(built) = self.built() {
+            lines.push(format!(
+                "scene: {} ({} objects)",
+                built.scene.name,
+                built.scene.objects.len()
+            ));
+            lines.push(format!(
+                "scheme: {}",
+                serde_json::to_string(&built.config).unwrap_or_else(|e| e.to_string())
+            ));
+        }
+        lines.push(format!(
+            "inclusion: {:?}, mailbox: {}, regime: {}",
+            s.inclusion,
+            if s.mailbox { "on" } else { "off" },
+            if self.settings.scheme.paper_regime {
+                "paper (isotropic rays for N_I, axis-parallel for N_S)"
+            } else {
+                "as set (random rays)"
+            }
+        ));
+        lines.push(format!("rays: {} (seed {BATCH_SEED})", b.rays.len()));
+        lines
     }
 
     fn result_rows(&self) -> Vec<export::ResultRow> {
