@@ -718,3 +718,39 @@ fn the_sweep_measures_the_paper_regime_beside_the_current_settings() {
     h.get_by_label("kd-tree, paper's regime, N_S − 1 (measured)");
     save_frame(&mut h, "figure8-app.png");
 }
+
+/// A sphere count past the slider (typed: the slider no longer clamps it to 200 000
+/// without a word) too large for memory is refused with the engine's message; the
+/// scene on screen and its results stay.
+#[test]
+fn a_scene_too_large_for_memory_is_refused_and_the_old_one_stays() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    h.state_mut().settings.scene.n = 1_000_000_000_000;
+    step_until(&mut h, 120, "no error for n = 10^12", |a| {
+        a.messages().iter().any(|m| m.error)
+    });
+    for _ in 0..5 {
+        h.step();
+    }
+    let error = h
+        .state()
+        .messages()
+        .iter()
+        .find(|m| m.error)
+        .expect("error");
+    assert!(
+        error.text.contains("1000000000000 objects need about")
+            && error.text.contains("use a smaller n"),
+        "{}",
+        error.text
+    );
+    assert_eq!(h.state().built().map(|b| b.scene.objects.len()), Some(200));
+    assert!(
+        h.state().results().is_some(),
+        "the old results were dropped"
+    );
+}

@@ -247,6 +247,21 @@ struct BatchState {
     previous: Option<(BatchResults, Option<Arc<crate::engine::predict::Analysis>>)>,
     /// The cost model for the current structure, once measured.
     cost: Option<worker::CostResults>,
+    /// The cost model of the structure on screen while a rebuild runs, given back with
+    /// the previous batch if the rebuild fails.
+    previous_cost: Option<worker::CostResults>,
+}
+
+impl BatchState {
+    /// A rebuild failed and the structure on screen stays: its batch, prediction and
+    /// cost model are current again.
+    fn restore_previous(&mut self) {
+        if let Some((r, a)) = self.previous.take() {
+            self.results = Some(r);
+            self.analysis = a;
+            self.cost = self.previous_cost.take();
+        }
+    }
 }
 
 /// The selected ray: its record, its draw data (with the generation it was made for)
@@ -474,7 +489,9 @@ impl AccelApp {
             self.batch.previous = Some((r, self.batch.analysis.take()));
         }
         self.batch.analysis = None;
-        self.batch.cost = None;
+        if let Some(c) = self.batch.cost.take() {
+            self.batch.previous_cost = Some(c);
+        }
         let sch = &self.settings.scheme;
         self.worker.build(
             self.structure.generation,
@@ -524,7 +541,9 @@ impl AccelApp {
                         self.retrace();
                     }
                     Err(e) => {
-                        // Keep the last good scene and structure.
+                        // Keep the last good scene and structure, and what was measured
+                        // on them.
+                        self.batch.restore_previous();
                         self.error(format!("build failed: {e}"));
                     }
                 },
@@ -532,6 +551,7 @@ impl AccelApp {
                     Ok(b) => {
                         self.batch.results = Some(b);
                         self.batch.previous = None;
+                        self.batch.previous_cost = None;
                     }
                     // The previous batch stays, marked stale.
                     Err(e) => self.error(format!("tracing the batch failed: {e}")),

@@ -24,9 +24,14 @@ pub(super) fn scene_ui(
             ui.add(
                 egui::Slider::new(&mut s.n, 1..=200_000)
                     .logarithmic(true)
+                    .clamping(egui::SliderClamping::Never)
                     .text("n"),
             )
-            .on_hover_text("Number of spheres n; the centres fill a cube of volume n/ρ");
+            .on_hover_text(
+                "Number of spheres n; the centres fill a cube of volume n/ρ. Type a value \
+                 to go past the slider's 200 000; a scene too large for memory is refused \
+                 with a message and the current one stays.",
+            );
             slider_with_field_ui(
                 ui,
                 |ui, v| {
@@ -66,8 +71,10 @@ pub(super) fn scene_ui(
             ui.add(
                 egui::Slider::new(&mut s.tri_n, 1..=200_000)
                     .logarithmic(true)
+                    .clamping(egui::SliderClamping::Never)
                     .text("n"),
-            );
+            )
+            .on_hover_text("Number of triangles; type a value to go past the slider's 200 000");
             ui.add(
                 egui::Slider::new(&mut s.tri_rho, 1e-6..=1e-1)
                     .logarithmic(true)
