@@ -754,3 +754,35 @@ fn a_scene_too_large_for_memory_is_refused_and_the_old_one_stays() {
         "the old results were dropped"
     );
 }
+
+/// A preset's name and note describe its scene: loading a file drops them, while a
+/// change of a/r within the preset keeps them.
+#[test]
+fn loading_a_file_drops_the_preset_name_and_note() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(accelscope::app::state::preset("kd-tree cells hug").expect("preset"));
+    settle(&mut h);
+    assert!(h.state().settings.preset.is_some());
+    assert!(!h.state().settings.note.is_empty());
+    h.state_mut().settings.scheme.grid_d = 3.0;
+    settle(&mut h);
+    assert!(
+        h.state().settings.preset.is_some(),
+        "a/r is part of the lesson"
+    );
+    let dir = std::env::temp_dir().join(format!("accelscope-preset-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let obj = dir.join("quad.obj");
+    std::fs::write(&obj, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n").expect("obj");
+    let s = &mut h.state_mut().settings.scene;
+    s.kind = accelscope::app::state::SceneKind::File;
+    s.path = obj.display().to_string();
+    settle(&mut h);
+    assert_eq!(h.state().built().map(|b| b.scene.objects.len()), Some(2));
+    assert_eq!(h.state().settings.preset, None);
+    assert!(h.state().settings.note.is_empty());
+    assert!(h.query_by_label_contains("About this preset").is_none());
+    let _ = std::fs::remove_dir_all(&dir);
+}

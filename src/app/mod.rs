@@ -461,6 +461,15 @@ impl AccelApp {
         if self.structure.requested.as_ref() == Some(&key) {
             return;
         }
+        // A preset's name and note describe its scene; another scene kind or file is
+        // no longer the preset.
+        let scene = &self.settings.scene;
+        if self.settings.preset.is_some()
+            && (scene.kind, &scene.path) != (self.ui.applied_scene.0, &self.ui.applied_scene.1)
+        {
+            self.settings.preset = None;
+            self.settings.note.clear();
+        }
         // The sweeps belong to a scene and to an inclusion and mailbox setting: drop
         // them when those change, rather than show them as current.
         if let Some((scene, scheme, _)) = &self.structure.requested {

@@ -58,6 +58,10 @@ pub struct UiState {
     pub plot: PlotTab,
     /// Whether the plots panel is open.
     pub plots_open: bool,
+    /// The scene kind and file of the settings last applied (a preset or a session):
+    /// the preset's name and note describe that scene, and are dropped once another
+    /// is loaded.
+    pub applied_scene: (super::state::SceneKind, String),
 }
 
 /// The plot tabs.
@@ -88,6 +92,7 @@ impl UiState {
             random_seed: 0,
             plot: PlotTab::Figure7,
             plots_open: true,
+            applied_scene: (s.scene.kind, s.scene.path.clone()),
         };
         if let Some(r) = s.ray {
             u.sync_ray_fields(&r);
