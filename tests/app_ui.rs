@@ -786,3 +786,27 @@ fn loading_a_file_drops_the_preset_name_and_note() {
     assert!(h.query_by_label_contains("About this preset").is_none());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The side panels keep their widths whatever the scheme shows, so the 3D view keeps
+/// its size (the right panel went from 275 to 330 px between the kd-tree and the grid).
+#[test]
+fn the_view_keeps_its_size_across_schemes() {
+    use accelscope::app::state::SchemeKind;
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    let width = |h: &Harness<'static, AccelApp>| h.state().view_size_px()[0];
+    let first = width(&h);
+    for kind in [
+        SchemeKind::Grid,
+        SchemeKind::Octree,
+        SchemeKind::Bvh,
+        SchemeKind::KdTree,
+    ] {
+        h.state_mut().settings.scheme.kind = kind;
+        settle(&mut h);
+        assert_eq!(width(&h), first, "{kind:?}");
+    }
+}

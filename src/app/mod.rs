@@ -413,6 +413,11 @@ impl AccelApp {
         self.batch.cost
     }
 
+    /// The 3D view's size in pixels, as last laid out.
+    pub fn view_size_px(&self) -> [u32; 2] {
+        self.view_size_px
+    }
+
     /// The built scene and structure.
     pub fn built(&self) -> Option<&Built> {
         self.structure.built.as_ref().map(|b| &b.1)
