@@ -291,7 +291,7 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
     }
 
     /// Traces a ray that starts far from `root` (the structure's box) from where it
-    /// enters it ([`Aabb::rebase_far`]), so that every scheme traverses and tests it
+    /// enters it ([`crate::geom::Aabb::rebase_far`]), so that every scheme traverses and tests it
     /// with the precision of the scene's own coordinates. Call before the traversal.
     pub fn rebase_far(&mut self, root: &crate::geom::Aabb) {
         if let Some((near, shift)) = root.rebase_far(&self.ray) {
