@@ -157,31 +157,29 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         .resizable(true)
         .default_size(290.0)
         .show(ui, |ui| {
-            // Both ways: content wider than the panel scrolls instead of widening it,
-            // so the 3D view keeps its size whatever the scheme shows.
-            egui::ScrollArea::both()
-                .auto_shrink([false, true])
-                .show(ui, |ui| {
-                    section_ui(ui, "Scene", |ui| {
-                        let built = app.structure.built.as_ref().map(|(_, b)| b);
-                        scene_ui(&mut app.settings.scene, &mut app.ui, built, ui, commands)
-                    });
-                    section_ui(ui, "Scheme", |ui| {
-                        let s = &mut app.settings;
-                        scheme_ui(&mut s.scheme, &mut s.batch_rays, ui)
-                    });
-                    section_ui(ui, "Ray", |ui| ray_ui(&mut app.ui, ui, commands));
-                    section_ui(ui, "View", |ui| {
-                        if view_settings_ui(&mut app.settings.view, ui, commands) {
-                            app.update_heat_upload();
-                        }
-                    });
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                section_ui(ui, "Scene", |ui| {
+                    let built = app.structure.built.as_ref().map(|(_, b)| b);
+                    scene_ui(&mut app.settings.scene, &mut app.ui, built, ui, commands)
                 });
+                section_ui(ui, "Scheme", |ui| {
+                    let s = &mut app.settings;
+                    scheme_ui(&mut s.scheme, &mut s.batch_rays, ui)
+                });
+                section_ui(ui, "Ray", |ui| ray_ui(&mut app.ui, ui, commands));
+                section_ui(ui, "View", |ui| {
+                    if view_settings_ui(&mut app.settings.view, ui, commands) {
+                        app.update_heat_upload();
+                    }
+                });
+            });
         });
     egui::Panel::right("right")
         .resizable(true)
         .default_size(320.0)
         .show(ui, |ui| {
+            // Both ways: Results wider than the panel scrolls instead of widening it,
+            // so the 3D view keeps its size whatever the scheme shows.
             egui::ScrollArea::both()
                 .auto_shrink([false, true])
                 .show(ui, |ui| {
