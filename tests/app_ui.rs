@@ -810,3 +810,31 @@ fn the_view_keeps_its_size_across_schemes() {
         assert_eq!(width(&h), first, "{kind:?}");
     }
 }
+
+/// Every new scene refits the camera to itself: switching the scene kind framed the old
+/// scene (a single sphere filled the view).
+#[test]
+fn the_camera_refits_to_every_new_scene() {
+    use accelscope::app::camera::OrbitCamera;
+    use accelscope::app::state::SceneKind;
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(small_settings());
+    settle(&mut h);
+    let fitted = |h: &Harness<'static, AccelApp>| {
+        let b = h.state().built().expect("built");
+        (h.state().camera(), OrbitCamera::for_scene(&b.scene))
+    };
+    let (now, want) = fitted(&h);
+    assert_eq!(now, want);
+    h.state_mut().settings.scene.kind = SceneKind::Triangles;
+    settle(&mut h);
+    let (now, want) = fitted(&h);
+    assert_eq!(now, want, "not refitted to the triangles");
+    h.state_mut().settings.scene.kind = SceneKind::Poisson;
+    h.state_mut().settings.scene.n = 20;
+    settle(&mut h);
+    let (now, want) = fitted(&h);
+    assert_eq!(now, want, "not refitted to 20 spheres");
+}

@@ -196,7 +196,9 @@ pub struct AccelApp {
     heat: HeatState,
     sweep: SweepState,
     camera: OrbitCamera,
-    camera_fitted: bool,
+    /// The camera came with applied settings (a preset's or a session's): the next new
+    /// scene keeps it. Every other new scene refits the camera to itself.
+    keep_camera: bool,
     view_size_px: [u32; 2],
     hovered_leaf: Option<u32>,
     gpu: bool,
@@ -331,7 +333,7 @@ impl AccelApp {
         let mut app = Self {
             ui: panels::UiState::from_settings(&settings),
             camera: settings.camera.unwrap_or_default(),
-            camera_fitted: settings.camera.is_some(),
+            keep_camera: settings.camera.is_some(),
             settings,
             worker: Worker::new(Arc::new(move || wake_ctx.request_repaint())),
             structure: StructureState::default(),
@@ -411,6 +413,11 @@ impl AccelApp {
     /// The cost model measured for the current structure, once it is in.
     pub fn cost(&self) -> Option<worker::CostResults> {
         self.batch.cost
+    }
+
+    /// The 3D view's camera.
+    pub fn camera(&self) -> OrbitCamera {
+        self.camera
     }
 
     /// The 3D view's size in pixels, as last laid out.
@@ -546,8 +553,12 @@ impl AccelApp {
                         self.structure.built = Some((g, b));
                         // The last structure's wireframe; this one's is asked for when shown.
                         self.structure.wires = None;
-                        if new_scene && !self.camera_fitted {
-                            self.fit_camera();
+                        if new_scene {
+                            if self.keep_camera {
+                                self.keep_camera = false;
+                            } else {
+                                self.fit_camera();
+                            }
                         }
                         if new_scene && self.settings.ray.is_none() {
                             self.settings.ray = self.default_ray();
@@ -617,7 +628,6 @@ impl AccelApp {
     fn fit_camera(&mut self) {
         if let Some((_, b)) = &self.structure.built {
             self.camera = OrbitCamera::for_scene(&b.scene);
-            self.camera_fitted = true;
         }
     }
 
@@ -689,7 +699,7 @@ impl AccelApp {
             Command::Apply(s) => {
                 self.settings = *s;
                 self.ui = panels::UiState::from_settings(&self.settings);
-                self.camera_fitted = self.settings.camera.is_some();
+                self.keep_camera = self.settings.camera.is_some();
                 if let Some(c) = self.settings.camera {
                     self.camera = c;
                 }
@@ -811,7 +821,7 @@ impl AccelApp {
                 self.settings.scene.kind = state::SceneKind::File;
                 self.settings.scene.path = p.display().to_string();
                 self.ui.path = self.settings.scene.path.clone();
-                self.camera_fitted = false;
+                self.keep_camera = false;
                 self.settings.ray = None;
                 self.info(format!("opening {}", p.display()));
             }
