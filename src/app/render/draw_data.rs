@@ -272,9 +272,14 @@ impl RayDraw {
                 TraceEvent::Inner { .. } | TraceEvent::MailboxSkip { .. } => {}
             }
         }
-        let marker_r = (bounds.extent().max_element() * 0.006)
-            .max(radius * 0.25)
-            .max(1e-3);
+        // A quarter of the objects' radius, kept between 0.6% and 2% of the scene so
+        // that a mesh of large triangles (a Cornell box's walls) or a tiny scene does
+        // not get a marker out of scale with it.
+        let extent = bounds.extent().max_element();
+        let marker_r = (radius * 0.25)
+            .min(extent * 0.02)
+            .max(extent * 0.006)
+            .max(f32::MIN_POSITIVE);
         let mut markers = vec![SphereInstance {
             center_radius: [record.origin.x, record.origin.y, record.origin.z, marker_r],
             object: NONE,
@@ -390,4 +395,35 @@ pub fn step_stops(events: &[TraceEvent]) -> Vec<usize> {
     stops.push(events.len());
     stops.dedup();
     stops
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::trace::{TraceOutcome, TraceRecord};
+
+    /// The origin marker stays in scale with the scene: between 0.6% and 2% of its
+    /// extent, whatever the objects' radius (a Cornell box's walls made it an eighth of
+    /// the scene).
+    #[test]
+    fn markers_keep_to_the_scene_scale() {
+        let record = TraceRecord {
+            origin: Vec3::ZERO,
+            dir: Vec3::X,
+            outcome: TraceOutcome {
+                hit: None,
+                counters: Default::default(),
+            },
+            events: Vec::new(),
+        };
+        let bounds = Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0));
+        for (radius, want) in [(0.5, 0.04), (0.1, 0.025), (1e-4, 0.012)] {
+            let d = RayDraw::new(&record, &[], 1, &bounds, radius);
+            let r = d.markers[0].center_radius[3];
+            assert!(
+                (r - want).abs() < 1e-6,
+                "radius {radius}: marker {r}, want {want}"
+            );
+        }
+    }
 }
