@@ -129,6 +129,25 @@ impl OrbitCamera {
         }
     }
 
+    /// Zooms by `factor` (> 1 moves closer) towards the point under the cursor, whose
+    /// eye ray has direction `dir`: the eye and the target both move towards that ray's
+    /// point at the target's depth, so the point stays under the cursor. A `dir` that
+    /// does not look ahead zooms towards the target.
+    pub fn zoom_towards(&mut self, factor: f32, dir: Vec3) {
+        if !(factor.is_finite() && factor > 0.0) {
+            return;
+        }
+        let before = self.distance;
+        let ahead = dir.dot(self.forward());
+        let q = self.eye_in_world() + dir * (before / ahead.max(1e-3));
+        self.zoom(factor);
+        if ahead > 1e-3 {
+            // Eye and target scale towards q by the same ratio; the eye has moved along
+            // the forward axis already, so only the target moves, carrying the eye.
+            self.target += (q - self.target) * (1.0 - self.distance / before);
+        }
+    }
+
     /// Looks along `dir` (a unit vector) at the current target.
     pub fn look_along(&mut self, dir: Vec3) {
         let d = -dir.normalize_or(Vec3::Z);
@@ -176,6 +195,25 @@ impl OrbitCamera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Zooming at the cursor keeps the point under it where it is on screen, and
+    /// brings the eye closer by the factor.
+    #[test]
+    fn zoom_towards_keeps_the_point_under_the_cursor() {
+        let mut c = OrbitCamera::default();
+        let size = [800, 600];
+        let px = Vec2::new(620.0, 140.0);
+        let (o, d) = c.ray_through_pixel(px, size);
+        let depth = c.distance / d.dot(c.forward());
+        let p = o + d * depth;
+        let before = c.distance;
+        c.zoom_towards(1.5, d);
+        assert!((c.distance - before / 1.5).abs() < 1e-4);
+        let (o2, d2) = c.ray_through_pixel(px, size);
+        // p is still on the ray through the same pixel.
+        let off = (p - o2) - d2 * (p - o2).dot(d2);
+        assert!(off.length() < 1e-4, "{off}");
+    }
 
     #[test]
     fn centre_pixel_ray_is_forward_and_projects_to_centre() {

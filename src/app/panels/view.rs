@@ -24,9 +24,22 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
         app.camera.pan(Vec2::new(d.x, d.y), rect.height());
     }
     if resp.hovered() {
+        // Towards the point under the cursor, by e^0.0015 per point of smooth scroll:
+        // a wheel notch of 50 points moves 8% closer, six about 1.6×. F fits.
         let scroll = ui.input(|i| i.smooth_scroll_delta.y);
         if scroll != 0.0 {
-            app.camera.zoom((scroll * 0.0025).exp());
+            let factor = (scroll * 0.0015).exp();
+            match resp.hover_pos() {
+                Some(p) => {
+                    let px = Vec2::new((p.x - rect.min.x) * ppp, (p.y - rect.min.y) * ppp);
+                    let (_, dir) = app.camera.ray_through_pixel(px, app.view_size_px);
+                    app.camera.zoom_towards(factor, dir);
+                }
+                None => app.camera.zoom(factor),
+            }
+        }
+        if !ui.ctx().egui_wants_keyboard_input() && ui.input(|i| i.key_pressed(egui::Key::F)) {
+            app.fit_camera();
         }
     }
     let to_px = |p: egui::Pos2| Vec2::new((p.x - rect.min.x) * ppp, (p.y - rect.min.y) * ppp);
