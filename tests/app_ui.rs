@@ -480,6 +480,26 @@ fn clicking_the_view_shoots_a_ray_from_the_eye() {
         .expect("a ray");
     assert_ne!(before, after, "the click selected a new ray");
     assert!(after.1.is_normalized());
+    // The camera stepped aside: its eye is outside the intersection-space capsule (more
+    // than r from the ray), looking at the middle of the shot segment.
+    let rec = h.state().record().expect("a ray").clone();
+    let b = h.state().built().expect("built");
+    let t = accelscope::app::render::draw_data::ray_end_t(&rec, &b.scene.bounds);
+    let r = b.scene.characteristic_radius() as f32;
+    let cam = h.state().camera();
+    let eye = cam.eye_in_world();
+    let along = (eye - rec.origin).dot(rec.dir).clamp(0.0, t);
+    let gap = (eye - (rec.origin + rec.dir * along)).length();
+    assert!(gap > 2.0 * r, "the eye is {gap} from the ray, r = {r}");
+    // Framed: the part of the ray inside the scene box, seen from its middle.
+    let ray = accelscope::engine::geom::Ray::new(rec.origin, rec.dir).expect("ray");
+    let t0 = b
+        .scene
+        .bounds
+        .clip(&ray)
+        .map_or(0.0, |(t0, _)| t0.clamp(0.0, t));
+    let middle = rec.origin + rec.dir * (0.5 * (t0 + t));
+    assert!((cam.target - middle).length() < 1e-3 * t.max(1.0));
 }
 
 #[test]

@@ -148,6 +148,30 @@ impl OrbitCamera {
         }
     }
 
+    /// Frames the segment `a`–`b` from the side: the target at its middle, the eye on
+    /// its normal plane towards the camera's right and a little up, far enough that
+    /// the whole segment shows and the eye keeps more than `keep_out` from it. A ray
+    /// shot from the eye is seen along its length otherwise, from inside its
+    /// intersection-space capsule.
+    pub fn frame_segment_from_side(&mut self, a: Vec3, b: Vec3, keep_out: f32) {
+        let d = (b - a).normalize_or(Vec3::X);
+        let f = self.forward();
+        let right = f.cross(Vec3::Y).normalize_or(Vec3::X);
+        let up = right.cross(f);
+        // The side offset, with its component along the segment removed.
+        let side = right + up * 0.35;
+        let u = (side - d * side.dot(d)).normalize_or(d.any_orthonormal_vector());
+        // At least four times `keep_out` either side, so that a short segment still
+        // shows the cells and objects around it.
+        let half = (0.5 * (b - a).length()).max(4.0 * keep_out);
+        let tan = (self.fovy_deg.to_radians() * 0.5).tan().max(1e-3);
+        self.target = 0.5 * (a + b);
+        self.distance = ((half * 1.15 + keep_out) / tan)
+            .max(4.0 * keep_out)
+            .max(1e-3);
+        self.look_along(-u);
+    }
+
     /// Looks along `dir` (a unit vector) at the current target.
     pub fn look_along(&mut self, dir: Vec3) {
         let d = -dir.normalize_or(Vec3::Z);

@@ -176,7 +176,8 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         });
     egui::Panel::right("right")
         .resizable(true)
-        .default_size(320.0)
+        // Wide enough for Results' three columns and the effects at 1280 × 800.
+        .default_size(380.0)
         .show(ui, |ui| {
             // Both ways: Results wider than the panel scrolls instead of widening it,
             // so the 3D view keeps its size whatever the scheme shows.
