@@ -177,7 +177,7 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
     egui::Panel::right("right")
         .resizable(true)
         // Wide enough for Results' three columns and the effects at 1280 × 800.
-        .default_size(380.0)
+        .default_size(390.0)
         .show(ui, |ui| {
             // Both ways: Results wider than the panel scrolls instead of widening it,
             // so the 3D view keeps its size whatever the scheme shows.

@@ -27,7 +27,9 @@ pub(super) fn fmt_bounds(b: Option<(f64, f64)>) -> String {
     match b {
         None => "—".into(),
         Some((l, u)) if (l - u).abs() <= 1e-12 * l.abs().max(1.0) => format!("{l:.3}"),
-        Some((l, u)) => format!("{l:.3} … {u:.3}"),
+        // Two decimals, as the bounds are approximations anyway: the column stays narrow
+        // enough for the panel at 1280 × 800.
+        Some((l, u)) => format!("{l:.2}–{u:.2}"),
     }
 }
 
