@@ -24,6 +24,10 @@ pub const VOLUME_CANDIDATE: u32 = 0;
 /// Volume kind: the intersection space of the ray (a capsule of radius r).
 pub const VOLUME_INTERSECTION: u32 = 1;
 
+/// With a ray selected, the cells it did not visit are drawn at this fraction of the
+/// cell opacity, so that its visited cells, candidate space and capsule read first.
+pub const RECEDING_CELL_ALPHA: f32 = 0.12;
+
 /// Colour of an object while no ray is selected.
 pub const OBJECT_IDLE: [f32; 3] = [0.72, 0.74, 0.78];
 /// Colour of an object the selected ray has not tested (yet).
@@ -119,6 +123,10 @@ pub fn wgsl() -> String {
     u32_const("CELL_COLOUR_OCCUPANCY", CellColour::Occupancy.code());
     u32_const("CELL_COLOUR_VISIT_ORDER", CellColour::VisitOrder.code());
     u32_const("COLOUR_MAP_VIRIDIS", ColourMap::Viridis.code());
+    out.push_str(&format!(
+        "const RECEDING_CELL_ALPHA: f32 = {:?};\n",
+        RECEDING_CELL_ALPHA
+    ));
     for (name, c) in [
         ("OBJECT_IDLE", OBJECT_IDLE),
         ("OBJECT_UNTESTED", OBJECT_UNTESTED),
@@ -170,6 +178,7 @@ mod tests {
         assert!(w.contains("const OUTCOME_CLOSEST: u32 = 3u;"));
         assert!(w.contains(&format!("const NONE: u32 = {NONE}u;")));
         assert!(w.contains("const OBJECT_CLOSEST: vec3<f32> = vec3<f32>(0.15, 0.85, 0.25);"));
+        assert!(w.contains("const RECEDING_CELL_ALPHA: f32 = 0.12;"));
         assert!(
             w.contains("const VIRIDIS_C6: vec3<f32> = vec3<f32>(-5.435456, 4.6458526, 26.312435);")
         );
