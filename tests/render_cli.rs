@@ -78,6 +78,21 @@ fn render_writes_a_png_or_skips_without_adapter() {
     );
     let bytes = std::fs::read(&out_png).expect("png written");
     assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"));
+    // The ray and its visited cells fill the frame, seen from the side: with the
+    // camera fitted to the whole scene they were a speck in an empty image.
+    let mut reader = png::Decoder::new(std::io::Cursor::new(&bytes))
+        .read_info()
+        .expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("png data");
+    let px: Vec<&[u8]> = buf[..info.buffer_size()].chunks(4).collect();
+    let background = px[0];
+    let drawn = px.iter().filter(|p| *p != &background).count();
+    assert!(
+        drawn * 10 > px.len(),
+        "only {drawn} of {} pixels drawn",
+        px.len()
+    );
     let _ = std::fs::remove_file(&out_png);
 }
 

@@ -73,6 +73,23 @@ pub fn camera_for(scene: &Scene, camera: Option<OrbitCamera>) -> OrbitCamera {
     camera.unwrap_or_else(|| OrbitCamera::for_scene(scene))
 }
 
+/// Points `camera` at the part of `record`'s ray inside the scene box, from the side
+/// ([`OrbitCamera::frame_segment_from_side`]): its visited cells, candidate space and
+/// capsule show at once, with the eye outside the capsule of radius r.
+pub fn frame_ray(camera: &mut OrbitCamera, scene: &Scene, record: &TraceRecord) {
+    let bounds = &scene.bounds;
+    let t = crate::app::render::draw_data::ray_end_t(record, bounds);
+    let t0 = Ray::new(record.origin, record.dir)
+        .ok()
+        .and_then(|ray| bounds.clip(&ray))
+        .map_or(0.0, |(t0, _)| t0.clamp(0.0, t));
+    camera.frame_segment_from_side(
+        record.origin + record.dir * t0,
+        record.origin + record.dir * t,
+        scene.characteristic_radius() as f32,
+    );
+}
+
 /// Traces one ray with the event record.
 pub fn trace_record(
     scene: &Scene,
@@ -99,11 +116,16 @@ pub fn render_rgba(
     let wires = draws_wireframe(req.layers.cells, req.cell_colour)
         .then(|| accel.wireframe().map(|w| WireDraw::new(&w)))
         .flatten();
-    let camera = camera_for(scene, req.camera);
     let record = match req.ray {
         Some((o, d)) => Some(trace_record(scene, accel, o, d, req.mailbox)?),
         None => None,
     };
+    // Without a camera asked for: the ray's part inside the scene, seen from the side,
+    // when there is a ray and no heatmap (which is about the whole scene); else the scene.
+    let mut camera = camera_for(scene, req.camera);
+    if let (None, Some(r), None) = (req.camera, &record, req.heatmap) {
+        frame_ray(&mut camera, scene, r);
+    }
     let radius = scene.characteristic_radius() as f32;
     let ray_draw = record
         .as_ref()

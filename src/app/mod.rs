@@ -725,20 +725,7 @@ impl AccelApp {
                 // The ray starts at the eye: step aside to see it, its cells and its
                 // capsule at once, instead of from inside the capsule.
                 if let (Some(rec), Some((_, b))) = (&self.selected.record, &self.structure.built) {
-                    // The part of the ray inside the scene box: outside it there is
-                    // nothing to see.
-                    let bounds = &b.scene.bounds;
-                    let t = render::draw_data::ray_end_t(rec, bounds);
-                    let t0 = crate::engine::geom::Ray::new(rec.origin, rec.dir)
-                        .ok()
-                        .and_then(|ray| bounds.clip(&ray))
-                        .map_or(0.0, |(t0, _)| t0.clamp(0.0, t));
-                    let r = b.scene.characteristic_radius() as f32;
-                    self.camera.frame_segment_from_side(
-                        rec.origin + rec.dir * t0,
-                        rec.origin + rec.dir * t,
-                        r,
-                    );
+                    headless::frame_ray(&mut self.camera, &b.scene, rec);
                 }
             }
             Command::RandomRay => {

@@ -63,8 +63,9 @@ pub struct RenderArgs {
     /// Heatmap colour map.
     #[arg(long, value_enum, default_value_t = ColourMapArg::Turbo)]
     colour_map: ColourMapArg,
-    /// Camera: `ex,ey,ez,tx,ty,tz[,fovy_deg]` (eye and look-at point); default fits the scene
-    /// (or uses an NFF file's view).
+    /// Camera: `ex,ey,ez,tx,ty,tz[,fovy_deg]` (eye and look-at point). Default: with
+    /// `--ray` and no heatmap, the ray's part inside the scene seen from the side; else
+    /// fitted to the scene (or an NFF file's view).
     #[arg(long, allow_hyphen_values = true)]
     camera: Option<String>,
     /// Which leaves to outline.
