@@ -125,40 +125,19 @@ impl Aabb {
         (t0 <= t1).then_some((t0, t1))
     }
 
-    /// Where a traversal that finds its cells in f32 t walks `ray`, whose interval in
-    /// this box is `[t0, t1]` (from [`Aabb::clip`]): from the ray's own origin, or,
-    /// when the ray enters more than [`FAR_RAY_DIAGONALS`] box diagonals away (4·10⁶
-    /// from a 0.15-wide mesh, where one f32 step of t is wider than a cell), from its
-    /// entry point found in f64, with the interval measured from there. `None` when
-    /// the f64 clip finds that the ray misses.
-    #[inline]
-    pub fn walk(&self, ray: &Ray, t0: f32, t1: f32) -> Option<(Walk, f32, f32)> {
-        let diagonal2 = (self.max - self.min).length_squared();
-        if t0 <= 0.0 || t0 * t0 <= FAR_RAY_DIAGONALS * FAR_RAY_DIAGONALS * diagonal2 {
-            let near = Walk {
-                origin: ray.origin,
-                shift: 0.0,
-            };
-            return Some((near, t0, t1));
-        }
-        let (a, b) = self.clip_f64(ray)?;
-        let far = Walk {
-            origin: (ray.origin.as_dvec3() + ray.dir.as_dvec3() * a).as_vec3(),
-            shift: a as f32,
-        };
-        Some((far, 0.0, (b - a) as f32))
-    }
-
-    /// For a ray whose origin lies outside the box by more than its diagonal and
-    /// reaches more than [`FAR_RAY_SCALES`] times the box's scale: the same line started at its entry point (found in f64), with its range
-    /// shifted to match, and the entry's t along the original ray. `None` for a near
-    /// ray, or one the f64 clip finds missing the box.
+    /// For a ray that starts far from the box, the same line started at its entry point
+    /// (found in f64), with its range shifted to match, and the entry's t along the
+    /// original ray. `None` for a near ray, or one the f64 clip finds missing the box.
     ///
-    /// From 4·10⁶ away, f32 differences of origin and object are rounded by 0.25–0.5,
-    /// more than a small scene's spheres; from the entry point every test has the
-    /// precision of the scene's own coordinates. Nearer, the origin's f32 spacing is
-    /// close to the scene's, and the ray is left as it is. The range starts at most one diagonal before the entry (nothing in the box lies
-    /// further back).
+    /// Far means outside the box by more than its diagonal and reaching more than
+    /// [`FAR_RAY_SCALES`] times the box's scale (its diagonal, or its largest
+    /// coordinate magnitude if that is larger). From 4·10⁶, f32 differences of origin
+    /// and object are rounded by 0.25–0.5, more than a small scene's spheres, and f32
+    /// steps of t are wider than its cells; from the entry point every object test and
+    /// every cell step has the precision of the scene's own coordinates. Nearer, the
+    /// origin's f32 spacing is at most 8 times the scene's, and the ray is left as it
+    /// is. The range starts at most one diagonal before the entry (nothing in the box
+    /// lies further back).
     #[inline]
     pub fn rebase_far(&self, ray: &Ray) -> Option<(Ray, f32)> {
         if self.is_empty() {
@@ -269,20 +248,6 @@ pub const MAX_COORDINATE: f32 = 1e12;
 /// point ([`Aabb::rebase_far`]): beyond it the origin's f32 spacing is 8 times the
 /// scene's or more, three bits of the scene's precision lost in every object test.
 pub const FAR_RAY_SCALES: f32 = 8.0;
-
-/// Box diagonals beyond which a ray is walked from its entry point ([`Aabb::walk`]).
-pub const FAR_RAY_DIAGONALS: f32 = 1024.0;
-
-/// Where a traversal measures t from ([`Aabb::walk`]): the ray's origin (`shift` 0),
-/// or for a far ray its entry point, `shift` along the ray. A leaf's interval is the
-/// walk's plus `shift`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Walk {
-    /// The point t is measured from.
-    pub origin: Vec3,
-    /// Its t along the ray.
-    pub shift: f32,
-}
 
 /// A ray with a unit direction, so `t` is a distance.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -455,13 +455,8 @@ impl Scheme for Grid {
             return Ok(());
         };
         tr.set_step_bound((self.res.x + self.res.y + self.res.z) as u64 + 3);
-        // A far ray walks from its entry point (`Aabb::walk`); leaves get `shift` back.
-        let Some((walk, t0, t1)) = self.bounds.walk(&ray, t0, t1) else {
-            return Ok(());
-        };
-        let (origin, shift) = (walk.origin, walk.shift);
         // Locate the entry cell; on a face, take the cell the ray moves into.
-        let p = origin + ray.dir * t0;
+        let p = ray.at(t0);
         let mut cell = [0u32; 3];
         let mut step = [0i32; 3];
         let mut t_next = [f32::INFINITY; 3];
@@ -478,10 +473,10 @@ impl Scheme for Grid {
             cell[a] = c;
             if ray.dir[a] > 0.0 {
                 step[a] = 1;
-                t_next[a] = (self.boundary(a, c + 1) - origin[a]) * ray.inv_dir[a];
+                t_next[a] = (self.boundary(a, c + 1) - ray.origin[a]) * ray.inv_dir[a];
             } else if ray.dir[a] < 0.0 {
                 step[a] = -1;
-                t_next[a] = (self.boundary(a, c) - origin[a]) * ray.inv_dir[a];
+                t_next[a] = (self.boundary(a, c) - ray.origin[a]) * ray.inv_dir[a];
             }
         }
         let mut t_enter = t0;
@@ -493,13 +488,7 @@ impl Scheme for Grid {
             let range = self.ref_range(lin);
             let packed = self.packed.get(range.clone());
             self.touch_next(lin, &cell, &step, &t_next, t1);
-            if tr.visit_leaf_packed(
-                lin,
-                t_enter + shift,
-                t_exit + shift,
-                &self.refs[range],
-                packed,
-            ) || t_exit >= t1
+            if tr.visit_leaf_packed(lin, t_enter, t_exit, &self.refs[range], packed) || t_exit >= t1
             {
                 return Ok(());
             }
@@ -516,7 +505,7 @@ impl Scheme for Grid {
                 }
                 cell[a] = c as u32;
                 let b = if step[a] > 0 { cell[a] + 1 } else { cell[a] };
-                let t = (self.boundary(a, b) - origin[a]) * ray.inv_dir[a];
+                let t = (self.boundary(a, b) - ray.origin[a]) * ray.inv_dir[a];
                 t_next[a] = if crosses { t } else { t_next[a] };
             }
             t_enter = t_exit;

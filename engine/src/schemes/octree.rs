@@ -6,7 +6,7 @@ use super::{
     known_objects, Budget, BuildError, BuildOptions, Inclusion, Invalid, LeafCell, LeafObjects,
     LeafRule, Meter, Scheme, StructureStats, TableRule, WirePiece,
 };
-use crate::geom::{Aabb, Walk};
+use crate::geom::Aabb;
 use crate::object::Object;
 use crate::scene::Scene;
 use crate::trace::{TraceError, TraceSink, Tracer};
@@ -333,11 +333,9 @@ impl Octree {
 
     /// Visits node `node` (box `b`) for the ray segment `[t0, t1]`; returns true when
     /// the ray may stop. Recursion depth is bounded by [`MAX_OCTREE_DEPTH`].
-    #[allow(clippy::too_many_arguments)]
     fn visit<S: TraceSink>(
         &self,
         tr: &mut Tracer<'_, S>,
-        walk: &Walk,
         node: u32,
         b: Aabb,
         t0: f32,
@@ -351,8 +349,7 @@ impl Octree {
         let child = self.nodes[node as usize].child;
         if child & LEAF != 0 {
             let leaf = child & !LEAF;
-            let objects = self.leaf_objects(leaf);
-            return Ok(tr.visit_leaf(leaf, t0 + walk.shift, t1 + walk.shift, objects));
+            return Ok(tr.visit_leaf(leaf, t0, t1, self.leaf_objects(leaf)));
         }
         tr.enter_inner(node);
         let ray = tr.ray;
@@ -363,7 +360,7 @@ impl Octree {
         for a in 0..3 {
             let d = ray.dir[a];
             if d != 0.0 {
-                tm[a] = (mid[a] - walk.origin[a]) * ray.inv_dir[a];
+                tm[a] = (mid[a] - ray.origin[a]) * ray.inv_dir[a];
             }
             // Which half holds the ray just after t0.
             let upper = if d > 0.0 {
@@ -371,7 +368,7 @@ impl Octree {
             } else if d < 0.0 {
                 tm[a] > t0
             } else {
-                walk.origin[a] >= mid[a]
+                ray.origin[a] >= mid[a]
             };
             if upper {
                 oct |= 1 << a;
@@ -392,11 +389,11 @@ impl Octree {
         loop {
             // Crossings at the same t flip together, so no zero-length child is visited.
             let te = if k < nc { cross[k].0 } else { t1 };
-            if ts + walk.shift > tr.t_best {
+            if ts > tr.t_best {
                 return Ok(true);
             }
             let c = self.nodes[node as usize].child + oct as u32;
-            if self.visit(tr, walk, c, child_box(&b, oct), ts, te, depth + 1)? {
+            if self.visit(tr, c, child_box(&b, oct), ts, te, depth + 1)? {
                 return Ok(true);
             }
             if k >= nc {
@@ -421,12 +418,9 @@ impl Scheme for Octree {
             return Ok(());
         };
         tr.set_step_bound(2 * self.nodes.len() as u64 + 8);
-        // A far ray descends from its entry point (`Aabb::walk`), where f32
-        // mid-plane crossings would coincide; leaves get `shift` back.
-        let Some((walk, t0, t1)) = self.root.walk(&tr.ray, t0, t1) else {
-            return Ok(());
-        };
-        self.visit(tr, &walk, 0, self.root, t0, t1, 0)?;
+        // A far ray arrives here already started at its entry (`Tracer::rebase_far`),
+        // so its mid-plane crossings in f32 t stay apart.
+        self.visit(tr, 0, self.root, t0, t1, 0)?;
         Ok(())
     }
 
