@@ -139,8 +139,8 @@ impl Scene {
     /// Checks that every object lies within ±[`MAX_COORDINATE`], the range where the
     /// f32 intersection tests stay finite; the error names the first that does not.
     /// The loaders and generators refuse such input with their own context already;
-    /// [`load_scene`] and every structure build check again, so a scene made any
-    /// other way is covered too.
+    /// every structure build ([`crate::schemes::Accel::build`]) checks again, so a
+    /// scene made any other way is covered too.
     pub fn check_range(&self) -> Result<(), SceneError> {
         // NaN for a box that is not finite (glam's max would skip a NaN component).
         let reach = |o: &Object| {
@@ -155,15 +155,15 @@ impl Scene {
             .objects
             .iter()
             .enumerate()
-            .find(|(_, o)| reach(o).is_nan() || reach(o) > MAX_COORDINATE)
+            .map(|(i, o)| (i, o, reach(o)))
+            .find(|&(_, _, r)| r.is_nan() || r > MAX_COORDINATE)
         {
             None => Ok(()),
-            Some((i, o)) => Err(SceneError::OutOfRange(format!(
-                "{}: object {i} (a {}) reaches {:e}; expected coordinates within \
+            Some((i, o, r)) => Err(SceneError::OutOfRange(format!(
+                "{}: object {i} (a {}) reaches {r:e}; expected coordinates within \
                  ±{MAX_COORDINATE:e}, where the f32 intersection tests stay finite",
                 self.name,
                 o.kind_name(),
-                reach(o)
             ))),
         }
     }

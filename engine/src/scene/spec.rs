@@ -98,14 +98,12 @@ impl fmt::Display for SceneSpec {
 
 /// Makes or loads the scene a spec names.
 pub fn load_scene(spec: &SceneSpec) -> Result<Scene, SceneError> {
-    let scene = match spec {
+    match spec {
         SceneSpec::Poisson(p) => super::poisson::generate(p),
         SceneSpec::Triangles(p) => super::triangles::generate(p),
         SceneSpec::Obj(path) => super::obj::load_obj(path),
         SceneSpec::Nff(path) => super::nff::load_nff(path),
-    }?;
-    scene.check_range()?;
-    Ok(scene)
+    }
 }
 
 /// The project's shared folder (papers, scenes): `$ACCELSCOPE_SHARED` if set, else

@@ -12,6 +12,7 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
         (rect.height() * ppp).round().max(1.0) as u32,
     ];
     app.view_size_px = size_px;
+    let to_px = |p: egui::Pos2| Vec2::new((p.x - rect.min.x) * ppp, (p.y - rect.min.y) * ppp);
     // Camera input.
     if resp.dragged_by(egui::PointerButton::Primary) {
         let d = resp.drag_delta();
@@ -31,8 +32,7 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
             let factor = (scroll * 0.0015).exp();
             match resp.hover_pos() {
                 Some(p) => {
-                    let px = Vec2::new((p.x - rect.min.x) * ppp, (p.y - rect.min.y) * ppp);
-                    let (_, dir) = app.camera.ray_through_pixel(px, app.view_size_px);
+                    let (_, dir) = app.camera.ray_through_pixel(to_px(p), size_px);
                     app.camera.zoom_towards(factor, dir);
                 }
                 None => app.camera.zoom(factor),
@@ -42,7 +42,6 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
             app.fit_camera();
         }
     }
-    let to_px = |p: egui::Pos2| Vec2::new((p.x - rect.min.x) * ppp, (p.y - rect.min.y) * ppp);
     if resp.clicked() {
         if let Some(p) = resp.interact_pointer_pos() {
             commands.push(Command::ShootPixel(to_px(p)));

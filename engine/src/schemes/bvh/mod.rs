@@ -95,13 +95,40 @@ impl BoxGroups {
 /// and harmless, so they keep the plain build.
 pub const BOX_GROUP_MIN: usize = 8;
 
+/// A box's bits, equal exactly for identical boxes.
+fn box_key(b: &obvhs::aabb::Aabb) -> [u32; 6] {
+    let (lo, hi) = (b.min.to_array(), b.max.to_array());
+    [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]].map(f32::to_bits)
+}
+
+/// True when some bucket of a hash of the boxes holds more than [`BOX_GROUP_MIN`]: a
+/// box shared that often always does, and distinct boxes spread over twice as many
+/// buckets as boxes rarely do. One pass of a multiply–xor hash into a byte per bucket,
+/// a few milliseconds for 10⁶ boxes, where the exact grouping's hash map cost a fifth
+/// of the BVH build.
+fn may_share_boxes(prims: &[obvhs::aabb::Aabb]) -> bool {
+    let bits = (2 * prims.len())
+        .next_power_of_two()
+        .trailing_zeros()
+        .max(4);
+    let mut count = vec![0u8; 1 << bits];
+    prims.iter().any(|b| {
+        let h = box_key(b).iter().fold(0u64, |h, &k| {
+            (h.rotate_left(5) ^ u64::from(k)).wrapping_mul(0x517c_c1b7_2722_0a95)
+        });
+        let c = &mut count[(h >> (64 - bits)) as usize];
+        *c = c.saturating_add(1);
+        usize::from(*c) > BOX_GROUP_MIN
+    })
+}
+
 /// The distinct boxes of `prims` and the objects of each, when some box is shared by
 /// more than [`BOX_GROUP_MIN`] objects; `None` otherwise.
 fn box_groups(prims: &[obvhs::aabb::Aabb]) -> Option<(Vec<obvhs::aabb::Aabb>, BoxGroups)> {
-    let key = |b: &obvhs::aabb::Aabb| {
-        let (lo, hi) = (b.min.to_array(), b.max.to_array());
-        [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]].map(f32::to_bits)
-    };
+    if !may_share_boxes(prims) {
+        return None;
+    }
+    let key = box_key;
     let mut index = std::collections::HashMap::with_capacity(prims.len());
     let mut group = Vec::with_capacity(prims.len());
     let mut sizes: Vec<u32> = Vec::new();
@@ -856,6 +883,33 @@ mod tests {
                 "{kind:?}: tampering not caught"
             );
         }
+    }
+
+    /// The cheap pre-check finds a box shared by more than `BOX_GROUP_MIN` objects, and
+    /// lets 10⁵ distinct boxes (and pairs of equal ones) through to the plain build.
+    #[test]
+    fn shared_boxes_are_found_and_distinct_ones_pass() {
+        let boxes: Vec<obvhs::aabb::Aabb> = spheres(100_000, 3)
+            .objects
+            .iter()
+            .map(|o| to_obvhs(&o.bounds()))
+            .collect();
+        assert!(!may_share_boxes(&boxes));
+        let mut pairs = boxes.clone();
+        pairs.extend_from_slice(&boxes[..1000]);
+        assert!(
+            box_groups(&pairs).is_none(),
+            "pairs of equal boxes keep the plain build"
+        );
+        let mut shared = boxes.clone();
+        shared.extend(std::iter::repeat_n(boxes[7], BOX_GROUP_MIN));
+        assert!(may_share_boxes(&shared));
+        let (uniq, groups) = box_groups(&shared).expect("a group of 9");
+        assert_eq!(uniq.len(), boxes.len());
+        assert_eq!(
+            BoxGroups::objects(&Some(groups), &7).len(),
+            BOX_GROUP_MIN + 1
+        );
     }
 
     #[test]
