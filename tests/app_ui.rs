@@ -842,9 +842,16 @@ fn the_camera_refits_to_every_new_scene() {
     }
     let mut h = harness(small_settings());
     settle(&mut h);
+    // Fitted to the scene, then to the selected ray's part inside it, from the side.
     let fitted = |h: &Harness<'static, AccelApp>| {
         let b = h.state().built().expect("built");
-        (h.state().camera(), OrbitCamera::for_scene(&b.scene))
+        let mut want = OrbitCamera::for_scene(&b.scene);
+        let rec = h
+            .state()
+            .record()
+            .expect("a ray is selected on every scene");
+        accelscope::app::headless::frame_ray(&mut want, &b.scene, rec);
+        (h.state().camera(), want)
     };
     let (now, want) = fitted(&h);
     assert_eq!(now, want);

@@ -113,10 +113,11 @@ fn octree_ray_with_candidate_and_intersection_space() {
         &BuildOptions::default(),
     )
     .expect("octree");
+    // With the legend and caption that exports carry.
     let req = RenderRequest {
         camera: Some(camera()),
         ray: Some(RAY),
-        size_px: [480, 320],
+        size_px: [960, 600],
         ..Default::default()
     };
     let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
@@ -142,6 +143,7 @@ fn grid_all_cells_by_visit_order() {
         },
         cell_colour: CellColour::VisitOrder,
         size_px: [480, 320],
+        legend: false,
         ..Default::default()
     };
     let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
@@ -164,12 +166,57 @@ fn heatmap_of_n_i() {
             cells: CellFilter::Off,
             ..Default::default()
         },
-        size_px: [240, 160],
+        // Large enough for the colour bar to leave most of the image free.
+        size_px: [640, 400],
         ..Default::default()
     };
     let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
     assert!(not_uniform(&img));
     check("heatmap_n_i", req.size_px, &img);
+}
+
+/// The legend is drawn into the lower left corner and nowhere else: with and without
+/// it, the images agree outside the corner and differ inside it.
+#[test]
+fn the_legend_is_drawn_in_its_corner_only() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::Octree(OctreeConfig::default()),
+        &BuildOptions::default(),
+    )
+    .expect("octree");
+    let render = |legend| {
+        let req = RenderRequest {
+            camera: Some(camera()),
+            ray: Some(RAY),
+            size_px: [640, 400],
+            legend,
+            ..Default::default()
+        };
+        render_rgba(&gpu, &s, &accel, &req).expect("render")
+    };
+    let (with, without) = (render(true), render(false));
+    let (w, h) = (640usize, 400usize);
+    // At 640×400 the legend scale is 0.75: its box is under 300×200 pixels.
+    let in_corner = |x: usize, y: usize| x < 300 && y > h - 200;
+    let (mut inside, mut outside) = (0usize, 0usize);
+    for y in 0..h {
+        for x in 0..w {
+            let k = (y * w + x) * 4;
+            if with[k..k + 3] != without[k..k + 3] {
+                if in_corner(x, y) {
+                    inside += 1;
+                } else {
+                    outside += 1;
+                }
+            }
+        }
+    }
+    eprintln!("legend: {inside} pixels changed in the corner, {outside} outside");
+    assert_eq!(outside, 0, "the legend drew outside its corner");
+    assert!(inside > 5000, "the legend changed only {inside} pixels");
 }
 
 #[test]
@@ -223,6 +270,8 @@ fn split_wireframes_cover_the_leaf_boxes() {
                 },
                 cell_colour,
                 size_px: [480, 320],
+                // The two colourings' legends differ; the test compares the cells.
+                legend: false,
                 ..Default::default()
             };
             render_rgba(&gpu, &s, &accel, &req).expect("render")

@@ -3,13 +3,15 @@
 
 use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatMetric};
+use super::legend::{self, HeatLegend, LegendSpec};
 use super::render::draw_data::{RayDraw, SceneDraw, WireDraw};
-use super::render::offscreen::{write_png, Gpu, RenderError};
+use super::render::offscreen::{write_png, Gpu, Overlay, RenderError};
 use super::render::{draws_wireframe, CellColour, ColourMap, FrameParams, HeatParams, Layers};
 use crate::engine::geom::{Ray, RayError};
 use crate::engine::scene::Scene;
 use crate::engine::schemes::Accel;
 use crate::engine::trace::{Mailbox, TraceError, TraceRecord};
+use eframe::egui;
 use glam::Vec3;
 use std::path::Path;
 
@@ -36,6 +38,11 @@ pub struct RenderRequest {
     pub size_px: [u32; 2],
     /// Mailboxing for the traces.
     pub mailbox: bool,
+    /// Opacity of the leaf wireframes.
+    pub cell_alpha: f32,
+    /// Draw the legend (and the heatmap's colour bar) into the image, with a caption
+    /// naming the scheme, the scene and the ray's counters.
+    pub legend: bool,
 }
 
 impl Default for RenderRequest {
@@ -50,6 +57,8 @@ impl Default for RenderRequest {
             cell_colour: CellColour::Depth,
             size_px: [1280, 800],
             mailbox: false,
+            cell_alpha: FrameParams::DEFAULT_CELL_ALPHA,
+            legend: true,
         }
     }
 }
@@ -144,6 +153,7 @@ pub fn render_rgba(
         cursor: record.as_ref().map(|r| r.events.len() as u32).unwrap_or(0),
         layers: req.layers,
         cell_colour: req.cell_colour,
+        cell_alpha: req.cell_alpha,
         heat: heat.as_ref().map(|(m, hv)| HeatParams {
             max: req.heat_max.unwrap_or_else(|| hv.max(*m)),
             map: req.colour_map,
@@ -156,13 +166,63 @@ pub fn render_rgba(
         )
     };
     let heat_slice = heat.as_ref().map(|(m, hv)| (hv.values(*m), hv.size_px));
+    let spec = LegendSpec {
+        caption: caption(scene, accel, record.as_ref()),
+        heat: heat.as_ref().zip(frame.heat).map(|((m, _), p)| HeatLegend {
+            metric: m.name().to_string(),
+            map: p.map,
+            max: p.max,
+        }),
+        ray: record.is_some(),
+        layers: req.layers,
+        cell_colour: req.cell_colour,
+        max_depth: scene_draw.max_depth,
+        max_occupancy: scene_draw.max_occupancy,
+    };
+    let paint = |ctx: &egui::Context| {
+        let corner = ctx.content_rect().left_bottom() + egui::vec2(8.0, -8.0);
+        legend::show(ctx, egui::Id::unique("export legend"), corner, &spec, false);
+    };
+    let overlay = Overlay {
+        pixels_per_point: legend_scale(req.size_px),
+        paint: &paint,
+    };
     Ok(gpu.render_rgba(
         &frame,
         &scene_draw,
         wires.as_ref(),
         ray_draw.as_ref(),
         heat_slice,
+        req.legend.then_some(&overlay),
     )?)
+}
+
+/// Pixels per point of an export's legend: the app's look in a 1280×800 image, scaled
+/// with the image's smaller ratio to that, and never below 0.75 (9-pixel text).
+pub fn legend_scale([w, h]: [u32; 2]) -> f32 {
+    (w as f32 / 1280.0).min(h as f32 / 800.0).clamp(0.75, 8.0)
+}
+
+/// The caption of an exported view: the scheme and scene, then the ray's counters.
+pub fn caption(scene: &Scene, accel: &Accel, record: Option<&TraceRecord>) -> Vec<String> {
+    let mut lines = vec![format!(
+        "{} · {} · {} objects",
+        accel.name(),
+        scene.name,
+        scene.objects.len()
+    )];
+    if let Some(r) = record {
+        let c = r.outcome.counters;
+        let hit = match r.outcome.hit {
+            Some(h) => format!("hit at t = {:.3}", h.t),
+            None => "no hit".to_string(),
+        };
+        lines.push(format!(
+            "ray: N_I = {} tests, N_S = {} cells ({} empty), {hit}",
+            c.n_i, c.n_s, c.n_empty
+        ));
+    }
+    lines
 }
 
 /// Renders the request to a PNG file, opening its own GPU device.

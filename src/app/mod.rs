@@ -9,6 +9,7 @@ pub mod camera;
 pub mod export;
 pub mod headless;
 pub mod heatmap;
+pub mod legend;
 mod panels;
 pub mod plots;
 pub mod render;
@@ -327,6 +328,7 @@ impl AccelApp {
             None
         };
         let settings = settings.or(stored).unwrap_or_default();
+        plots::install_text_styles(&cc.egui_ctx);
         let ctx = cc.egui_ctx.clone();
         let wake_ctx = ctx.clone();
         let (msg_tx, msg_rx) = channel();
@@ -553,17 +555,36 @@ impl AccelApp {
                         self.structure.built = Some((g, b));
                         // The last structure's wireframe; this one's is asked for when shown.
                         self.structure.wires = None;
+                        // A new scene keeps the ray only if it still meets the
+                        // scene's box; a ray of the old scene is replaced by the
+                        // default one.
+                        let meets = |r: &RaySpec, b: &Built| {
+                            crate::engine::geom::Ray::new(r.origin.into(), r.dir.into())
+                                .ok()
+                                .and_then(|ray| b.scene.bounds.clip(&ray))
+                                .is_some()
+                        };
                         if new_scene {
-                            if self.keep_camera {
-                                self.keep_camera = false;
-                            } else {
-                                self.fit_camera();
+                            let keeps = match (&self.settings.ray, &self.structure.built) {
+                                (Some(r), Some((_, b))) => meets(r, b),
+                                _ => false,
+                            };
+                            if !keeps {
+                                self.settings.ray = self.default_ray();
                             }
                         }
-                        if new_scene && self.settings.ray.is_none() {
-                            self.settings.ray = self.default_ray();
-                        }
                         self.retrace();
+                        // Frame what the scene is shown for: the selected ray, from the
+                        // side, else the whole scene; a camera that came with the
+                        // settings (a preset's or a session's) is kept once.
+                        if new_scene && !std::mem::take(&mut self.keep_camera) {
+                            self.fit_camera();
+                            if let (Some(rec), Some((_, b))) =
+                                (&self.selected.record, &self.structure.built)
+                            {
+                                headless::frame_ray(&mut self.camera, &b.scene, rec);
+                            }
+                        }
                     }
                     Err(e) => {
                         // Keep the last good scene and structure, and what was measured
@@ -873,6 +894,8 @@ impl AccelApp {
             cell_colour: self.settings.view.cell_colour,
             size_px: size,
             mailbox: self.settings.scheme.mailbox_on(),
+            cell_alpha: self.settings.view.cell_alpha,
+            legend: self.settings.view.export_legend,
         };
         let path = PathBuf::from(&self.ui.export_dir)
             .join(format!("accelscope-view-{}x{}.png", size[0], size[1]));

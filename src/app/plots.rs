@@ -155,12 +155,42 @@ fn figure_plot<'a>(
         .legend(
             Legend::default()
                 .position(corner)
-                .text_style(egui::TextStyle::Small)
+                .text_style(egui::TextStyle::Name(LEGEND_STYLE.into()))
                 .follow_insertion_order(true),
         )
         .x_axis_label(x_label)
         .y_axis_label(y_label)
         .height(ui.available_height().max(120.0))
+}
+
+/// The text style of plot legends: small, in egui's monospace font, whose π reads as π
+/// (the proportional font draws it like "n"). [`install_text_styles`] registers it.
+pub const LEGEND_STYLE: &str = "plot legend";
+
+/// Registers [`LEGEND_STYLE`] in `ctx`'s style.
+pub fn install_text_styles(ctx: &egui::Context) {
+    ctx.all_styles_mut(|s| {
+        s.text_styles.insert(
+            egui::TextStyle::Name(LEGEND_STYLE.into()),
+            egui::FontId::monospace(10.0),
+        );
+    });
+}
+
+/// `text` as a layout in which each π is set in the monospace font, whose π is
+/// unmistakable, and the rest in the body font: for formulas in labels and tooltips.
+pub fn with_pi(ui: &egui::Ui, text: &str) -> egui::text::LayoutJob {
+    let body = egui::TextStyle::Body.resolve(ui.style());
+    let pi = egui::FontId::monospace(body.size);
+    let colour = ui.visuals().text_color();
+    let mut job = egui::text::LayoutJob::default();
+    for (k, part) in text.split('π').enumerate() {
+        if k > 0 {
+            job.append("π", 0.0, egui::TextFormat::simple(pi.clone(), colour));
+        }
+        job.append(part, 0.0, egui::TextFormat::simple(body.clone(), colour));
+    }
+    job
 }
 
 /// Figure 7: E\[N_I\] against the refinement level a/r.
@@ -169,9 +199,12 @@ pub fn figure7_ui(
     current: Option<(&str, Measured)>,
     sweep: Option<&SweepResults>,
 ) {
-    ui.label("Figure 7 — E[N_I] against a/r (§4)").on_hover_text(
+    let tip = with_pi(
+        ui,
         "Grid and octree: (1/π)d² + (4/π)d + 1 ≤ E[N_I] ≤ (√3/π)d² + (6/π)d + 1 with d = a/r (§4.1, §4.2).\nkd-tree: E[N_I] = 6/π (§4.3).",
     );
+    ui.label("Figure 7 — E[N_I] against a/r (§4)")
+        .on_hover_text(tip);
     // The bounds rise to the right: the top left is empty.
     figure_plot("figure7", "a/r", "E[N_I]", egui_plot::Corner::LeftTop, ui)
         .x_grid_spacer(whole_marks)
@@ -238,9 +271,12 @@ pub fn figure8_ui(
     current: Option<(&str, Measured)>,
     sweep: Option<&SweepResults>,
 ) {
-    ui.label("Figure 8 — E[N_S] against ρa³ at a/r = 2 (§5)").on_hover_text(
+    let tip = with_pi(
+        ui,
         "Grid: E[N_S] = 1/(aρπr²) (§5.1).\nOctree: (1 − e^{−ρV₁})/(aρπr²) ≤ E[N_S] ≤ (1 − e^{−ρV₁}/2)/(aρπr²) (§5.2; the paper's ρ² is a typo for ρr²).\nkd-tree: E[N_S] ≈ (6ρ)^{1/3}/(ρπr²) (§5.3).",
     );
+    ui.label("Figure 8 — E[N_S] against ρa³ at a/r = 2 (§5)")
+        .on_hover_text(tip);
     let r = radius.max(1e-6);
     let a = 2.0 * r;
     let rho_of = move |x: f64| x / (a * a * a);

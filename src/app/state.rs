@@ -317,6 +317,10 @@ pub struct ViewSettings {
     pub cells_while_moving: bool,
     /// "Export view" size.
     pub export_size: [u32; 2],
+    /// The legend over the view.
+    pub legend: bool,
+    /// The legend (and colour bar) drawn into exported views.
+    pub export_legend: bool,
 }
 
 impl Default for ViewSettings {
@@ -333,6 +337,8 @@ impl Default for ViewSettings {
             moving_scale: 0.5,
             cells_while_moving: false,
             export_size: [3840, 2160],
+            legend: true,
+            export_legend: true,
         }
     }
 }

@@ -77,6 +77,10 @@ pub struct RenderArgs {
     /// With a ray, draw every object, not only the tested ones.
     #[arg(long)]
     all_objects: bool,
+    /// Leave out the legend, the heatmap's colour bar and the caption (scheme, scene and
+    /// the ray's counters) that are drawn at the lower left, scaled to the image.
+    #[arg(long)]
+    no_legend: bool,
     /// Image size `WxH` (each side 1..=8192).
     #[arg(long, default_value = "1280x800")]
     size: String,
@@ -197,6 +201,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         },
         size_px,
         mailbox: a.scheme.mailbox(),
+        legend: !a.no_legend,
+        ..Default::default()
     };
     render_png(&scene, &accel, &req, &a.out)?;
     eprintln!("wrote {}", a.out.display());

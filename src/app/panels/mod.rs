@@ -5,6 +5,7 @@
 //! `settings.rs`, Results, the cost model and Plots in `results.rs`, Step-through and
 //! the cell inspector in `inspect.rs`, the 3D view and its legend in `view.rs`.
 
+use super::legend::{self, HeatLegend, LegendSpec};
 use super::render::{CellColour, CellFilter, ColourMap, FrameParams, HeatParams, Layers};
 use super::state::{
     RaySpec, SceneKind, SceneSettings, SchemeKind, SchemeSettings, Settings, ViewSettings, PRESETS,
@@ -26,7 +27,7 @@ mod settings;
 mod view;
 
 use inspect::{inspector_ui, step_ui};
-use results::{plots_ui, results_ui, Shown};
+use results::{cost_ui, plots_ui, results_ui, structure_ui, Shown};
 use settings::{ray_ui, scene_ui, scheme_ui, view_settings_ui};
 use view::view_ui;
 
@@ -191,6 +192,8 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                         let shown = shown!(app);
                         results_ui(&mut app.settings.scheme, &shown, ui, commands)
                     });
+                    // The step-through comes right after the numbers, so that at
+                    // 1280×800 the view, Results and the steps show together.
                     section_ui(ui, "Step-through", |ui| {
                         step_ui(
                             &app.selected,
@@ -199,6 +202,13 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                             commands,
                         )
                     });
+                    section_ui(ui, "Cost model", |ui| {
+                        let shown = shown!(app);
+                        cost_ui(&mut app.settings.scheme, &shown, ui)
+                    });
+                    egui::CollapsingHeader::new("Structure")
+                        .default_open(false)
+                        .show(ui, |ui| structure_ui(&shown!(app), ui));
                     section_ui(ui, "Cell inspector", |ui| {
                         let current = app.current_leaf();
                         let built = app.structure.built.as_ref().map(|(_, b)| b);
@@ -264,6 +274,8 @@ fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         if ui.button("Export view").on_hover_text("Render only the 3D view offscreen at this size (up to 7680×4320)").clicked() {
             commands.push(Command::ExportView(app.settings.view.export_size));
         }
+        ui.checkbox(&mut app.settings.view.export_legend, "with legend")
+            .on_hover_text("Draw the legend and colour bar into exported views, scaled to the image");
         if ui.button("Export stats").on_hover_text("accelscope-results.csv (means, CIs, theory) and accelscope-rays.csv (per-ray records)").clicked() {
             commands.push(Command::ExportStats);
         }

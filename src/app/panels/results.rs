@@ -76,7 +76,6 @@ pub(super) fn results_ui(
         if !running {
             ui.label("no batch results (cancelled, or a trace failed); change a parameter to run it again");
         }
-        cost_ui(scheme, shown, ui);
         return;
     };
     let analysis = if stale {
@@ -107,7 +106,8 @@ pub(super) fn results_ui(
         ui.strong("paper").on_hover_text("The paper's closed forms (§4–5); — where none applies");
         ui.end_row();
         let mut row = |name: &str, tip: &str, m: MeanCi, p: Option<f64>, paper: String| {
-            ui.label(name).on_hover_text(tip);
+            ui.label(name)
+                .on_hover_text(crate::app::plots::with_pi(ui, tip));
             ui.label(measured_text(m));
             let pt = egui::RichText::new(p.map_or("—".to_string(), |v| {
                 format!("{}{v:.3}", if bound { "≤ " } else { "" })
@@ -176,10 +176,13 @@ pub(super) fn results_ui(
         }
         None => {}
     }
-    cost_ui(scheme, shown, ui);
+}
+
+/// The built structure's statistics (Havran's N_IN, N_V, N_EV, N_OIV), memory and
+/// build time.
+pub(super) fn structure_ui(shown: &Shown<'_>, ui: &mut egui::Ui) {
     if let Some(b) = shown.built {
         let st: StructureStats = b.accel.stats();
-        ui.separator();
         egui::Grid::new("structure").num_columns(2).show(ui, |ui| {
             let mut row = |k: &str, tip: &str, v: String| {
                 ui.label(k).on_hover_text(tip);

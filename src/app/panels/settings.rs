@@ -278,6 +278,8 @@ pub(super) fn view_settings_ui(
     ui.add(egui::Slider::new(&mut v.cell_alpha, 0.02..=1.0).text("cell opacity"));
     ui.add(egui::Slider::new(&mut v.moving_scale, 0.25..=1.0).text("resolution while moving"))
         .on_hover_text("Scenes of more than 20 000 objects render at this fraction of the resolution while the camera moves");
+    ui.checkbox(&mut v.legend, "legend")
+        .on_hover_text("The key to the view's colours, at its lower left");
     ui.checkbox(&mut v.cells_while_moving, "cells while moving")
         .on_hover_text("Scenes of more than 20 000 objects hide the leaf wireframes while the camera moves unless this is on: on a CPU renderer they cost most of a frame");
     ui.checkbox(

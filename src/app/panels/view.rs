@@ -141,110 +141,41 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
             Color32::LIGHT_RED,
         );
     }
-    legend_ui(app, ui, rect, heat_on, heat_max);
+    if app.settings.view.legend {
+        let spec = legend_spec(app, heat_on, heat_max, Vec::new());
+        legend::show(
+            ui.ctx(),
+            egui::Id::unique("accelscope legend"),
+            rect.left_bottom() + egui::vec2(8.0, -8.0),
+            &spec,
+            true,
+        );
+    }
     dragging
 }
 
-pub(super) fn swatch(ui: &mut egui::Ui, c: Color32, text: &str) {
-    ui.horizontal(|ui| {
-        let (r, _) = ui.allocate_exact_size(egui::vec2(9.0, 9.0), egui::Sense::hover());
-        ui.painter().rect_filled(r, 2.0, c);
-        ui.label(
-            RichText::new(text)
-                .color(Color32::from_gray(230))
-                .size(12.0),
-        );
-    });
-}
-
-pub(super) fn legend_ui(
+/// The legend of what the view shows now (`caption` above its keys).
+pub(super) fn legend_spec(
     app: &AccelApp,
-    ui: &mut egui::Ui,
-    rect: egui::Rect,
     heat_on: bool,
     heat_max: f32,
-) {
-    let area = egui::Area::new(egui::Id::unique("accelscope legend"))
-        .fixed_pos(rect.left_bottom() + egui::vec2(8.0, -8.0))
-        .pivot(egui::Align2::LEFT_BOTTOM)
-        .order(egui::Order::Foreground);
-    area.show(ui.ctx(), |ui| {
-        egui::Frame::popup(ui.style())
-            .fill(Color32::from_rgba_unmultiplied(20, 22, 28, 210))
-            .show(ui, |ui| {
-                ui.spacing_mut().item_spacing.y = 0.0;
-                ui.spacing_mut().interact_size.y = 13.0;
-                if heat_on {
-                    let v = &app.settings.view;
-                    ui.label(
-                        RichText::new(format!("heatmap: {} per pixel", v.heat_metric.name()))
-                            .color(Color32::WHITE),
-                    );
-                    let (r, _) =
-                        ui.allocate_exact_size(egui::vec2(200.0, 14.0), egui::Sense::hover());
-                    for i in 0..50 {
-                        let x0 = r.min.x + r.width() * i as f32 / 50.0;
-                        let x1 = r.min.x + r.width() * (i + 1) as f32 / 50.0;
-                        let c = crate::app::plots::colour_map_rgb(
-                            v.colour_map,
-                            (i as f32 + 0.5) / 50.0,
-                        );
-                        ui.painter().rect_filled(
-                            egui::Rect::from_min_max(
-                                egui::pos2(x0, r.min.y),
-                                egui::pos2(x1, r.max.y),
-                            ),
-                            0.0,
-                            c,
-                        );
-                    }
-                    ui.horizontal(|ui| {
-                        ui.label(RichText::new("0").color(Color32::WHITE));
-                        ui.add_space(160.0);
-                        ui.label(RichText::new(format!("{heat_max:.0}+")).color(Color32::WHITE));
-                    });
-                    return;
-                }
-                use crate::app::plots::{colour_map_rgb, palette_colour};
-                use crate::app::render::draw_data::{
-                    CANDIDATE_COLOUR, INTERSECTION_COLOUR, RAY_COLOUR,
-                };
-                use crate::app::render::palette;
-                swatch(ui, palette_colour(palette::OBJECT_CLOSEST), "closest hit");
-                swatch(
-                    ui,
-                    palette_colour(palette::OBJECT_BEYOND),
-                    "intersected, not closest",
-                );
-                swatch(ui, palette_colour(palette::OBJECT_MISSED), "tested, missed");
-                if !app.settings.view.layers.tested_only {
-                    swatch(ui, palette_colour(palette::OBJECT_UNTESTED), "not tested");
-                }
-                swatch(ui, opaque(RAY_COLOUR), "ray (orange: inside visited cells)");
-                swatch(
-                    ui,
-                    // A first cell of about ten: turbo at 1/10.
-                    colour_map_rgb(ColourMap::Turbo, 0.1),
-                    "visited cells: first (blue) … last (red)",
-                );
-                swatch(
-                    ui,
-                    opaque(CANDIDATE_COLOUR),
-                    "candidate space: cell + ball r",
-                );
-                swatch(
-                    ui,
-                    opaque(INTERSECTION_COLOUR),
-                    "intersection space: cylinder r",
-                );
-            });
-    });
-}
-
-/// A packed RGBA8 draw colour without its alpha, for a legend swatch.
-pub(super) fn opaque(rgba: u32) -> Color32 {
-    let [r, g, b, _] = rgba.to_le_bytes();
-    Color32::from_rgb(r, g, b)
+    caption: Vec<String>,
+) -> LegendSpec {
+    let v = &app.settings.view;
+    let draw = app.built().map(|b| &b.draw);
+    LegendSpec {
+        caption,
+        heat: heat_on.then(|| HeatLegend {
+            metric: v.heat_metric.name().to_string(),
+            map: v.colour_map,
+            max: heat_max,
+        }),
+        ray: app.selected.draw.is_some(),
+        layers: v.layers,
+        cell_colour: v.cell_colour,
+        max_depth: draw.map_or(0, |d| d.max_depth),
+        max_occupancy: draw.map_or(0, |d| d.max_occupancy),
+    }
 }
 
 /// The layers a frame draws: `layers`, without the leaf wireframes when `hide_cells`

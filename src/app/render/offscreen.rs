@@ -4,7 +4,8 @@
 use super::draw_data::{RayDraw, SceneDraw, WireDraw};
 use super::{FrameParams, Renderer, ViewTarget, SAMPLE_COUNT};
 use crate::engine::output::Outputs;
-use eframe::egui_wgpu::wgpu;
+use eframe::egui;
+use eframe::egui_wgpu::{self, wgpu};
 use std::path::Path;
 
 /// The largest image side accepted (3840×2160 and more fit).
@@ -74,6 +75,7 @@ impl Gpu {
     }
 
     /// Renders one frame and returns tightly packed RGBA8 rows, top row first.
+    /// `overlay` paints egui on top (a legend), at its pixels per point.
     pub fn render_rgba(
         &self,
         frame: &FrameParams,
@@ -81,6 +83,7 @@ impl Gpu {
         wires: Option<&WireDraw>,
         ray: Option<&RayDraw>,
         heat: Option<(&[f32], [u32; 2])>,
+        overlay: Option<&Overlay<'_>>,
     ) -> Result<Vec<u8>, RenderError> {
         let [w, h] = frame.size_px;
         if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
@@ -110,6 +113,10 @@ impl Gpu {
             ray_gpu.as_ref(),
             heat_gpu.as_ref(),
         );
+        let mut extra = Vec::new();
+        if let Some(o) = overlay {
+            extra = self.paint_egui(&mut enc, &target, o);
+        }
         let row = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -139,7 +146,7 @@ impl Gpu {
                 depth_or_array_layers: 1,
             },
         );
-        self.queue.submit([enc.finish()]);
+        self.queue.submit(extra.into_iter().chain([enc.finish()]));
         let slice = buffer.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |res| {
@@ -162,6 +169,80 @@ impl Gpu {
         drop(mapped);
         buffer.unmap();
         Ok(out)
+    }
+}
+
+/// egui painted over an offscreen frame: a legend in an export.
+pub struct Overlay<'a> {
+    /// Pixels per point: text and keys scale with it.
+    pub pixels_per_point: f32,
+    /// Paints on the context; the screen is the image, in points.
+    pub paint: &'a dyn Fn(&egui::Context),
+}
+
+impl Gpu {
+    /// Runs `overlay` in a fresh egui context over `target` and records its drawing into
+    /// `enc`; returns the command buffers that must be submitted before `enc`.
+    fn paint_egui(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        target: &ViewTarget,
+        overlay: &Overlay<'_>,
+    ) -> Vec<wgpu::CommandBuffer> {
+        let ppp = overlay.pixels_per_point.max(0.1);
+        let [w, h] = target.size_px;
+        let ctx = egui::Context::default();
+        let mut raw = egui::RawInput {
+            screen_rect: Some(egui::Rect::from_min_size(
+                egui::Pos2::ZERO,
+                egui::vec2(w as f32 / ppp, h as f32 / ppp),
+            )),
+            ..Default::default()
+        };
+        raw.viewports
+            .entry(egui::ViewportId::ROOT)
+            .or_default()
+            .native_pixels_per_point = Some(ppp);
+        // A new area is measured in its first frame and drawn from the second; the
+        // font atlas comes with the first.
+        let mut textures = Vec::new();
+        let mut output = None;
+        for _ in 0..3 {
+            let out = ctx.run_pass(raw.clone(), |ctx| (overlay.paint)(ctx));
+            for (id, deltas) in &out.textures_delta.set {
+                textures.extend(deltas.iter().map(|d| (*id, d.clone())));
+            }
+            output = Some(out);
+        }
+        let Some(out) = output else {
+            return Vec::new();
+        };
+        let prims = ctx.tessellate(out.shapes, out.pixels_per_point);
+        let screen = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [w, h],
+            pixels_per_point: out.pixels_per_point,
+        };
+        let mut painter =
+            egui_wgpu::Renderer::new(&self.device, super::COLOUR_FORMAT, Default::default());
+        for (id, delta) in &textures {
+            painter.update_texture(&self.device, &self.queue, *id, delta);
+        }
+        let extra = painter.update_buffers(&self.device, &self.queue, enc, &prims, &screen);
+        let pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("export overlay"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &target.resolved_view,
+                resolve_target: None,
+                depth_slice: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Load,
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            ..Default::default()
+        });
+        painter.render(&mut pass.forget_lifetime(), &prims, &screen);
+        extra
     }
 }
 

@@ -115,6 +115,9 @@ pub struct FrameParams {
 }
 
 impl FrameParams {
+    /// The wireframes' opacity unless a view sets its own.
+    pub const DEFAULT_CELL_ALPHA: f32 = 0.5;
+
     /// A frame of `size_px` pixels seen by `camera` around `bounds` with the given
     /// aspect ratio: the whole record shown, the default layers and colours, no
     /// heatmap. Callers change what their view differs in.
@@ -132,7 +135,7 @@ impl FrameParams {
             current_leaf: None,
             layers: Layers::default(),
             cell_colour: CellColour::default(),
-            cell_alpha: 0.5,
+            cell_alpha: Self::DEFAULT_CELL_ALPHA,
             heat: None,
             background: BACKGROUND,
         }
