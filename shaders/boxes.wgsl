@@ -91,6 +91,10 @@ fn wire_vertex(inst: BoxIn, vi: u32) -> BoxOut {
             out.colour = vec4<f32>(1.0, 1.0, 1.0, 1.0);
         }
     }
+    // The cell pinned in the inspector: always drawn, never receding.
+    if inst.ids.w == OUTLINE_PINNED {
+        out.colour = vec4<f32>(PINNED_CELL, 1.0);
+    }
     return out;
 }
 

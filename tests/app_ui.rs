@@ -202,6 +202,12 @@ fn results_show_the_cost_model_and_its_optimal_grid() {
         c.fit.rms_error.is_finite() && c.fit.rms_error >= 0.0,
         "{c:?}"
     );
+    // The cost model sits under Results, the step-through and the inspector: fold
+    // those so that it is on screen.
+    for section in ["Results", "Step-through", "Cell inspector"] {
+        h.get_by_label(section).click();
+        h.step();
+    }
     h.get_by_label_contains("time per ray: predicted");
     // A fit with a negative coefficient or a held-out error over 20% (timing noise on a
     // busy machine) says so and recommends nothing; a trusted one recommends an a/r.
@@ -257,6 +263,64 @@ fn step_through_advances_one_cell_at_a_time() {
     h.get_by_label("Back").click();
     h.step();
     assert_eq!(h.state().cursor(), c1);
+}
+
+/// The cell of the current step (empty or not) can be pinned: it stays the inspector's
+/// subject while the ray is stepped on, until it is unpinned.
+#[test]
+fn a_pinned_cell_stays_while_stepping() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = small_settings();
+    s.scheme.kind = accelscope::app::state::SchemeKind::Grid;
+    s.scheme.grid_d = 0.5;
+    let mut h = harness(s);
+    settle(&mut h);
+    h.get_by_role_and_label(Role::Slider, "events")
+        .set_value_accesskit(0.0);
+    h.step();
+    h.get_by_label("Step").click();
+    h.step();
+    let first_leaf = |h: &Harness<'static, AccelApp>| {
+        let rec = h.state().record().expect("a ray");
+        rec.events[..h.state().cursor()]
+            .iter()
+            .rev()
+            .find_map(|e| match e {
+                accelscope::engine::trace::TraceEvent::Leaf { leaf, .. } => Some(*leaf),
+                _ => None,
+            })
+    };
+    let pinned = first_leaf(&h).expect("a leaf after one step");
+    // Fold Results, so that the inspector under the step-through is on screen.
+    h.get_by_label("Results").click();
+    h.step();
+    h.get_by_label("Pin").click();
+    h.step();
+    assert_eq!(h.state().pinned(), Some(pinned));
+    for _ in 0..3 {
+        h.get_by_label("Step").click();
+        h.step();
+    }
+    assert_ne!(
+        first_leaf(&h),
+        Some(pinned),
+        "the steps moved on to other cells"
+    );
+    assert_eq!(
+        h.state().pinned(),
+        Some(pinned),
+        "the pin stays while stepping"
+    );
+    // In the inspector and in the view's legend.
+    assert_eq!(h.query_all_by_label("pinned cell").count(), 2);
+    // A step's command runs after its frame: one more frame lays the panel out for
+    // the new cursor, so that the button is where the click goes.
+    h.step();
+    h.get_by_label("Unpin").click();
+    h.step();
+    assert_eq!(h.state().pinned(), None);
 }
 
 #[test]

@@ -219,6 +219,43 @@ fn the_legend_is_drawn_in_its_corner_only() {
     assert!(inside > 5000, "the legend changed only {inside} pixels");
 }
 
+/// A pinned cell is outlined in its own colour, whether or not the cell filter shows
+/// it: the pixels of that colour appear only with the pin.
+#[test]
+fn a_pinned_cell_is_outlined() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let cfg = SchemeConfig::Grid(GridConfig {
+        resolution: GridResolution::Refinement(3.0),
+    });
+    let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("grid");
+    // An empty cell, so that the non-empty filter does not draw it anyway.
+    let leaf = accel
+        .leaves()
+        .iter()
+        .position(|l| l.objects.is_empty())
+        .expect("an empty cell") as u32;
+    let render = |pinned_leaf| {
+        let req = RenderRequest {
+            camera: Some(camera()),
+            size_px: [480, 320],
+            legend: false,
+            pinned_leaf,
+            ..Default::default()
+        };
+        render_rgba(&gpu, &s, &accel, &req).expect("render")
+    };
+    let pink = |img: &[u8]| {
+        img.chunks_exact(4)
+            .filter(|p| p[0] > 200 && p[1] < 140 && p[2] > 200)
+            .count()
+    };
+    let (with, without) = (pink(&render(Some(leaf))), pink(&render(None)));
+    eprintln!("pinned-colour pixels: {with} with the pin, {without} without");
+    assert_eq!(without, 0);
+    assert!(with > 50, "only {with} pixels of the pinned colour");
+}
+
 #[test]
 fn uhd_export_size_renders() {
     let Some(gpu) = gpu() else { return };

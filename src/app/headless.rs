@@ -43,6 +43,8 @@ pub struct RenderRequest {
     /// Draw the legend (and the heatmap's colour bar) into the image, with a caption
     /// naming the scheme, the scene and the ray's counters.
     pub legend: bool,
+    /// The leaf outlined as pinned (an index into the structure's leaves).
+    pub pinned_leaf: Option<u32>,
 }
 
 impl Default for RenderRequest {
@@ -59,6 +61,7 @@ impl Default for RenderRequest {
             mailbox: false,
             cell_alpha: FrameParams::DEFAULT_CELL_ALPHA,
             legend: true,
+            pinned_leaf: None,
         }
     }
 }
@@ -154,6 +157,9 @@ pub fn render_rgba(
         layers: req.layers,
         cell_colour: req.cell_colour,
         cell_alpha: req.cell_alpha,
+        pinned: req
+            .pinned_leaf
+            .and_then(|l| leaves.get(l as usize).map(|c| c.bounds)),
         heat: heat.as_ref().map(|(m, hv)| HeatParams {
             max: req.heat_max.unwrap_or_else(|| hv.max(*m)),
             map: req.colour_map,
@@ -174,6 +180,7 @@ pub fn render_rgba(
             max: p.max,
         }),
         ray: record.is_some(),
+        pinned: req.pinned_leaf.is_some(),
         layers: req.layers,
         cell_colour: req.cell_colour,
         max_depth: scene_draw.max_depth,

@@ -27,6 +27,8 @@ pub struct LegendSpec {
     pub heat: Option<HeatLegend>,
     /// A ray is selected.
     pub ray: bool,
+    /// A cell is pinned.
+    pub pinned: bool,
     /// The layers drawn.
     pub layers: Layers,
     /// How the cells are coloured.
@@ -158,6 +160,9 @@ pub fn contents(ui: &mut egui::Ui, spec: &LegendSpec) {
             "intersection space: cylinder r",
         );
     }
+    if spec.pinned {
+        swatch(ui, palette_colour(palette::PINNED_CELL), "pinned cell");
+    }
     let cells = match l.cells {
         CellFilter::Off => return,
         CellFilter::All => "cells",
@@ -171,6 +176,12 @@ pub fn contents(ui: &mut egui::Ui, spec: &LegendSpec) {
         ""
     };
     match spec.cell_colour {
+        // A grid's cells all have depth 0: one colour, no bar.
+        CellColour::Depth if spec.max_depth == 0 => swatch(
+            ui,
+            colour_map_rgb(ColourMap::Turbo, 0.1),
+            &format!("{cells}{receding}"),
+        ),
         CellColour::Depth => colour_bar(
             ui,
             &format!("{cells} by depth{receding}"),

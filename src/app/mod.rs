@@ -125,6 +125,8 @@ pub enum Command {
     SetCursor(usize),
     /// Play or pause the step-through.
     Play(bool),
+    /// Pin a leaf in the cell inspector (`None` unpins).
+    Pin(Option<u32>),
     /// Frame the scene.
     Fit,
     /// Look along a direction.
@@ -226,6 +228,9 @@ struct StructureState {
     wires: Option<(u64, Arc<render::draw_data::WireDraw>)>,
     /// The generation whose wireframe was asked for.
     wires_requested: Option<u64>,
+    /// The leaf pinned in the cell inspector, an index into `built`'s leaves: dropped
+    /// with the structure.
+    pinned: Option<u32>,
 }
 
 impl StructureState {
@@ -442,6 +447,11 @@ impl AccelApp {
         self.selected.record.as_ref()
     }
 
+    /// The leaf pinned in the cell inspector.
+    pub fn pinned(&self) -> Option<u32> {
+        self.structure.pinned
+    }
+
     /// The step cursor (events shown).
     pub fn cursor(&self) -> usize {
         self.selected.cursor
@@ -553,6 +563,7 @@ impl AccelApp {
                             });
                         }
                         self.structure.built = Some((g, b));
+                        self.structure.pinned = None;
                         // The last structure's wireframe; this one's is asked for when shown.
                         self.structure.wires = None;
                         // A new scene keeps the ray only if it still meets the
@@ -782,6 +793,7 @@ impl AccelApp {
                     };
                 }
             }
+            Command::Pin(leaf) => self.structure.pinned = leaf,
             Command::SetCursor(c) => {
                 self.selected.cursor = c.min(
                     self.selected
@@ -896,6 +908,7 @@ impl AccelApp {
             mailbox: self.settings.scheme.mailbox_on(),
             cell_alpha: self.settings.view.cell_alpha,
             legend: self.settings.view.export_legend,
+            pinned_leaf: self.structure.pinned,
         };
         let path = PathBuf::from(&self.ui.export_dir)
             .join(format!("accelscope-view-{}x{}.png", size[0], size[1]));

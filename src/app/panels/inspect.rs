@@ -87,27 +87,60 @@ pub(super) fn step_ui(
     };
 }
 
-/// The cell inspector: the `hovered` leaf of `built`, else the leaf of the current
-/// step, with how many of the batch's rays visited it.
+/// The leaves the cell inspector can show, in the order it prefers them.
+pub(super) struct Subject {
+    /// Pinned by the user: kept while stepping and hovering.
+    pub pinned: Option<u32>,
+    /// Where the eye ray under the pointer finds its hit.
+    pub hovered: Option<u32>,
+    /// The leaf of the current step (empty ones included).
+    pub current: Option<u32>,
+}
+
+/// The cell inspector: the pinned leaf of `built`, else the hovered one, else the leaf
+/// of the current step, with how many of the batch's rays visited it. The cell shown
+/// can be pinned, and stays outlined in the view while the ray is stepped.
 pub(super) fn inspector_ui(
     built: Option<&Built>,
-    hovered: Option<u32>,
-    current: Option<u32>,
+    subject: Subject,
     batch: Option<&BatchResults>,
     ui: &mut egui::Ui,
+    commands: &mut Vec<Command>,
 ) {
     let Some(b) = built else { return };
-    let Some(l) = hovered.or(current) else {
-        ui.label("Hover over an object in the view to inspect the cell where its eye ray hits.");
-        return;
+    let (l, what) = match subject {
+        Subject {
+            pinned: Some(l), ..
+        } => (l, "pinned cell"),
+        Subject {
+            hovered: Some(l), ..
+        } => (l, "cell under the pointer"),
+        Subject {
+            current: Some(l), ..
+        } => (l, "cell of the current step"),
+        _ => {
+            ui.label("Hover over an object in the view to inspect the cell where its eye ray hits, or step a ray.");
+            return;
+        }
     };
     let Some(cell) = b.leaves.get(l as usize) else {
         return;
     };
-    ui.label(if hovered.is_some() {
-        "cell under the pointer"
-    } else {
-        "cell of the current step"
+    ui.horizontal(|ui| {
+        ui.label(what);
+        if subject.pinned.is_some() {
+            if ui.button("Unpin").clicked() {
+                commands.push(Command::Pin(None));
+            }
+        } else if ui
+            .button("Pin")
+            .on_hover_text(
+                "Keep this cell in the inspector and outlined in the view while you step or hover",
+            )
+            .clicked()
+        {
+            commands.push(Command::Pin(Some(l)));
+        }
     });
     ui.label(format!("leaf {l}, depth {}", cell.depth));
     let (mn, mx) = (cell.bounds.min, cell.bounds.max);

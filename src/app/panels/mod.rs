@@ -26,7 +26,7 @@ mod results;
 mod settings;
 mod view;
 
-use inspect::{inspector_ui, step_ui};
+use inspect::{inspector_ui, step_ui, Subject};
 use results::{cost_ui, plots_ui, results_ui, structure_ui, Shown};
 use settings::{ray_ui, scene_ui, scheme_ui, view_settings_ui};
 use view::view_ui;
@@ -202,6 +202,21 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                             commands,
                         )
                     });
+                    section_ui(ui, "Cell inspector", |ui| {
+                        let current = app.current_leaf();
+                        let built = app.structure.built.as_ref().map(|(_, b)| b);
+                        inspector_ui(
+                            built,
+                            Subject {
+                                pinned: app.structure.pinned,
+                                hovered: app.hovered_leaf,
+                                current,
+                            },
+                            app.batch.results.as_ref(),
+                            ui,
+                            commands,
+                        )
+                    });
                     section_ui(ui, "Cost model", |ui| {
                         let shown = shown!(app);
                         cost_ui(&mut app.settings.scheme, &shown, ui)
@@ -209,17 +224,6 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                     egui::CollapsingHeader::new("Structure")
                         .default_open(false)
                         .show(ui, |ui| structure_ui(&shown!(app), ui));
-                    section_ui(ui, "Cell inspector", |ui| {
-                        let current = app.current_leaf();
-                        let built = app.structure.built.as_ref().map(|(_, b)| b);
-                        inspector_ui(
-                            built,
-                            app.hovered_leaf,
-                            current,
-                            app.batch.results.as_ref(),
-                            ui,
-                        )
-                    });
                 });
         });
     if app.ui.plots_open {

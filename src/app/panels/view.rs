@@ -98,6 +98,10 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
     let frame = FrameParams {
         cursor: app.selected.cursor as u32,
         current_leaf: app.current_leaf(),
+        pinned: app
+            .structure
+            .pinned
+            .and_then(|l| app.built()?.leaves.get(l as usize).map(|c| c.bounds)),
         layers: frame_layers(v.layers, moving && !v.cells_while_moving),
         cell_colour: v.cell_colour,
         cell_alpha: v.cell_alpha,
@@ -171,6 +175,7 @@ pub(super) fn legend_spec(
             max: heat_max,
         }),
         ray: app.selected.draw.is_some(),
+        pinned: app.structure.pinned.is_some(),
         layers: v.layers,
         cell_colour: v.cell_colour,
         max_depth: draw.map_or(0, |d| d.max_depth),

@@ -200,10 +200,16 @@ pub struct Renderer {
     frame_layout: wgpu::BindGroupLayout,
     heat_layout: wgpu::BindGroupLayout,
     no_ray: RayGpu,
+    /// The pinned cell's outline: [`PIN_COPIES`] nested boxes, so that it reads thicker
+    /// than the one-pixel cell lines.
+    pinned: wgpu::Buffer,
     /// The static index lists of the instanced primitives (see [`INDICES`]).
     indices: wgpu::Buffer,
     samples: u32,
 }
+
+/// Nested copies of the pinned cell's outline.
+const PIN_COPIES: u32 = 3;
 
 /// Index lists of the instanced primitives, one after another: a sphere impostor's
 /// triangle over its 3 corners, a box's 12 edges and its 12 triangles over its 8
@@ -305,8 +311,15 @@ impl Renderer {
             contents: bytemuck::cast_slice(&INDICES),
             usage: wgpu::BufferUsages::INDEX,
         });
+        let pinned = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("pinned cell"),
+            size: (PIN_COPIES as usize * std::mem::size_of::<BoxInstance>()) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         Self {
             no_ray,
+            pinned,
             indices,
             samples,
             frame_buffer,
@@ -461,6 +474,20 @@ impl Renderer {
             ],
         };
         queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&u));
+        if let Some(b) = frame.pinned {
+            let grow = b.extent().length() * 0.006;
+            let copies: Vec<BoxInstance> = (0..PIN_COPIES)
+                .map(|k| {
+                    let g = glam::Vec3::splat(grow * k as f32);
+                    BoxInstance {
+                        min: (b.min - g).extend(0.0).to_array(),
+                        max: (b.max + g).extend(0.0).to_array(),
+                        ids: [gpu_types::NONE, 0, 0, palette::OUTLINE_PINNED],
+                    }
+                })
+                .collect();
+            queue.write_buffer(&self.pinned, 0, bytemuck::cast_slice(&copies));
+        }
     }
 
     /// Records the 3D pass into `target`.
@@ -590,6 +617,15 @@ impl Renderer {
                     draw_buffer(&mut pass, &self.pipelines.volumes, v, 0..36, first..last);
                 }
             }
+        }
+        if frame.pinned.is_some() {
+            self.draw_indexed(
+                &mut pass,
+                &self.pipelines.wire,
+                &self.pinned,
+                EDGES,
+                0..PIN_COPIES,
+            );
         }
     }
 }

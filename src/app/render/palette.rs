@@ -38,6 +38,10 @@ pub const OBJECT_CLOSEST: [f32; 3] = [0.15, 0.85, 0.25];
 pub const OBJECT_BEYOND: [f32; 3] = [0.95, 0.75, 0.1];
 /// Colour of an object tested and missed.
 pub const OBJECT_MISSED: [f32; 3] = [0.95, 0.25, 0.2];
+/// Colour of the cell pinned in the inspector (unlike any colour-map colour).
+pub const PINNED_CELL: [f32; 3] = [1.0, 0.3, 0.95];
+/// `BoxInstance::ids.w` of the pinned cell's outline.
+pub const OUTLINE_PINNED: u32 = 2;
 
 /// Google's Turbo colour map (Mikhailov 2019) as a degree-5 polynomial fit: row k holds
 /// the r, g, b coefficients of xᵏ.
@@ -123,6 +127,7 @@ pub fn wgsl() -> String {
     u32_const("CELL_COLOUR_OCCUPANCY", CellColour::Occupancy.code());
     u32_const("CELL_COLOUR_VISIT_ORDER", CellColour::VisitOrder.code());
     u32_const("COLOUR_MAP_VIRIDIS", ColourMap::Viridis.code());
+    u32_const("OUTLINE_PINNED", OUTLINE_PINNED);
     out.push_str(&format!(
         "const RECEDING_CELL_ALPHA: f32 = {:?};\n",
         RECEDING_CELL_ALPHA
@@ -133,6 +138,7 @@ pub fn wgsl() -> String {
         ("OBJECT_CLOSEST", OBJECT_CLOSEST),
         ("OBJECT_BEYOND", OBJECT_BEYOND),
         ("OBJECT_MISSED", OBJECT_MISSED),
+        ("PINNED_CELL", PINNED_CELL),
     ] {
         out.push_str(&format!("const {name}: vec3<f32> = {};\n", vec3(c)));
     }

@@ -102,6 +102,9 @@ pub struct FrameParams {
     pub cursor: u32,
     /// The leaf entered at the cursor.
     pub current_leaf: Option<u32>,
+    /// The box of the cell pinned in the inspector, outlined in
+    /// [`palette::PINNED_CELL`] whatever the cell filter.
+    pub pinned: Option<crate::engine::geom::Aabb>,
     /// Layers.
     pub layers: Layers,
     /// Cell colouring.
@@ -133,6 +136,7 @@ impl FrameParams {
             size_px,
             cursor: 0,
             current_leaf: None,
+            pinned: None,
             layers: Layers::default(),
             cell_colour: CellColour::default(),
             cell_alpha: Self::DEFAULT_CELL_ALPHA,
