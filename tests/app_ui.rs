@@ -929,3 +929,58 @@ fn the_camera_refits_to_every_new_scene() {
     let (now, want) = fitted(&h);
     assert_eq!(now, want, "not refitted to 20 spheres");
 }
+
+/// "Browse…" opens the app's own file dialog (no GTK or portal): it lists the folder of
+/// the current file, and choosing another file there opens it as the scene.
+#[test]
+fn the_file_dialog_opens_a_scene() {
+    use accelscope::app::state::SceneKind;
+    if !adapter_or_skip() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("accelscope-dialog-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n";
+    std::fs::write(dir.join("one.obj"), format!("{tri}f 1 2 3\n")).expect("write");
+    std::fs::write(
+        dir.join("tetra.obj"),
+        format!("{tri}f 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n"),
+    )
+    .expect("write");
+    std::fs::write(dir.join("notes.txt"), "not listed").expect("write");
+    let mut s = small_settings();
+    s.scene.kind = SceneKind::File;
+    s.scene.path = dir.join("one.obj").display().to_string();
+    let mut h = harness(s);
+    settle(&mut h);
+    assert_eq!(h.state().built().map(|b| b.scene.objects.len()), Some(1));
+    h.get_by_label("Browse…").click();
+    // The click's frame opens the dialog; a new window is measured in its first frame
+    // and shown from its second.
+    for _ in 0..3 {
+        h.step();
+    }
+    assert!(
+        h.query_by_label("notes.txt").is_none(),
+        "only OBJ and NFF files are listed"
+    );
+    h.get_by_label("tetra.obj").click();
+    h.step();
+    h.get_by_label("Open an OBJ or NFF scene");
+    // The dialog's button, not the scene panel's.
+    let open = h
+        .query_all_by_label("Open")
+        .last()
+        .expect("the dialog's Open");
+    open.click();
+    h.step();
+    settle(&mut h);
+    step_until(&mut h, 60, "the chosen file did not load", |a| {
+        a.built().is_some_and(|b| b.scene.objects.len() == 4)
+    });
+    assert!(
+        h.query_by_label("Open an OBJ or NFF scene").is_none(),
+        "the dialog closed"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -7,6 +7,7 @@
 
 pub mod camera;
 pub mod export;
+pub mod file_dialog;
 pub mod headless;
 pub mod heatmap;
 pub mod legend;
@@ -127,6 +128,8 @@ pub enum Command {
     Play(bool),
     /// Pin a leaf in the cell inspector (`None` unpins).
     Pin(Option<u32>),
+    /// Open the file dialog for a purpose.
+    Browse(file_dialog::Purpose),
     /// Frame the scene.
     Fit,
     /// Look along a direction.
@@ -204,6 +207,8 @@ pub struct AccelApp {
     keep_camera: bool,
     view_size_px: [u32; 2],
     hovered_leaf: Option<u32>,
+    /// The open file dialog.
+    file_dialog: Option<file_dialog::FileDialog>,
     gpu: bool,
     messages: Vec<Message>,
     msg_tx: Sender<Message>,
@@ -349,6 +354,7 @@ impl AccelApp {
             heat: HeatState::default(),
             sweep: SweepState::default(),
             view_size_px: [1, 1],
+            file_dialog: None,
             hovered_leaf: None,
             gpu,
             messages: Vec::new(),
@@ -794,6 +800,19 @@ impl AccelApp {
                 }
             }
             Command::Pin(leaf) => self.structure.pinned = leaf,
+            Command::Browse(purpose) => {
+                use file_dialog::Purpose;
+                let start = match purpose {
+                    Purpose::OpenScene => self.ui.path.clone(),
+                    Purpose::LoadSession | Purpose::SaveSession => self.ui.session_path.clone(),
+                };
+                let start = if start.trim().is_empty() {
+                    std::env::current_dir().unwrap_or_default()
+                } else {
+                    PathBuf::from(start)
+                };
+                self.file_dialog = Some(file_dialog::FileDialog::new(purpose, &start));
+            }
             Command::SetCursor(c) => {
                 self.selected.cursor = c.min(
                     self.selected

@@ -239,7 +239,38 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
     egui::CentralPanel::default()
         .frame(egui::Frame::NONE)
         .show(ui, |ui| dragging = view_ui(app, ui, commands));
+    file_dialog_ui(app, ui.ctx(), commands);
     dragging
+}
+
+/// The file dialog, while one is open; a confirmed file becomes the command of its
+/// purpose, and its path goes into the field it was browsed for.
+fn file_dialog_ui(app: &mut AccelApp, ctx: &egui::Context, commands: &mut Vec<Command>) {
+    use super::file_dialog::Purpose;
+    let Some(d) = &mut app.file_dialog else {
+        return;
+    };
+    let mut open = true;
+    if let Some(p) = d.show(ctx, &mut open) {
+        let text = p.display().to_string();
+        match d.purpose {
+            Purpose::OpenScene => {
+                app.ui.path = text;
+                commands.push(Command::OpenFile(p));
+            }
+            Purpose::LoadSession => {
+                app.ui.session_path = text;
+                commands.push(Command::LoadSession(p));
+            }
+            Purpose::SaveSession => {
+                app.ui.session_path = text;
+                commands.push(Command::SaveSession(p));
+            }
+        }
+    }
+    if !open {
+        app.file_dialog = None;
+    }
 }
 
 fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) {
@@ -264,6 +295,12 @@ fn top_bar_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
         }
         if ui.button("Load").on_hover_text("Read settings from this JSON file; a corrupt file gives defaults and a message").clicked() {
             commands.push(Command::LoadSession(app.ui.session_path.clone().into()));
+        }
+        if ui.button("Load…").on_hover_text("Choose a session file to load, in a dialog").clicked() {
+            commands.push(Command::Browse(super::file_dialog::Purpose::LoadSession));
+        }
+        if ui.button("Save as…").on_hover_text("Choose where to save the session, in a dialog").clicked() {
+            commands.push(Command::Browse(super::file_dialog::Purpose::SaveSession));
         }
         ui.separator();
         let l = ui.label("Export to:");

@@ -87,11 +87,18 @@ pub(super) fn scene_ui(
         }
         SceneKind::File => {
             let l = ui.label("OBJ or NFF file (or drop one on the window):");
+            ui.add(egui::TextEdit::singleline(&mut form.path).desired_width(240.0))
+                .labelled_by(l.id);
             ui.horizontal(|ui| {
-                ui.add(egui::TextEdit::singleline(&mut form.path).desired_width(180.0))
-                    .labelled_by(l.id);
                 if ui.button("Open").clicked() {
                     commands.push(Command::OpenFile(form.path.clone().into()));
+                }
+                if ui
+                    .button("Browse…")
+                    .on_hover_text("Choose an OBJ or NFF file in a dialog")
+                    .clicked()
+                {
+                    commands.push(Command::Browse(crate::app::file_dialog::Purpose::OpenScene));
                 }
             });
         }
