@@ -914,7 +914,8 @@ fn the_camera_refits_to_every_new_scene() {
             .state()
             .record()
             .expect("a ray is selected on every scene");
-        accelscope::app::headless::frame_ray(&mut want, &b.scene, rec);
+        let [w, hh] = h.state().view_size_px();
+        accelscope::app::headless::frame_ray(&mut want, &b.scene, rec, w as f32 / hh as f32);
         (h.state().camera(), want)
     };
     let (now, want) = fitted(&h);
@@ -983,4 +984,74 @@ fn the_file_dialog_opens_a_scene() {
         "the dialog closed"
     );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Compare mode: the second scheme is built over the same scene, traces the same batch
+/// rays and the same selected ray, and its counters are that scheme's own (checked by
+/// tracing each ray again); the view splits in two halves with one camera.
+#[test]
+fn compare_mode_traces_the_same_rays_through_a_second_scheme() {
+    use accelscope::app::state::SchemeKind;
+    use accelscope::engine::trace::Mailbox;
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = small_settings();
+    s.scheme.kind = SchemeKind::Grid;
+    s.scheme.grid_d = 3.0;
+    let mut second = s.scheme.clone();
+    second.kind = SchemeKind::KdTree;
+    second.mailbox = true;
+    s.compare = Some(second);
+    let mut h = harness(s);
+    settle(&mut h);
+    step_until(&mut h, 120, "the second scheme did not arrive", |a| {
+        a.compared().is_some() && a.compare_record().is_some()
+    });
+    let app = h.state();
+    let (main, main_batch) = (app.built().expect("built"), app.results().expect("batch"));
+    let c = app.compared().expect("compared");
+    assert_eq!(main.accel.name(), "grid");
+    assert_eq!(c.built.accel.name(), "kdtree");
+    assert!(
+        std::sync::Arc::ptr_eq(&main.scene, &c.built.scene),
+        "one scene"
+    );
+    assert_eq!(*main_batch.rays, *c.batch.rays, "the same batch rays");
+    // The second batch's counters are the kd-tree's, with its mailbox.
+    let objects = &c.built.scene.objects;
+    let mut mb = Mailbox::new(objects.len());
+    let mut n_i = 0u64;
+    for (ray, o) in c.batch.rays.iter().zip(c.batch.outcomes.iter()) {
+        let again = c
+            .built
+            .accel
+            .trace(objects, ray, Some(&mut mb))
+            .expect("trace");
+        assert_eq!(again.counters, o.counters);
+        n_i += again.counters.n_i as u64;
+    }
+    let mean = n_i as f64 / c.batch.rays.len() as f64;
+    assert!(
+        (mean - c.batch.summary.n_i.mean).abs() < 1e-9,
+        "{mean} vs {:?}",
+        c.batch.summary.n_i
+    );
+    assert_ne!(
+        c.batch.summary.n_i.mean, main_batch.summary.n_i.mean,
+        "two schemes, two measurements"
+    );
+    // The selected ray, in both.
+    let (r0, r1) = (
+        app.record().expect("main ray"),
+        app.compare_record().expect("second ray"),
+    );
+    assert_eq!((r0.origin, r0.dir), (r1.origin, r1.dir));
+    assert_eq!(
+        r0.outcome.hit.map(|h| h.object),
+        r1.outcome.hit.map(|h| h.object)
+    );
+    // Two halves of the central area.
+    let [w, _] = app.view_size_px();
+    assert!(w < 400, "each view is half the central area, {w} px wide");
 }

@@ -152,8 +152,9 @@ impl OrbitCamera {
     /// its normal plane towards the camera's right and a little up, far enough that
     /// the whole segment shows and the eye keeps more than `keep_out` from it. A ray
     /// shot from the eye is seen along its length otherwise, from inside its
-    /// intersection-space capsule.
-    pub fn frame_segment_from_side(&mut self, a: Vec3, b: Vec3, keep_out: f32) {
+    /// intersection-space capsule. `aspect` (width / height of the view) narrows the
+    /// fit for views taller than wide, such as compare mode's halves.
+    pub fn frame_segment_from_side(&mut self, a: Vec3, b: Vec3, keep_out: f32, aspect: f32) {
         let d = (b - a).normalize_or(Vec3::X);
         let f = self.forward();
         let right = f.cross(Vec3::Y).normalize_or(Vec3::X);
@@ -164,7 +165,8 @@ impl OrbitCamera {
         // At least four times `keep_out` either side, so that a short segment still
         // shows the cells and objects around it.
         let half = (0.5 * (b - a).length()).max(4.0 * keep_out);
-        let tan = (self.fovy_deg.to_radians() * 0.5).tan().max(1e-3);
+        let tan_y = (self.fovy_deg.to_radians() * 0.5).tan();
+        let tan = (tan_y * aspect.clamp(0.05, 1.0)).max(1e-3);
         self.target = 0.5 * (a + b);
         self.distance = ((half * 1.15 + keep_out) / tan)
             .max(4.0 * keep_out)

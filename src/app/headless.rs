@@ -88,7 +88,7 @@ pub fn camera_for(scene: &Scene, camera: Option<OrbitCamera>) -> OrbitCamera {
 /// Points `camera` at the part of `record`'s ray inside the scene box, from the side
 /// ([`OrbitCamera::frame_segment_from_side`]): its visited cells, candidate space and
 /// capsule show at once, with the eye outside the capsule of radius r.
-pub fn frame_ray(camera: &mut OrbitCamera, scene: &Scene, record: &TraceRecord) {
+pub fn frame_ray(camera: &mut OrbitCamera, scene: &Scene, record: &TraceRecord, aspect: f32) {
     let bounds = &scene.bounds;
     let t = crate::app::render::draw_data::ray_end_t(record, bounds);
     let t0 = Ray::new(record.origin, record.dir)
@@ -99,6 +99,7 @@ pub fn frame_ray(camera: &mut OrbitCamera, scene: &Scene, record: &TraceRecord) 
         record.origin + record.dir * t0,
         record.origin + record.dir * t,
         scene.characteristic_radius() as f32,
+        aspect,
     );
 }
 
@@ -136,7 +137,12 @@ pub fn render_rgba(
     // when there is a ray and no heatmap (which is about the whole scene); else the scene.
     let mut camera = camera_for(scene, req.camera);
     if let (None, Some(r), None) = (req.camera, &record, req.heatmap) {
-        frame_ray(&mut camera, scene, r);
+        frame_ray(
+            &mut camera,
+            scene,
+            r,
+            req.size_px[0] as f32 / req.size_px[1].max(1) as f32,
+        );
     }
     let radius = scene.characteristic_radius() as f32;
     let ray_draw = record

@@ -27,7 +27,7 @@ use state::{RaySpec, SceneSettings, SchemeSettings, Settings};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
-use worker::{BatchResults, Built, JobKind, JobResult, SweepResults, Worker};
+use worker::{BatchResults, Built, Compared, JobKind, JobResult, SweepResults, Worker};
 
 use crate::engine::batch::MeanCi;
 use crate::engine::trace::{TraceEvent, TraceRecord};
@@ -201,6 +201,7 @@ pub struct AccelApp {
     selected: SelectedRay,
     heat: HeatState,
     sweep: SweepState,
+    compare: CompareState,
     camera: OrbitCamera,
     /// The camera came with applied settings (a preset's or a session's): the next new
     /// scene keeps it. Every other new scene refits the camera to itself.
@@ -209,6 +210,8 @@ pub struct AccelApp {
     hovered_leaf: Option<u32>,
     /// The open file dialog.
     file_dialog: Option<file_dialog::FileDialog>,
+    /// A new scene arrived: frame it (or its selected ray) after this frame's layout.
+    reframe: bool,
     gpu: bool,
     messages: Vec<Message>,
     msg_tx: Sender<Message>,
@@ -297,6 +300,18 @@ impl SelectedRay {
     }
 }
 
+/// Compare mode's second structure: what was asked for (the main structure's
+/// generation and the second scheme), what arrived, and the selected ray traced in it.
+#[derive(Default)]
+struct CompareState {
+    generation: u64,
+    requested: Option<(u64, SchemeSettings)>,
+    result: Option<Box<Compared>>,
+    record: Option<TraceRecord>,
+    draw: Option<(u64, Arc<RayDraw>)>,
+    draw_generation: u64,
+}
+
 /// The heatmap: its values and upload, the key they were computed for, and the
 /// generation of the request.
 #[derive(Default)]
@@ -353,8 +368,10 @@ impl AccelApp {
             selected: SelectedRay::default(),
             heat: HeatState::default(),
             sweep: SweepState::default(),
+            compare: CompareState::default(),
             view_size_px: [1, 1],
             file_dialog: None,
+            reframe: false,
             hovered_leaf: None,
             gpu,
             messages: Vec::new(),
@@ -451,6 +468,16 @@ impl AccelApp {
     /// The selected ray's record.
     pub fn record(&self) -> Option<&TraceRecord> {
         self.selected.record.as_ref()
+    }
+
+    /// Compare mode's second structure and its batch, once built and traced.
+    pub fn compared(&self) -> Option<&Compared> {
+        self.compare.result.as_deref()
+    }
+
+    /// The selected ray traced in compare mode's second structure.
+    pub fn compare_record(&self) -> Option<&TraceRecord> {
+        self.compare.record.as_ref()
     }
 
     /// The leaf pinned in the cell inspector.
@@ -594,13 +621,10 @@ impl AccelApp {
                         // Frame what the scene is shown for: the selected ray, from the
                         // side, else the whole scene; a camera that came with the
                         // settings (a preset's or a session's) is kept once.
+                        // The framing waits for the frame's layout, which gives the
+                        // view's aspect (a build can arrive before the first frame).
                         if new_scene && !std::mem::take(&mut self.keep_camera) {
-                            self.fit_camera();
-                            if let (Some(rec), Some((_, b))) =
-                                (&self.selected.record, &self.structure.built)
-                            {
-                                headless::frame_ray(&mut self.camera, &b.scene, rec);
-                            }
+                            self.reframe = true;
                         }
                     }
                     Err(e) => {
@@ -638,6 +662,13 @@ impl AccelApp {
                     self.heat.values = Some((g, h));
                     self.update_heat_upload();
                 }
+                JobResult::Compared(g, c) if g == self.compare.generation => match c {
+                    Ok(c) => {
+                        self.compare.result = Some(c);
+                        self.retrace_compare();
+                    }
+                    Err(e) => self.error(format!("compare: {e}")),
+                },
                 JobResult::Sweep(g, s) if g == self.sweep.generation => match s {
                     Ok(s) => {
                         self.sweep.results = Some(s);
@@ -661,6 +692,25 @@ impl AccelApp {
                 },
             )
         });
+    }
+
+    /// Width / height of the 3D view (of each half in compare mode), 1.6 before the
+    /// first frame.
+    fn view_aspect(&self) -> f32 {
+        let [w, h] = self.view_size_px;
+        if w <= 1 || h <= 1 {
+            return 1.6;
+        }
+        w as f32 / h as f32
+    }
+
+    /// Frames the selected ray from the side, or the whole scene without one.
+    fn frame_scene(&mut self) {
+        self.fit_camera();
+        let aspect = self.view_aspect();
+        if let (Some(rec), Some((_, b))) = (&self.selected.record, &self.structure.built) {
+            headless::frame_ray(&mut self.camera, &b.scene, rec, aspect);
+        }
     }
 
     fn fit_camera(&mut self) {
@@ -687,7 +737,81 @@ impl AccelApp {
 
     /// Traces the selected ray again (after a rebuild or a new ray) and rebuilds its
     /// draw data from the record.
+    /// Asks for compare mode's second structure when the scene on screen or the second
+    /// scheme changed; drops it when compare mode is off.
+    fn request_compare_if_changed(&mut self) {
+        let Some(c) = self.settings.compare.clone() else {
+            if self.compare.requested.is_some() {
+                self.worker.cancel(JobKind::Compare);
+                self.compare = CompareState {
+                    generation: self.compare.generation,
+                    draw_generation: self.compare.draw_generation,
+                    ..Default::default()
+                };
+            }
+            return;
+        };
+        let Some((g, b)) = &self.structure.built else {
+            return;
+        };
+        let key = (*g, c.clone());
+        if self.compare.requested.as_ref() == Some(&key) {
+            return;
+        }
+        self.compare.generation += 1;
+        self.compare.requested = Some(key);
+        self.compare.result = None;
+        self.compare.record = None;
+        self.compare.draw = None;
+        self.worker.compare(
+            self.compare.generation,
+            b.scene.clone(),
+            c.config(),
+            c.build_options(),
+            self.settings.batch_rays.max(1),
+            BATCH_SEED,
+            c.mailbox_on(),
+            c.paper_regime,
+        );
+    }
+
+    /// Traces the selected ray in compare mode's second structure.
+    fn retrace_compare(&mut self) {
+        let (Some(c), Some(r)) = (&self.compare.result, self.settings.ray) else {
+            self.compare.record = None;
+            self.compare.draw = None;
+            return;
+        };
+        let b = &c.built;
+        let mailbox = self
+            .settings
+            .compare
+            .as_ref()
+            .is_some_and(|s| s.mailbox_on());
+        match headless::trace_record(&b.scene, &b.accel, r.origin.into(), r.dir.into(), mailbox) {
+            Ok(rec) => {
+                let radius = b.scene.characteristic_radius() as f32;
+                let d = RayDraw::new(
+                    &rec,
+                    &b.leaves,
+                    b.scene.objects.len(),
+                    &b.scene.bounds,
+                    radius,
+                );
+                self.compare.draw_generation += 1;
+                self.compare.draw = Some((self.compare.draw_generation, Arc::new(d)));
+                self.compare.record = Some(rec);
+            }
+            Err(e) => {
+                self.compare.record = None;
+                self.compare.draw = None;
+                self.error(format!("compare: {e}"));
+            }
+        }
+    }
+
     fn retrace(&mut self) {
+        self.retrace_compare();
         let (Some((_, b)), Some(r)) = (&self.structure.built, self.settings.ray) else {
             self.selected.record = None;
             self.selected.draw = None;
@@ -762,8 +886,9 @@ impl AccelApp {
                 });
                 // The ray starts at the eye: step aside to see it, its cells and its
                 // capsule at once, instead of from inside the capsule.
+                let aspect = self.view_aspect();
                 if let (Some(rec), Some((_, b))) = (&self.selected.record, &self.structure.built) {
-                    headless::frame_ray(&mut self.camera, &b.scene, rec);
+                    headless::frame_ray(&mut self.camera, &b.scene, rec, aspect);
                 }
             }
             Command::RandomRay => {
@@ -1183,6 +1308,11 @@ impl eframe::App for AccelApp {
             self.run_command(c);
         }
         self.request_rebuild_if_changed();
+        self.request_compare_if_changed();
+        if std::mem::take(&mut self.reframe) {
+            self.frame_scene();
+            ui.ctx().request_repaint();
+        }
         self.advance_playback(dt);
         self.maybe_request_heat(dragging);
         self.maybe_request_wires();

@@ -372,6 +372,9 @@ pub struct Settings {
     pub preset: Option<String>,
     /// What the preset wants the student to see.
     pub note: String,
+    /// Compare mode: a second scheme built over the same scene, traced with the same
+    /// ray and batch, drawn beside the first with the camera linked.
+    pub compare: Option<SchemeSettings>,
 }
 
 impl Default for Settings {
@@ -385,6 +388,7 @@ impl Default for Settings {
             camera: None,
             preset: None,
             note: String::new(),
+            compare: None,
         }
     }
 }
@@ -419,6 +423,10 @@ pub const PRESETS: &[Preset] = &[
     Preset {
         name: "refinement level sweep",
         json: include_str!("../../assets/presets/refinement-sweep.json"),
+    },
+    Preset {
+        name: "grid at a/r = 3 vs kd-tree (compare mode)",
+        json: include_str!("../../assets/presets/grid-vs-kdtree.json"),
     },
     Preset {
         name: "100k spheres and every kd-tree leaf (stress)",

@@ -76,11 +76,23 @@ impl ViewResources {
     }
 }
 
+/// The resources of each 3D view: the main one, and compare mode's second view,
+/// made when it is first drawn.
+pub struct ViewSlots {
+    views: Vec<ViewResources>,
+    target_format: wgpu::TextureFormat,
+    samples: u32,
+}
+
 /// Installs the view's resources into an eframe render state.
 pub fn install(rs: &egui_wgpu::RenderState) {
     let samples = view_samples(&rs.adapter.get_info());
-    let res = ViewResources::new(&rs.device, rs.target_format, samples);
-    rs.renderer.write().callback_resources.insert(res);
+    let main = ViewResources::new(&rs.device, rs.target_format, samples);
+    rs.renderer.write().callback_resources.insert(ViewSlots {
+        views: vec![main],
+        target_format: rs.target_format,
+        samples,
+    });
 }
 
 /// Heatmap values for upload.
@@ -95,6 +107,8 @@ pub struct HeatUpload {
 /// This frame's draw request. Static data comes as `Arc`s tagged with a generation;
 /// it is uploaded only when the generation changes.
 pub struct ViewCallback {
+    /// Which view: 0 the main one, 1 compare mode's second.
+    pub slot: usize,
     /// Per-frame parameters.
     pub frame: FrameParams,
     /// The scene's static draw data.
@@ -116,9 +130,14 @@ impl CallbackTrait for ViewCallback {
         encoder: &mut wgpu::CommandEncoder,
         resources: &mut CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
-        let Some(res) = resources.get_mut::<ViewResources>() else {
+        let Some(slots) = resources.get_mut::<ViewSlots>() else {
             return Vec::new();
         };
+        while slots.views.len() <= self.slot {
+            let v = ViewResources::new(device, slots.target_format, slots.samples);
+            slots.views.push(v);
+        }
+        let res = &mut slots.views[self.slot];
         // Upload static data only when it changed.
         match &self.scene {
             Some((g, d)) if res.scene.as_ref().map(|s| s.0) != Some(*g) => {
@@ -182,7 +201,10 @@ impl CallbackTrait for ViewCallback {
         pass: &mut wgpu::RenderPass<'static>,
         resources: &CallbackResources,
     ) {
-        if let Some(res) = resources.get::<ViewResources>() {
+        if let Some(res) = resources
+            .get::<ViewSlots>()
+            .and_then(|s| s.views.get(self.slot))
+        {
             if let Some((_, bg)) = &res.target {
                 res.blitter.paint(pass, bg);
                 res.shown.store(true, std::sync::atomic::Ordering::Release);

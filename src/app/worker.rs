@@ -96,6 +96,18 @@ pub enum JobResult {
     Heat(u64, HeatValues),
     /// The sweeps are done.
     Sweep(u64, Result<SweepResults, JobError>),
+    /// Compare mode's second structure and its batch, for the generation of the
+    /// request (`None` when cancelled).
+    Compared(u64, Result<Box<Compared>, JobError>),
+}
+
+/// Compare mode's second structure over the scene on screen, with the batch of the
+/// same rays as the main one.
+pub struct Compared {
+    /// The structure and its draw data.
+    pub built: Built,
+    /// What the batch's rays did in it.
+    pub batch: BatchResults,
 }
 
 /// Why a job gave no result, for the message line.
@@ -126,6 +138,8 @@ pub enum JobKind {
     Sweep,
     /// The structure's wireframe.
     Wires,
+    /// Compare mode's second structure.
+    Compare,
 }
 
 /// A running job's progress.
@@ -229,6 +243,7 @@ impl Worker {
                 JobResult::Cost(g, _) => (JobKind::Build, *g),
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
                 JobResult::Sweep(g, _) => (JobKind::Sweep, *g),
+                JobResult::Compared(g, _) => (JobKind::Compare, *g),
             };
             self.running
                 .retain(|(k, run)| !(*k == kind && run.generation == generation));
@@ -322,6 +337,56 @@ impl Worker {
                 let rays = &rays[..rays.len().min(20_000)];
                 let c = measure_costs(&scene, &accel, &config, &opts, rays, &progress.cancel);
                 send(JobResult::Cost(generation, c));
+            },
+        );
+    }
+
+    /// Builds compare mode's second structure over `scene` and traces the batch the
+    /// main build traces (the same `n_rays`, `seed` and regime, so the same rays).
+    #[allow(clippy::too_many_arguments)]
+    pub fn compare(
+        &mut self,
+        generation: u64,
+        scene: Arc<Scene>,
+        config: SchemeConfig,
+        opts: BuildOptions,
+        n_rays: usize,
+        seed: u64,
+        mailbox: bool,
+        regime: bool,
+    ) {
+        let what = format!(
+            "comparing: building the {} and tracing {n_rays} rays",
+            config.name()
+        );
+        let total = if regime { 2 * n_rays } else { n_rays };
+        self.spawn(
+            JobKind::Compare,
+            generation,
+            total,
+            what,
+            move |progress, send| {
+                let mut built = None;
+                let rays = BatchRays {
+                    n: n_rays,
+                    seed,
+                    regime,
+                };
+                let out =
+                    build_and_trace(scene, &config, &opts, rays, mailbox, Some(progress), |b| {
+                        built = Some(b)
+                    });
+                let result = match out {
+                    Err(e) => Err(e.into()),
+                    Ok((_, Err(e))) => Err(e.into()),
+                    // Cancelled.
+                    Ok((_, Ok(None))) => return,
+                    Ok((_, Ok(Some(batch)))) => match built {
+                        Some(built) => Ok(Box::new(Compared { built, batch })),
+                        None => return,
+                    },
+                };
+                send(JobResult::Compared(generation, result));
             },
         );
     }

@@ -28,7 +28,7 @@ mod view;
 
 use inspect::{inspector_ui, step_ui, Subject};
 use results::{cost_ui, plots_ui, results_ui, structure_ui, Shown};
-use settings::{ray_ui, scene_ui, scheme_ui, view_settings_ui};
+use settings::{compare_ui, ray_ui, scene_ui, scheme_ui, view_settings_ui};
 use view::view_ui;
 
 /// Text buffers and other UI-only state (not persisted).
@@ -165,7 +165,11 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
                 });
                 section_ui(ui, "Scheme", |ui| {
                     let s = &mut app.settings;
-                    scheme_ui(&mut s.scheme, &mut s.batch_rays, ui)
+                    scheme_ui(&mut s.scheme, Some(&mut s.batch_rays), ui)
+                });
+                section_ui(ui, "Compare", |ui| {
+                    let s = &mut app.settings;
+                    compare_ui(&s.scheme, &mut s.compare, ui)
                 });
                 section_ui(ui, "Ray", |ui| ray_ui(&mut app.ui, ui, commands));
                 section_ui(ui, "View", |ui| {
@@ -238,7 +242,18 @@ pub fn app_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>
     let mut dragging = false;
     egui::CentralPanel::default()
         .frame(egui::Frame::NONE)
-        .show(ui, |ui| dragging = view_ui(app, ui, commands));
+        .show(ui, |ui| {
+            let rect = ui.max_rect();
+            if app.settings.compare.is_some() {
+                // Two views side by side, one camera.
+                let (a, b) = rect.split_left_right_at_fraction(0.5);
+                let d0 = view_ui(app, ui, a.shrink2(egui::vec2(1.0, 0.0)), 0, commands);
+                let d1 = view_ui(app, ui, b.shrink2(egui::vec2(1.0, 0.0)), 1, commands);
+                dragging = d0 || d1;
+            } else {
+                dragging = view_ui(app, ui, rect, 0, commands);
+            }
+        });
     file_dialog_ui(app, ui.ctx(), commands);
     dragging
 }

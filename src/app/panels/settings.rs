@@ -118,7 +118,9 @@ pub(super) fn scene_ui(
     }
 }
 
-pub(super) fn scheme_ui(s: &mut SchemeSettings, batch_rays: &mut usize, ui: &mut egui::Ui) {
+/// The scheme's settings; the batch size too where `batch_rays` is given (compare
+/// mode's second scheme shares the main batch).
+pub(super) fn scheme_ui(s: &mut SchemeSettings, batch_rays: Option<&mut usize>, ui: &mut egui::Ui) {
     egui::ComboBox::from_label("scheme")
         .selected_text(s.kind.label())
         .show_ui(ui, |ui| {
@@ -171,14 +173,46 @@ pub(super) fn scheme_ui(s: &mut SchemeSettings, batch_rays: &mut usize, ui: &mut
     });
     ui.checkbox(&mut s.mailbox, "mailboxing")
         .on_hover_text("Test each object at most once per ray");
-    ui.add(
-        egui::Slider::new(batch_rays, 100..=100_000)
-            .logarithmic(true)
-            .text("batch rays"),
-    )
-    .on_hover_text(
-        "Random rays (origin uniform in the scene box, direction uniform) for the Results",
-    );
+    if let Some(batch_rays) = batch_rays {
+        ui.add(
+            egui::Slider::new(batch_rays, 100..=100_000)
+                .logarithmic(true)
+                .text("batch rays"),
+        )
+        .on_hover_text(
+            "Random rays (origin uniform in the scene box, direction uniform) for the Results",
+        );
+    }
+}
+
+/// Compare mode: a second scheme over the same scene, the same ray and the same batch,
+/// drawn beside the first.
+pub(super) fn compare_ui(
+    main: &SchemeSettings,
+    compare: &mut Option<SchemeSettings>,
+    ui: &mut egui::Ui,
+) {
+    let mut on = compare.is_some();
+    ui.checkbox(&mut on, "compare with a second scheme")
+        .on_hover_text("Two views side by side, one camera: the same scene, ray and batch traced through a second scheme, each view with its cells, candidate space and counts");
+    match (on, compare.is_some()) {
+        (true, false) => {
+            // The classroom's first question: the grid against the kd-tree.
+            let mut second = main.clone();
+            second.kind = if main.kind == SchemeKind::Grid {
+                SchemeKind::KdTree
+            } else {
+                SchemeKind::Grid
+            };
+            second.grid_d = 3.0;
+            *compare = Some(second);
+        }
+        (false, true) => *compare = None,
+        _ => {}
+    }
+    if let Some(c) = compare {
+        ui.push_id("second scheme", |ui| scheme_ui(c, None, ui));
+    }
 }
 
 pub(super) fn ray_ui(form: &mut UiState, ui: &mut egui::Ui, commands: &mut Vec<Command>) {

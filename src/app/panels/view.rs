@@ -2,9 +2,17 @@
 
 use super::*;
 
-/// The 3D view: the paint callback, camera input, picking and the legend.
-pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<Command>) -> bool {
-    let rect = ui.max_rect();
+/// The 3D view: the paint callback, camera input, picking and the legend. `slot` 0 is
+/// the main view; slot 1 is compare mode's second scheme, drawn in `rect` beside it
+/// with the same camera (its input moves the camera of both).
+pub(super) fn view_ui(
+    app: &mut AccelApp,
+    ui: &mut egui::Ui,
+    rect: egui::Rect,
+    slot: usize,
+    commands: &mut Vec<Command>,
+) -> bool {
+    let second = slot == 1;
     let resp = ui.allocate_rect(rect, egui::Sense::click_and_drag());
     let ppp = ui.ctx().pixels_per_point();
     let size_px = [
@@ -48,8 +56,10 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
         }
     }
     // Cell inspector: the leaf in which the eye ray under the pointer finds its hit.
-    app.hovered_leaf = None;
-    if let (Some(p), Some(b)) = (resp.hover_pos(), app.built()) {
+    if !second {
+        app.hovered_leaf = None;
+    }
+    if let (Some(p), Some(b), false) = (resp.hover_pos(), app.built(), second) {
         let (o, d) = app.camera.ray_through_pixel(to_px(p), size_px);
         if let Ok(rec) = crate::app::headless::trace_record(&b.scene, &b.accel, o, d, false) {
             let hit = rec.outcome.hit.map(|h| h.object);
@@ -89,18 +99,27 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
     ];
     let bounds = app.built().map(|b| b.scene.bounds).unwrap_or_default();
     let v = &app.settings.view;
-    let heat_on = v.heatmap && app.heat.upload.is_some();
+    // The heatmap belongs to the main scheme.
+    let heat_on = v.heatmap && app.heat.upload.is_some() && !second;
     let heat_max = match (&app.heat.values, v.heat_max) {
         (_, m) if m > 0.0 => m,
         (Some((_, h)), _) => h.max(v.heat_metric),
         _ => 1.0,
     };
+    // The second view shows its ray's whole record; the step cursor and the pin
+    // belong to the main one (leaf numbers differ between structures).
+    let cursor = if second {
+        app.compare.record.as_ref().map_or(0, |r| r.events.len())
+    } else {
+        app.selected.cursor
+    };
     let frame = FrameParams {
-        cursor: app.selected.cursor as u32,
-        current_leaf: app.current_leaf(),
+        cursor: cursor as u32,
+        current_leaf: if second { None } else { app.current_leaf() },
         pinned: app
             .structure
             .pinned
+            .filter(|_| !second)
             .and_then(|l| app.built()?.leaves.get(l as usize).map(|c| c.bounds)),
         layers: frame_layers(v.layers, moving && !v.cells_while_moving),
         cell_colour: v.cell_colour,
@@ -118,14 +137,28 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
     };
     if app.gpu {
         let cb = crate::app::view3d::ViewCallback {
+            slot,
             frame,
-            scene: app
-                .structure
-                .built
-                .as_ref()
-                .map(|(g, b)| (*g, b.draw.clone())),
-            wires: app.structure.wires.clone(),
-            ray: app.selected.draw.clone(),
+            scene: if second {
+                let g = app.compare.generation;
+                app.compare
+                    .result
+                    .as_ref()
+                    .map(|c| (g, c.built.draw.clone()))
+            } else {
+                app.structure
+                    .built
+                    .as_ref()
+                    .map(|(g, b)| (*g, b.draw.clone()))
+            },
+            // The subdivision's wireframe is made for the main structure only; the
+            // second view draws its leaf boxes.
+            wires: app.structure.wires.clone().filter(|_| !second),
+            ray: if second {
+                app.compare.draw.clone()
+            } else {
+                app.selected.draw.clone()
+            },
             heat: if heat_on {
                 app.heat.upload.clone()
             } else {
@@ -145,7 +178,10 @@ pub(super) fn view_ui(app: &mut AccelApp, ui: &mut egui::Ui, commands: &mut Vec<
             Color32::LIGHT_RED,
         );
     }
-    if app.settings.view.legend {
+    if app.settings.compare.is_some() {
+        compare_caption_ui(app, ui, rect, slot);
+    }
+    if app.settings.view.legend && !second {
         let spec = legend_spec(app, heat_on, heat_max, Vec::new());
         legend::show(
             ui.ctx(),
@@ -191,4 +227,54 @@ pub(super) fn frame_layers(layers: Layers, hide_cells: bool) -> Layers {
         cells: if keep { layers.cells } else { CellFilter::Off },
         ..layers
     }
+}
+
+/// Compare mode's caption at the top left of view `slot`: its scheme, the batch means
+/// and the selected ray's counters in that scheme.
+fn compare_caption_ui(app: &AccelApp, ui: &egui::Ui, rect: egui::Rect, slot: usize) {
+    let (name, batch, record) = if slot == 1 {
+        let Some(c) = &app.compare.result else {
+            let text = "second scheme: building…";
+            ui.painter().text(
+                rect.left_top() + egui::vec2(8.0, 8.0),
+                egui::Align2::LEFT_TOP,
+                text,
+                egui::FontId::proportional(13.0),
+                Color32::WHITE,
+            );
+            return;
+        };
+        (
+            c.built.accel.name(),
+            Some(&c.batch),
+            app.compare.record.as_ref(),
+        )
+    } else {
+        let Some(b) = app.built() else { return };
+        (
+            b.accel.name(),
+            app.batch.results.as_ref(),
+            app.selected.record.as_ref(),
+        )
+    };
+    let mut lines = vec![name.to_string()];
+    if let Some(b) = batch {
+        let s = &b.summary;
+        lines.push(format!("E[N_I] {:.2} ± {:.2}", s.n_i.mean, s.n_i.ci95));
+        lines.push(format!("E[N_S] {:.2} ± {:.2}", s.n_s.mean, s.n_s.ci95));
+    }
+    if let Some(r) = record {
+        let c = r.outcome.counters;
+        lines.push(format!("this ray: N_I {}, N_S {}", c.n_i, c.n_s));
+    }
+    let pos = rect.left_top() + egui::vec2(8.0, 8.0);
+    let galley = ui.painter().layout_no_wrap(
+        lines.join("\n"),
+        egui::FontId::proportional(13.0),
+        Color32::WHITE,
+    );
+    let bg = egui::Rect::from_min_size(pos, galley.size()).expand(4.0);
+    ui.painter()
+        .rect_filled(bg, 3.0, Color32::from_rgba_unmultiplied(20, 22, 28, 200));
+    ui.painter().galley(pos, galley, Color32::WHITE);
 }
