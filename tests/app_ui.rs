@@ -632,6 +632,12 @@ fn every_leaf_by_depth_draws_the_wireframe() {
             .collect::<Vec<_>>()
     };
     let split = view(&mut h);
+    // Fold the sections above View, so that its combo box is on screen.
+    for section in ["Scene", "Scheme", "Compare"] {
+        h.get_by_label(section).click();
+        h.step();
+    }
+    h.step();
     h.get_by_role_and_label(Role::ComboBox, "cell colour")
         .click();
     h.step();

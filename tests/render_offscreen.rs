@@ -11,7 +11,9 @@ use accelscope::app::headless::{render_rgba, RenderRequest};
 use accelscope::app::heatmap::HeatMetric;
 use accelscope::app::render::offscreen::{read_png, write_png, Gpu};
 use accelscope::app::render::{CellColour, CellFilter, Layers};
+use accelscope::app::state::{preset, RaySpec, Settings};
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
+use accelscope::engine::scene::spec::load_scene;
 use accelscope::engine::scene::Scene;
 use accelscope::engine::schemes::{
     Accel, BuildOptions, GridConfig, GridResolution, KdConfig, OctreeConfig, SchemeConfig,
@@ -254,6 +256,65 @@ fn a_pinned_cell_is_outlined() {
     eprintln!("pinned-colour pixels: {with} with the pin, {without} without");
     assert_eq!(without, 0);
     assert!(with > 50, "only {with} pixels of the pinned colour");
+}
+
+/// What "Export view" writes for the app's settings, with no camera of its own: the
+/// scene and structure the settings make, their selected ray (or the one a scene opens
+/// with) framed from the side as the app frames it.
+fn render_settings(gpu: &Gpu, settings: &Settings, size_px: [u32; 2]) -> Vec<u8> {
+    let spec = settings.scene.spec().expect("scene spec");
+    let scene = load_scene(&spec).expect("scene");
+    let accel = Accel::build(
+        &scene,
+        &settings.scheme.config(),
+        &settings.scheme.build_options(),
+    )
+    .expect("structure");
+    let mut req = RenderRequest::of_settings(settings, None, size_px);
+    if req.ray.is_none() {
+        let r = RaySpec::default_for(&scene.bounds).expect("a ray");
+        req.ray = Some((r.origin.into(), r.dir.into()));
+    }
+    render_rgba(gpu, &scene, &accel, &req).expect("render")
+}
+
+/// The app's default view and the octree preset, as exported: the ray, its cells,
+/// candidate space and capsule framed from the side and reading first.
+#[test]
+fn the_default_view_and_the_octree_preset_frame_their_ray() {
+    let Some(gpu) = gpu() else { return };
+    let size = [640, 400];
+    let default = render_settings(&gpu, &Settings::default(), size);
+    check("default_view", size, &default);
+    let octree = preset("octree = grid").expect("preset");
+    let img = render_settings(&gpu, &octree, size);
+    check("octree_preset", size, &img);
+}
+
+/// A ray shot by a click: from the eye of the scene's fitted camera through a pixel,
+/// then framed from the side, as a click in the app frames it.
+#[test]
+fn a_clicked_ray_is_framed_from_the_side() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::Grid(GridConfig {
+            resolution: GridResolution::Refinement(2.0),
+        }),
+        &BuildOptions::default(),
+    )
+    .expect("grid");
+    let size = [640, 400];
+    let eye = OrbitCamera::for_scene(&s);
+    let (o, d) = eye.ray_through_pixel(glam::Vec2::new(300.0, 180.0), size);
+    let req = RenderRequest {
+        ray: Some((o, d)),
+        size_px: size,
+        ..Default::default()
+    };
+    let img = render_rgba(&gpu, &s, &accel, &req).expect("render");
+    check("clicked_ray", size, &img);
 }
 
 #[test]

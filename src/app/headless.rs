@@ -66,6 +66,35 @@ impl Default for RenderRequest {
     }
 }
 
+impl RenderRequest {
+    /// The render of what the app shows for `settings`: their ray, layers, colours,
+    /// heatmap, mailbox and legend switch, seen by `camera` (`None` frames the ray from
+    /// the side, as the app does, or fits the scene), at `size_px`. "Export view" uses it.
+    pub fn of_settings(
+        settings: &super::state::Settings,
+        camera: Option<OrbitCamera>,
+        size_px: [u32; 2],
+    ) -> Self {
+        let v = &settings.view;
+        Self {
+            camera,
+            ray: settings
+                .ray
+                .map(|r| (Vec3::from(r.origin), Vec3::from(r.dir))),
+            heatmap: v.heatmap.then_some(v.heat_metric),
+            heat_max: (v.heat_max > 0.0).then_some(v.heat_max),
+            colour_map: v.colour_map,
+            layers: v.layers,
+            cell_colour: v.cell_colour,
+            size_px,
+            mailbox: settings.scheme.mailbox_on(),
+            cell_alpha: v.cell_alpha,
+            legend: v.export_legend,
+            pinned_leaf: None,
+        }
+    }
+}
+
 /// Why a headless render failed.
 #[derive(Debug, thiserror::Error)]
 pub enum HeadlessError {

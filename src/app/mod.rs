@@ -722,21 +722,9 @@ impl AccelApp {
     /// A ray from near the scene's −x face towards +x, slightly tilted.
     fn default_ray(&self) -> Option<RaySpec> {
         let (_, b) = self.structure.built.as_ref()?;
-        let bb = b.scene.bounds;
-        if bb.is_empty() {
-            return None;
-        }
-        let c = bb.center();
-        let e = bb.extent();
-        let origin = c + Vec3::new(-0.47 * e.x, 0.06 * e.y, 0.04 * e.z);
-        Some(RaySpec {
-            origin: origin.to_array(),
-            dir: Vec3::new(1.0, 0.12, -0.08).normalize().to_array(),
-        })
+        RaySpec::default_for(&b.scene.bounds)
     }
 
-    /// Traces the selected ray again (after a rebuild or a new ray) and rebuilds its
-    /// draw data from the record.
     /// Asks for compare mode's second structure when the scene on screen or the second
     /// scheme changed; drops it when compare mode is off.
     fn request_compare_if_changed(&mut self) {
@@ -810,6 +798,8 @@ impl AccelApp {
         }
     }
 
+    /// Traces the selected ray again (after a rebuild or a new ray) and rebuilds its
+    /// draw data from the record.
     fn retrace(&mut self) {
         self.retrace_compare();
         let (Some((_, b)), Some(r)) = (&self.structure.built, self.settings.ray) else {
@@ -1034,25 +1024,8 @@ impl AccelApp {
         };
         let (scene, accel) = (b.scene.clone(), b.accel.clone());
         let req = headless::RenderRequest {
-            camera: Some(self.camera),
-            ray: self
-                .settings
-                .ray
-                .map(|r| (Vec3::from(r.origin), Vec3::from(r.dir))),
-            heatmap: self
-                .settings
-                .view
-                .heatmap
-                .then_some(self.settings.view.heat_metric),
-            heat_max: (self.settings.view.heat_max > 0.0).then_some(self.settings.view.heat_max),
-            colour_map: self.settings.view.colour_map,
-            layers: self.settings.view.layers,
-            cell_colour: self.settings.view.cell_colour,
-            size_px: size,
-            mailbox: self.settings.scheme.mailbox_on(),
-            cell_alpha: self.settings.view.cell_alpha,
-            legend: self.settings.view.export_legend,
             pinned_leaf: self.structure.pinned,
+            ..headless::RenderRequest::of_settings(&self.settings, Some(self.camera), size)
         };
         let path = PathBuf::from(&self.ui.export_dir)
             .join(format!("accelscope-view-{}x{}.png", size[0], size[1]));

@@ -352,6 +352,22 @@ pub struct RaySpec {
     pub dir: [f32; 3],
 }
 
+impl RaySpec {
+    /// The ray a scene opens with: from near the middle of the box's −x face towards
+    /// +x, slightly tilted. `None` for an empty box.
+    pub fn default_for(bounds: &crate::engine::geom::Aabb) -> Option<Self> {
+        if bounds.is_empty() {
+            return None;
+        }
+        let (c, e) = (bounds.center(), bounds.extent());
+        let origin = c + glam::Vec3::new(-0.47 * e.x, 0.06 * e.y, 0.04 * e.z);
+        Some(RaySpec {
+            origin: origin.to_array(),
+            dir: glam::Vec3::new(1.0, 0.12, -0.08).normalize().to_array(),
+        })
+    }
+}
+
 /// Everything a session saves.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
