@@ -105,6 +105,11 @@ enum Command {
     },
     /// Havran's SPD statistics for an NFF scene: grids and Octree84-C with the SPD
     /// ray set (eye, shadow, reflection and refraction rays), in the reference's layout.
+    /// Shadow rays are traced for occlusion (the first blocker found ends them). N_IT is
+    /// in the normalisation of Havran's table for each scheme: tests over all rays of the
+    /// ray tree for the grid, over the rays that hit something (eye and secondary hits,
+    /// blocked shadow rays) for the octree; `n_it_per_ray` (JSON, CSV, and the octree
+    /// table's last column) is the mean over all rays for both.
     Spd {
         /// The NFF file.
         #[arg(long)]

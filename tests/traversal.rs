@@ -44,6 +44,34 @@ fn check_scheme(
         assert_eq!(got_mb.hit, want, "{cfg:?} (mailbox) ray {i} {ray:?}");
         assert!(got_mb.counters.n_i <= got.counters.n_i);
         assert_eq!(got_mb.counters.n_s, got.counters.n_s);
+        // Occlusion (shadow rays): a hit exactly when there is one, on an object that
+        // meets the ray, in no more tests and leaves than the closest hit costs.
+        for mailbox in [None, Some(&mut mb)] {
+            let any = accel
+                .trace_any(&scene.objects, ray, mailbox)
+                .expect("trace");
+            assert_eq!(
+                any.hit.is_some(),
+                want.is_some(),
+                "{cfg:?} (any) ray {i} {ray:?}"
+            );
+            if let Some(h) = any.hit {
+                let t = scene.objects[h.object as usize].intersect(ray, ray.t_max);
+                assert!(
+                    t.is_some(),
+                    "{cfg:?} (any) ray {i}: object {} does not meet it",
+                    h.object
+                );
+            }
+            assert!(
+                any.counters.n_i <= got.counters.n_i,
+                "{cfg:?} (any) ray {i}"
+            );
+            assert!(
+                any.counters.n_s <= got.counters.n_s,
+                "{cfg:?} (any) ray {i}"
+            );
+        }
         hits += want.is_some() as usize;
         // A ray lying exactly in a kd-tree split plane visits the two half-spaces one
         // after the other (so that objects touching the plane from either side are

@@ -5,8 +5,8 @@ use crate::geom::Ray;
 use crate::scene::Scene;
 use crate::schemes::Accel;
 use crate::trace::{
-    LeafSink, Mailbox, NoSink, ThroughSink, TraceError, TraceMode, TraceOutcome, TraceSink,
-    WalkSink,
+    AnyHitSink, LeafSink, Mailbox, NoSink, ThroughSink, TraceError, TraceMode, TraceOutcome,
+    TraceSink, WalkSink,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -123,6 +123,7 @@ pub fn trace_all_mode(
         TraceMode::FirstHit => outcomes::<NoSink>(scene, accel, rays, mailbox, progress),
         TraceMode::Through => outcomes::<ThroughSink>(scene, accel, rays, mailbox, progress),
         TraceMode::Walk => outcomes::<WalkSink>(scene, accel, rays, mailbox, progress),
+        TraceMode::AnyHit => outcomes::<AnyHitSink>(scene, accel, rays, mailbox, progress),
     }
 }
 

@@ -155,24 +155,32 @@ fn shade(
     let entering = n_geo.dot(ray.dir) < 0.0;
     // The normal on the side the ray came from.
     let n = if entering { n_geo } else { -n_geo };
+    let m = scene.material_of(hit.object as usize);
+    // Which lights the surface faces: an opaque surface by the side that is seen; a
+    // transmitting one by its own normal (a sphere's outward one), whichever side the
+    // ray came from, as Haines' procedure says. A ray inside a glass sphere then sends no
+    // shadow ray towards a light behind the wall it hits, which would only cross the
+    // sphere and be blocked by it.
+    let facing = if m.t > 0.0 { n_geo } else { n };
     for light in &scene.lights {
         let to_l = light.position - p;
         let dist = to_l.length();
-        if n.dot(to_l) <= 0.0 || dist.is_nan() || dist <= 2.0 * eps {
+        if facing.dot(to_l) <= 0.0 || dist.is_nan() || dist <= 2.0 * eps {
             continue;
         }
         let Ok(sr) = Ray::with_range(p, to_l, eps, dist - eps) else {
             continue;
         };
         inv.shadow_rays += 1;
-        let so = accel.trace(&scene.objects, &sr, mb.as_mut())?;
+        // Occlusion only: the first blocker found ends the ray (Havran's counts fit
+        // this; docs/REPRODUCTION.md).
+        let so = accel.trace_any(&scene.objects, &sr, mb.as_mut())?;
         inv.shadow_blocked += so.hit.is_some() as u64;
         out.push((sr, RayRole::Shadow, so));
     }
     if depth >= SPD_MAX_DEPTH {
         return Ok(());
     }
-    let m = scene.material_of(hit.object as usize);
     let spawn = |dir: Vec3, inv: &mut Invariants, out: &mut Vec<_>, mb: &mut Option<Mailbox>| {
         if let Ok(r) = Ray::with_range(p, dir, eps, f32::INFINITY) {
             inv.secondary_rays += 1;
@@ -191,18 +199,18 @@ fn shade(
             Ok(())
         }
     };
+    // Haines' testing procedure: a reflective or a transmitting surface spawns one
+    // reflection ray; a transmitting one also a refraction ray by Snell's law, unless
+    // total internal reflection leaves only the reflection ray.
     let reflect = ray.dir - 2.0 * ray.dir.dot(n) * n;
-    if m.ks > 0.0 {
+    if m.ks > 0.0 || m.t > 0.0 {
         spawn(reflect, inv, out, mb)?;
     }
     if m.t > 0.0 {
-        // Snell's law; total internal reflection spawns a reflection ray instead.
         let eta = if entering { 1.0 / m.ior } else { m.ior };
         let cos_i = -ray.dir.dot(n);
         let k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
-        if k < 0.0 {
-            spawn(reflect, inv, out, mb)?;
-        } else {
+        if k >= 0.0 {
             let refr = eta * ray.dir + (eta * cos_i - k.sqrt()) * n;
             spawn(refr, inv, out, mb)?;
         }
@@ -283,4 +291,55 @@ pub fn path_rays(
         out.extend(p?);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::nff::parse_nff;
+    use crate::schemes::{BuildOptions, GridConfig, GridResolution, SchemeConfig};
+
+    /// A glass sphere (T = 0.9, Ks = 0) seen from +z with a light on the eye's side.
+    fn glass(light_z: f32) -> (Scene, Accel) {
+        let text = format!(
+            "v\nfrom 0 0 5\nat 0 0 0\nup 0 1 0\nangle 20\nhither 0.01\nresolution 16 16\n\
+             l 0 0 {light_z}\nf 1 1 1 0.5 0 10 0.9 1.5\ns 0 0 0 1\n"
+        );
+        let scene = parse_nff(&text, "glass.nff").expect("scene");
+        let cfg = SchemeConfig::Grid(GridConfig {
+            resolution: GridResolution::Explicit([4, 4, 4]),
+        });
+        let accel = Accel::build(&scene, &cfg, &BuildOptions::default()).expect("grid");
+        (scene, accel)
+    }
+
+    /// Haines: a transmitting surface spawns a reflection ray as well as its refraction
+    /// ray, with Ks = 0. A glass pane filling the view: every eye ray hits it and spawns
+    /// exactly two rays, which both leave the scene.
+    #[test]
+    fn a_transmitting_hit_spawns_reflection_and_refraction() {
+        let text = "v\nfrom 0 0 5\nat 0 0 0\nup 0 1 0\nangle 20\nhither 0.01\nresolution 16 16\n\
+                    l 0 0 10\nf 1 1 1 0.5 0 10 0.9 1.5\np 4\n-3 -3 0\n3 -3 0\n3 3 0\n-3 3 0\n";
+        let scene = parse_nff(text, "pane.nff").expect("scene");
+        let cfg = SchemeConfig::Grid(GridConfig {
+            resolution: GridResolution::Explicit([2, 2, 1]),
+        });
+        let accel = Accel::build(&scene, &cfg, &BuildOptions::default()).expect("grid");
+        let i = spd_rays(&scene, &accel, false).expect("spd").invariants;
+        assert_eq!(i.eye_hits, i.eye_rays, "{i:?}");
+        assert_eq!(i.secondary_rays, 2 * i.eye_hits, "{i:?}");
+        assert_eq!(i.secondary_hits, 0, "{i:?}");
+    }
+
+    /// Haines: a transmitting surface faces the lights its own (outward) normal faces,
+    /// from either side. Inside the sphere, the wall away from the light sends no shadow
+    /// ray (one would cross the sphere and be blocked by it); the entry points facing the
+    /// light send unblocked ones.
+    #[test]
+    fn a_transmitting_surface_faces_lights_by_its_own_normal() {
+        let (scene, accel) = glass(10.0);
+        let i = spd_rays(&scene, &accel, false).expect("spd").invariants;
+        assert!(i.shadow_rays >= i.eye_hits, "{i:?}");
+        assert_eq!(i.shadow_blocked, 0, "{i:?}");
+    }
 }

@@ -85,6 +85,13 @@ impl TraceSink for ThroughSink {
     const MODE: TraceMode = TraceMode::Through;
 }
 
+/// A sink that keeps nothing and traces [`TraceMode::AnyHit`]: occlusion.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AnyHitSink;
+impl TraceSink for AnyHitSink {
+    const MODE: TraceMode = TraceMode::AnyHit;
+}
+
 /// A sink that keeps nothing and traces [`TraceMode::Walk`]: leaves only.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct WalkSink;
@@ -226,6 +233,10 @@ pub enum TraceMode {
     /// Visit the leaves the ray crosses up to its `t_max` without testing any object:
     /// the geometry that [`crate::predict`] walks.
     Walk,
+    /// Shadow-ray occlusion: stop at the first object found to meet the ray within its
+    /// range, closest or not, without testing the rest of its leaf. Whether there is a
+    /// hit is the same as with [`TraceMode::FirstHit`]; the hit kept may be a farther one.
+    AnyHit,
 }
 
 /// Why a trace stopped without an answer.
@@ -367,7 +378,7 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
         match packed {
             // Nothing to record or skip: the ids are read only for hits, so that
             // the leaf's id list costs no cache misses.
-            Some(p) if !S::RECORDS && self.mailbox.is_none() => {
+            Some(p) if !S::RECORDS && self.mailbox.is_none() && S::MODE != TraceMode::AnyHit => {
                 self.counters.n_i += p.len() as u32;
                 let ray = self.ray;
                 test_packed_spheres(&ray, p, self.t_best, |k, t| {
@@ -412,6 +423,12 @@ impl<'a, S: TraceSink> Tracer<'a, S> {
             }
             if let Some(t) = t {
                 self.offer(o, t);
+                if S::MODE == TraceMode::AnyHit {
+                    // Found: nothing closer is needed. Every scheme stops at a leaf, a
+                    // node or an entry beyond `t_best`, so no further leaf is visited.
+                    self.t_best = f32::MIN;
+                    return;
+                }
             }
         }
     }

@@ -253,8 +253,12 @@ pub struct SpdRow {
     pub n_ev: u64,
     /// Object references in leaves.
     pub n_oiv: u64,
-    /// Tests per ray.
+    /// Tests per ray in the normalisation of Havran's table for the scheme: over all
+    /// rays of the ray tree for the grid, over the rays that hit something (eye and
+    /// secondary hits, blocked shadow rays) for the octree ([`havran_n_it`]).
     pub n_it: f64,
+    /// Tests per ray over all rays of the ray tree, for both schemes.
+    pub n_it_per_ray: f64,
     /// Traversal steps per ray (interior + leaves).
     pub n_ts: f64,
     /// Leaves per ray.
@@ -287,12 +291,30 @@ fn spd_row(
         n_v: st.leaves,
         n_ev: st.empty_leaves,
         n_oiv: st.references,
-        n_it: s.n_i.mean,
+        n_it: havran_n_it(scheme, s.n_i.mean, &r.invariants),
+        n_it_per_ray: s.n_i.mean,
         n_ts: s.n_s.mean + s.n_inner.mean,
         n_ets: s.n_s.mean,
         n_eets: s.n_empty.mean,
         invariants: r.invariants,
     })
+}
+
+/// N_IT in the normalisation of Havran's table for `scheme`, from the mean over all
+/// rays: his grid tables divide the tests by every ray of the ray tree, his octree
+/// tables by the rays that hit something (eye and secondary hits and blocked shadow
+/// rays). With shadow rays traced for occlusion, that fits his octree N_IT within 0.5%
+/// for tetra and 2.1% for balls at every depth (docs/REPRODUCTION.md).
+pub fn havran_n_it(scheme: &str, per_ray: f64, inv: &Invariants) -> f64 {
+    if scheme != "octree" {
+        return per_ray;
+    }
+    let rays = inv.eye_rays + inv.shadow_rays + inv.secondary_rays;
+    let hits = inv.eye_hits + inv.shadow_blocked + inv.secondary_hits;
+    if hits == 0 {
+        return per_ray;
+    }
+    per_ray * rays as f64 / hits as f64
 }
 
 /// Parses a `--grid` value for a scene.
@@ -370,14 +392,14 @@ pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFor
     match format {
         ReproFormat::Json => println!("{}", serde_json::to_string_pretty(&rows)?),
         ReproFormat::Csv => {
-            println!("scene,scheme,setting,resolution,n_in,n_v,n_ev,n_oiv,n_it,n_ts,n_ets,n_eets");
+            println!("scene,scheme,setting,resolution,n_in,n_v,n_ev,n_oiv,n_it,n_it_per_ray,n_ts,n_ets,n_eets");
             for r in &rows {
                 let res = r
                     .resolution
                     .map(|v| format!("{} {} {}", v[0], v[1], v[2]))
                     .unwrap_or_default();
                 println!(
-                    "{},{},{},{res},{},{},{},{},{:.2},{:.2},{:.2},{:.2}",
+                    "{},{},{},{res},{},{},{},{},{:.2},{:.2},{:.2},{:.2},{:.2}",
                     r.scene,
                     r.scheme,
                     r.setting,
@@ -386,6 +408,7 @@ pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFor
                     r.n_ev,
                     r.n_oiv,
                     r.n_it,
+                    r.n_it_per_ray,
                     r.n_ts,
                     r.n_ets,
                     r.n_eets
@@ -417,10 +440,10 @@ pub fn spd_markdown(rows: &[SpdRow]) -> String {
     }
     let oct: Vec<&SpdRow> = rows.iter().filter(|r| r.scheme == "octree").collect();
     if !oct.is_empty() {
-        s += "| scene | max depth | N_IN | N_V | N_EV | N_OIV | N_IT | N_TS | N_ETS | N_EETS |\n|---|---|---|---|---|---|---|---|---|---|\n";
+        s += "| scene | max depth | N_IN | N_V | N_EV | N_OIV | N_IT | N_TS | N_ETS | N_EETS | N_IT per ray |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
         for r in oct {
             s += &format!(
-                "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+                "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
                 r.scene,
                 r.setting,
                 r.n_in,
@@ -430,7 +453,8 @@ pub fn spd_markdown(rows: &[SpdRow]) -> String {
                 r.n_it,
                 r.n_ts,
                 r.n_ets,
-                r.n_eets
+                r.n_eets,
+                r.n_it_per_ray
             );
         }
         s += "\n";

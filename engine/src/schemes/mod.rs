@@ -10,7 +10,9 @@ pub mod octree;
 use crate::geom::{Aabb, Ray};
 use crate::object::Object;
 use crate::scene::Scene;
-use crate::trace::{Mailbox, NoSink, TraceError, TraceOutcome, TraceRecord, TraceSink, Tracer};
+use crate::trace::{
+    AnyHitSink, Mailbox, NoSink, TraceError, TraceOutcome, TraceRecord, TraceSink, Tracer,
+};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -642,6 +644,17 @@ impl Accel {
         tracer.rebase_far(&self.root_box());
         dispatch!(self, s => s.trace(&mut tracer))?;
         Ok(tracer.finish())
+    }
+
+    /// Traces one ray for occlusion ([`TraceMode::AnyHit`]): stops at the first object
+    /// found to meet it, as shadow rays are traced.
+    pub fn trace_any(
+        &self,
+        objects: &[Object],
+        ray: &Ray,
+        mailbox: Option<&mut Mailbox>,
+    ) -> Result<TraceOutcome, TraceError> {
+        Ok(self.trace_into(objects, ray, mailbox, AnyHitSink)?.0)
     }
 
     /// Traces one ray and records every event.

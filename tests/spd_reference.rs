@@ -1,0 +1,87 @@
+//! `accelscope spd` against Havran's published per-ray figures for tetra and balls
+//! (`../shared/reference/havran-spd-statistics.md`): N_IT in each table's normalisation
+//! (grid: over all rays of the ray tree; octree: over the rays that hit something),
+//! with shadow rays traced for occlusion, and the leaves visited. Skipped with a message
+//! when `../shared` is absent.
+
+mod common;
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+/// Havran's (N_IT, N_ETS) for a scene, in `spd`'s row order: Woo D=1, Woo D=10,
+/// customary, then octree depths 4–7.
+fn havran(scene: &str) -> [(f64, f64); 7] {
+    match scene {
+        "tetra" => [
+            (20.64, 7.43),
+            (10.01, 15.97),
+            (9.17, 18.24),
+            (120.00, 4.72),
+            (63.58, 6.20),
+            (46.77, 7.67),
+            (47.07, 9.21),
+        ],
+        "balls" => [
+            (358.66, 5.69),
+            (72.54, 12.40),
+            (41.48, 17.32),
+            (1787.00, 9.93),
+            (577.70, 15.39),
+            (209.60, 19.88),
+            (94.75, 24.71),
+        ],
+        _ => unreachable!(),
+    }
+}
+
+#[test]
+fn per_ray_figures_match_havrans_tables() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/spd");
+    if !root.is_dir() {
+        eprintln!("skipping: {} is absent", root.display());
+        return;
+    }
+    for scene in ["tetra", "balls"] {
+        let out = common::stdout_of(
+            Command::new(env!("CARGO_BIN_EXE_accelscope"))
+                .arg("spd")
+                .arg("--scene")
+                .arg(root.join(format!("{scene}.nff")))
+                .args(["--format", "json"]),
+            &format!("spd {scene}"),
+        );
+        let rows: Vec<Value> = serde_json::from_slice(&out).expect("spd JSON");
+        assert_eq!(rows.len(), 7, "{scene}: three grids and four octrees");
+        for (row, (n_it, n_ets)) in rows.iter().zip(havran(scene)) {
+            let what = format!("{scene} {} {}", row["scheme"], row["setting"]);
+            let got_it = row["n_it"].as_f64().expect("n_it");
+            let got_ets = row["n_ets"].as_f64().expect("n_ets");
+            let per_ray = row["n_it_per_ray"].as_f64().expect("n_it_per_ray");
+            let dev_it = got_it / n_it - 1.0;
+            let dev_ets = got_ets / n_ets - 1.0;
+            eprintln!(
+                "{what}: N_IT {got_it:.2} (Havran {n_it}, {:+.1}%), N_ETS {got_ets:.2} (Havran {n_ets}, {:+.1}%)",
+                100.0 * dev_it,
+                100.0 * dev_ets
+            );
+            // The grids and octrees are built over the same boxes as Havran's but for
+            // balls' z extent, whose structural counts differ by up to 3%.
+            let tol_it = if row["scheme"] == "grid" { 0.06 } else { 0.03 };
+            assert!(
+                dev_it.abs() < tol_it,
+                "{what}: N_IT {got_it} against {n_it}"
+            );
+            assert!(
+                dev_ets.abs() < 0.02,
+                "{what}: N_ETS {got_ets} against {n_ets}"
+            );
+            if row["scheme"] == "grid" {
+                assert_eq!(got_it, per_ray, "{what}: the grid's N_IT is per ray");
+            } else {
+                assert!(per_ray < got_it / 1.5, "{what}: per hitting ray is larger");
+            }
+        }
+    }
+}
