@@ -68,6 +68,13 @@ enum Command {
     },
     /// Reproduce the paper's Tables 1–5 (Poisson spheres, §6.1): measured mean with
     /// 95% CI, the paper's value (null where withheld) and the theory for every cell.
+    ///
+    /// Each table is measured with a set-up of the choices the paper leaves open (rays,
+    /// mailbox, leaves or steps, the octree's leaf rule, the kd-tree's construction):
+    /// by default its best fit to the printed rows (`--fit` reruns the fit). Precedence:
+    /// --regime paper over everything; then --ray-kind, --mailbox, --all-steps,
+    /// --octree-leaf and --kd-split, each over the choice it names; then --setup, over
+    /// the choices it names; then the table's default set-up.
     Tables {
         /// Which tables, e.g. `1,2,3,4,5`.
         #[arg(long, default_value = "1,2,3,4,5")]
@@ -78,25 +85,41 @@ enum Command {
         /// Seed for scenes and rays.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// A set-up by name: words joined by `+`, each fixing one choice: rays
+        /// (random, camera, surface, regime), mailbox or no-mailbox, leaves or steps
+        /// (Tables 4–5), mo1 or refined (the octree's leaves), sah or extrema (the
+        /// kd-tree); for example `camera+mailbox+extrema`. The choices it leaves out
+        /// keep the table's default.
+        #[arg(long)]
+        setup: Option<String>,
+        /// Measure every candidate set-up on the printed rows (n = 1000, 10000,
+        /// 100000) and print, per table, each one's median |relative deviation| from
+        /// the paper and Spearman's rank correlation, best first.
+        #[arg(long)]
+        fit: bool,
         /// Ray distribution (the paper does not say which it used).
-        #[arg(long, value_enum, default_value_t = cli::repro::TableRaysArg::Random)]
-        ray_kind: cli::repro::TableRaysArg,
-        /// Only the rows n = 1000 and 10000 (a quick check).
+        #[arg(long, value_enum)]
+        ray_kind: Option<cli::repro::TableRaysArg>,
+        /// Only the rows n = 1000 and 10000 (a quick check; with --fit, n = 1000 only).
         #[arg(long)]
         quick: bool,
         /// Mailboxing (the paper does not say).
-        #[arg(long, value_enum, default_value_t = cli::args::OnOff::Off)]
-        mailbox: cli::args::OnOff,
+        #[arg(long, value_enum)]
+        mailbox: Option<cli::args::OnOff>,
         /// The kd-tree's split strategy.
-        #[arg(long, value_enum, default_value_t = cli::args::SplitArg::Sah)]
-        kd_split: cli::args::SplitArg,
+        #[arg(long, value_enum)]
+        kd_split: Option<cli::args::SplitArg>,
+        /// The octree's leaves: stop at one object (mo1, Havran's MO = 1) or refine every
+        /// non-empty leaf to the minimum cell (refined, §4.2).
+        #[arg(long, value_enum)]
+        octree_leaf: Option<cli::repro::OctreeLeafArg>,
         /// Tables 4–5 count interior nodes too (traversal steps, Havran's N_TS).
         #[arg(long)]
         all_steps: bool,
         /// Measure in the paper's regime (exact inclusion, mailbox on, octree refined
         /// to the minimum cell, kd-tree by extrema planes, deep sphere-free origins,
-        /// isotropic rays for N_I and axis-parallel ones for N_S). Overrides
-        /// --ray-kind, --mailbox and --kd-split.
+        /// isotropic rays for N_I and axis-parallel ones for N_S). Overrides every
+        /// other choice.
         #[arg(long, value_enum, default_value_t = cli::args::RegimeArg::AsSet)]
         regime: cli::args::RegimeArg,
         /// Output format.
@@ -232,31 +255,41 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             table,
             rays,
             seed,
+            setup,
+            fit,
             ray_kind,
             quick,
             mailbox,
             kd_split,
+            octree_leaf,
             all_steps,
             regime,
             format,
         }) => {
-            if regime == cli::args::RegimeArg::Paper
-                && (ray_kind != cli::repro::TableRaysArg::Random
-                    || mailbox == cli::args::OnOff::On
-                    || kd_split != cli::args::SplitArg::Sah)
+            let regime = regime == cli::args::RegimeArg::Paper;
+            if regime
+                && (ray_kind.is_some()
+                    || mailbox.is_some()
+                    || kd_split.is_some()
+                    || octree_leaf.is_some()
+                    || setup.is_some())
             {
-                eprintln!("note: --regime paper overrides --ray-kind, --mailbox and --kd-split");
+                eprintln!("note: --regime paper overrides --setup, --ray-kind, --mailbox, --octree-leaf and --kd-split");
             }
-            let opts = accelscope::engine::tables::TableOptions {
-                rays,
-                seed,
-                mailbox: mailbox.into(),
-                kd_split: kd_split.into(),
-                all_steps,
-                regime: regime == cli::args::RegimeArg::Paper,
-                ..Default::default()
+            let choices = cli::repro::TableChoices {
+                setup,
+                ray_kind,
+                mailbox: mailbox.map(Into::into),
+                kd_split: kd_split.map(Into::into),
+                octree_refined: octree_leaf.map(|l| l == cli::repro::OctreeLeafArg::Refined),
+                all_steps: all_steps.then_some(true),
+                regime,
             };
-            cli::repro::tables(&table, opts, ray_kind, format, quick)
+            if fit {
+                cli::repro::tables_fit(&table, rays, seed, quick, format)
+            } else {
+                cli::repro::tables(&table, &choices, rays, seed, format, quick)
+            }
         }
         Some(Command::Spd {
             scene,

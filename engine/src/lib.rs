@@ -22,6 +22,7 @@ pub mod regime;
 pub mod rng;
 pub mod scene;
 pub mod schemes;
+pub mod setups;
 pub mod spd;
 pub mod tables;
 pub mod theory;

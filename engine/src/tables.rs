@@ -4,6 +4,7 @@
 
 use crate::batch::{trace_all, MeanCi, RaySummary};
 use crate::geom::Ray;
+use crate::predict::{Counts, Model, RayContext};
 use crate::rays::{check_ray_count, random_rays, scene_camera_rays, BYTES_PER_RAY};
 use crate::rng::Pcg32;
 use crate::scene::poisson::{generate, PoissonParams};
@@ -162,6 +163,11 @@ pub struct TableCell {
     pub theory_lower: f64,
     /// Theory: upper bound (equal to the lower for single values).
     pub theory_upper: f64,
+    /// The prediction of `docs/THEORY.md` (eq. P1–P5, [`crate::predict::Model`]) for
+    /// this cell's structure, inclusion, mailbox and rays; `None` for traversal steps
+    /// (`all_steps`: the model counts leaves, not interior nodes).
+    #[serde(default)]
+    pub predicted: Option<f64>,
 }
 
 /// One table.
@@ -169,6 +175,9 @@ pub struct TableCell {
 pub struct Table {
     /// 1..=5.
     pub table: u32,
+    /// The set-up it was measured with ([`crate::setups::Setup::name`]).
+    #[serde(default)]
+    pub setup: String,
     /// What it measures.
     pub quantity: Quantity,
     /// Which scheme.
@@ -234,8 +243,11 @@ pub struct TableOptions {
     /// Measure in the paper's regime ([`crate::regime`]): exact inclusion,
     /// mailbox on, the octree refined to the minimum cell, the kd-tree by extrema
     /// planes, and the regime's own rays (isotropic for N_I, axis-parallel for N_S).
-    /// Overrides `kind`, `mailbox` and `kd_split`.
+    /// Overrides `kind`, `mailbox`, `kd_split` and `octree_refined`.
     pub regime: bool,
+    /// The octree refines every non-empty leaf to the minimum cell (§4.2) instead of
+    /// stopping at one object (MO = 1).
+    pub octree_refined: bool,
 }
 
 impl Default for TableOptions {
@@ -248,6 +260,7 @@ impl Default for TableOptions {
             kd_split: crate::schemes::KdSplit::Sah,
             all_steps: false,
             regime: false,
+            octree_refined: false,
         }
     }
 }
@@ -286,7 +299,14 @@ pub fn measure_cell(
     };
     let mailbox = o.mailbox || o.regime;
     let mut out = Vec::new();
-    let mut done: Vec<((TableScheme, Quantity), (RaySummary, MeanCi))> = Vec::new();
+    // Surface rays start outside their own sphere and leave it: the model's origins
+    // outside every sphere is the nearer of its two cases.
+    let ctx = if o.regime || kind == TableRays::Surface {
+        RayContext::REGIME
+    } else {
+        RayContext::SHOOTING
+    };
+    let mut done: Vec<((TableScheme, Quantity), (RaySummary, MeanCi, Counts))> = Vec::new();
     for &t in tables {
         let Some((q, sch)) = table_meta(t) else {
             return Err(TablesError::NoSuchTable(t));
@@ -309,7 +329,7 @@ pub fn measure_cell(
                     TableScheme::Octree => SchemeConfig::Octree(OctreeConfig {
                         max_depth: LEVELS,
                         leaf_size: 1,
-                        refine_to_min: o.regime,
+                        refine_to_min: o.regime || o.octree_refined,
                         cubic_root: true,
                     }),
                     TableScheme::Kdtree => SchemeConfig::KdTree(KdConfig {
@@ -329,14 +349,17 @@ pub fn measure_cell(
                     res.iter()
                         .map(|r| (r.counters.n_s + r.counters.n_inner) as f64),
                 );
-                done.push((key, (s, steps)));
-                (s, steps)
+                let leaves = accel.leaves();
+                let model = Model::new(&scene, &accel, &leaves, opts.inclusion);
+                let counts = model.poisson(rays, ctx)?.unwrap_or_default();
+                done.push((key, (s, steps, counts)));
+                (s, steps, counts)
             }
         };
-        let m: MeanCi = match q {
-            Quantity::NI => summary.0.n_i,
-            Quantity::NS if o.all_steps => summary.1,
-            Quantity::NS => summary.0.n_s,
+        let (m, predicted): (MeanCi, Option<f64>) = match q {
+            Quantity::NI => (summary.0.n_i, Some(summary.2.with(mailbox).0)),
+            Quantity::NS if o.all_steps => (summary.1, None),
+            Quantity::NS => (summary.0.n_s, Some(summary.2.n_s)),
         };
         let (lo, hi) = match (q, sch) {
             (Quantity::NI, TableScheme::Grid | TableScheme::Octree) => {
@@ -366,6 +389,7 @@ pub fn measure_cell(
                 paper: paper_value(t, n, rho),
                 theory_lower: lo,
                 theory_upper: hi,
+                predicted,
             },
         ));
     }

@@ -6,9 +6,10 @@ use accelscope::engine::scene::{load_scene, SceneSpec};
 use accelscope::engine::schemes::{
     Accel, BuildOptions, GridConfig, GridResolution, OctreeConfig, SchemeConfig,
 };
+use accelscope::engine::setups::{default_setup, fit, FitRow, PartialSetup, Setup, SetupRays};
 use accelscope::engine::spd::{spd_rays, Invariants};
 use accelscope::engine::tables::{
-    measure_cell, table_meta, Table, TableCell, TableOptions, TableRays, NS, RHOS,
+    measure_cell, table_meta, Table, TableCell, TableOptions, NS, RHOS,
 };
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
@@ -77,6 +78,7 @@ pub fn measure_tables(tables: &[u32], opts: &TableOptions, ns: &[usize]) -> Resu
             ));
             Table {
                 table: t,
+                setup: String::new(),
                 quantity,
                 scheme,
                 cells: Vec::new(),
@@ -98,26 +100,87 @@ pub fn measure_tables(tables: &[u32], opts: &TableOptions, ns: &[usize]) -> Resu
     Ok(out)
 }
 
+/// The octree's leaf rule in the tables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OctreeLeafArg {
+    /// A node with at most one object is a leaf (Havran's MO = 1).
+    Mo1,
+    /// Every non-empty leaf is refined to the minimum cell (§4.2).
+    Refined,
+}
+
+/// What `tables` was told about the set-up, each `None` where not given.
+#[derive(Clone, Debug, Default)]
+pub struct TableChoices {
+    /// `--setup`.
+    pub setup: Option<String>,
+    /// `--ray-kind`.
+    pub ray_kind: Option<TableRaysArg>,
+    /// `--mailbox`.
+    pub mailbox: Option<bool>,
+    /// `--kd-split`.
+    pub kd_split: Option<accelscope::engine::schemes::KdSplit>,
+    /// `--octree-leaf`.
+    pub octree_refined: Option<bool>,
+    /// `--all-steps`.
+    pub all_steps: Option<bool>,
+    /// `--regime paper`.
+    pub regime: bool,
+}
+
+impl TableChoices {
+    /// Table `t`'s set-up: the regime over everything, then the single options, then
+    /// `--setup`, then the table's default.
+    pub fn setup_for(&self, t: u32) -> Result<Setup> {
+        let mut s = default_setup(t);
+        if let Some(name) = &self.setup {
+            s = PartialSetup::parse(name)
+                .map_err(anyhow::Error::msg)?
+                .over(s);
+        }
+        let single = PartialSetup {
+            rays: self.ray_kind.map(|k| match k {
+                TableRaysArg::Random => SetupRays::Random,
+                TableRaysArg::Camera => SetupRays::Camera,
+                TableRaysArg::Surface => SetupRays::Surface,
+            }),
+            mailbox: self.mailbox,
+            all_steps: self.all_steps,
+            octree_refined: self.octree_refined,
+            kd_split: self.kd_split,
+        };
+        s = single.over(s);
+        if self.regime {
+            s.rays = SetupRays::Regime;
+        }
+        Ok(s)
+    }
+}
+
 /// `accelscope tables`.
 pub fn tables(
     spec: &str,
-    mut opts: TableOptions,
-    kind: TableRaysArg,
+    choices: &TableChoices,
+    rays: usize,
+    seed: u64,
     format: ReproFormat,
     quick: bool,
 ) -> Result<()> {
     let tables = parse_tables(spec)?;
-    opts.kind = match kind {
-        TableRaysArg::Random => TableRays::Random,
-        TableRaysArg::Camera => TableRays::Camera,
-        TableRaysArg::Surface => TableRays::Surface,
-    };
     let ns: Vec<usize> = if quick {
         vec![1000, 10000]
     } else {
         NS.to_vec()
     };
-    let res = measure_tables(&tables, &opts, &ns)?;
+    let mut res = Vec::new();
+    for t in tables {
+        let setup = choices.setup_for(t)?;
+        let mut tab = measure_tables(&[t], &setup.options(rays, seed), &ns)?;
+        for x in &mut tab {
+            x.setup = setup.name(t);
+        }
+        res.extend(tab);
+    }
     match format {
         ReproFormat::Json => {
             #[derive(Serialize)]
@@ -127,12 +190,13 @@ pub fn tables(
             println!("{}", serde_json::to_string_pretty(&J { tables: &res })?);
         }
         ReproFormat::Csv => {
-            println!("table,quantity,scheme,n,rho,measured,ci95,paper,theory_lower,theory_upper");
+            println!("table,setup,quantity,scheme,n,rho,measured,ci95,paper,theory_lower,theory_upper,predicted");
             for t in &res {
                 for c in &t.cells {
                     println!(
-                        "{},{},{},{},{},{:.4},{:.4},{},{:.4},{:.4}",
+                        "{},{},{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{}",
                         t.table,
+                        t.setup,
                         quantity_name(t),
                         scheme_name(t),
                         c.n,
@@ -141,7 +205,8 @@ pub fn tables(
                         c.ci95,
                         c.paper.map(|p| p.to_string()).unwrap_or_default(),
                         c.theory_lower,
-                        c.theory_upper
+                        c.theory_upper,
+                        c.predicted.map(|p| format!("{p:.4}")).unwrap_or_default()
                     );
                 }
             }
@@ -149,6 +214,82 @@ pub fn tables(
         ReproFormat::Md => {
             for t in &res {
                 print!("{}", table_markdown(t));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `accelscope tables --fit`: every candidate set-up of each table against its printed
+/// rows, best first.
+pub fn tables_fit(
+    spec: &str,
+    rays: usize,
+    seed: u64,
+    quick: bool,
+    format: ReproFormat,
+) -> Result<()> {
+    let tables = parse_tables(spec)?;
+    let ns: Vec<usize> = if quick {
+        vec![1000]
+    } else {
+        vec![1000, 10000, 100000]
+    };
+    let total: usize = tables.iter().map(|&t| Setup::candidates(t).len()).sum();
+    let pb = progress(total as u64, "fitting set-ups");
+    let mut all: Vec<(u32, Vec<FitRow>)> = Vec::new();
+    for &t in &tables {
+        all.push((t, fit(t, rays, seed, &ns, || pb.inc(1))?));
+    }
+    pb.finish_and_clear();
+    match format {
+        ReproFormat::Json => {
+            #[derive(Serialize)]
+            struct J<'a> {
+                table: u32,
+                default: String,
+                fits: &'a [FitRow],
+            }
+            let j: Vec<J> = all
+                .iter()
+                .map(|(t, f)| J {
+                    table: *t,
+                    default: default_setup(*t).name(*t),
+                    fits: f,
+                })
+                .collect();
+            println!("{}", serde_json::to_string_pretty(&j)?);
+        }
+        ReproFormat::Csv => {
+            println!("table,setup,median_abs_dev,spearman,default");
+            for (t, f) in &all {
+                let d = default_setup(*t).name(*t);
+                for r in f {
+                    println!(
+                        "{t},{},{:.4},{:.4},{}",
+                        r.setup,
+                        r.median_abs_dev,
+                        r.spearman,
+                        r.setup == d
+                    );
+                }
+            }
+        }
+        ReproFormat::Md => {
+            for (t, f) in &all {
+                let d = default_setup(*t).name(*t);
+                println!("\n### Table {t}: set-ups against the printed rows, best first\n");
+                println!("| set-up | median \\|rel. dev.\\| | Spearman | |");
+                println!("|---|---|---|---|");
+                for r in f {
+                    println!(
+                        "| {} | {:.1}% | {:.3} | {} |",
+                        r.setup,
+                        100.0 * r.median_abs_dev,
+                        r.spearman,
+                        if r.setup == d { "default" } else { "" }
+                    );
+                }
             }
         }
     }
@@ -173,10 +314,11 @@ fn scheme_name(t: &Table) -> &'static str {
 /// One table in Markdown: measured ± CI, the paper's value in brackets, theory below.
 pub fn table_markdown(t: &Table) -> String {
     let mut s = format!(
-        "\n### Table {}: {} for the {}\n\n| n |",
+        "\n### Table {}: {} for the {} (set-up {})\n\n| n |",
         t.table,
         quantity_name(t),
-        scheme_name(t)
+        scheme_name(t),
+        t.setup
     );
     for r in RHOS {
         s += &format!(" ρ = {r} |");
@@ -196,7 +338,7 @@ pub fn table_markdown(t: &Table) -> String {
         }
         s += "\n";
     }
-    s += "\nEach cell: measured mean ± 95% CI [paper; withheld rows show —] (theory: bounds or value).\n";
+    s += "\nEach cell: measured mean ± 95% CI [paper; withheld rows show —] (theory: the paper's bounds or value) {prediction for this set-up, docs/THEORY.md eq. P1–P5; none for traversal steps}.\n";
     s
 }
 
@@ -210,7 +352,14 @@ fn cell_md(c: &TableCell) -> String {
     } else {
         format!("{:.2}–{:.2}", c.theory_lower, c.theory_upper)
     };
-    format!("{:.2} ± {:.2} [{paper}] ({theory})", c.measured, c.ci95)
+    let predicted = c
+        .predicted
+        .map(|p| format!(" {{{p:.2}}}"))
+        .unwrap_or_default();
+    format!(
+        "{:.2} ± {:.2} [{paper}] ({theory}){predicted}",
+        c.measured, c.ci95
+    )
 }
 
 /// The grid resolutions of the reference, where it lists them.

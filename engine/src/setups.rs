@@ -1,0 +1,431 @@
+//! The set-ups that the paper leaves open for its Tables 1–5, and the fit that picks
+//! for each table the one that reproduces its printed rows best.
+//!
+//! §6.1 fixes bounding-box inclusion and the scenes; it does not say where rays start,
+//! whether objects are mailboxed, whether Tables 4–5 count interior nodes, how the
+//! octree's leaves stop, or how the kd-tree is built. A [`Setup`] fixes each of those.
+//! [`fit`] measures every candidate on the printed rows (n = 1000, 10 000, 100 000) and
+//! ranks them by the median |relative deviation| from the paper, Spearman's rank
+//! correlation breaking ties. The withheld rows are never used.
+
+use crate::schemes::KdSplit;
+use crate::tables::{
+    measure_cell, paper_value, table_meta, Quantity, TableOptions, TableRays, TableScheme,
+    TablesError, RHOS,
+};
+use serde::Serialize;
+
+/// Where a set-up's rays come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SetupRays {
+    /// Origins uniform in the scene box (possibly inside spheres), directions uniform.
+    Random,
+    /// Eye rays from outside the box through a pixel grid.
+    Camera,
+    /// Rays leaving random sphere surfaces, cosine-weighted.
+    Surface,
+    /// The paper's regime ([`crate::regime`]): deep origins outside every sphere,
+    /// exact inclusion, a mailbox, refined octree leaves and §4.3's kd-tree.
+    Regime,
+}
+
+/// One choice of everything the paper leaves open.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Setup {
+    /// The rays.
+    pub rays: SetupRays,
+    /// Each object tested at most once per ray.
+    pub mailbox: bool,
+    /// Tables 4–5 count interior nodes too (traversal steps) instead of leaves only.
+    pub all_steps: bool,
+    /// The octree refines every non-empty leaf to the minimum cell (§4.2) instead of
+    /// stopping at one object (MO = 1).
+    pub octree_refined: bool,
+    /// The kd-tree's construction.
+    pub kd_split: KdSplit,
+}
+
+/// A set-up with only some choices named, as `tables --setup` takes it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PartialSetup {
+    /// The rays, if named.
+    pub rays: Option<SetupRays>,
+    /// Mailboxing, if named.
+    pub mailbox: Option<bool>,
+    /// Interior nodes counted, if named.
+    pub all_steps: Option<bool>,
+    /// The octree's leaf rule, if named.
+    pub octree_refined: Option<bool>,
+    /// The kd-tree's construction, if named.
+    pub kd_split: Option<KdSplit>,
+}
+
+/// The words of set-up names, each with what it sets.
+pub const TOKENS: &[&str] = &[
+    "random",
+    "camera",
+    "surface",
+    "regime",
+    "mailbox",
+    "no-mailbox",
+    "leaves",
+    "steps",
+    "mo1",
+    "refined",
+    "sah",
+    "extrema",
+];
+
+impl PartialSetup {
+    /// Parses `random+no-mailbox+sah`-style names: words of [`TOKENS`] joined by `+`,
+    /// in any order, each choice at most once.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let mut p = PartialSetup::default();
+        for word in s.split('+').map(str::trim) {
+            let twice = |set: bool| -> Result<(), String> {
+                if set {
+                    Err(format!(
+                        "set-up '{s}': '{word}' sets a choice named already"
+                    ))
+                } else {
+                    Ok(())
+                }
+            };
+            match word {
+                "random" | "camera" | "surface" | "regime" => {
+                    twice(p.rays.is_some())?;
+                    p.rays = Some(match word {
+                        "random" => SetupRays::Random,
+                        "camera" => SetupRays::Camera,
+                        "surface" => SetupRays::Surface,
+                        _ => SetupRays::Regime,
+                    });
+                }
+                "mailbox" | "no-mailbox" => {
+                    twice(p.mailbox.is_some())?;
+                    p.mailbox = Some(word == "mailbox");
+                }
+                "leaves" | "steps" => {
+                    twice(p.all_steps.is_some())?;
+                    p.all_steps = Some(word == "steps");
+                }
+                "mo1" | "refined" => {
+                    twice(p.octree_refined.is_some())?;
+                    p.octree_refined = Some(word == "refined");
+                }
+                "sah" | "extrema" => {
+                    twice(p.kd_split.is_some())?;
+                    p.kd_split = Some(if word == "sah" {
+                        KdSplit::Sah
+                    } else {
+                        KdSplit::Extrema
+                    });
+                }
+                _ => {
+                    return Err(format!(
+                        "set-up '{s}': unknown word '{word}'; the words are {}",
+                        TOKENS.join(", ")
+                    ))
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    /// `base` with the choices named here put in.
+    pub fn over(self, base: Setup) -> Setup {
+        Setup {
+            rays: self.rays.unwrap_or(base.rays),
+            mailbox: self.mailbox.unwrap_or(base.mailbox),
+            all_steps: self.all_steps.unwrap_or(base.all_steps),
+            octree_refined: self.octree_refined.unwrap_or(base.octree_refined),
+            kd_split: self.kd_split.unwrap_or(base.kd_split),
+        }
+    }
+}
+
+impl Setup {
+    /// The name of the choices that matter for table `t`, e.g. `random+no-mailbox+sah`.
+    /// In the regime, which fixes the mailbox, the leaf rule and the construction, only
+    /// `regime` (and for Tables 4–5 `leaves` or `steps`).
+    pub fn name(&self, t: u32) -> String {
+        let Some((q, scheme)) = table_meta(t) else {
+            return String::new();
+        };
+        let mut words = vec![match self.rays {
+            SetupRays::Random => "random",
+            SetupRays::Camera => "camera",
+            SetupRays::Surface => "surface",
+            SetupRays::Regime => "regime",
+        }];
+        let regime = self.rays == SetupRays::Regime;
+        if q == Quantity::NI && !regime {
+            words.push(if self.mailbox {
+                "mailbox"
+            } else {
+                "no-mailbox"
+            });
+        }
+        if q == Quantity::NS {
+            words.push(if self.all_steps { "steps" } else { "leaves" });
+        }
+        match scheme {
+            TableScheme::Octree if !regime => words.push(if self.octree_refined {
+                "refined"
+            } else {
+                "mo1"
+            }),
+            TableScheme::Kdtree if !regime => words.push(match self.kd_split {
+                KdSplit::Sah => "sah",
+                KdSplit::Extrema => "extrema",
+            }),
+            _ => {}
+        }
+        words.join("+")
+    }
+
+    /// The table options of this set-up.
+    pub fn options(&self, rays: usize, seed: u64) -> TableOptions {
+        TableOptions {
+            rays,
+            seed,
+            kind: match self.rays {
+                SetupRays::Camera => TableRays::Camera,
+                SetupRays::Surface => TableRays::Surface,
+                SetupRays::Random | SetupRays::Regime => TableRays::Random,
+            },
+            mailbox: self.mailbox,
+            kd_split: self.kd_split,
+            all_steps: self.all_steps,
+            regime: self.rays == SetupRays::Regime,
+            octree_refined: self.octree_refined,
+        }
+    }
+
+    /// The candidates for table `t`: every combination of the choices that matter
+    /// for it, and the regime.
+    pub fn candidates(t: u32) -> Vec<Setup> {
+        let Some((q, scheme)) = table_meta(t) else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for rays in [
+            SetupRays::Random,
+            SetupRays::Camera,
+            SetupRays::Surface,
+            SetupRays::Regime,
+        ] {
+            let regime = rays == SetupRays::Regime;
+            let mailboxes: &[bool] = if q == Quantity::NI && !regime {
+                &[false, true]
+            } else {
+                &[false]
+            };
+            let steps: &[bool] = if q == Quantity::NS {
+                &[false, true]
+            } else {
+                &[false]
+            };
+            let leaf_rules: &[bool] = if scheme == TableScheme::Octree && !regime {
+                &[false, true]
+            } else {
+                &[false]
+            };
+            let splits: &[KdSplit] = if scheme == TableScheme::Kdtree && !regime {
+                &[KdSplit::Sah, KdSplit::Extrema]
+            } else {
+                &[KdSplit::Sah]
+            };
+            for &mailbox in mailboxes {
+                for &all_steps in steps {
+                    for &octree_refined in leaf_rules {
+                        for &kd_split in splits {
+                            out.push(Setup {
+                                rays,
+                                mailbox,
+                                all_steps,
+                                octree_refined,
+                                kd_split,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Each table's default set-up: the best fit to its printed rows ([`fit`], rerun with
+/// `accelscope tables --fit`; docs/REPRODUCTION.md has its output).
+pub const DEFAULT_SETUPS: [&str; 5] = [
+    "random+no-mailbox",
+    "surface+mailbox+mo1",
+    "camera+no-mailbox+sah",
+    "random+steps+refined",
+    "camera+steps+sah",
+];
+
+/// Table `t`'s default set-up (the random, unmailboxed, leaves-only, MO = 1, SAH one
+/// for a table out of range).
+pub fn default_setup(t: u32) -> Setup {
+    let base = Setup {
+        rays: SetupRays::Random,
+        mailbox: false,
+        all_steps: false,
+        octree_refined: false,
+        kd_split: KdSplit::Sah,
+    };
+    DEFAULT_SETUPS
+        .get((t as usize).wrapping_sub(1))
+        .and_then(|n| PartialSetup::parse(n).ok())
+        .map_or(base, |p| p.over(base))
+}
+
+/// One candidate's agreement with a table's printed rows.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FitRow {
+    /// The set-up's name.
+    pub setup: String,
+    /// Median over the printed cells of |measured / paper − 1|.
+    pub median_abs_dev: f64,
+    /// Spearman's rank correlation of measured and paper values over the cells.
+    pub spearman: f64,
+    /// (n, ρ, measured, paper) per printed cell.
+    pub cells: Vec<(usize, f64, f64, f64)>,
+}
+
+/// Measures every candidate set-up of table `t` on the printed rows among `ns` with
+/// `rays` rays per cell; best first (lowest median |relative deviation|, then highest
+/// Spearman correlation).
+pub fn fit(
+    t: u32,
+    rays: usize,
+    seed: u64,
+    ns: &[usize],
+    mut progress: impl FnMut(),
+) -> Result<Vec<FitRow>, TablesError> {
+    let mut rows = Vec::new();
+    for setup in Setup::candidates(t) {
+        let opts = setup.options(rays, seed);
+        let mut cells = Vec::new();
+        for &n in ns {
+            if paper_value(t, n, RHOS[0]).is_none() {
+                continue;
+            }
+            for &rho in &RHOS {
+                for (_, c) in measure_cell(n, rho, &[t], &opts)? {
+                    if let Some(p) = c.paper {
+                        cells.push((n, rho, c.measured, p));
+                    }
+                }
+            }
+        }
+        progress();
+        let mut devs: Vec<f64> = cells.iter().map(|c| (c.2 / c.3 - 1.0).abs()).collect();
+        let measured: Vec<f64> = cells.iter().map(|c| c.2).collect();
+        let paper: Vec<f64> = cells.iter().map(|c| c.3).collect();
+        rows.push(FitRow {
+            setup: setup.name(t),
+            median_abs_dev: median(&mut devs),
+            spearman: spearman(&measured, &paper),
+            cells,
+        });
+    }
+    rows.sort_by(|a, b| {
+        a.median_abs_dev
+            .total_cmp(&b.median_abs_dev)
+            .then(b.spearman.total_cmp(&a.spearman))
+    });
+    Ok(rows)
+}
+
+/// The median of `xs` (NaN when empty).
+fn median(xs: &mut [f64]) -> f64 {
+    if xs.is_empty() {
+        return f64::NAN;
+    }
+    xs.sort_by(f64::total_cmp);
+    let m = xs.len() / 2;
+    if xs.len() % 2 == 1 {
+        xs[m]
+    } else {
+        0.5 * (xs[m - 1] + xs[m])
+    }
+}
+
+/// Ranks from 1, ties sharing their mean rank.
+fn ranks(xs: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..xs.len()).collect();
+    idx.sort_by(|&a, &b| xs[a].total_cmp(&xs[b]));
+    let mut r = vec![0.0; xs.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && xs[idx[j + 1]] == xs[idx[i]] {
+            j += 1;
+        }
+        let mean = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &idx[i..=j] {
+            r[k] = mean;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's rank correlation: Pearson's correlation of the ranks (NaN for fewer
+/// than two values or a constant series).
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    if a.len() != b.len() || a.len() < 2 {
+        return f64::NAN;
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = ra.len() as f64;
+    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
+    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = ra.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = rb.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_back_and_name_what_matters() {
+        for t in 1..=5 {
+            let c = Setup::candidates(t);
+            assert!(c.len() >= 7, "table {t}: {} candidates", c.len());
+            for s in &c {
+                let name = s.name(t);
+                let back = PartialSetup::parse(&name).expect("parses").over(*s);
+                assert_eq!(back.name(t), name);
+            }
+            let names: std::collections::HashSet<String> = c.iter().map(|s| s.name(t)).collect();
+            assert_eq!(names.len(), c.len(), "table {t}: names are distinct");
+            assert!(
+                names.contains(&default_setup(t).name(t)),
+                "table {t}'s default is a candidate"
+            );
+        }
+        assert_eq!(Setup::candidates(1).len(), 7);
+        assert_eq!(Setup::candidates(2).len(), 13);
+        assert_eq!(Setup::candidates(4).len(), 14);
+        assert!(PartialSetup::parse("random+camera").is_err());
+        assert!(PartialSetup::parse("random+bvh")
+            .unwrap_err()
+            .contains("extrema"));
+    }
+
+    #[test]
+    fn spearman_and_median() {
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 30.0]), 1.0);
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]), -1.0);
+        assert!((spearman(&[1.0, 2.0, 2.0, 4.0], &[1.0, 3.0, 2.0, 4.0]) - 0.9486833).abs() < 1e-6);
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+    }
+}

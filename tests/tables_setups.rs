@@ -1,0 +1,138 @@
+//! `accelscope tables --setup` and `--fit`: set-ups by name, the precedence of the
+//! single options over `--setup` over a table's default, and the fit's ranking.
+
+mod common;
+
+use serde_json::Value;
+use std::process::Command;
+
+fn tables(args: &[&str]) -> Value {
+    let out = common::stdout_of(
+        Command::new(env!("CARGO_BIN_EXE_accelscope"))
+            .arg("tables")
+            .args(["--quick", "--format", "json"])
+            .args(args),
+        &format!("tables {}", args.join(" ")),
+    );
+    serde_json::from_slice(&out).expect("tables JSON")
+}
+
+fn measured(v: &Value) -> Vec<f64> {
+    v["tables"][0]["cells"]
+        .as_array()
+        .expect("cells")
+        .iter()
+        .map(|c| c["measured"].as_f64().expect("measured"))
+        .collect()
+}
+
+#[test]
+fn a_named_set_up_equals_the_same_single_options() {
+    let by_name = tables(&[
+        "--table",
+        "2",
+        "--rays",
+        "400",
+        "--setup",
+        "camera+mailbox+refined",
+    ]);
+    assert_eq!(by_name["tables"][0]["setup"], "camera+mailbox+refined");
+    let by_options = tables(&[
+        "--table",
+        "2",
+        "--rays",
+        "400",
+        "--ray-kind",
+        "camera",
+        "--mailbox",
+        "on",
+        "--octree-leaf",
+        "refined",
+    ]);
+    assert_eq!(by_options["tables"][0]["setup"], "camera+mailbox+refined");
+    assert_eq!(measured(&by_name), measured(&by_options));
+    // A single option refines the named set-up; the names it leaves out keep the
+    // table's default.
+    let refined = tables(&[
+        "--table",
+        "2",
+        "--rays",
+        "400",
+        "--setup",
+        "camera+mailbox",
+        "--mailbox",
+        "off",
+    ]);
+    let default = accelscope::engine::setups::default_setup(2).name(2);
+    let leaf = default.rsplit('+').next().expect("a leaf rule");
+    assert_eq!(
+        refined["tables"][0]["setup"],
+        format!("camera+no-mailbox+{leaf}")
+    );
+    // The regime overrides everything.
+    let regime = tables(&[
+        "--table",
+        "2",
+        "--rays",
+        "400",
+        "--setup",
+        "camera+mailbox",
+        "--regime",
+        "paper",
+    ]);
+    assert_eq!(regime["tables"][0]["setup"], "regime");
+}
+
+#[test]
+fn an_unknown_set_up_word_is_refused_with_the_words() {
+    let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))
+        .args(["tables", "--quick", "--table", "1", "--setup", "random+bvh"])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("'bvh'") && err.contains("extrema"), "{err}");
+}
+
+/// The fit ranks every candidate by its median |relative deviation| from the printed
+/// cells (the paper's own values), lowest first.
+#[test]
+fn the_fit_ranks_the_candidates_on_the_printed_rows() {
+    let out = common::stdout_of(
+        Command::new(env!("CARGO_BIN_EXE_accelscope")).args([
+            "tables", "--fit", "--quick", "--table", "1", "--rays", "300", "--format", "json",
+        ]),
+        "tables --fit",
+    );
+    let v: Value = serde_json::from_slice(&out).expect("fit JSON");
+    let fits = v[0]["fits"].as_array().expect("fits");
+    assert_eq!(
+        fits.len(),
+        7,
+        "table 1: 3 ray kinds × mailbox, and the regime"
+    );
+    let devs: Vec<f64> = fits
+        .iter()
+        .map(|f| f["median_abs_dev"].as_f64().expect("dev"))
+        .collect();
+    assert!(devs.windows(2).all(|w| w[0] <= w[1]), "{devs:?}");
+    let default = v[0]["default"].as_str().expect("default");
+    assert!(fits.iter().any(|f| f["setup"] == default), "{default}");
+    // Each candidate's cells are the printed n = 1000 row, with the paper's values.
+    for f in fits {
+        let cells = f["cells"].as_array().expect("cells");
+        assert_eq!(cells.len(), 6);
+        for c in cells {
+            let (n, rho, paper) = (
+                c[0].as_u64().unwrap(),
+                c[1].as_f64().unwrap(),
+                c[3].as_f64().unwrap(),
+            );
+            assert_eq!(n, 1000);
+            assert_eq!(
+                accelscope::engine::tables::paper_value(1, 1000, rho),
+                Some(paper)
+            );
+        }
+    }
+}
