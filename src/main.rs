@@ -67,7 +67,8 @@ enum Command {
         objects: Option<PathBuf>,
     },
     /// Reproduce the paper's Tables 1–5 (Poisson spheres, §6.1): measured mean with
-    /// 95% CI, the paper's value (null where withheld) and the theory for every cell.
+    /// 95% CI, the paper's value (null where withheld), the theory and the prediction of
+    /// docs/THEORY.md for the cell's set-up (`predicted`; null for traversal steps).
     ///
     /// Each table is measured with a set-up of the choices the paper leaves open (rays,
     /// mailbox, leaves or steps, the octree's leaf rule, the kd-tree's construction):

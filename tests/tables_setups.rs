@@ -136,3 +136,36 @@ fn the_fit_ranks_the_candidates_on_the_printed_rows() {
         }
     }
 }
+
+/// Every N_I and leaves-only N_S cell carries the THEORY.md prediction for its set-up,
+/// and it tracks the measurement where the spheres do not crowd (ρ ≤ 0.05); traversal
+/// steps, which the model does not count, carry none.
+#[test]
+fn each_cell_carries_the_prediction_for_its_set_up() {
+    let v = tables(&["--table", "1,2,4", "--rays", "3000"]);
+    let tabs = v["tables"].as_array().expect("tables");
+    for t in tabs {
+        let steps = t["setup"].as_str().expect("setup").contains("steps");
+        for c in t["cells"].as_array().expect("cells") {
+            let m = c["measured"].as_f64().expect("measured");
+            match c["predicted"].as_f64() {
+                None => assert!(steps, "table {} lacks a prediction: {c}", t["table"]),
+                Some(p) => {
+                    assert!(!steps, "steps have no prediction: {c}");
+                    if c["rho"].as_f64().expect("rho") <= 0.05 {
+                        assert!((m / p - 1.0).abs() < 0.12, "table {}: {c}", t["table"]);
+                    }
+                }
+            }
+        }
+    }
+    // Table 4's default counts steps; its leaves-only variant is predicted.
+    let leaves = tables(&["--table", "4", "--rays", "3000", "--setup", "leaves"]);
+    for c in leaves["tables"][0]["cells"].as_array().expect("cells") {
+        let (m, p) = (
+            c["measured"].as_f64().expect("m"),
+            c["predicted"].as_f64().expect("p"),
+        );
+        assert!((m / p - 1.0).abs() < 0.12, "{c}");
+    }
+}
