@@ -265,6 +265,11 @@ impl Default for TableOptions {
     }
 }
 
+/// Which structure and ray set a cell was traced with.
+type TraceKey = (TableScheme, Quantity);
+/// One trace's summary, its traversal steps and the model's prediction for it.
+type Traced = (RaySummary, MeanCi, Counts);
+
 /// Measures one (n, ρ) scene for the requested tables; returns (table, cell) pairs.
 pub fn measure_cell(
     n: usize,
@@ -306,7 +311,7 @@ pub fn measure_cell(
     } else {
         RayContext::SHOOTING
     };
-    let mut done: Vec<((TableScheme, Quantity), (RaySummary, MeanCi, Counts))> = Vec::new();
+    let mut done: Vec<(TraceKey, Traced)> = Vec::new();
     for &t in tables {
         let Some((q, sch)) = table_meta(t) else {
             return Err(TablesError::NoSuchTable(t));
