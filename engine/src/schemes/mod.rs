@@ -646,7 +646,7 @@ impl Accel {
         Ok(tracer.finish())
     }
 
-    /// Traces one ray for occlusion ([`TraceMode::AnyHit`]): stops at the first object
+    /// Traces one ray for occlusion ([`TraceMode::AnyHit`](crate::trace::TraceMode::AnyHit)): stops at the first object
     /// found to meet it, as shadow rays are traced.
     pub fn trace_any(
         &self,
