@@ -8,10 +8,16 @@
 #![deny(unsafe_code)]
 
 pub mod batch;
+// The binding to Embree's C API is unsafe code by nature; its every unsafe block says
+// why it holds.
+#[cfg(feature = "embree")]
+#[allow(unsafe_code)]
+pub mod embree;
 pub mod export;
 pub mod figures;
 pub mod geom;
 pub mod input;
+pub mod machine;
 pub mod mem;
 pub mod object;
 pub mod output;

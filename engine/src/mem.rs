@@ -1,8 +1,9 @@
 //! Memory: how much this process may still allocate, the guard every count from the
 //! user or a file passes before it sizes an allocation, and the prefetch hint of the
 //! hot loops. The hint changes how fast memory is reached, never what a structure holds
-//! or a trace returns; it is the only `unsafe` code (the crate denies it everywhere
-//! else).
+//! or a trace returns; it is the only `unsafe` code besides the optional Embree
+//! binding (`embree`, behind the cargo feature of that name); the crate denies it
+//! everywhere else.
 
 /// Asks the CPU to start loading the cache line holding `x`, without waiting for it:
 /// the traversals call it for the node or cell they visit next, so that its cache miss

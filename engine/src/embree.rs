@@ -1,0 +1,858 @@
+//! Intel Embree 3 as a peer of the engine's schemes (the cargo feature `embree`): a
+//! small hand-written binding to the system's `libembree3`, used the way an Embree user
+//! would trace these scenes. Spheres go into one `RTC_GEOMETRY_TYPE_SPHERE_POINT`
+//! geometry (centre and radius as `RTC_FORMAT_FLOAT4`), triangles into one
+//! `RTC_GEOMETRY_TYPE_TRIANGLE` mesh, and rays are traced with `rtcIntersect1`: Embree's
+//! native path, no user-geometry callbacks. It counts nothing.
+//!
+//! Every Embree call is followed by `rtcGetDeviceError`; errors come back as
+//! [`EmbreeError`], with the message Embree gave to the device's error callback.
+
+use crate::geom::Ray;
+use crate::object::Object;
+use crate::trace::Hit;
+use std::ffi::{c_char, c_void, CStr, CString};
+use std::ptr::NonNull;
+use std::sync::atomic::{AtomicIsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// The C interface of Embree 3.13 (`/usr/include/embree3`), only the calls used here.
+mod ffi {
+    use std::ffi::{c_char, c_void};
+
+    /// `RTCDevice`, `RTCScene`, `RTCGeometry`: opaque handles.
+    pub type Handle = *mut c_void;
+
+    /// `RTC_INVALID_GEOMETRY_ID`.
+    pub const INVALID_GEOMETRY_ID: u32 = u32::MAX;
+    /// `RTC_GEOMETRY_TYPE_TRIANGLE`.
+    pub const GEOMETRY_TYPE_TRIANGLE: u32 = 0;
+    /// `RTC_GEOMETRY_TYPE_SPHERE_POINT`.
+    pub const GEOMETRY_TYPE_SPHERE_POINT: u32 = 50;
+    /// `RTC_BUFFER_TYPE_INDEX`.
+    pub const BUFFER_TYPE_INDEX: u32 = 0;
+    /// `RTC_BUFFER_TYPE_VERTEX`.
+    pub const BUFFER_TYPE_VERTEX: u32 = 1;
+    /// `RTC_FORMAT_UINT3`.
+    pub const FORMAT_UINT3: u32 = 0x5003;
+    /// `RTC_FORMAT_FLOAT3`.
+    pub const FORMAT_FLOAT3: u32 = 0x9003;
+    /// `RTC_FORMAT_FLOAT4`.
+    pub const FORMAT_FLOAT4: u32 = 0x9004;
+    /// `RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT`.
+    pub const INTERSECT_CONTEXT_FLAG_INCOHERENT: u32 = 0;
+    /// `RTC_DEVICE_PROPERTY_VERSION`.
+    pub const DEVICE_PROPERTY_VERSION: u32 = 0;
+    /// `RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED`.
+    pub const DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED: u32 = 32;
+    /// `RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED`.
+    pub const DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED: u32 = 33;
+    /// `RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED`.
+    pub const DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED: u32 = 34;
+
+    /// `struct RTCRay` (`rtcore_ray.h`): 48 bytes, 16-byte aligned.
+    #[repr(C, align(16))]
+    #[derive(Clone, Copy, Debug)]
+    pub struct RtcRay {
+        pub org: [f32; 3],
+        pub tnear: f32,
+        pub dir: [f32; 3],
+        pub time: f32,
+        pub tfar: f32,
+        pub mask: u32,
+        pub id: u32,
+        pub flags: u32,
+    }
+
+    /// `struct RTCHit` with `RTC_MAX_INSTANCE_LEVEL_COUNT` = 1: 32 bytes, 16-byte
+    /// aligned.
+    #[repr(C, align(16))]
+    #[derive(Clone, Copy, Debug)]
+    pub struct RtcHit {
+        pub ng: [f32; 3],
+        pub u: f32,
+        pub v: f32,
+        pub prim_id: u32,
+        pub geom_id: u32,
+        pub inst_id: [u32; 1],
+    }
+
+    /// `struct RTCRayHit`: the ray, then the hit.
+    #[repr(C)]
+    #[derive(Clone, Copy, Debug)]
+    pub struct RtcRayHit {
+        pub ray: RtcRay,
+        pub hit: RtcHit,
+    }
+
+    /// `struct RTCIntersectContext` with one instance level and `RTC_MIN_WIDTH` off.
+    #[repr(C)]
+    pub struct RtcIntersectContext {
+        pub flags: u32,
+        pub filter: Option<unsafe extern "C" fn(*const c_void)>,
+        pub inst_id: [u32; 1],
+    }
+
+    /// `RTCErrorFunction`.
+    pub type ErrorFunction = unsafe extern "C" fn(*mut c_void, u32, *const c_char);
+    /// `RTCMemoryMonitorFunction`.
+    pub type MemoryMonitorFunction = unsafe extern "C" fn(*mut c_void, isize, bool) -> bool;
+
+    const _: () = {
+        assert!(std::mem::size_of::<RtcRay>() == 48);
+        assert!(std::mem::size_of::<RtcHit>() == 32);
+        assert!(std::mem::size_of::<RtcRayHit>() == 80);
+        assert!(std::mem::align_of::<RtcRayHit>() == 16);
+        assert!(std::mem::size_of::<RtcIntersectContext>() == 24);
+    };
+
+    #[link(name = "embree3")]
+    extern "C" {
+        pub fn rtcNewDevice(config: *const c_char) -> Handle;
+        pub fn rtcReleaseDevice(device: Handle);
+        pub fn rtcGetDeviceError(device: Handle) -> u32;
+        pub fn rtcGetDeviceProperty(device: Handle, prop: u32) -> isize;
+        pub fn rtcSetDeviceErrorFunction(
+            device: Handle,
+            f: Option<ErrorFunction>,
+            user: *mut c_void,
+        );
+        pub fn rtcSetDeviceMemoryMonitorFunction(
+            device: Handle,
+            f: Option<MemoryMonitorFunction>,
+            user: *mut c_void,
+        );
+        pub fn rtcNewScene(device: Handle) -> Handle;
+        pub fn rtcReleaseScene(scene: Handle);
+        pub fn rtcAttachGeometry(scene: Handle, geometry: Handle) -> u32;
+        pub fn rtcCommitScene(scene: Handle);
+        pub fn rtcNewGeometry(device: Handle, kind: u32) -> Handle;
+        pub fn rtcReleaseGeometry(geometry: Handle);
+        pub fn rtcCommitGeometry(geometry: Handle);
+        pub fn rtcSetNewGeometryBuffer(
+            geometry: Handle,
+            kind: u32,
+            slot: u32,
+            format: u32,
+            byte_stride: usize,
+            item_count: usize,
+        ) -> *mut c_void;
+        pub fn rtcIntersect1(
+            scene: Handle,
+            context: *mut RtcIntersectContext,
+            rayhit: *mut RtcRayHit,
+        );
+    }
+}
+
+/// An Embree error code (`enum RTCError`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorCode {
+    /// `RTC_ERROR_UNKNOWN`.
+    Unknown,
+    /// `RTC_ERROR_INVALID_ARGUMENT`.
+    InvalidArgument,
+    /// `RTC_ERROR_INVALID_OPERATION`.
+    InvalidOperation,
+    /// `RTC_ERROR_OUT_OF_MEMORY`.
+    OutOfMemory,
+    /// `RTC_ERROR_UNSUPPORTED_CPU`.
+    UnsupportedCpu,
+    /// `RTC_ERROR_CANCELLED`.
+    Cancelled,
+    /// A code this binding does not know.
+    Other(u32),
+}
+
+impl ErrorCode {
+    /// The code for `rtcGetDeviceError`'s value, `None` for `RTC_ERROR_NONE`.
+    fn of(code: u32) -> Option<Self> {
+        Some(match code {
+            0 => return None,
+            1 => Self::Unknown,
+            2 => Self::InvalidArgument,
+            3 => Self::InvalidOperation,
+            4 => Self::OutOfMemory,
+            5 => Self::UnsupportedCpu,
+            6 => Self::Cancelled,
+            c => Self::Other(c),
+        })
+    }
+}
+
+impl std::fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Unknown => write!(f, "unknown error"),
+            Self::InvalidArgument => write!(f, "invalid argument"),
+            Self::InvalidOperation => write!(f, "invalid operation"),
+            Self::OutOfMemory => write!(f, "out of memory"),
+            Self::UnsupportedCpu => write!(f, "unsupported CPU"),
+            Self::Cancelled => write!(f, "cancelled"),
+            Self::Other(c) => write!(f, "error code {c}"),
+        }
+    }
+}
+
+/// Why Embree could not build or trace, or disagreed with the engine.
+#[derive(Debug, thiserror::Error)]
+pub enum EmbreeError {
+    /// An Embree call reported an error.
+    #[error("Embree's {call} failed: {code}{}", message.as_deref().map(|m| format!(" ({m})")).unwrap_or_default())]
+    Call {
+        /// The call, as in the C API.
+        call: &'static str,
+        /// Its error code.
+        code: ErrorCode,
+        /// The text Embree gave its error callback, if any.
+        message: Option<String>,
+    },
+    /// The device configuration string contains a NUL byte.
+    #[error("the Embree device configuration {0:?} contains a NUL byte")]
+    Config(String),
+    /// The scene holds objects that Embree's built-in geometries do not cover.
+    #[error("the Embree peer takes spheres and triangles only; this scene has {polygons} polygon(s), so the peer is skipped")]
+    Unsupported {
+        /// How many polygons the scene has.
+        polygons: usize,
+    },
+    /// More objects than Embree's 32-bit primitive ids can name.
+    #[error("{0} objects are more than Embree's 32-bit primitive ids can name")]
+    TooMany(usize),
+    /// Embree's first hits differ from the engine's.
+    #[error("Embree and the engine disagree on {mismatches} of {rays} rays; the first is ray {ray}: Embree {embree:?}, the engine {engine:?}")]
+    Mismatch {
+        /// Rays compared.
+        rays: usize,
+        /// Rays whose hits differ.
+        mismatches: usize,
+        /// The index of the first ray that differs.
+        ray: usize,
+        /// Embree's hit on it.
+        embree: Option<Hit>,
+        /// The engine's.
+        engine: Option<Hit>,
+    },
+}
+
+/// What the device's callbacks write: the last error message and the bytes Embree
+/// holds. Boxed, so that its address, given to Embree, stays put.
+#[derive(Debug, Default)]
+struct DeviceState {
+    message: Mutex<Option<String>>,
+    bytes: AtomicIsize,
+}
+
+/// Stores Embree's error text for [`Device::check`].
+///
+/// # Safety
+/// `user` is the `DeviceState` the device was given, alive as long as the device;
+/// `text` is null or a NUL-terminated string.
+unsafe extern "C" fn on_error(user: *mut c_void, _code: u32, text: *const c_char) {
+    if user.is_null() || text.is_null() {
+        return;
+    }
+    // SAFETY: per this function's contract, `user` points at a live `DeviceState` and
+    // `text` at a C string for the duration of the call.
+    let (state, text) = unsafe { (&*(user as *const DeviceState), CStr::from_ptr(text)) };
+    if let Ok(mut m) = state.message.lock() {
+        *m = Some(text.to_string_lossy().into_owned());
+    }
+}
+
+/// Counts the bytes Embree allocates (positive) and frees (negative); never refuses.
+///
+/// # Safety
+/// `user` is the `DeviceState` the device was given, alive as long as the device.
+unsafe extern "C" fn on_memory(user: *mut c_void, bytes: isize, _post: bool) -> bool {
+    if !user.is_null() {
+        // SAFETY: per this function's contract, `user` points at a live `DeviceState`.
+        let state = unsafe { &*(user as *const DeviceState) };
+        state.bytes.fetch_add(bytes, Ordering::Relaxed);
+    }
+    true
+}
+
+/// The device handle and what its callbacks write, released when the last [`Device`]
+/// clone and [`EmbreeScene`] are gone.
+#[derive(Debug)]
+struct DeviceInner {
+    raw: NonNull<c_void>,
+    config: String,
+    state: Box<DeviceState>,
+}
+
+// SAFETY: Embree's device calls used here are thread-safe (the API allows any thread to
+// create scenes and query errors), and `DeviceState` is synchronised.
+unsafe impl Send for DeviceInner {}
+// SAFETY: as for `Send`.
+unsafe impl Sync for DeviceInner {}
+
+impl Drop for DeviceInner {
+    fn drop(&mut self) {
+        // SAFETY: `raw` came from `rtcNewDevice` and this is its one release; the scenes
+        // made from it hold their own references to it.
+        unsafe { ffi::rtcReleaseDevice(self.raw.as_ptr()) };
+    }
+}
+
+/// An Embree device. Clones share it.
+#[derive(Clone, Debug)]
+pub struct Device(Arc<DeviceInner>);
+
+/// The device configuration of the peer: one build thread, as the engine's builds are
+/// timed.
+pub const ONE_THREAD: &str = "threads=1";
+
+impl Device {
+    /// A device with the configuration string `config` (e.g. [`ONE_THREAD`]).
+    pub fn new(config: &str) -> Result<Self, EmbreeError> {
+        let c = CString::new(config).map_err(|_| EmbreeError::Config(config.to_string()))?;
+        // SAFETY: `c` is a valid C string for the call; Embree copies what it needs.
+        let raw = unsafe { ffi::rtcNewDevice(c.as_ptr()) };
+        let Some(raw) = NonNull::new(raw) else {
+            // SAFETY: with a null device, rtcGetDeviceError reads this thread's error.
+            let code = unsafe { ffi::rtcGetDeviceError(std::ptr::null_mut()) };
+            return Err(EmbreeError::Call {
+                call: "rtcNewDevice",
+                code: ErrorCode::of(code).unwrap_or(ErrorCode::Unknown),
+                message: Some(format!("configuration {config:?}")),
+            });
+        };
+        let inner = DeviceInner {
+            raw,
+            config: config.to_string(),
+            state: Box::default(),
+        };
+        let user = &*inner.state as *const DeviceState as *mut c_void;
+        // SAFETY: the device is live; `user` points at the boxed state, which lives as
+        // long as the device (it is dropped after `rtcReleaseDevice` in `DeviceInner`'s
+        // drop) and which the callbacks only read through shared references.
+        unsafe {
+            ffi::rtcSetDeviceErrorFunction(raw.as_ptr(), Some(on_error), user);
+            ffi::rtcSetDeviceMemoryMonitorFunction(raw.as_ptr(), Some(on_memory), user);
+        }
+        let d = Self(Arc::new(inner));
+        d.check("rtcSetDeviceMemoryMonitorFunction")?;
+        Ok(d)
+    }
+
+    fn raw(&self) -> ffi::Handle {
+        self.0.raw.as_ptr()
+    }
+
+    /// The configuration string the device was made with.
+    pub fn config(&self) -> &str {
+        &self.0.config
+    }
+
+    /// The device's pending error after `call`, as an [`EmbreeError`].
+    fn check(&self, call: &'static str) -> Result<(), EmbreeError> {
+        // SAFETY: the device is live while `self` is.
+        let code = unsafe { ffi::rtcGetDeviceError(self.raw()) };
+        match ErrorCode::of(code) {
+            None => Ok(()),
+            Some(code) => Err(EmbreeError::Call {
+                call,
+                code,
+                message: self.0.state.message.lock().ok().and_then(|mut m| m.take()),
+            }),
+        }
+    }
+
+    fn property(&self, prop: u32) -> isize {
+        // SAFETY: the device is live; an unknown property only sets the device's error,
+        // which `check` would report and this caller ignores.
+        let v = unsafe { ffi::rtcGetDeviceProperty(self.raw(), prop) };
+        // Clear the error an unsupported property may have left.
+        let _ = self.check("rtcGetDeviceProperty");
+        v
+    }
+
+    /// Embree's version, as `3.13.5`.
+    pub fn version(&self) -> String {
+        let v = self.property(ffi::DEVICE_PROPERTY_VERSION);
+        format!("{}.{}.{}", v / 10000, v / 100 % 100, v % 100)
+    }
+
+    /// The widest ray packet the device traces natively: 16, 8, 4 or 1.
+    pub fn native_packet_width(&self) -> u32 {
+        [
+            (ffi::DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED, 16),
+            (ffi::DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED, 8),
+            (ffi::DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED, 4),
+        ]
+        .into_iter()
+        .find(|&(p, _)| self.property(p) != 0)
+        .map_or(1, |(_, w)| w)
+    }
+
+    /// The instruction set Embree runs, inferred: Embree 3 does not report it, but it
+    /// picks the best of its compiled targets the CPU supports, and its native packet
+    /// width follows that choice (16 only with AVX-512, 8 with AVX or AVX2). Debian's
+    /// build has the SSE2, SSE4.2, AVX, AVX2 and AVX-512 targets.
+    pub fn inferred_isa(&self) -> &'static str {
+        match self.native_packet_width() {
+            16 => "AVX-512",
+            8 if crate::machine::cpu_has("avx2") && crate::machine::cpu_has("fma") => "AVX2",
+            8 => "AVX",
+            4 if crate::machine::cpu_has("sse4_2") => "SSE4.2",
+            4 => "SSE2",
+            _ => "scalar",
+        }
+    }
+
+    /// Bytes Embree holds at present, by its memory monitor.
+    pub fn bytes_held(&self) -> isize {
+        self.0.state.bytes.load(Ordering::Relaxed)
+    }
+}
+
+/// A geometry being filled; released on drop (the scene keeps its own reference once
+/// attached).
+struct Geometry<'d> {
+    raw: NonNull<c_void>,
+    device: &'d Device,
+}
+
+impl<'d> Geometry<'d> {
+    fn new(device: &'d Device, kind: u32) -> Result<Self, EmbreeError> {
+        // SAFETY: the device is live; `kind` is one of the geometry types above.
+        let raw = unsafe { ffi::rtcNewGeometry(device.raw(), kind) };
+        device.check("rtcNewGeometry")?;
+        let raw = NonNull::new(raw).ok_or(EmbreeError::Call {
+            call: "rtcNewGeometry",
+            code: ErrorCode::Unknown,
+            message: None,
+        })?;
+        Ok(Self { raw, device })
+    }
+
+    /// A new buffer of `count` items of `T` (which has the layout of `format`), filled
+    /// from `items`.
+    fn fill<T: bytemuck::Pod>(
+        &self,
+        kind: u32,
+        format: u32,
+        count: usize,
+        items: impl Iterator<Item = T>,
+    ) -> Result<(), EmbreeError> {
+        let stride = std::mem::size_of::<T>();
+        // SAFETY: the geometry is live; Embree allocates `count · stride` bytes (plus
+        // its own padding), aligned to 16.
+        let ptr = unsafe {
+            ffi::rtcSetNewGeometryBuffer(self.raw.as_ptr(), kind, 0, format, stride, count)
+        };
+        self.device.check("rtcSetNewGeometryBuffer")?;
+        if count == 0 {
+            return Ok(());
+        }
+        let ptr = NonNull::new(ptr as *mut T).ok_or(EmbreeError::Call {
+            call: "rtcSetNewGeometryBuffer",
+            code: ErrorCode::OutOfMemory,
+            message: None,
+        })?;
+        let mut written = 0;
+        for (k, item) in items.take(count).enumerate() {
+            // SAFETY: the buffer holds `count` items of `stride` bytes, aligned for `T`
+            // (16 bytes suffices for f32 and u32 data), owned by the geometry and
+            // written by no one else until it is committed; `k < count`.
+            unsafe { ptr.as_ptr().add(k).write(item) };
+            written += 1;
+        }
+        debug_assert_eq!(written, count, "every item of an Embree buffer is written");
+        Ok(())
+    }
+
+    /// Commits the geometry and attaches it to `scene`; returns its geometry id.
+    fn attach(self, scene: ffi::Handle) -> Result<u32, EmbreeError> {
+        // SAFETY: the geometry and the scene are live and from the same device.
+        unsafe { ffi::rtcCommitGeometry(self.raw.as_ptr()) };
+        self.device.check("rtcCommitGeometry")?;
+        // SAFETY: as above.
+        let id = unsafe { ffi::rtcAttachGeometry(scene, self.raw.as_ptr()) };
+        self.device.check("rtcAttachGeometry")?;
+        Ok(id)
+    }
+}
+
+impl Drop for Geometry<'_> {
+    fn drop(&mut self) {
+        // SAFETY: `raw` came from `rtcNewGeometry`; this drops this handle's reference.
+        unsafe { ffi::rtcReleaseGeometry(self.raw.as_ptr()) };
+    }
+}
+
+/// Whether [`EmbreeScene::new`] takes `objects`: spheres and triangles, as many as
+/// 32-bit ids can name.
+pub fn check_objects(objects: &[Object]) -> Result<(), EmbreeError> {
+    let polygons = objects
+        .iter()
+        .filter(|o| matches!(o, Object::Polygon(_)))
+        .count();
+    if polygons > 0 {
+        return Err(EmbreeError::Unsupported { polygons });
+    }
+    if u32::try_from(objects.len()).is_err() {
+        return Err(EmbreeError::TooMany(objects.len()));
+    }
+    Ok(())
+}
+
+/// A committed Embree scene over a scene's spheres and triangles, and the map from
+/// Embree's (geometry, primitive) ids back to object indices.
+#[derive(Debug)]
+pub struct EmbreeScene {
+    raw: NonNull<c_void>,
+    /// Object index by primitive id, per geometry id.
+    objects_of: Vec<(u32, Vec<u32>)>,
+    /// Bytes Embree allocated for the scene (its memory monitor, across the build).
+    bytes: usize,
+    device: Device,
+}
+
+// SAFETY: a committed scene is immutable here, and `rtcIntersect1` on a committed scene
+// is thread-safe (Embree's API allows concurrent traversal).
+unsafe impl Send for EmbreeScene {}
+// SAFETY: as for `Send`.
+unsafe impl Sync for EmbreeScene {}
+
+impl Drop for EmbreeScene {
+    fn drop(&mut self) {
+        // SAFETY: `raw` came from `rtcNewScene` and this is its one release.
+        unsafe { ffi::rtcReleaseScene(self.raw.as_ptr()) };
+    }
+}
+
+/// The scene being built, released if the build fails part-way.
+struct NewScene(NonNull<c_void>);
+
+impl Drop for NewScene {
+    fn drop(&mut self) {
+        // SAFETY: `self.0` came from `rtcNewScene`; ownership was not passed on.
+        unsafe { ffi::rtcReleaseScene(self.0.as_ptr()) };
+    }
+}
+
+impl EmbreeScene {
+    /// Builds Embree's structure over `objects` on `device` (default build quality and
+    /// scene flags): spheres as one sphere-point geometry, triangles as one mesh.
+    /// Polygons are refused ([`EmbreeError::Unsupported`]).
+    pub fn new(device: &Device, objects: &[Object]) -> Result<Self, EmbreeError> {
+        check_objects(objects)?;
+        let before = device.bytes_held();
+        // SAFETY: the device is live.
+        let raw = unsafe { ffi::rtcNewScene(device.raw()) };
+        device.check("rtcNewScene")?;
+        let scene = NewScene(NonNull::new(raw).ok_or(EmbreeError::Call {
+            call: "rtcNewScene",
+            code: ErrorCode::Unknown,
+            message: None,
+        })?);
+        let pick = |want: fn(&Object) -> bool| -> Vec<u32> {
+            (0..objects.len() as u32)
+                .filter(|&i| want(&objects[i as usize]))
+                .collect()
+        };
+        let spheres = pick(|o| matches!(o, Object::Sphere { .. }));
+        let triangles = pick(|o| matches!(o, Object::Triangle(_)));
+        let mut objects_of = Vec::new();
+        if !spheres.is_empty() {
+            let g = Geometry::new(device, ffi::GEOMETRY_TYPE_SPHERE_POINT)?;
+            let data = spheres.iter().map(|&i| match &objects[i as usize] {
+                Object::Sphere { center, radius } => [center.x, center.y, center.z, *radius],
+                _ => [0.0; 4],
+            });
+            g.fill(
+                ffi::BUFFER_TYPE_VERTEX,
+                ffi::FORMAT_FLOAT4,
+                spheres.len(),
+                data,
+            )?;
+            objects_of.push((g.attach(scene.0.as_ptr())?, spheres));
+        }
+        if !triangles.is_empty() {
+            let g = Geometry::new(device, ffi::GEOMETRY_TYPE_TRIANGLE)?;
+            let verts = triangles.iter().flat_map(|&i| match &objects[i as usize] {
+                Object::Triangle(v) => v.map(|p| p.to_array()),
+                _ => [[0.0; 3]; 3],
+            });
+            g.fill(
+                ffi::BUFFER_TYPE_VERTEX,
+                ffi::FORMAT_FLOAT3,
+                3 * triangles.len(),
+                verts,
+            )?;
+            let index = (0..triangles.len() as u32).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]);
+            g.fill(
+                ffi::BUFFER_TYPE_INDEX,
+                ffi::FORMAT_UINT3,
+                triangles.len(),
+                index,
+            )?;
+            objects_of.push((g.attach(scene.0.as_ptr())?, triangles));
+        }
+        // SAFETY: the scene is live and its geometries committed.
+        unsafe { ffi::rtcCommitScene(scene.0.as_ptr()) };
+        device.check("rtcCommitScene")?;
+        let raw = scene.0;
+        std::mem::forget(scene);
+        Ok(Self {
+            raw,
+            objects_of,
+            bytes: (device.bytes_held() - before).max(0) as usize,
+            device: device.clone(),
+        })
+    }
+
+    /// Bytes Embree allocated for this scene: the structure and its geometry buffers.
+    pub fn bytes(&self) -> usize {
+        self.bytes
+    }
+
+    /// The device the scene was built on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The first hit of `ray` in `[t_min, t_max]` by `rtcIntersect1`, as an object
+    /// index and distance.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let mut ctx = ffi::RtcIntersectContext {
+            flags: ffi::INTERSECT_CONTEXT_FLAG_INCOHERENT,
+            filter: None,
+            inst_id: [ffi::INVALID_GEOMETRY_ID],
+        };
+        let mut rh = ffi::RtcRayHit {
+            ray: ffi::RtcRay {
+                org: ray.origin.to_array(),
+                tnear: ray.t_min,
+                dir: ray.dir.to_array(),
+                time: 0.0,
+                tfar: ray.t_max,
+                mask: u32::MAX,
+                id: 0,
+                flags: 0,
+            },
+            hit: ffi::RtcHit {
+                ng: [0.0; 3],
+                u: 0.0,
+                v: 0.0,
+                prim_id: ffi::INVALID_GEOMETRY_ID,
+                geom_id: ffi::INVALID_GEOMETRY_ID,
+                inst_id: [ffi::INVALID_GEOMETRY_ID],
+            },
+        };
+        // SAFETY: the scene is live and committed; `ctx` is initialised as
+        // `rtcInitIntersectContext` does and `rh` is a 16-byte-aligned `RTCRayHit`, both
+        // valid for the call.
+        unsafe { ffi::rtcIntersect1(self.raw.as_ptr(), &mut ctx, &mut rh) };
+        let geom = rh.hit.geom_id;
+        if geom == ffi::INVALID_GEOMETRY_ID {
+            return None;
+        }
+        let (_, ids) = self.objects_of.iter().find(|(g, _)| *g == geom)?;
+        Some(Hit {
+            object: *ids.get(rh.hit.prim_id as usize)?,
+            t: rh.ray.tfar,
+        })
+    }
+
+    /// Traces every ray of `rays` on this thread, keeping nothing: the timed loop of
+    /// the one-thread measurements.
+    pub fn trace_each(&self, rays: &[Ray]) {
+        for r in rays {
+            std::hint::black_box(self.intersect(std::hint::black_box(r)));
+        }
+    }
+
+    /// Compares Embree's first hit with `reference`'s on every ray of `rays`.
+    /// [`HitAgreement`] says what counts as the same hit.
+    pub fn check_hits(
+        &self,
+        objects: &[Object],
+        rays: &[Ray],
+        mut reference: impl FnMut(&Ray) -> Option<Hit>,
+    ) -> Result<HitAgreement, EmbreeError> {
+        let mut a = HitAgreement {
+            rays: rays.len(),
+            ..HitAgreement::default()
+        };
+        let mut first = None;
+        let mut mismatches = 0;
+        for (k, r) in rays.iter().enumerate() {
+            let (ours, theirs) = (reference(r), self.intersect(r));
+            match a.judge(objects, r, ours, theirs) {
+                Some(()) => {}
+                None => {
+                    mismatches += 1;
+                    first.get_or_insert((k, theirs, ours));
+                }
+            }
+        }
+        match first {
+            None => Ok(a),
+            Some((ray, embree, engine)) => Err(EmbreeError::Mismatch {
+                rays: rays.len(),
+                mismatches,
+                ray,
+                embree,
+                engine,
+            }),
+        }
+    }
+}
+
+/// How Embree's first hits compared with the engine's ([`EmbreeScene::check_hits`]).
+/// Two hits are the same when their distances agree within [`HitAgreement::REL_T`]
+/// (relative, with 1 as the smallest scale) and either the objects are the same or
+/// the engine's own test of Embree's object gives a distance that agrees as well
+/// (a tie between overlapping objects). Both missing is the same.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HitAgreement {
+    /// Rays compared.
+    pub rays: usize,
+    /// Rays that hit something.
+    pub hits: usize,
+    /// Hits on different objects at the same distance.
+    pub ties: usize,
+    /// The largest relative difference between the two distances of a hit.
+    pub max_rel_dt: f64,
+}
+
+impl HitAgreement {
+    /// The relative tolerance on hit distances: Embree's sphere test computes them
+    /// along another route than the engine's (Haines et al.).
+    pub const REL_T: f64 = 1e-4;
+
+    fn rel(a: f32, b: f32) -> f64 {
+        (f64::from(a) - f64::from(b)).abs() / f64::from(a.abs().max(b.abs())).max(1.0)
+    }
+
+    /// `Some` when `theirs` is the same hit as `ours`, counting it.
+    fn judge(
+        &mut self,
+        objects: &[Object],
+        r: &Ray,
+        ours: Option<Hit>,
+        theirs: Option<Hit>,
+    ) -> Option<()> {
+        match (ours, theirs) {
+            (None, None) => Some(()),
+            (Some(o), Some(t)) => {
+                let dt = Self::rel(o.t, t.t);
+                if dt > Self::REL_T {
+                    return None;
+                }
+                if o.object != t.object {
+                    let own = objects
+                        .get(t.object as usize)?
+                        .intersect(r, f32::INFINITY)?;
+                    if Self::rel(own, o.t) > Self::REL_T {
+                        return None;
+                    }
+                    self.ties += 1;
+                }
+                self.hits += 1;
+                self.max_rel_dt = self.max_rel_dt.max(dt);
+                Some(())
+            }
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rays::random_rays;
+    use crate::scene::poisson::{generate, PoissonParams};
+    use glam::Vec3;
+
+    /// Embree's first hits are brute force's on every ray of a small Poisson scene.
+    #[test]
+    fn embree_agrees_with_brute_force_on_poisson_spheres() {
+        let scene = generate(&PoissonParams {
+            n: 2000,
+            rho: 0.05,
+            radius: 1.0,
+            seed: 3,
+        })
+        .expect("scene");
+        let device = Device::new(ONE_THREAD).expect("device");
+        let es = EmbreeScene::new(&device, &scene.objects).expect("embree scene");
+        assert!(es.bytes() >= 16 * scene.objects.len(), "{}", es.bytes());
+        let rays = random_rays(&scene, 5000, 4);
+        let brute = |r: &Ray| {
+            scene
+                .objects
+                .iter()
+                .enumerate()
+                .filter_map(|(k, o)| {
+                    o.intersect(r, f32::INFINITY).map(|t| Hit {
+                        object: k as u32,
+                        t,
+                    })
+                })
+                .min_by(|a, b| a.t.total_cmp(&b.t))
+        };
+        let a = es
+            .check_hits(&scene.objects, &rays, brute)
+            .expect("agreement");
+        assert!(a.hits > 1000, "{a:?}");
+    }
+
+    /// Triangles go into a mesh of their own, mapped back to their object indices.
+    #[test]
+    fn triangles_and_spheres_map_back_to_their_objects() {
+        let objects = vec![
+            Object::Triangle([
+                Vec3::new(-1.0, -1.0, 5.0),
+                Vec3::new(1.0, -1.0, 5.0),
+                Vec3::new(0.0, 1.0, 5.0),
+            ]),
+            Object::Sphere {
+                center: Vec3::new(0.0, 0.0, 2.0),
+                radius: 0.5,
+            },
+        ];
+        let device = Device::new(ONE_THREAD).expect("device");
+        let es = EmbreeScene::new(&device, &objects).expect("embree scene");
+        let ray = |x: f32, y: f32| Ray::new(Vec3::new(x, y, 0.0), Vec3::Z).expect("ray");
+        let hit = es.intersect(&ray(0.0, 0.0)).expect("sphere hit");
+        assert_eq!(hit.object, 1);
+        assert!((hit.t - 1.5).abs() < 1e-5, "{hit:?}");
+        let hit = es.intersect(&ray(0.3, -0.7)).expect("triangle hit");
+        assert_eq!(hit.object, 0);
+        assert!((hit.t - 5.0).abs() < 1e-5, "{hit:?}");
+        assert_eq!(es.intersect(&ray(3.0, 0.0)), None);
+        assert!(!device.version().is_empty());
+        assert!(matches!(device.native_packet_width(), 1 | 4 | 8 | 16));
+    }
+
+    /// Errors come back as values, with Embree's message: a bad configuration, and a
+    /// polygon, which the peer does not take.
+    #[test]
+    fn errors_are_values() {
+        assert!(matches!(
+            Device::new("threads=1\0"),
+            Err(EmbreeError::Config(_))
+        ));
+        let device = Device::new(ONE_THREAD).expect("device");
+        let square = crate::object::Polygon::new(vec![
+            Vec3::ZERO,
+            Vec3::X,
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::Y,
+        ])
+        .expect("polygon");
+        let err = EmbreeScene::new(&device, &[Object::Polygon(square)]).expect_err("refused");
+        assert!(err.to_string().contains("skipped"), "{err}");
+        let empty = EmbreeScene::new(&device, &[]).expect("an empty scene");
+        assert_eq!(
+            empty.intersect(&Ray::new(Vec3::ZERO, Vec3::X).expect("ray")),
+            None
+        );
+    }
+}
