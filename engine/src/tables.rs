@@ -306,7 +306,8 @@ pub fn measure_cell(
     } else {
         RayContext::SHOOTING
     };
-    let mut done: Vec<((TableScheme, Quantity), (RaySummary, MeanCi, Counts))> = Vec::new();
+    type Done = ((TableScheme, Quantity), (RaySummary, MeanCi, Counts));
+    let mut done: Vec<Done> = Vec::new();
     for &t in tables {
         let Some((q, sch)) = table_meta(t) else {
             return Err(TablesError::NoSuchTable(t));
