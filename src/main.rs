@@ -147,10 +147,12 @@ enum Command {
         #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
         format: cli::repro::ReproFormat,
     },
-    /// Benchmark every scheme against obvhs's own BVH traversals in one process:
-    /// build time (on one thread, fastest of three), rays/s on one and all threads, n_i, n_s, bytes per
-    /// object, the fitted cost model T = T_o + N_I·T_I + N_S·T_S, and the app's live
-    /// update time per scheme.
+    /// Benchmark every scheme against obvhs's own BVH traversals (and Intel Embree,
+    /// in a build with `--features embree`) in one process: build time (on one thread,
+    /// fastest of three), rays/s on one and all threads, n_i, n_s, bytes per object, the
+    /// fitted cost model T = T_o + N_I·T_I + N_S·T_S, the ratios to the peers timed in
+    /// alternating rounds over several scene seeds, and the app's live update time per
+    /// scheme.
     Bench {
         /// Scene spec.
         #[arg(long, default_value = "poisson:n=100000,rho=0.05,r=1,seed=1")]
@@ -173,9 +175,16 @@ enum Command {
             default_value = "1.5,0.5,0.3,0.2,0.15,0.1"
         )]
         kd_ci: Vec<f32>,
-        /// Only these schemes, comma-separated.
+        /// Only these schemes, comma-separated. `embree` is Intel Embree 3 as a peer
+        /// (a build with `--features embree`; such a build includes it by default).
         #[arg(long, value_enum, value_delimiter = ',')]
-        schemes: Vec<cli::args::SchemeArg>,
+        schemes: Vec<cli::args::BenchSchemeArg>,
+        /// Scene seeds, comma-separated: the interleaved ratios are measured on the
+        /// scene made with each and reported as median, min and max; the table is
+        /// measured on the first. Default: the spec's seed and the next two. Generated
+        /// scenes only (`poisson:`, `triangles:`).
+        #[arg(long, value_delimiter = ',')]
+        scene_seeds: Vec<u64>,
         /// Output format.
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
@@ -248,8 +257,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             grid_d,
             kd_ci,
             schemes,
+            scene_seeds,
             format,
-        }) => cli::bench::bench(&scene, rays, seed, &grid_d, &kd_ci, &schemes, format),
+        }) => cli::bench::bench(&cli::bench::BenchRequest {
+            scene_spec: &scene,
+            n_rays: rays,
+            seed,
+            grid_ds: &grid_d,
+            kd_cis: &kd_ci,
+            schemes: &schemes,
+            scene_seeds: &scene_seeds,
+            format,
+        }),
         Some(Command::Figure(args)) => cli::figure::figure(&args),
         Some(Command::Tables {
             table,

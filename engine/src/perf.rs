@@ -19,7 +19,7 @@ use std::time::Instant;
 /// One row of `accelscope bench`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BenchRow {
-    /// `grid`, `octree`, `kdtree`, `bvh`, `obvhs-bvh2` or `obvhs-cwbvh`.
+    /// `grid`, `octree`, `kdtree`, `bvh`, `obvhs-bvh2`, `obvhs-cwbvh` or `embree`.
     pub scheme: String,
     /// The parameters measured (for the grid, its refinement level).
     pub setting: String,
@@ -31,7 +31,8 @@ pub struct BenchRow {
     pub rays_per_sec_1t: f64,
     /// Rays per second on all threads (best of three runs).
     pub rays_per_sec_mt: f64,
-    /// Mean ray–object tests per ray.
+    /// Mean ray–object tests per ray (NaN, serialised as null, for Embree, which
+    /// counts nothing).
     pub n_i: f64,
     /// Mean leaves visited per ray (`None` for the peers, which do not report it).
     pub n_s: Option<f64>,
@@ -39,12 +40,26 @@ pub struct BenchRow {
     pub bytes_per_object: f64,
     /// `rays_per_sec_1t` over obvhs CWBVH's.
     pub ratio_vs_obvhs_cwbvh: f64,
+    /// `rays_per_sec_1t` over Embree's; NaN, and left out of JSON, without an Embree
+    /// row.
+    #[serde(default = "nan", skip_serializing_if = "is_nan")]
+    pub ratio_vs_embree: f64,
     /// The fitted cost model, for our own schemes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cost_model: Option<CostFit>,
     /// The configuration measured; `None` for the peers.
     #[serde(skip)]
     pub config: Option<SchemeConfig>,
+}
+
+/// NaN, the default of a ratio with nothing to divide by.
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// Whether a ratio is NaN (serde's `skip_serializing_if` takes a reference).
+fn is_nan(v: &f64) -> bool {
+    v.is_nan()
 }
 
 impl BenchRow {
@@ -346,6 +361,10 @@ pub enum BenchError {
     /// A traversal failed.
     #[error(transparent)]
     Trace(#[from] TraceError),
+    /// Embree failed, or its hits differ from the engine's.
+    #[cfg(feature = "embree")]
+    #[error(transparent)]
+    Embree(#[from] crate::embree::EmbreeError),
 }
 
 /// Builds `cfg` over `scene` on one thread, as the build targets are stated: the
@@ -464,6 +483,7 @@ pub fn bench_scheme(
         n_s: Some(s.n_s.mean),
         bytes_per_object: st.bytes as f64 / n_obj,
         ratio_vs_obvhs_cwbvh: f64::NAN,
+        ratio_vs_embree: f64::NAN,
         cost_model: cost,
         config: Some(cfg.clone()),
     };
@@ -548,6 +568,13 @@ impl<'a> PeerTracer<'a> {
     }
 }
 
+/// One loop timed in [`interleaved_matrix`]: traces every ray of the slice on this
+/// thread, keeping nothing.
+pub type TimedLoop<'a> = &'a dyn Fn(&[Ray]) -> Result<(), TraceError>;
+
+/// An owned [`TimedLoop`].
+pub type BoxedLoop<'a> = Box<dyn Fn(&[Ray]) -> Result<(), TraceError> + 'a>;
+
 /// Each of `accels`' one-thread rays/s over the obvhs CWBVH peer's on the same rays,
 /// measured in `rounds` rounds that time the peer and then every scheme (each after a
 /// warm-up on a tenth of the rays): the median of the per-round ratios. On a machine
@@ -560,28 +587,52 @@ pub fn interleaved_ratios(
     peer: &PeerTracer,
     rounds: usize,
 ) -> Result<Vec<f64>, TraceError> {
-    let mut ratios = vec![Vec::with_capacity(rounds); accels.len()];
-    // Each timed run follows an untimed tenth of the rays, so that every scheme starts
-    // with its own data in cache rather than the previous one's.
+    let peer_loop = |rs: &[Ray]| {
+        peer.trace_each(rs, &mut 0);
+        Ok(())
+    };
+    let loops: Vec<BoxedLoop> = accels
+        .iter()
+        .map(|a| Box::new(move |rs: &[Ray]| trace_each(scene, a, rs)) as Box<_>)
+        .collect();
+    let mut all: Vec<TimedLoop> = vec![&peer_loop];
+    all.extend(loops.iter().map(|l| &**l as TimedLoop));
+    let m = interleaved_matrix(rays, &all, 1, rounds)?;
+    Ok(m.into_iter().next().unwrap_or_default().split_off(1))
+}
+
+/// The interleaved ratios of every loop of `loops` to each of the first `references`
+/// of them: `rounds` rounds each time every loop once over `rays` (each after an untimed
+/// warm-up on a tenth of the rays, so that it starts with its own data in cache rather
+/// than the previous one's), and entry `[p][k]` is the median over the rounds of loop
+/// `p`'s time over loop `k`'s, i.e. loop `k`'s speed relative to reference `p`.
+pub fn interleaved_matrix(
+    rays: &[Ray],
+    loops: &[TimedLoop],
+    references: usize,
+    rounds: usize,
+) -> Result<Vec<Vec<f64>>, TraceError> {
     let warm = &rays[..rays.len() / 10];
+    let mut secs = vec![Vec::with_capacity(rounds); loops.len()];
     for _ in 0..rounds.max(1) {
-        let mut tests = 0u64;
-        peer.trace_each(warm, &mut tests);
-        let t = Instant::now();
-        peer.trace_each(rays, &mut tests);
-        let peer_secs = t.elapsed().as_secs_f64();
-        for (a, out) in accels.iter().zip(&mut ratios) {
-            trace_each(scene, a, warm)?;
+        for (f, out) in loops.iter().zip(&mut secs) {
+            f(warm)?;
             let t = Instant::now();
-            trace_each(scene, a, rays)?;
-            out.push(peer_secs / t.elapsed().as_secs_f64());
+            f(rays)?;
+            out.push(t.elapsed().as_secs_f64());
         }
     }
-    Ok(ratios
-        .into_iter()
-        .map(|mut r| {
-            r.sort_by(f64::total_cmp);
-            r[r.len() / 2]
+    Ok(secs
+        .iter()
+        .take(references)
+        .map(|p| {
+            secs.iter()
+                .map(|k| {
+                    let mut r: Vec<f64> = p.iter().zip(k).map(|(a, b)| a / b).collect();
+                    r.sort_by(f64::total_cmp);
+                    r[r.len() / 2]
+                })
+                .collect()
         })
         .collect())
 }
@@ -629,9 +680,73 @@ fn peer_row(
         n_s: None,
         bytes_per_object: bpo,
         ratio_vs_obvhs_cwbvh: f64::NAN,
+        ratio_vs_embree: f64::NAN,
         cost_model: None,
         config: None,
     })
+}
+
+/// Embree's row: its build over `scene` on `device` (fastest of three, or of one when
+/// it takes half a second or more, as for the schemes) and `rtcIntersect1` timed on one
+/// and on all threads. `n_i` and `n_s` are NaN (null in JSON): Embree counts nothing.
+/// Returns the scene built, for the interleaved ratios. The hits are checked against
+/// the engine's by [`crate::embree::EmbreeScene::check_hits`], which the caller runs.
+#[cfg(feature = "embree")]
+pub fn embree_row(
+    scene: &Scene,
+    device: &crate::embree::Device,
+    rays: &[Ray],
+) -> Result<(BenchRow, crate::embree::EmbreeScene), BenchError> {
+    use crate::embree::EmbreeScene;
+    let mut build_secs = f64::INFINITY;
+    let mut es = None;
+    for _ in 0..BUILD_REPS {
+        // The older structure is dropped first, so that the next build can reuse its
+        // memory, as for the schemes.
+        drop(es.take());
+        let t = Instant::now();
+        es = Some(EmbreeScene::new(device, &scene.objects)?);
+        build_secs = build_secs.min(t.elapsed().as_secs_f64());
+        if build_secs >= 0.5 {
+            break;
+        }
+    }
+    let es = match es {
+        Some(es) => es,
+        None => EmbreeScene::new(device, &scene.objects)?,
+    };
+    let secs = best_of(3, || {
+        es.trace_each(rays);
+        Ok(())
+    })?;
+    let mt = best_of(3, || {
+        rays.par_iter().for_each(|r| {
+            black_box(es.intersect(black_box(r)));
+        });
+        Ok(())
+    })?;
+    let all_spheres = PackedSpheres::all_spheres(&scene.objects);
+    let row = BenchRow {
+        scheme: "embree".to_string(),
+        // The geometry types; the device configuration is in [`crate::embree::Device`].
+        setting: if all_spheres {
+            "sphere points"
+        } else {
+            "triangles"
+        }
+        .to_string(),
+        build_secs,
+        rays_per_sec_1t: rays.len() as f64 / secs,
+        rays_per_sec_mt: rays.len() as f64 / mt,
+        n_i: f64::NAN,
+        n_s: None,
+        bytes_per_object: es.bytes() as f64 / scene.objects.len().max(1) as f64,
+        ratio_vs_obvhs_cwbvh: f64::NAN,
+        ratio_vs_embree: f64::NAN,
+        cost_model: None,
+        config: None,
+    };
+    Ok((row, es))
 }
 
 #[cfg(test)]

@@ -34,6 +34,34 @@ impl SchemeArg {
     }
 }
 
+/// What `accelscope bench --schemes` takes: the schemes, and Embree as a peer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BenchSchemeArg {
+    /// Uniform grid (3D-DDA).
+    Grid,
+    /// Octree (centre subdivision).
+    Octree,
+    /// kd-tree (SAH or extrema splits).
+    Kdtree,
+    /// BVH built with obvhs, and obvhs's own traversals of it.
+    Bvh,
+    /// Intel Embree 3 (needs a build with `--features embree`).
+    Embree,
+}
+
+impl BenchSchemeArg {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Grid => "grid",
+            Self::Octree => "octree",
+            Self::Kdtree => "kdtree",
+            Self::Bvh => "bvh",
+            Self::Embree => "embree",
+        }
+    }
+}
+
 /// on/off switches.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum OnOff {
