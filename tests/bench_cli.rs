@@ -1,7 +1,10 @@
 //! `accelscope bench --format json` on a small Poisson scene: every scheme and peer is
 //! there, our rows' per-ray counters are what the library measures on the same rays,
-//! the ratios, live-update times and interleaved ratios are real numbers, and the
+//! the ratios and live-update times are real numbers, the interleaved ratios carry
+//! their median and range over three scene seeds, the machine is described, and the
 //! grid's cost model is carried across its settings and the mailbox's effect measured.
+//! With the `embree` feature, Embree's row and ratios are there; without it, asking
+//! for Embree says how to build it.
 
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::scene::spec::{load_scene, SceneSpec};
@@ -172,12 +175,131 @@ fn bench_json_rows_match_the_library_and_compare_with_the_peer() {
         }
     }
     assert!(mb["grid"]["n_i_mailbox"].as_f64() < mb["grid"]["n_i"].as_f64());
-    // The interleaved ratios and the live update cover the four schemes.
-    for key in ["ratio_vs_obvhs_cwbvh_interleaved", "live_update_ms"] {
+    // The live update covers the four schemes.
+    let live = j["live_update_ms"].as_object().expect("live_update_ms");
+    for name in ["grid", "octree", "kdtree", "bvh"] {
+        let v = live[name].as_f64().unwrap_or_else(|| panic!("live {name}"));
+        assert!(v.is_finite() && v > 0.0, "live {name} = {v}");
+    }
+    // Three scene seeds by default, from the spec's own: the interleaved ratios of each
+    // of the four schemes are a median within its range over them.
+    assert_eq!(j["scene_seeds"], serde_json::json!([2, 3, 4]));
+    let by_seed = j["interleaved_by_seed"].as_array().expect("by seed");
+    assert_eq!(by_seed.len(), 3);
+    let m = j["ratio_vs_obvhs_cwbvh_interleaved"]
+        .as_object()
+        .expect("interleaved");
+    for name in ["grid", "octree", "kdtree", "bvh"] {
+        let (median, min, max) = spread(&m[name]);
+        assert!(
+            min > 0.0 && min <= median && median <= max && max.is_finite(),
+            "{name}: {median} ({min}–{max})"
+        );
+        let each: Vec<f64> = by_seed
+            .iter()
+            .map(|s| {
+                s["ratio_vs_obvhs_cwbvh"][name]
+                    .as_f64()
+                    .expect("seed ratio")
+            })
+            .collect();
+        let lo = each.iter().copied().fold(f64::INFINITY, f64::min);
+        assert_eq!(lo, min, "{name}: {each:?}");
+    }
+    // The machine: the CPU's SIMD flags include what the build was compiled for.
+    let machine = &j["machine"];
+    let flags = machine["cpu_simd_flags"].as_array().expect("cpu flags");
+    for f in machine["engine_simd"].as_array().expect("engine simd") {
+        assert!(flags.contains(f) || f == "neon", "{f} not in {flags:?}");
+    }
+}
+
+/// A ratio with several scene seeds: median, min and max.
+fn spread(v: &Value) -> (f64, f64, f64) {
+    let get = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} of {v}"));
+    (get("median"), get("min"), get("max"))
+}
+
+/// Embree's row and its ratios, on one scene seed: timings but no counters, the same
+/// hits as the engine on every ray, and ratios that are numbers.
+#[cfg(feature = "embree")]
+#[test]
+fn bench_json_has_embree_beside_obvhs() {
+    let stdout = common::stdout_of(
+        Command::new(env!("CARGO_BIN_EXE_accelscope"))
+            .args(["bench", "--scene", SCENE, "--rays", &RAYS.to_string()])
+            .args(["--schemes", "grid,bvh,embree", "--grid-d", "4"])
+            .args(["--scene-seeds", "5", "--format", "json"]),
+        "accelscope bench --schemes grid,bvh,embree",
+    );
+    let j: Value = serde_json::from_slice(&stdout).expect("json");
+    assert_eq!(j["scene"], "poisson:n=3000,rho=0.05,r=1,seed=5");
+    let rows = j["results"].as_array().expect("results");
+    let row = |name: &str| {
+        rows.iter()
+            .find(|r| r["scheme"] == name)
+            .unwrap_or_else(|| panic!("no {name} row"))
+    };
+    let em = row("embree");
+    assert!(em["n_i"].is_null() && em["n_s"].is_null(), "{em}");
+    for key in [
+        "build_secs",
+        "rays_per_sec_1t",
+        "rays_per_sec_mt",
+        "bytes_per_object",
+    ] {
+        let v = em[key].as_f64().unwrap_or_else(|| panic!("embree {key}"));
+        assert!(v.is_finite() && v > 0.0, "embree {key} = {v}");
+    }
+    // Embree's structure holds at least its 16-byte spheres.
+    assert!(em["bytes_per_object"].as_f64() >= Some(16.0));
+    assert_eq!(em["ratio_vs_embree"].as_f64(), Some(1.0));
+    let grid = row("grid");
+    let want = grid["rays_per_sec_1t"].as_f64().expect("grid")
+        / em["rays_per_sec_1t"].as_f64().expect("embree");
+    let got = grid["ratio_vs_embree"].as_f64().expect("grid ratio");
+    assert!((got - want).abs() < 1e-9 * want, "{got} vs {want}");
+    for (key, names) in [
+        (
+            "ratio_vs_embree_interleaved",
+            ["grid", "bvh", "obvhs-cwbvh"],
+        ),
+        (
+            "ratio_vs_obvhs_cwbvh_interleaved",
+            ["grid", "bvh", "embree"],
+        ),
+    ] {
         let m = j[key].as_object().unwrap_or_else(|| panic!("no {key}"));
-        for name in ["grid", "octree", "kdtree", "bvh"] {
+        for name in names {
             let v = m[name].as_f64().unwrap_or_else(|| panic!("{key} {name}"));
             assert!(v.is_finite() && v > 0.0, "{key} {name} = {v}");
         }
     }
+    let hits = &j["interleaved_by_seed"][0]["embree_hits"];
+    assert_eq!(hits["rays"], RAYS, "{hits}");
+    assert!(hits["hits"].as_u64() > Some(0), "{hits}");
+    let e = &j["machine"]["embree"];
+    assert_eq!(e["config"], "threads=1");
+    assert!(e["inferred_isa"].is_string(), "{e}");
+}
+
+/// Without the feature, asking for Embree fails and says how to get it.
+#[cfg(not(feature = "embree"))]
+#[test]
+fn bench_without_the_feature_says_how_to_get_embree() {
+    let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))
+        .args([
+            "bench",
+            "--scene",
+            SCENE,
+            "--rays",
+            "100",
+            "--schemes",
+            "embree",
+        ])
+        .output()
+        .expect("run accelscope");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--features embree"), "{err}");
 }
