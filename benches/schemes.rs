@@ -1,7 +1,9 @@
 //! Build and traversal benchmarks for every scheme, with obvhs's own BVH traversals
-//! as the peer on the same rays and with the same intersection closure.
+//! as the peer on the same rays and with the same intersection closure, and Intel
+//! Embree 3 (`rtcIntersect1` on a `threads=1` device) with `--features embree`.
 //!
-//! `cargo bench --bench schemes` (all), or e.g. `cargo bench --bench schemes -- traverse`.
+//! `cargo bench --bench schemes` (all), or e.g. `cargo bench --bench schemes -- traverse`;
+//! `cargo bench --features embree --bench schemes -- embree` for Embree alone.
 //! Scenes are deterministic: Poisson spheres (ρ = 0.05, r = 1, seed 1) and, when
 //! `../shared` is present, the Stanford bunny and the kitchen.
 
@@ -207,6 +209,35 @@ mod traverse {
         if let Some(scene) = shared_scene("kitchen.obj") {
             traverse_peer(bencher, scene, peer);
         }
+    }
+}
+
+/// Embree over the same Poisson spheres: its build on a `threads=1` device, and 100k
+/// random rays through `rtcIntersect1` on one thread.
+#[cfg(feature = "embree")]
+mod embree {
+    use super::*;
+    use accelscope::engine::embree::{Device, EmbreeScene, ONE_THREAD};
+
+    fn device() -> &'static Device {
+        static DEVICE: OnceLock<Device> = OnceLock::new();
+        DEVICE.get_or_init(|| Device::new(ONE_THREAD).expect("an Embree device"))
+    }
+
+    #[divan::bench(consts = [1_000, 10_000, 100_000, 1_000_000], sample_count = 5, sample_size = 1)]
+    fn build_poisson_spheres<const N: usize>(bencher: Bencher) {
+        let scene = poisson(N);
+        bencher.bench(|| EmbreeScene::new(device(), black_box(&scene.objects)).expect("build"));
+    }
+
+    #[divan::bench(consts = [1_000, 10_000, 100_000, 1_000_000], sample_count = 5)]
+    fn traverse_poisson_spheres<const N: usize>(bencher: Bencher) {
+        let scene = poisson(N);
+        let es = EmbreeScene::new(device(), &scene.objects).expect("build");
+        let rays: Vec<Ray> = random_rays(&scene, 100_000, 2);
+        bencher
+            .counter(divan::counter::ItemsCount::new(rays.len()))
+            .bench(|| es.trace_each(&rays));
     }
 }
 
