@@ -181,9 +181,13 @@ mod embree_peer {
     /// The device's version, configuration and SIMD level.
     #[derive(Serialize)]
     pub struct Info {
+        /// Embree's version, as `3.13.5`.
         pub version: String,
+        /// The device configuration string.
         pub config: String,
+        /// The widest ray packet it traces natively.
         pub native_packet_width: u32,
+        /// Its instruction set, inferred ([`Device::inferred_isa`]).
         pub inferred_isa: &'static str,
     }
 
@@ -233,7 +237,7 @@ mod embree_peer {
         let sum = |f: fn(&HitAgreement) -> usize| checks.iter().map(|c| f(c)).sum::<usize>();
         let max = checks.iter().map(|c| c.max_rel_dt).fold(0.0, f64::max);
         format!(
-            "embree hits: the engine's on every one of {} rays over {} scene(s) ({} hits, {} of them ties between overlapping objects; largest relative difference in t {max:.1e}, tolerance {:.0e})",
+            "embree hits: the engine's on every one of {} rays over {} scene(s) ({} hits, {} of them ties, another object at the same distance; largest relative difference in t {max:.1e}, tolerance {:.0e})",
             sum(|c| c.rays),
             checks.len(),
             sum(|c| c.hits),
@@ -792,7 +796,7 @@ pub fn bench(req: &BenchRequest) -> Result<()> {
             }
             match optimal {
                 Some(d) => println!("optimal grid a/r ≈ {d:.2} (the cost model with the grid's measured T_o, T_I, T_S and the §4.1/§5.1 theory)"),
-                None if scene.model.is_some() => println!("optimal grid a/r: none recommended (the grid's cost fit is missing or untrusted)"),
+                None if scene.model.is_some() && want("grid") => println!("optimal grid a/r: none recommended (the grid's cost fit is missing or untrusted)"),
                 None => {}
             }
             if let Some(m) = &live {
