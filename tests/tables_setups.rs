@@ -26,22 +26,16 @@ fn measured(v: &Value) -> Vec<f64> {
         .collect()
 }
 
+/// Table 2 at 400 rays per cell with `args` after.
+fn table2(args: &[&str]) -> Value {
+    tables(&[&["--table", "2", "--rays", "400"], args].concat())
+}
+
 #[test]
 fn a_named_set_up_equals_the_same_single_options() {
-    let by_name = tables(&[
-        "--table",
-        "2",
-        "--rays",
-        "400",
-        "--setup",
-        "camera+mailbox+refined",
-    ]);
+    let by_name = table2(&["--setup", "camera+mailbox+refined"]);
     assert_eq!(by_name["tables"][0]["setup"], "camera+mailbox+refined");
-    let by_options = tables(&[
-        "--table",
-        "2",
-        "--rays",
-        "400",
+    let by_options = table2(&[
         "--ray-kind",
         "camera",
         "--mailbox",
@@ -53,16 +47,7 @@ fn a_named_set_up_equals_the_same_single_options() {
     assert_eq!(measured(&by_name), measured(&by_options));
     // A single option refines the named set-up; the names it leaves out keep the
     // table's default.
-    let refined = tables(&[
-        "--table",
-        "2",
-        "--rays",
-        "400",
-        "--setup",
-        "camera+mailbox",
-        "--mailbox",
-        "off",
-    ]);
+    let refined = table2(&["--setup", "camera+mailbox", "--mailbox", "off"]);
     let default = accelscope::engine::setups::default_setup(2).name(2);
     let leaf = default.rsplit('+').next().expect("a leaf rule");
     assert_eq!(
@@ -70,16 +55,7 @@ fn a_named_set_up_equals_the_same_single_options() {
         format!("camera+no-mailbox+{leaf}")
     );
     // The regime overrides everything.
-    let regime = tables(&[
-        "--table",
-        "2",
-        "--rays",
-        "400",
-        "--setup",
-        "camera+mailbox",
-        "--regime",
-        "paper",
-    ]);
+    let regime = table2(&["--setup", "camera+mailbox", "--regime", "paper"]);
     assert_eq!(regime["tables"][0]["setup"], "regime");
 }
 
