@@ -43,6 +43,8 @@ fn per_ray_figures_match_havrans_tables() {
         eprintln!("skipping: {} is absent", root.display());
         return;
     }
+    // The largest |deviation| in percent per (scene, scheme): N_IT, N_ETS.
+    let mut worst: std::collections::BTreeMap<(String, String), (f64, f64)> = Default::default();
     for scene in ["tetra", "balls"] {
         let out = common::stdout_of(
             Command::new(env!("CARGO_BIN_EXE_accelscope"))
@@ -77,11 +79,53 @@ fn per_ray_figures_match_havrans_tables() {
                 dev_ets.abs() < 0.02,
                 "{what}: N_ETS {got_ets} against {n_ets}"
             );
+            let w = worst
+                .entry((
+                    scene.to_string(),
+                    row["scheme"].as_str().unwrap_or("").to_string(),
+                ))
+                .or_default();
+            w.0 = w.0.max(100.0 * dev_it.abs());
+            w.1 = w.1.max(100.0 * dev_ets.abs());
             if row["scheme"] == "grid" {
                 assert_eq!(got_it, per_ray, "{what}: the grid's N_IT is per ray");
             } else {
                 assert!(per_ray < got_it / 1.5, "{what}: per hitting ray is larger");
             }
         }
+    }
+    // REPRODUCTION.md's summary of these deviations states the measured ones.
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"))
+            .expect("docs/REPRODUCTION.md");
+    let it = |scene: &str, scheme: &str| format!("{:.1}%", worst[&(scene.into(), scheme.into())].0);
+    let ets = |scheme: &str| {
+        let w = worst
+            .iter()
+            .filter(|(k, _)| k.1 == scheme)
+            .map(|(_, w)| w.1);
+        format!("{:.1}%", w.fold(0.0, f64::max))
+    };
+    for claim in [
+        format!(
+            "grid: N_ETS within {}, N_IT within {} (tetra) and {} (balls)",
+            ets("grid"),
+            it("tetra", "grid"),
+            it("balls", "grid")
+        ),
+        format!(
+            "octree: N_ETS within {}, N_IT (per hitting ray, as his table) within {} (tetra) and {} (balls)",
+            ets("octree"),
+            it("tetra", "octree"),
+            it("balls", "octree")
+        ),
+        format!(
+            "this fits his octree N_IT within {} for tetra and {} for balls",
+            it("tetra", "octree"),
+            it("balls", "octree")
+        ),
+    ] {
+        let flat = doc.split_whitespace().collect::<Vec<_>>().join(" ");
+        assert!(flat.contains(&claim), "REPRODUCTION.md should say: {claim}");
     }
 }

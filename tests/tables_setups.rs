@@ -145,3 +145,101 @@ fn each_cell_carries_the_prediction_for_its_set_up() {
         assert!((m / p - 1.0).abs() < 0.12, "{c}");
     }
 }
+
+/// REPRODUCTION.md's prose about the fit quotes the recorded fit: each table's bullet
+/// names its default set-up's median deviation as the snapshot of `tables --fit` shows
+/// it, and each default there is the engine's.
+#[test]
+fn the_fit_prose_quotes_the_recorded_fit() {
+    let doc = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"),
+    )
+    .expect("docs/REPRODUCTION.md");
+    let snap = doc
+        .split("<!-- snapshot: accelscope tables --fit --rays 10000 -->")
+        .nth(1)
+        .and_then(|s| s.split("<!-- end -->").next())
+        .expect("the fit snapshot");
+    let after = doc
+        .split("<!-- snapshot: accelscope tables --fit --rays 10000 -->")
+        .nth(1)
+        .expect("prose after the fit");
+    for t in 1..=5u32 {
+        let section = snap
+            .split(&format!("### Table {t}:"))
+            .nth(1)
+            .expect("a table in the snapshot");
+        let row = section
+            .lines()
+            .find(|l| l.ends_with("| default |"))
+            .expect("a default row");
+        let cols: Vec<&str> = row.split('|').map(str::trim).collect();
+        let (setup, pct) = (cols[1], cols[2]);
+        assert_eq!(
+            setup,
+            accelscope::engine::setups::default_setup(t).name(t),
+            "table {t}"
+        );
+        let bullet = after
+            .split(&format!("- **Table {t} ("))
+            .nth(1)
+            .and_then(|s| s.split("\n- ").next())
+            .expect("a bullet for the table");
+        assert!(
+            bullet.contains(pct),
+            "table {t}: the bullet should quote {pct}: {bullet}"
+        );
+    }
+}
+
+/// The count of full-table cells whose prediction is within 10% of the measurement,
+/// as REPRODUCTION.md states it, is the count in its recorded full run.
+#[test]
+fn the_prediction_prose_counts_the_recorded_cells() {
+    let doc = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"),
+    )
+    .expect("docs/REPRODUCTION.md");
+    let snap = doc
+        .split("<!-- snapshot: accelscope tables --rays 50000 --seed 1 -->")
+        .nth(1)
+        .and_then(|s| s.split("<!-- end -->").next())
+        .expect("the full-tables snapshot");
+    let mut counts = Vec::new();
+    for t in 1..=3u32 {
+        let section = snap
+            .split(&format!("### Table {t}:"))
+            .nth(1)
+            .and_then(|s| s.split("### Table").next())
+            .expect("a table");
+        let (mut within, mut all) = (0, 0);
+        for cell in section
+            .lines()
+            .filter(|l| l.starts_with("| 1") || l.starts_with("| 2") || l.starts_with("| 5"))
+            .flat_map(|l| l.split('|').skip(2))
+        {
+            let (Some(m), Some(p)) = (
+                cell.split_whitespace()
+                    .next()
+                    .and_then(|v| v.parse::<f64>().ok()),
+                cell.split('{')
+                    .nth(1)
+                    .and_then(|v| v.trim_end_matches(['}', ' ']).parse::<f64>().ok()),
+            ) else {
+                continue;
+            };
+            all += 1;
+            if (m / p - 1.0).abs() <= 0.10 {
+                within += 1;
+            }
+        }
+        assert_eq!(all, 42, "table {t}: 7 rows of 6 cells");
+        counts.push(within);
+    }
+    let claim = format!(
+        "within 10% of the measurement in {} of 42 cells of Table 1, {} of 42 of Table 2 and {} of 42 of Table 3",
+        counts[0], counts[1], counts[2]
+    );
+    let flat = doc.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(flat.contains(&claim), "REPRODUCTION.md should say: {claim}");
+}
