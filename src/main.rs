@@ -95,8 +95,9 @@ enum Command {
         setup: Option<String>,
         /// Measure every candidate set-up on the printed rows (n = 1000, 10000,
         /// 100000) and print, per table, each one's median |relative deviation| from
-        /// the paper and Spearman's rank correlation, best first.
-        #[arg(long)]
+        /// the paper and Spearman's rank correlation, best first. It runs every set-up,
+        /// so it takes none of the set-up options.
+        #[arg(long, conflicts_with_all = ["setup", "ray_kind", "mailbox", "kd_split", "octree_leaf", "all_steps", "regime"])]
         fit: bool,
         /// Ray distribution (the paper does not say which it used).
         #[arg(long, value_enum)]

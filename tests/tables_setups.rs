@@ -59,6 +59,25 @@ fn a_named_set_up_equals_the_same_single_options() {
     assert_eq!(regime["tables"][0]["setup"], "regime");
 }
 
+/// `--fit` runs every set-up, so a set-up option beside it is refused, not ignored.
+#[test]
+fn the_fit_refuses_set_up_options() {
+    for extra in [
+        &["--setup", "random"][..],
+        &["--mailbox", "on"],
+        &["--regime", "paper"],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))
+            .args(["tables", "--fit", "--quick", "--table", "1"])
+            .args(extra)
+            .output()
+            .expect("runs");
+        assert!(!out.status.success(), "{extra:?} was taken");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("cannot be used with"), "{extra:?}: {err}");
+    }
+}
+
 #[test]
 fn an_unknown_set_up_word_is_refused_with_the_words() {
     let out = Command::new(env!("CARGO_BIN_EXE_accelscope"))

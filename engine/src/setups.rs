@@ -200,6 +200,7 @@ impl Setup {
             all_steps: self.all_steps,
             regime: self.rays == SetupRays::Regime,
             octree_refined: self.octree_refined,
+            predict: true,
         }
     }
 
@@ -308,7 +309,10 @@ pub fn fit(
 ) -> Result<Vec<FitRow>, TablesError> {
     let mut rows = Vec::new();
     for setup in Setup::candidates(t) {
-        let opts = setup.options(rays, seed);
+        let opts = TableOptions {
+            predict: false,
+            ..setup.options(rays, seed)
+        };
         let mut cells = Vec::new();
         for &n in ns {
             if paper_value(t, n, RHOS[0]).is_none() {

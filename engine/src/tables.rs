@@ -165,7 +165,8 @@ pub struct TableCell {
     pub theory_upper: f64,
     /// The prediction of `docs/THEORY.md` (eq. P1–P5, [`crate::predict::Model`]) for
     /// this cell's structure, inclusion, mailbox and rays; `None` for traversal steps
-    /// (`all_steps`: the model counts leaves, not interior nodes).
+    /// (`all_steps`: the model counts leaves, not interior nodes) and where
+    /// [`TableOptions::predict`] is off.
     #[serde(default)]
     pub predicted: Option<f64>,
 }
@@ -248,6 +249,9 @@ pub struct TableOptions {
     /// The octree refines every non-empty leaf to the minimum cell (§4.2) instead of
     /// stopping at one object (MO = 1).
     pub octree_refined: bool,
+    /// Predict each cell by the model of `docs/THEORY.md` ([`TableCell::predicted`]);
+    /// the fit, which compares measurements with the paper only, turns it off.
+    pub predict: bool,
 }
 
 impl Default for TableOptions {
@@ -261,14 +265,16 @@ impl Default for TableOptions {
             all_steps: false,
             regime: false,
             octree_refined: false,
+            predict: true,
         }
     }
 }
 
 /// Which structure and ray set a cell was traced with.
 type TraceKey = (TableScheme, Quantity);
-/// One trace's summary, its traversal steps and the model's prediction for it.
-type Traced = (RaySummary, MeanCi, Counts);
+/// One trace's summary, its traversal steps and the model's prediction for it (`None`
+/// where no table of the call needs one).
+type Traced = (RaySummary, MeanCi, Option<Counts>);
 
 /// Measures one (n, ρ) scene for the requested tables; returns (table, cell) pairs.
 pub fn measure_cell(
@@ -311,13 +317,23 @@ pub fn measure_cell(
     } else {
         RayContext::SHOOTING
     };
+    // Outside the regime one ray set serves both quantities.
+    let key_of = |sch: TableScheme, q: Quantity| (sch, if o.regime { q } else { Quantity::NI });
+    // The model walks every ray once more, so it runs only for a trace whose tables
+    // show a prediction: N_I, or N_S as leaves; traversal steps have none.
+    let predicted_for = |key: TraceKey| {
+        o.predict
+            && tables
+                .iter()
+                .filter_map(|&t| table_meta(t))
+                .any(|(q, sch)| key_of(sch, q) == key && (q == Quantity::NI || !o.all_steps))
+    };
     let mut done: Vec<(TraceKey, Traced)> = Vec::new();
     for &t in tables {
         let Some((q, sch)) = table_meta(t) else {
             return Err(TablesError::NoSuchTable(t));
         };
-        // Outside the regime one ray set serves both quantities.
-        let key = (sch, if o.regime { q } else { Quantity::NI });
+        let key = key_of(sch, q);
         let rays = match (o.regime, q) {
             (false, _) => &rays,
             (true, Quantity::NI) => &iso,
@@ -354,17 +370,21 @@ pub fn measure_cell(
                     res.iter()
                         .map(|r| (r.counters.n_s + r.counters.n_inner) as f64),
                 );
-                let leaves = accel.leaves();
-                let model = Model::new(&scene, &accel, &leaves, opts.inclusion);
-                let counts = model.poisson(rays, ctx)?.unwrap_or_default();
+                let counts = if predicted_for(key) {
+                    let leaves = accel.leaves();
+                    let model = Model::new(&scene, &accel, &leaves, opts.inclusion);
+                    Some(model.poisson(rays, ctx)?.unwrap_or_default())
+                } else {
+                    None
+                };
                 done.push((key, (s, steps, counts)));
                 (s, steps, counts)
             }
         };
         let (m, predicted): (MeanCi, Option<f64>) = match q {
-            Quantity::NI => (summary.0.n_i, Some(summary.2.with(mailbox).0)),
+            Quantity::NI => (summary.0.n_i, summary.2.map(|c| c.with(mailbox).0)),
             Quantity::NS if o.all_steps => (summary.1, None),
-            Quantity::NS => (summary.0.n_s, Some(summary.2.n_s)),
+            Quantity::NS => (summary.0.n_s, summary.2.map(|c| c.n_s)),
         };
         let (lo, hi) = match (q, sch) {
             (Quantity::NI, TableScheme::Grid | TableScheme::Octree) => {

@@ -172,14 +172,22 @@ pub fn tables(
     } else {
         NS.to_vec()
     };
-    let mut res = Vec::new();
-    for t in tables {
-        let setup = choices.setup_for(t)?;
-        let mut tab = measure_tables(&[t], &setup.options(rays, seed), &ns)?;
-        for x in &mut tab {
-            x.setup = setup.name(t);
+    // Tables whose set-ups come to the same options share their scenes and traces.
+    let mut groups: Vec<(TableOptions, Vec<u32>)> = Vec::new();
+    for &t in &tables {
+        let o = choices.setup_for(t)?.options(rays, seed);
+        match groups.iter_mut().find(|g| g.0 == o) {
+            Some(g) => g.1.push(t),
+            None => groups.push((o, vec![t])),
         }
-        res.extend(tab);
+    }
+    let mut res = Vec::new();
+    for (o, ts) in &groups {
+        res.extend(measure_tables(ts, o, &ns)?);
+    }
+    res.sort_by_key(|x| tables.iter().position(|&t| t == x.table));
+    for x in &mut res {
+        x.setup = choices.setup_for(x.table)?.name(x.table);
     }
     match format {
         ReproFormat::Json => {
