@@ -40,6 +40,21 @@ impl MeanCi {
     }
 }
 
+/// The median of `xs`, sorting it in place: the middle value, or the mean of the two
+/// middle ones for an even count (NaN when empty).
+pub fn median(xs: &mut [f64]) -> f64 {
+    if xs.is_empty() {
+        return f64::NAN;
+    }
+    xs.sort_by(f64::total_cmp);
+    let m = xs.len() / 2;
+    if xs.len() % 2 == 1 {
+        xs[m]
+    } else {
+        0.5 * (xs[m - 1] + xs[m])
+    }
+}
+
 /// Summary of a batch of rays (the `rays` object of `accelscope stats`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RaySummary {

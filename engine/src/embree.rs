@@ -508,7 +508,9 @@ pub struct EmbreeScene {
     objects_of: Vec<(u32, Vec<u32>)>,
     /// Bytes Embree allocated for the scene (its memory monitor, across the build).
     bytes: usize,
-    device: Device,
+    /// Held, never read: the device's callbacks write its state while the scene is
+    /// released, so the device must outlive the scene.
+    _device: Device,
 }
 
 // SAFETY: a committed scene is immutable here, and `rtcIntersect1` on a committed scene
@@ -601,18 +603,13 @@ impl EmbreeScene {
             raw,
             objects_of,
             bytes: (device.bytes_held() - before).max(0) as usize,
-            device: device.clone(),
+            _device: device.clone(),
         })
     }
 
     /// Bytes Embree allocated for this scene: the structure and its geometry buffers.
     pub fn bytes(&self) -> usize {
         self.bytes
-    }
-
-    /// The device the scene was built on.
-    pub fn device(&self) -> &Device {
-        &self.device
     }
 
     /// The first hit of `ray` in `[t_min, t_max]` by `rtcIntersect1`, as an object
@@ -784,21 +781,10 @@ mod tests {
         let es = EmbreeScene::new(&device, &scene.objects).expect("embree scene");
         assert!(es.bytes() >= 16 * scene.objects.len(), "{}", es.bytes());
         let rays = random_rays(&scene, 5000, 4);
-        let brute = |r: &Ray| {
-            scene
-                .objects
-                .iter()
-                .enumerate()
-                .filter_map(|(k, o)| {
-                    o.intersect(r, f32::INFINITY).map(|t| Hit {
-                        object: k as u32,
-                        t,
-                    })
-                })
-                .min_by(|a, b| a.t.total_cmp(&b.t))
-        };
         let a = es
-            .check_hits(&scene.objects, &rays, brute)
+            .check_hits(&scene.objects, &rays, |r| {
+                crate::schemes::brute::closest_hit(&scene.objects, r)
+            })
             .expect("agreement");
         assert!(a.hits > 1000, "{a:?}");
     }

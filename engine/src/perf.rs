@@ -385,7 +385,7 @@ pub fn build_one_thread(
 
 /// Traces every ray of `rays` through `accel` on this thread, keeping nothing: the
 /// timed loop of the one-thread measurements.
-fn trace_each(scene: &Scene, accel: &Accel, rays: &[Ray]) -> Result<(), TraceError> {
+pub fn trace_each(scene: &Scene, accel: &Accel, rays: &[Ray]) -> Result<(), TraceError> {
     for r in rays {
         black_box(accel.trace(&scene.objects, black_box(r), None)?);
     }
@@ -436,6 +436,25 @@ pub fn mailbox_cost(scene: &Scene, accel: &Accel, rays: &[Ray]) -> Result<Mailbo
 /// Builds timed per scheme, at most: the fastest is reported.
 const BUILD_REPS: usize = 3;
 
+/// Runs `build` (which returns what it built and its time) once, and builds of under
+/// half a second twice more, keeping the fastest time, as the traversals are timed:
+/// the first build in a process also pays for its fresh pages. Builds are
+/// deterministic, so the structure kept is the same; the older one is dropped before
+/// the next build, so that it can reuse its memory.
+fn fastest_build<T, E>(mut build: impl FnMut() -> Result<(T, f64), E>) -> Result<(T, f64), E> {
+    let (mut built, mut best) = build()?;
+    for _ in 1..BUILD_REPS {
+        if best >= 0.5 {
+            break;
+        }
+        drop(built);
+        let (next, secs) = build()?;
+        built = next;
+        best = best.min(secs);
+    }
+    Ok((built, best))
+}
+
 /// Measures our scheme `cfg` and, for BVH layouts, obvhs's own traversal of the same
 /// tree with the same intersection closure as the peer.
 pub fn bench_scheme(
@@ -444,19 +463,13 @@ pub fn bench_scheme(
     rays: &[Ray],
     cost_rays: usize,
 ) -> Result<(BenchRow, Option<BenchRow>), BenchError> {
-    let mut accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
+    let (accel, build_secs) = fastest_build(|| {
+        let a = build_one_thread(scene, cfg, &BuildOptions::default())?;
+        let secs = a.stats().build_secs;
+        Ok::<_, BuildError>((a, secs))
+    })?;
     let mut st = accel.stats();
-    // Builds of under half a second are timed twice more and the fastest is kept, as
-    // the traversals are: the first build in a process also pays for its fresh pages.
-    for _ in 1..BUILD_REPS {
-        if st.build_secs >= 0.5 {
-            break;
-        }
-        // The same structure (builds are deterministic); the older one is dropped, so
-        // that the next build can reuse its memory.
-        accel = build_one_thread(scene, cfg, &BuildOptions::default())?;
-        st.build_secs = st.build_secs.min(accel.stats().build_secs);
-    }
+    st.build_secs = build_secs;
     let n_obj = scene.objects.len().max(1) as f64;
     let secs = best_of(3, || trace_each(scene, &accel, rays))?;
     let mut out = Vec::new();
@@ -575,37 +588,13 @@ pub type TimedLoop<'a> = &'a dyn Fn(&[Ray]) -> Result<(), TraceError>;
 /// An owned [`TimedLoop`].
 pub type BoxedLoop<'a> = Box<dyn Fn(&[Ray]) -> Result<(), TraceError> + 'a>;
 
-/// Each of `accels`' one-thread rays/s over the obvhs CWBVH peer's on the same rays,
-/// measured in `rounds` rounds that time the peer and then every scheme (each after a
-/// warm-up on a tenth of the rays): the median of the per-round ratios. On a machine
-/// whose speed drifts (a shared VM), this is steadier than the ratio of best times
-/// taken seconds apart.
-pub fn interleaved_ratios(
-    scene: &Scene,
-    rays: &[Ray],
-    accels: &[&Accel],
-    peer: &PeerTracer,
-    rounds: usize,
-) -> Result<Vec<f64>, TraceError> {
-    let peer_loop = |rs: &[Ray]| {
-        peer.trace_each(rs, &mut 0);
-        Ok(())
-    };
-    let loops: Vec<BoxedLoop> = accels
-        .iter()
-        .map(|a| Box::new(move |rs: &[Ray]| trace_each(scene, a, rs)) as Box<_>)
-        .collect();
-    let mut all: Vec<TimedLoop> = vec![&peer_loop];
-    all.extend(loops.iter().map(|l| &**l as TimedLoop));
-    let m = interleaved_matrix(rays, &all, 1, rounds)?;
-    Ok(m.into_iter().next().unwrap_or_default().split_off(1))
-}
-
 /// The interleaved ratios of every loop of `loops` to each of the first `references`
 /// of them: `rounds` rounds each time every loop once over `rays` (each after an untimed
 /// warm-up on a tenth of the rays, so that it starts with its own data in cache rather
 /// than the previous one's), and entry `[p][k]` is the median over the rounds of loop
 /// `p`'s time over loop `k`'s, i.e. loop `k`'s speed relative to reference `p`.
+/// On a machine whose speed drifts (a shared VM), this is steadier than the ratio of
+/// best times taken seconds apart.
 pub fn interleaved_matrix(
     rays: &[Ray],
     loops: &[TimedLoop],
@@ -629,8 +618,7 @@ pub fn interleaved_matrix(
             secs.iter()
                 .map(|k| {
                     let mut r: Vec<f64> = p.iter().zip(k).map(|(a, b)| a / b).collect();
-                    r.sort_by(f64::total_cmp);
-                    r[r.len() / 2]
+                    crate::batch::median(&mut r)
                 })
                 .collect()
         })
@@ -698,23 +686,11 @@ pub fn embree_row(
     rays: &[Ray],
 ) -> Result<(BenchRow, crate::embree::EmbreeScene), BenchError> {
     use crate::embree::EmbreeScene;
-    let mut build_secs = f64::INFINITY;
-    let mut es = None;
-    for _ in 0..BUILD_REPS {
-        // The older structure is dropped first, so that the next build can reuse its
-        // memory, as for the schemes.
-        drop(es.take());
+    let (es, build_secs) = fastest_build(|| {
         let t = Instant::now();
-        es = Some(EmbreeScene::new(device, &scene.objects)?);
-        build_secs = build_secs.min(t.elapsed().as_secs_f64());
-        if build_secs >= 0.5 {
-            break;
-        }
-    }
-    let es = match es {
-        Some(es) => es,
-        None => EmbreeScene::new(device, &scene.objects)?,
-    };
+        let es = EmbreeScene::new(device, &scene.objects)?;
+        Ok::<_, BenchError>((es, t.elapsed().as_secs_f64()))
+    })?;
     let secs = best_of(3, || {
         es.trace_each(rays);
         Ok(())

@@ -8,6 +8,7 @@
 //! ranks them by the median |relative deviation| from the paper, Spearman's rank
 //! correlation breaking ties. The withheld rows are never used.
 
+use crate::batch::median;
 use crate::schemes::KdSplit;
 use crate::tables::{
     measure_cell, paper_value, table_meta, Quantity, TableOptions, TableRays, TableScheme,
@@ -343,20 +344,6 @@ pub fn fit(
             .then(b.spearman.total_cmp(&a.spearman))
     });
     Ok(rows)
-}
-
-/// The median of `xs` (NaN when empty).
-fn median(xs: &mut [f64]) -> f64 {
-    if xs.is_empty() {
-        return f64::NAN;
-    }
-    xs.sort_by(f64::total_cmp);
-    let m = xs.len() / 2;
-    if xs.len() % 2 == 1 {
-        xs[m]
-    } else {
-        0.5 * (xs[m - 1] + xs[m])
-    }
 }
 
 /// Ranks from 1, ties sharing their mean rank.

@@ -5,10 +5,11 @@ use super::args::BenchSchemeArg;
 use super::Format;
 #[cfg(feature = "app")]
 use accelscope::app::worker::live_update_secs;
+use accelscope::engine::batch::median;
 use accelscope::engine::geom::Ray;
 use accelscope::engine::perf::{
-    bench_scheme, interleaved_matrix, mailbox_cost, optimal_grid_d, BenchRow, BoxedLoop,
-    MailboxCost, PeerTracer, TimedLoop,
+    bench_scheme, interleaved_matrix, mailbox_cost, optimal_grid_d, trace_each, BenchRow,
+    BoxedLoop, MailboxCost, PeerTracer, TimedLoop,
 };
 use accelscope::engine::rays::{check_ray_count, random_rays, BYTES_PER_RAY};
 use accelscope::engine::scene::{Scene, SceneSpec};
@@ -86,16 +87,10 @@ impl Ratio {
     /// The ratio of one seed's value, or the median and range of several.
     fn of(values: &[f64]) -> Self {
         let mut v = values.to_vec();
-        v.sort_by(f64::total_cmp);
         match v.len() {
-            0 => Self::One(f64::NAN),
-            1 => Self::One(v[0]),
+            0 | 1 => Self::One(v.first().copied().unwrap_or(f64::NAN)),
             n => Self::Spread {
-                median: if n % 2 == 1 {
-                    v[n / 2]
-                } else {
-                    0.5 * (v[n / 2 - 1] + v[n / 2])
-                },
+                median: median(&mut v),
                 min: v[0],
                 max: v[n - 1],
             },
@@ -427,14 +422,7 @@ fn interleaved(
     };
     let scheme_loops: Vec<BoxedLoop> = accels
         .iter()
-        .map(|a| {
-            Box::new(move |rs: &[Ray]| {
-                for r in rs {
-                    std::hint::black_box(a.trace(&scene.objects, std::hint::black_box(r), None)?);
-                }
-                Ok(())
-            }) as Box<_>
-        })
+        .map(|a| Box::new(move |rs: &[Ray]| trace_each(scene, a, rs)) as Box<_>)
         .collect();
     // The references first: obvhs CWBVH, then Embree if it runs.
     let mut loops: Vec<TimedLoop> = vec![&cw_loop];
