@@ -62,73 +62,84 @@ pub struct PartialSetup {
     pub kd_split: Option<KdSplit>,
 }
 
-/// The words of set-up names, each with what it sets.
-pub const TOKENS: &[&str] = &[
-    "random",
-    "camera",
-    "surface",
-    "regime",
-    "mailbox",
-    "no-mailbox",
-    "leaves",
-    "steps",
-    "mo1",
-    "refined",
-    "sah",
-    "extrema",
-];
+impl SetupRays {
+    /// Every ray distribution, in the fit's order.
+    pub const ALL: [SetupRays; 4] = [
+        SetupRays::Random,
+        SetupRays::Camera,
+        SetupRays::Surface,
+        SetupRays::Regime,
+    ];
+
+    /// Its word in set-up names.
+    pub fn word(self) -> &'static str {
+        match self {
+            SetupRays::Random => "random",
+            SetupRays::Camera => "camera",
+            SetupRays::Surface => "surface",
+            SetupRays::Regime => "regime",
+        }
+    }
+}
+
+/// The words of the on/off choices, off first: the mailbox, traversal steps for
+/// Tables 4–5, the refined octree.
+const MAILBOX: [&str; 2] = ["no-mailbox", "mailbox"];
+const STEPS: [&str; 2] = ["leaves", "steps"];
+const LEAF_RULE: [&str; 2] = ["mo1", "refined"];
+/// The kd-tree constructions and their words.
+const SPLITS: [(KdSplit, &str); 2] = [(KdSplit::Sah, "sah"), (KdSplit::Extrema, "extrema")];
+
+/// The word of an on/off choice.
+fn flag_word(words: [&'static str; 2], on: bool) -> &'static str {
+    words[usize::from(on)]
+}
+
+/// The kd-tree construction's word.
+fn split_word(split: KdSplit) -> &'static str {
+    SPLITS.iter().find(|s| s.0 == split).map_or("sah", |s| s.1)
+}
+
+/// The words of set-up names.
+pub fn tokens() -> Vec<&'static str> {
+    let mut out: Vec<&str> = SetupRays::ALL.iter().map(|r| r.word()).collect();
+    out.extend(MAILBOX.into_iter().chain(STEPS).chain(LEAF_RULE));
+    out.extend(SPLITS.iter().map(|s| s.1));
+    out
+}
 
 impl PartialSetup {
-    /// Parses `random+no-mailbox+sah`-style names: words of [`TOKENS`] joined by `+`,
+    /// Parses `random+no-mailbox+sah`-style names: words of [`tokens`] joined by `+`,
     /// in any order, each choice at most once.
     pub fn parse(s: &str) -> Result<Self, String> {
+        /// Sets a choice not named before.
+        fn set<T>(slot: &mut Option<T>, v: T, s: &str, word: &str) -> Result<(), String> {
+            if slot.is_some() {
+                return Err(format!(
+                    "set-up '{s}': '{word}' sets a choice named already"
+                ));
+            }
+            *slot = Some(v);
+            Ok(())
+        }
         let mut p = PartialSetup::default();
         for word in s.split('+').map(str::trim) {
-            let twice = |set: bool| -> Result<(), String> {
-                if set {
-                    Err(format!(
-                        "set-up '{s}': '{word}' sets a choice named already"
-                    ))
-                } else {
-                    Ok(())
-                }
-            };
-            match word {
-                "random" | "camera" | "surface" | "regime" => {
-                    twice(p.rays.is_some())?;
-                    p.rays = Some(match word {
-                        "random" => SetupRays::Random,
-                        "camera" => SetupRays::Camera,
-                        "surface" => SetupRays::Surface,
-                        _ => SetupRays::Regime,
-                    });
-                }
-                "mailbox" | "no-mailbox" => {
-                    twice(p.mailbox.is_some())?;
-                    p.mailbox = Some(word == "mailbox");
-                }
-                "leaves" | "steps" => {
-                    twice(p.all_steps.is_some())?;
-                    p.all_steps = Some(word == "steps");
-                }
-                "mo1" | "refined" => {
-                    twice(p.octree_refined.is_some())?;
-                    p.octree_refined = Some(word == "refined");
-                }
-                "sah" | "extrema" => {
-                    twice(p.kd_split.is_some())?;
-                    p.kd_split = Some(if word == "sah" {
-                        KdSplit::Sah
-                    } else {
-                        KdSplit::Extrema
-                    });
-                }
-                _ => {
-                    return Err(format!(
-                        "set-up '{s}': unknown word '{word}'; the words are {}",
-                        TOKENS.join(", ")
-                    ))
-                }
+            let flag = |words: [&str; 2]| words.iter().position(|&w| w == word).map(|k| k == 1);
+            if let Some(&r) = SetupRays::ALL.iter().find(|r| r.word() == word) {
+                set(&mut p.rays, r, s, word)?;
+            } else if let Some(on) = flag(MAILBOX) {
+                set(&mut p.mailbox, on, s, word)?;
+            } else if let Some(on) = flag(STEPS) {
+                set(&mut p.all_steps, on, s, word)?;
+            } else if let Some(on) = flag(LEAF_RULE) {
+                set(&mut p.octree_refined, on, s, word)?;
+            } else if let Some(&(split, _)) = SPLITS.iter().find(|x| x.1 == word) {
+                set(&mut p.kd_split, split, s, word)?;
+            } else {
+                return Err(format!(
+                    "set-up '{s}': unknown word '{word}'; the words are {}",
+                    tokens().join(", ")
+                ));
             }
         }
         Ok(p)
@@ -154,33 +165,17 @@ impl Setup {
         let Some((q, scheme)) = table_meta(t) else {
             return String::new();
         };
-        let mut words = vec![match self.rays {
-            SetupRays::Random => "random",
-            SetupRays::Camera => "camera",
-            SetupRays::Surface => "surface",
-            SetupRays::Regime => "regime",
-        }];
+        let mut words = vec![self.rays.word()];
         let regime = self.rays == SetupRays::Regime;
         if q == Quantity::NI && !regime {
-            words.push(if self.mailbox {
-                "mailbox"
-            } else {
-                "no-mailbox"
-            });
+            words.push(flag_word(MAILBOX, self.mailbox));
         }
         if q == Quantity::NS {
-            words.push(if self.all_steps { "steps" } else { "leaves" });
+            words.push(flag_word(STEPS, self.all_steps));
         }
         match scheme {
-            TableScheme::Octree if !regime => words.push(if self.octree_refined {
-                "refined"
-            } else {
-                "mo1"
-            }),
-            TableScheme::Kdtree if !regime => words.push(match self.kd_split {
-                KdSplit::Sah => "sah",
-                KdSplit::Extrema => "extrema",
-            }),
+            TableScheme::Octree if !regime => words.push(flag_word(LEAF_RULE, self.octree_refined)),
+            TableScheme::Kdtree if !regime => words.push(split_word(self.kd_split)),
             _ => {}
         }
         words.join("+")
@@ -212,12 +207,7 @@ impl Setup {
             return Vec::new();
         };
         let mut out = Vec::new();
-        for rays in [
-            SetupRays::Random,
-            SetupRays::Camera,
-            SetupRays::Surface,
-            SetupRays::Regime,
-        ] {
+        for rays in SetupRays::ALL {
             let regime = rays == SetupRays::Regime;
             let mailboxes: &[bool] = if q == Quantity::NI && !regime {
                 &[false, true]
@@ -234,15 +224,15 @@ impl Setup {
             } else {
                 &[false]
             };
-            let splits: &[KdSplit] = if scheme == TableScheme::Kdtree && !regime {
-                &[KdSplit::Sah, KdSplit::Extrema]
+            let splits: &[(KdSplit, &str)] = if scheme == TableScheme::Kdtree && !regime {
+                &SPLITS
             } else {
-                &[KdSplit::Sah]
+                &SPLITS[..1]
             };
             for &mailbox in mailboxes {
                 for &all_steps in steps {
                     for &octree_refined in leaf_rules {
-                        for &kd_split in splits {
+                        for &(kd_split, _) in splits {
                             out.push(Setup {
                                 rays,
                                 mailbox,
