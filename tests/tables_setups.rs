@@ -165,24 +165,31 @@ fn each_cell_carries_the_prediction_for_its_set_up() {
     }
 }
 
+/// docs/REPRODUCTION.md.
+fn reproduction_md() -> String {
+    std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"),
+    )
+    .expect("docs/REPRODUCTION.md")
+}
+
+/// The recorded output of the `<!-- snapshot: cmd -->` block of `doc`, and the text
+/// from that block on.
+fn snapshot<'a>(doc: &'a str, cmd: &str) -> (&'a str, &'a str) {
+    let from = doc
+        .split(&format!("<!-- snapshot: {cmd} -->"))
+        .nth(1)
+        .unwrap_or_else(|| panic!("no snapshot of {cmd}"));
+    (from.split("<!-- end -->").next().unwrap_or(from), from)
+}
+
 /// REPRODUCTION.md's prose about the fit quotes the recorded fit: each table's bullet
 /// names its default set-up's median deviation as the snapshot of `tables --fit` shows
 /// it, and each default there is the engine's.
 #[test]
 fn the_fit_prose_quotes_the_recorded_fit() {
-    let doc = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"),
-    )
-    .expect("docs/REPRODUCTION.md");
-    let snap = doc
-        .split("<!-- snapshot: accelscope tables --fit --rays 10000 -->")
-        .nth(1)
-        .and_then(|s| s.split("<!-- end -->").next())
-        .expect("the fit snapshot");
-    let after = doc
-        .split("<!-- snapshot: accelscope tables --fit --rays 10000 -->")
-        .nth(1)
-        .expect("prose after the fit");
+    let doc = reproduction_md();
+    let (snap, after) = snapshot(&doc, "accelscope tables --fit --rays 10000");
     for t in 1..=5u32 {
         let section = snap
             .split(&format!("### Table {t}:"))
@@ -215,15 +222,8 @@ fn the_fit_prose_quotes_the_recorded_fit() {
 /// as REPRODUCTION.md states it, is the count in its recorded full run.
 #[test]
 fn the_prediction_prose_counts_the_recorded_cells() {
-    let doc = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"),
-    )
-    .expect("docs/REPRODUCTION.md");
-    let snap = doc
-        .split("<!-- snapshot: accelscope tables --rays 50000 --seed 1 -->")
-        .nth(1)
-        .and_then(|s| s.split("<!-- end -->").next())
-        .expect("the full-tables snapshot");
+    let doc = reproduction_md();
+    let (snap, _) = snapshot(&doc, "accelscope tables --rays 50000 --seed 1");
     let mut counts = Vec::new();
     for t in 1..=3u32 {
         let section = snap

@@ -460,24 +460,13 @@ fn interleaved(
 /// `seeds` is empty), with their seeds; a scene from a file is one spec with no seed.
 fn seeded_specs(spec: &str, seeds: &[u64]) -> Result<Vec<(Option<u64>, String)>> {
     let parsed: SceneSpec = spec.parse()?;
-    let with_seed = |s: u64| match &parsed {
-        SceneSpec::Poisson(p) => Some(SceneSpec::Poisson(
-            accelscope::engine::scene::poisson::PoissonParams { seed: s, ..*p },
-        )),
-        SceneSpec::Triangles(p) => Some(SceneSpec::Triangles(
-            accelscope::engine::scene::triangles::TriangleParams { seed: s, ..*p },
-        )),
-        SceneSpec::Obj(_) | SceneSpec::Nff(_) => None,
-    };
-    let own = match &parsed {
-        SceneSpec::Poisson(p) => p.seed,
-        SceneSpec::Triangles(p) => p.seed,
-        SceneSpec::Obj(_) | SceneSpec::Nff(_) => {
-            if !seeds.is_empty() {
-                eprintln!("note: --scene-seeds applies to generated scenes only; {spec} is measured as it is");
-            }
-            return Ok(vec![(None, spec.to_string())]);
+    let Some(own) = parsed.seed() else {
+        if !seeds.is_empty() {
+            eprintln!(
+                "note: --scene-seeds applies to generated scenes only; {spec} is measured as it is"
+            );
         }
+        return Ok(vec![(None, spec.to_string())]);
     };
     let seeds: Vec<u64> = if seeds.is_empty() {
         (0..3).map(|k| own.wrapping_add(k)).collect()
@@ -490,7 +479,7 @@ fn seeded_specs(spec: &str, seeds: &[u64]) -> Result<Vec<(Option<u64>, String)>>
             let text = if s == own {
                 spec.to_string()
             } else {
-                with_seed(s).map(|p| p.to_string()).unwrap_or_default()
+                parsed.with_seed(s).to_string()
             };
             (Some(s), text)
         })

@@ -86,6 +86,26 @@ impl FromStr for SceneSpec {
     }
 }
 
+impl SceneSpec {
+    /// The generator's seed; `None` for a scene read from a file.
+    pub fn seed(&self) -> Option<u64> {
+        match self {
+            Self::Poisson(p) => Some(p.seed),
+            Self::Triangles(p) => Some(p.seed),
+            Self::Obj(_) | Self::Nff(_) => None,
+        }
+    }
+
+    /// The same generator with another seed (a file's spec unchanged).
+    pub fn with_seed(&self, seed: u64) -> Self {
+        match self {
+            Self::Poisson(p) => Self::Poisson(super::poisson::PoissonParams { seed, ..*p }),
+            Self::Triangles(p) => Self::Triangles(super::triangles::TriangleParams { seed, ..*p }),
+            Self::Obj(_) | Self::Nff(_) => self.clone(),
+        }
+    }
+}
+
 impl fmt::Display for SceneSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -335,6 +355,23 @@ mod tests {
                 ..d
             })
         );
+    }
+
+    #[test]
+    fn seeds_of_generators_and_files() {
+        let p = parse("poisson:n=50,rho=0.1,r=1,seed=4");
+        assert_eq!(p.seed(), Some(4));
+        let q = p.with_seed(9);
+        assert_eq!(q.seed(), Some(9));
+        assert_eq!(
+            q.to_string(),
+            parse("poisson:n=50,rho=0.1,r=1,seed=9").to_string()
+        );
+        let t = parse("triangles:n=20,rho=0.1,seed=2").with_seed(3);
+        assert_eq!(t.seed(), Some(3));
+        let f = parse("scene.obj");
+        assert_eq!(f.seed(), None);
+        assert_eq!(f.with_seed(5), f);
     }
 
     #[test]
