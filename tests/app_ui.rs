@@ -1061,3 +1061,43 @@ fn compare_mode_traces_the_same_rays_through_a_second_scheme() {
     let [w, _] = app.view_size_px();
     assert!(w < 400, "each view is half the central area, {w} px wide");
 }
+
+/// A scene of more than 20 000 spheres on a CPU adapter (one sample per pixel): once
+/// the camera stops, the view draws only what one ray per pixel sees, and the picture
+/// is the full one (at most 0.1% of the view's pixels differ by more than 8).
+#[test]
+fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = small_settings();
+    s.scene.n = 25_000;
+    s.view.layers.tested_only = false;
+    let mut h = harness(s);
+    settle(&mut h);
+    step_until(&mut h, 60, "no visible set arrived", |a| {
+        a.visible_in_use().is_some()
+    });
+    let (kept, all) = (
+        h.state().visible_in_use().map_or(0, |v| v.spheres.len()),
+        h.state().built().map_or(0, |b| b.draw.spheres.len()),
+    );
+    assert!(kept > 0 && kept * 2 < all, "{kept} of {all} spheres kept");
+    let with_set = h.render().expect("render");
+    h.state_mut().settings.view.visible_set = false;
+    h.step();
+    h.step();
+    assert!(h.state().visible_in_use().is_none());
+    let full = h.render().expect("render");
+    let [w, ht] = h.state().view_size_px();
+    assert!(w > 100 && ht > 100);
+    let bad = with_set
+        .pixels()
+        .zip(full.pixels())
+        .filter(|(a, b)| (0..3).any(|c| a.0[c].abs_diff(b.0[c]) > 8))
+        .count();
+    assert!(
+        bad * 1000 <= (w * ht) as usize,
+        "{bad} pixels differ with the visible set"
+    );
+}

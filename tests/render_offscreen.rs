@@ -392,3 +392,141 @@ fn split_wireframes_cover_the_leaf_boxes() {
         }
     }
 }
+
+/// The view's visible set draws the picture of the full scene at one sample per pixel:
+/// at most 0.1% of the pixels may differ by more than 8 in a channel (the GPU's sphere
+/// test and the engine's round differently on a silhouette), from outside the cloud and
+/// from inside it, with every leaf by depth (the split rectangles) and the non-empty
+/// leaves' boxes. It must also leave most of the spheres and pieces out.
+#[test]
+fn the_visible_set_draws_the_full_picture() {
+    use accelscope::app::render::draw_data::{SceneDraw, WireDraw};
+    use accelscope::app::render::{FrameParams, Renderer};
+    use accelscope::app::visible::{EyeView, VisibleDraw};
+    use accelscope::engine::object::Object;
+    use std::sync::atomic::AtomicBool;
+    let Some(gpu) = gpu() else { return };
+    let s = generate(&PoissonParams {
+        n: 20_000,
+        rho: 0.05,
+        radius: 1.0,
+        seed: 3,
+    })
+    .expect("scene");
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::KdTree(KdConfig::default()),
+        &BuildOptions::default(),
+    )
+    .expect("kd-tree");
+    let draw = SceneDraw::new(&s, &accel.leaves());
+    let wires = accel.wireframe().map(|w| WireDraw::new(&w));
+    let pieces = wires.as_ref().map_or(0, |w| w.rects.len() + w.lines.len());
+    let renderer = Renderer::new(&gpu.device, 1);
+    let size = [480u32, 320];
+    let mut outside = OrbitCamera::default();
+    outside.fit(&s.bounds);
+    // An eye inside the cloud, in a gap near the centre: the near plane cuts no sphere
+    // there, and the nearest is far enough for the view to show many.
+    let clear_of_spheres = |eye: Vec3| {
+        s.objects.iter().all(|o| match o {
+            Object::Sphere { center, radius } => (eye - *center).length() > radius + 1.5,
+            _ => true,
+        })
+    };
+    let in_sphere = OrbitCamera {
+        target: s.bounds.center(),
+        distance: 6.0,
+        ..outside
+    };
+    let inside = (0..2000)
+        .map(|k| OrbitCamera {
+            target: in_sphere.target + Vec3::new(0.37, 0.21, 0.13) * k as f32 * 0.05,
+            ..in_sphere
+        })
+        .find(|c| clear_of_spheres(c.eye_in_world()))
+        .expect("a gap");
+    // Inside a sphere the rasteriser clips it away and shows what it hides: no set.
+    let eye_in_a_sphere = s.objects.iter().any(|o| match o {
+        Object::Sphere { center, radius } => {
+            (in_sphere.eye_in_world() - *center).length() < *radius
+        }
+        _ => false,
+    });
+    if eye_in_a_sphere {
+        let m = in_sphere.clip_from_world(1.5, &s.bounds);
+        let eye = EyeView::trace(&s, &accel, m, size, &AtomicBool::new(false)).expect("trace");
+        assert!(eye.is_none(), "a set from inside a sphere");
+    }
+    for (cam, where_) in [(outside, "outside"), (inside, "inside")] {
+        for (cells, colour) in [
+            (CellFilter::All, CellColour::Depth),
+            (CellFilter::NonEmpty, CellColour::Occupancy),
+        ] {
+            let frame = FrameParams {
+                layers: Layers {
+                    cells,
+                    tested_only: false,
+                    ..Default::default()
+                },
+                cell_colour: colour,
+                cell_alpha: 0.4,
+                ..FrameParams::new(&cam, &s.bounds, 1.5, size)
+            };
+            let eye = EyeView::trace(
+                &s,
+                &accel,
+                frame.clip_from_world,
+                size,
+                &AtomicBool::new(false),
+            )
+            .expect("trace")
+            .expect("not cancelled");
+            let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
+            let full = gpu
+                .render_view_rgba(&renderer, &frame, &draw, wires.as_ref(), None)
+                .expect("full");
+            let culled = gpu
+                .render_view_rgba(&renderer, &frame, &draw, wires.as_ref(), Some(&set))
+                .expect("visible set");
+            assert!(not_uniform(&full), "{where_}: an empty picture");
+            let bad = full
+                .chunks_exact(4)
+                .zip(culled.chunks_exact(4))
+                .filter(|(a, b)| (0..3).any(|c| a[c].abs_diff(b[c]) > 8))
+                .count();
+            let n = (size[0] * size[1]) as usize;
+            if bad * 1000 > n {
+                let dir = std::env::temp_dir();
+                write_png(&dir.join(format!("visible-{where_}-full.png")), size, &full).ok();
+                write_png(
+                    &dir.join(format!("visible-{where_}-set.png")),
+                    size,
+                    &culled,
+                )
+                .ok();
+            }
+            assert!(
+                bad * 1000 <= n,
+                "{where_}, {cells:?}: {bad} of {n} pixels differ"
+            );
+            let kept_pieces = set.rects.len() + set.lines.len();
+            let kept_leaves = set.leaves_nonempty.len();
+            eprintln!(
+                "{where_}, {cells:?}: {bad} pixels differ; kept {} of {} spheres, {kept_pieces} of {pieces} pieces, {kept_leaves} of {} non-empty leaves",
+                set.spheres.len(),
+                draw.spheres.len(),
+                draw.leaves_nonempty.len()
+            );
+            assert!(
+                set.spheres.len() * 2 < draw.spheres.len(),
+                "{where_}: spheres not culled"
+            );
+            assert!(kept_pieces * 2 < pieces, "{where_}: pieces not culled");
+            assert!(
+                kept_leaves * 2 < draw.leaves_nonempty.len(),
+                "{where_}: leaves not culled"
+            );
+        }
+    }
+}

@@ -17,6 +17,7 @@ pub mod render;
 pub mod state;
 pub mod theory;
 pub mod view3d;
+pub mod visible;
 pub mod worker;
 
 use camera::OrbitCamera;
@@ -213,6 +214,10 @@ pub struct AccelApp {
     /// A new scene arrived: frame it (or its selected ray) after this frame's layout.
     reframe: bool,
     gpu: bool,
+    /// Samples per pixel of the 3D view (1 on a CPU adapter).
+    view_samples: u32,
+    /// The view's visible set ([`visible`]).
+    visible: VisibleState,
     messages: Vec<Message>,
     msg_tx: Sender<Message>,
     msg_rx: Receiver<Message>,
@@ -250,6 +255,17 @@ impl StructureState {
             ..Self::default()
         };
     }
+}
+
+/// The view's visible set: the one asked for last and the one that arrived, each with
+/// the frames it is for. A frame uses the set only when its key is the frame's.
+#[derive(Default)]
+struct VisibleState {
+    generation: u64,
+    /// The key of the last frame that could use a set.
+    last_frame: Option<visible::VisibleKey>,
+    requested: Option<visible::VisibleKey>,
+    current: Option<(u64, visible::VisibleKey, Arc<visible::VisibleDraw>)>,
 }
 
 /// What the current batch measured, and what is derived from it.
@@ -339,12 +355,12 @@ impl AccelApp {
         settings: Option<Settings>,
         persist: bool,
     ) -> Self {
-        let gpu = match cc.wgpu_render_state.as_ref() {
+        let (gpu, view_samples) = match cc.wgpu_render_state.as_ref() {
             Some(rs) => {
                 view3d::install(rs);
-                true
+                (true, render::view_samples(&rs.adapter.get_info()))
             }
-            None => false,
+            None => (false, render::SAMPLE_COUNT),
         };
         let stored = if persist {
             cc.storage
@@ -374,6 +390,8 @@ impl AccelApp {
             reframe: false,
             hovered_leaf: None,
             gpu,
+            view_samples,
+            visible: VisibleState::default(),
             messages: Vec::new(),
             msg_tx,
             msg_rx,
@@ -448,6 +466,16 @@ impl AccelApp {
     /// The 3D view's camera.
     pub fn camera(&self) -> OrbitCamera {
         self.camera
+    }
+
+    /// The visible set the main view drew its last frame from, if any
+    /// ([`visible`]).
+    pub fn visible_in_use(&self) -> Option<&visible::VisibleDraw> {
+        let v = &self.visible;
+        v.current
+            .as_ref()
+            .filter(|c| Some(c.1) == v.last_frame)
+            .map(|c| &*c.2)
     }
 
     /// The 3D view's size in pixels, as last laid out.
@@ -656,6 +684,9 @@ impl AccelApp {
                         .is_some_and(|(bg, _)| *bg == g) =>
                 {
                     self.structure.wires = Some((g, w));
+                }
+                JobResult::Visible(g, key, set) if Some(key) == self.visible.requested => {
+                    self.visible.current = Some((g, key, set));
                 }
                 JobResult::Cost(g, c) if g == self.structure.generation => self.batch.cost = c,
                 JobResult::Heat(g, h) if g == self.heat.generation => {

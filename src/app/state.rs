@@ -315,6 +315,10 @@ pub struct ViewSettings {
     /// spheres turn at a few times the frame rate on a CPU renderer, and the cells come
     /// back when the camera stops).
     pub cells_while_moving: bool,
+    /// Whether big scenes drawn at one sample per pixel draw only what the eye sees
+    /// once the camera stops ([`crate::app::visible`]): the same picture, several
+    /// times faster on a CPU renderer.
+    pub visible_set: bool,
     /// "Export view" size.
     pub export_size: [u32; 2],
     /// The legend over the view.
@@ -336,6 +340,7 @@ impl Default for ViewSettings {
             play_speed: 2.0,
             moving_scale: 0.5,
             cells_while_moving: false,
+            visible_set: true,
             export_size: [3840, 2160],
             legend: true,
             export_legend: true,

@@ -10,6 +10,7 @@ use super::render::draw_data::{RayDraw, SceneDraw, WireDraw};
 use super::render::{
     view_samples, Blitter, FrameParams, HeatGpu, RayGpu, Renderer, SceneGpu, ViewTarget,
 };
+use super::visible::VisibleDraw;
 use eframe::egui_wgpu::{self, wgpu, CallbackResources, CallbackTrait, ScreenDescriptor};
 use std::sync::Arc;
 
@@ -43,6 +44,7 @@ pub struct DrawKey {
     wires: Option<u64>,
     ray: Option<u64>,
     heat: Option<u64>,
+    visible: Option<u64>,
 }
 
 impl DrawKey {
@@ -54,6 +56,7 @@ impl DrawKey {
             wires: cb.wires.as_ref().map(|s| s.0),
             ray: cb.ray.as_ref().map(|s| s.0),
             heat: cb.heat.as_ref().map(|s| s.0),
+            visible: cb.visible.as_ref().map(|s| s.0),
         }
     }
 }
@@ -119,6 +122,9 @@ pub struct ViewCallback {
     pub ray: Option<(u64, Arc<RayDraw>)>,
     /// Heatmap values.
     pub heat: Option<(u64, HeatUpload)>,
+    /// The visible set to draw from instead of every sphere and cell: given only for
+    /// the frames it was made for ([`crate::app::visible`]).
+    pub visible: Option<(u64, Arc<VisibleDraw>)>,
 }
 
 impl CallbackTrait for ViewCallback {
@@ -151,6 +157,15 @@ impl CallbackTrait for ViewCallback {
             if g == sg && res.wires != Some(*g) {
                 res.renderer.upload_wires(device, s, w);
                 res.wires = Some(*g);
+            }
+        }
+        if let Some((_, s)) = &mut res.scene {
+            match &self.visible {
+                Some((g, v)) if s.visible_generation() != Some(*g) => {
+                    res.renderer.upload_visible(device, s, *g, v);
+                }
+                None => s.clear_visible(),
+                _ => {}
             }
         }
         match &self.ray {

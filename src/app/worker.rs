@@ -7,6 +7,7 @@
 use super::camera::OrbitCamera;
 use super::heatmap::{self, HeatValues};
 use super::render::draw_data::{SceneDraw, WireDraw};
+use super::visible::{EyeView, VisibleDraw, VisibleKey};
 use crate::engine::batch::{trace_all, trace_all_leaf_counts, LeafCounts, Progress, RaySummary};
 use crate::engine::figures;
 use crate::engine::geom::Ray;
@@ -99,6 +100,8 @@ pub enum JobResult {
     /// Compare mode's second structure and its batch, for the generation of the
     /// request (`None` when cancelled).
     Compared(u64, Result<Box<Compared>, JobError>),
+    /// The view's visible set for the frames of its key.
+    Visible(u64, VisibleKey, Arc<VisibleDraw>),
 }
 
 /// Compare mode's second structure over the scene on screen, with the batch of the
@@ -140,6 +143,8 @@ pub enum JobKind {
     Wires,
     /// Compare mode's second structure.
     Compare,
+    /// The view's visible set.
+    Visible,
 }
 
 /// A running job's progress.
@@ -244,6 +249,7 @@ impl Worker {
                 JobResult::Heat(g, _) => (JobKind::Heat, *g),
                 JobResult::Sweep(g, _) => (JobKind::Sweep, *g),
                 JobResult::Compared(g, _) => (JobKind::Compare, *g),
+                JobResult::Visible(g, ..) => (JobKind::Visible, *g),
             };
             self.running
                 .retain(|(k, run)| !(*k == kind && run.generation == generation));
@@ -407,6 +413,38 @@ impl Worker {
                         generation,
                         Arc::new(w.unwrap_or_default()),
                     ));
+                }
+            },
+        );
+    }
+
+    /// Finds what the eye sees of `built` in the frames of `key`
+    /// ([`crate::app::visible`]): one ray per pixel, then the spheres and cells not
+    /// hidden. A ray that cannot be traced ends the job without a result (the view
+    /// then draws everything, as it does until a set arrives).
+    pub fn visible(
+        &mut self,
+        generation: u64,
+        key: VisibleKey,
+        built: &Built,
+        wires: Option<Arc<WireDraw>>,
+    ) {
+        let (scene, accel, draw) = (built.scene.clone(), built.accel.clone(), built.draw.clone());
+        self.spawn(
+            JobKind::Visible,
+            generation,
+            0,
+            "finding what the eye sees".into(),
+            move |progress, send| {
+                let cancel = &progress.cancel;
+                let Ok(Some(eye)) =
+                    EyeView::trace(&scene, &accel, key.clip_from_world, key.size_px, cancel)
+                else {
+                    return;
+                };
+                let set = VisibleDraw::new(&eye, &draw, wires.as_deref());
+                if !cancel.load(Ordering::Relaxed) {
+                    send(JobResult::Visible(generation, key, Arc::new(set)));
                 }
             },
         );

@@ -79,9 +79,9 @@ pub(super) fn view_ui(
     let scrolling = resp.hovered() && ui.input(|i| i.smooth_scroll_delta.y != 0.0);
     // While the camera moves, a big scene renders at a lower resolution and the blit
     // stretches it: a CPU rasteriser is fragment-bound with 10⁵ impostors.
-    let big = app
-        .built()
-        .is_some_and(|b| b.draw.spheres.len() + b.draw.mesh.len() / 3 > 20_000);
+    let big = app.built().is_some_and(|b| {
+        b.draw.spheres.len() + b.draw.mesh.len() / 3 > crate::app::visible::MIN_OBJECTS
+    });
     let moving = big && (dragging || scrolling);
     if moving {
         // The frame after the motion ends draws the full view again, even when
@@ -135,6 +135,11 @@ pub(super) fn view_ui(
             render_px,
         )
     };
+    let visible = if second {
+        None
+    } else {
+        visible_set(app, ui.ctx(), &frame, big && !moving)
+    };
     if app.gpu {
         let cb = crate::app::view3d::ViewCallback {
             slot,
@@ -164,6 +169,7 @@ pub(super) fn view_ui(
             } else {
                 None
             },
+            visible,
         };
         ui.painter()
             .add(eframe::egui_wgpu::Callback::new_paint_callback(rect, cb));
@@ -192,6 +198,53 @@ pub(super) fn view_ui(
         );
     }
     dragging
+}
+
+/// The visible set for `frame` of the main view, asked for when the view has none for
+/// it: only for a big scene drawn at one sample per pixel with every object shown (the
+/// set is exact there, and a full frame is slow), never for the heatmap, and only once
+/// two frames in a row (a tenth of a second apart) have the same camera, so that a
+/// camera that keeps changing does not start a set per frame.
+fn visible_set(
+    app: &mut AccelApp,
+    ctx: &egui::Context,
+    frame: &FrameParams,
+    big: bool,
+) -> Option<(u64, std::sync::Arc<crate::app::visible::VisibleDraw>)> {
+    let l = frame.layers;
+    let tested_only = l.tested_only && app.selected.draw.is_some();
+    let eligible = big
+        && app.gpu
+        && app.view_samples == 1
+        && app.settings.view.visible_set
+        && l.objects
+        && !tested_only
+        && frame.heat.is_none();
+    let built = app.structure.built.as_ref().filter(|_| eligible);
+    let key = built.map(|(g, _)| crate::app::visible::VisibleKey {
+        scene: *g,
+        wires: app.structure.wires.as_ref().map(|w| w.0),
+        clip_from_world: frame.clip_from_world,
+        size_px: frame.size_px,
+    });
+    let v = &mut app.visible;
+    let still = key.is_some() && v.last_frame == key;
+    v.last_frame = key;
+    let (key, (_, b)) = (key?, built?);
+    if let Some((vg, k, set)) = &v.current {
+        if *k == key {
+            return Some((*vg, set.clone()));
+        }
+    }
+    if !still {
+        ctx.request_repaint_after(std::time::Duration::from_millis(100));
+    } else if v.requested != Some(key) {
+        v.requested = Some(key);
+        v.generation += 1;
+        let wires = app.structure.wires.as_ref().map(|w| w.1.clone());
+        app.worker.visible(v.generation, key, b, wires);
+    }
+    None
 }
 
 /// The legend of what the view shows now (`caption` above its keys).

@@ -154,22 +154,63 @@ impl ViewTarget {
     }
 }
 
+/// One instance buffer and its length (no buffer when empty).
+#[derive(Default)]
+struct Instances {
+    buf: Option<wgpu::Buffer>,
+    n: u32,
+}
+
+impl Instances {
+    fn new<T: bytemuck::Pod>(device: &wgpu::Device, label: &str, data: &[T]) -> Self {
+        Self {
+            buf: buffer_init(device, label, data, wgpu::BufferUsages::VERTEX),
+            n: data.len() as u32,
+        }
+    }
+
+    /// The buffer, when it holds any instance.
+    fn get(&self) -> Option<(&wgpu::Buffer, u32)> {
+        self.buf.as_ref().map(|b| (b, self.n))
+    }
+}
+
+/// The instances a frame draws spheres and cells from: the whole scene's, or those of
+/// a visible set ([`Renderer::upload_visible`]).
+#[derive(Default)]
+struct DrawSet {
+    spheres: Instances,
+    leaves_all: Instances,
+    leaves_nonempty: Instances,
+    rects: Instances,
+    lines: Instances,
+}
+
 /// A scene's static buffers.
 pub struct SceneGpu {
-    spheres: Option<wgpu::Buffer>,
-    n_spheres: u32,
-    mesh: Option<wgpu::Buffer>,
-    n_mesh: u32,
-    leaves_all: Option<wgpu::Buffer>,
-    n_all: u32,
-    leaves_nonempty: Option<wgpu::Buffer>,
-    n_nonempty: u32,
-    wire_rects: Option<wgpu::Buffer>,
-    n_rects: u32,
-    wire_lines: Option<wgpu::Buffer>,
-    n_lines: u32,
+    all: DrawSet,
+    /// The visible set in use, with its generation.
+    visible: Option<(u64, DrawSet)>,
+    mesh: Instances,
     max_depth: u32,
     max_occupancy: u32,
+}
+
+impl SceneGpu {
+    /// The instances frames draw from now.
+    fn drawn(&self) -> &DrawSet {
+        self.visible.as_ref().map_or(&self.all, |v| &v.1)
+    }
+
+    /// The generation of the visible set the scene draws from, if any.
+    pub fn visible_generation(&self) -> Option<u64> {
+        self.visible.as_ref().map(|v| v.0)
+    }
+
+    /// Draws the whole scene again.
+    pub fn clear_visible(&mut self) {
+        self.visible = None;
+    }
 }
 
 /// A selected ray's buffers and the bind group that carries its per-object state.
@@ -336,38 +377,55 @@ impl Renderer {
 
     /// Uploads a scene's static draw data.
     pub fn upload_scene(&self, device: &wgpu::Device, d: &SceneDraw) -> SceneGpu {
-        let v = wgpu::BufferUsages::VERTEX;
         SceneGpu {
-            spheres: buffer_init::<SphereInstance>(device, "spheres", &d.spheres, v),
-            n_spheres: d.spheres.len() as u32,
-            mesh: buffer_init::<MeshVertex>(device, "mesh", &d.mesh, v),
-            n_mesh: d.mesh.len() as u32,
-            leaves_all: buffer_init::<BoxInstance>(device, "leaves", &d.leaves_all, v),
-            n_all: d.leaves_all.len() as u32,
-            leaves_nonempty: buffer_init::<BoxInstance>(
-                device,
-                "non-empty leaves",
-                &d.leaves_nonempty,
-                v,
-            ),
-            n_nonempty: d.leaves_nonempty.len() as u32,
-            wire_rects: None,
-            n_rects: 0,
-            wire_lines: None,
-            n_lines: 0,
+            all: DrawSet {
+                spheres: Instances::new::<SphereInstance>(device, "spheres", &d.spheres),
+                leaves_all: Instances::new::<BoxInstance>(device, "leaves", &d.leaves_all),
+                leaves_nonempty: Instances::new::<BoxInstance>(
+                    device,
+                    "non-empty leaves",
+                    &d.leaves_nonempty,
+                ),
+                ..Default::default()
+            },
+            visible: None,
+            mesh: Instances::new::<MeshVertex>(device, "mesh", &d.mesh),
             max_depth: d.max_depth,
             max_occupancy: d.max_occupancy,
         }
     }
 
     /// Uploads a subdivision's wireframe into `scene`, replacing any before: drawn
-    /// instead of the leaf boxes when every leaf is shown coloured by depth.
+    /// instead of the leaf boxes when every leaf is shown coloured by depth. A visible
+    /// set made without it is dropped.
     pub fn upload_wires(&self, device: &wgpu::Device, scene: &mut SceneGpu, w: &WireDraw) {
-        let v = wgpu::BufferUsages::VERTEX;
-        scene.wire_rects = buffer_init::<BoxInstance>(device, "split rectangles", &w.rects, v);
-        scene.n_rects = w.rects.len() as u32;
-        scene.wire_lines = buffer_init::<BoxInstance>(device, "wireframe lines", &w.lines, v);
-        scene.n_lines = w.lines.len() as u32;
+        scene.all.rects = Instances::new::<BoxInstance>(device, "split rectangles", &w.rects);
+        scene.all.lines = Instances::new::<BoxInstance>(device, "wireframe lines", &w.lines);
+        scene.visible = None;
+    }
+
+    /// Uploads a visible set ([`crate::app::visible`]) into `scene`, tagged
+    /// `generation`: its frames draw the set's spheres and cells instead of all of
+    /// them, until [`SceneGpu::clear_visible`].
+    pub fn upload_visible(
+        &self,
+        device: &wgpu::Device,
+        scene: &mut SceneGpu,
+        generation: u64,
+        v: &crate::app::visible::VisibleDraw,
+    ) {
+        let set = DrawSet {
+            spheres: Instances::new::<SphereInstance>(device, "visible spheres", &v.spheres),
+            leaves_all: Instances::new::<BoxInstance>(device, "visible leaves", &v.leaves_all),
+            leaves_nonempty: Instances::new::<BoxInstance>(
+                device,
+                "visible non-empty leaves",
+                &v.leaves_nonempty,
+            ),
+            rects: Instances::new::<BoxInstance>(device, "visible split rectangles", &v.rects),
+            lines: Instances::new::<BoxInstance>(device, "visible wireframe lines", &v.lines),
+        };
+        scene.visible = Some((generation, set));
     }
 
     /// Uploads a ray's draw data (`None`: no ray selected).
@@ -546,17 +604,11 @@ impl Renderer {
             }
             _ => {
                 if let (Some(s), true) = (scene, layers.objects) {
-                    if let Some(buf) = &s.spheres {
-                        self.draw_indexed(
-                            &mut pass,
-                            &self.pipelines.spheres,
-                            buf,
-                            IMPOSTOR,
-                            0..s.n_spheres,
-                        );
+                    if let Some((buf, n)) = s.drawn().spheres.get() {
+                        self.draw_indexed(&mut pass, &self.pipelines.spheres, buf, IMPOSTOR, 0..n);
                     }
-                    if let Some(buf) = &s.mesh {
-                        draw_buffer(&mut pass, &self.pipelines.mesh, buf, 0..s.n_mesh, 0..1);
+                    if let Some((buf, n)) = s.mesh.get() {
+                        draw_buffer(&mut pass, &self.pipelines.mesh, buf, 0..n, 0..1);
                     }
                 }
             }
@@ -564,21 +616,20 @@ impl Renderer {
         // Every leaf coloured by depth: the subdivision's split rectangles and lines
         // instead, the same edges once each rather than once per leaf that has them.
         let split_wires = scene.filter(|s| {
-            draws_wireframe(layers.cells, frame.cell_colour) && s.n_rects + s.n_lines > 0
+            draws_wireframe(layers.cells, frame.cell_colour) && s.all.rects.n + s.all.lines.n > 0
         });
         if let Some(s) = split_wires {
-            if let Some(buf) = &s.wire_rects {
-                self.draw_indexed(&mut pass, &self.pipelines.rect, buf, OUTLINE, 0..s.n_rects);
+            if let Some((buf, n)) = s.drawn().rects.get() {
+                self.draw_indexed(&mut pass, &self.pipelines.rect, buf, OUTLINE, 0..n);
             }
-            if let Some(buf) = &s.wire_lines {
-                self.draw_indexed(&mut pass, &self.pipelines.wire, buf, SEGMENT, 0..s.n_lines);
+            if let Some((buf, n)) = s.drawn().lines.get() {
+                self.draw_indexed(&mut pass, &self.pipelines.wire, buf, SEGMENT, 0..n);
             }
         } else if let Some(s) = scene {
             let cells = match layers.cells {
-                CellFilter::Off => None,
-                CellFilter::All => s.leaves_all.as_ref().map(|b| (b, s.n_all)),
-                CellFilter::NonEmpty => s.leaves_nonempty.as_ref().map(|b| (b, s.n_nonempty)),
-                CellFilter::Visited => None,
+                CellFilter::Off | CellFilter::Visited => None,
+                CellFilter::All => s.drawn().leaves_all.get(),
+                CellFilter::NonEmpty => s.drawn().leaves_nonempty.get(),
             };
             if let Some((buf, n)) = cells {
                 self.draw_indexed(&mut pass, &self.pipelines.wire, buf, EDGES, 0..n);

@@ -3,6 +3,7 @@
 
 use super::draw_data::{RayDraw, SceneDraw, WireDraw};
 use super::{FrameParams, Renderer, ViewTarget, SAMPLE_COUNT};
+use crate::app::visible::VisibleDraw;
 use crate::engine::output::Outputs;
 use eframe::egui;
 use eframe::egui_wgpu::{self, wgpu};
@@ -85,14 +86,43 @@ impl Gpu {
         heat: Option<(&[f32], [u32; 2])>,
         overlay: Option<&Overlay<'_>>,
     ) -> Result<Vec<u8>, RenderError> {
+        let inputs = (scene, wires, None);
+        self.render_inner(&self.renderer, frame, inputs, ray, heat, overlay)
+    }
+
+    /// Renders one frame of a scene, its wireframe and a visible set
+    /// ([`crate::app::visible`]) with `renderer` (of any sample count), as the
+    /// interactive view draws it; returns RGBA8 rows, top row first.
+    pub fn render_view_rgba(
+        &self,
+        renderer: &Renderer,
+        frame: &FrameParams,
+        scene: &SceneDraw,
+        wires: Option<&WireDraw>,
+        visible: Option<&VisibleDraw>,
+    ) -> Result<Vec<u8>, RenderError> {
+        self.render_inner(renderer, frame, (scene, wires, visible), None, None, None)
+    }
+
+    fn render_inner(
+        &self,
+        r: &Renderer,
+        frame: &FrameParams,
+        (scene, wires, visible): (&SceneDraw, Option<&WireDraw>, Option<&VisibleDraw>),
+        ray: Option<&RayDraw>,
+        heat: Option<(&[f32], [u32; 2])>,
+        overlay: Option<&Overlay<'_>>,
+    ) -> Result<Vec<u8>, RenderError> {
         let [w, h] = frame.size_px;
         if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
             return Err(RenderError::Size(w, h));
         }
-        let r = &self.renderer;
         let mut scene_gpu = r.upload_scene(&self.device, scene);
         if let Some(w) = wires {
             r.upload_wires(&self.device, &mut scene_gpu, w);
+        }
+        if let Some(v) = visible {
+            r.upload_visible(&self.device, &mut scene_gpu, 0, v);
         }
         let ray_gpu = ray.map(|d| r.upload_ray(&self.device, Some(d)));
         let heat_gpu = heat.map(|(v, s)| r.upload_heat(&self.device, &self.queue, v, s));

@@ -1,0 +1,335 @@
+//! The view's visible set: what the eye can see, found with the engine's own rays.
+//!
+//! With 10⁵ spheres and every leaf, a CPU rasteriser (lavapipe) spends its frame on
+//! primitives that end up hidden. One ray per pixel centre through the structure finds
+//! every object that is the first hit at some pixel, and the depth there. At one sample
+//! per pixel those objects are exactly the ones the depth test keeps, so drawing only
+//! them gives the same picture; an object that covers no pixel centre is left out, as
+//! the rasteriser leaves it out. A max-depth pyramid over the pixels' depths then tells,
+//! for each leaf box and wireframe piece, whether all of it lies behind what every pixel
+//! it could touch already shows; those are left out too.
+//!
+//! The set belongs to one camera, viewport and structure ([`VisibleKey`]): the view uses
+//! it only for that frame, drawing everything while the camera moves and until the set
+//! for the new pose arrives. It is exact at one sample per pixel, up to pixels where the
+//! GPU's and the engine's sphere tests round differently (`tests/render_offscreen.rs`
+//! bounds the difference); with multisampling an object seen only between pixel centres
+//! would be missed, so the view uses it only when it draws one sample.
+
+use super::render::draw_data::{SceneDraw, WireDraw};
+use super::render::gpu_types::{BoxInstance, SphereInstance};
+use crate::engine::geom::Ray;
+use crate::engine::object::Object;
+use crate::engine::scene::Scene;
+use crate::engine::schemes::Accel;
+use crate::engine::trace::TraceError;
+use glam::{Mat4, Vec3, Vec4Swizzles};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// Scenes with more objects than this get a visible set in the view (and draw at a
+/// lower resolution while the camera moves): below it a full frame is cheap.
+pub const MIN_OBJECTS: usize = 20_000;
+
+/// The largest depth over rectangles of pixels: level 0 holds each pixel's depth, each
+/// further level the largest of 2 × 2 texels of the one below.
+#[derive(Clone, Debug)]
+pub struct DepthPyramid {
+    levels: Vec<(u32, u32, Vec<f32>)>,
+}
+
+impl DepthPyramid {
+    /// The pyramid over `depth`, `w × h` values, row-major from the top row. NaN is
+    /// taken as infinitely far.
+    pub fn new(w: u32, h: u32, mut depth: Vec<f32>) -> Self {
+        let (w, h) = (w.max(1), h.max(1));
+        depth.resize((w * h) as usize, f32::INFINITY);
+        for d in &mut depth {
+            if d.is_nan() {
+                *d = f32::INFINITY;
+            }
+        }
+        let mut levels = vec![(w, h, depth)];
+        loop {
+            let (pw, ph, prev) = levels.last().expect("level 0");
+            let (pw, ph) = (*pw, *ph);
+            if pw == 1 && ph == 1 {
+                break;
+            }
+            let (nw, nh) = (pw.div_ceil(2), ph.div_ceil(2));
+            let mut next = vec![f32::NEG_INFINITY; (nw * nh) as usize];
+            for y in 0..ph {
+                for x in 0..pw {
+                    let n = &mut next[((y / 2) * nw + x / 2) as usize];
+                    *n = n.max(prev[(y * pw + x) as usize]);
+                }
+            }
+            levels.push((nw, nh, next));
+        }
+        Self { levels }
+    }
+
+    /// The size of level 0.
+    pub fn size(&self) -> [u32; 2] {
+        [self.levels[0].0, self.levels[0].1]
+    }
+
+    /// The largest depth at the pixels `x0..=x1` × `y0..=y1`, which must lie in the
+    /// image, or more (never less): reads at most 4 × 4 texels of the first level at
+    /// which the rectangle spans no more.
+    pub fn max_over(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> f32 {
+        let mut l = 0;
+        while l + 1 < self.levels.len() && ((x1 >> l) - (x0 >> l) > 3 || (y1 >> l) - (y0 >> l) > 3)
+        {
+            l += 1;
+        }
+        let (w, _, d) = &self.levels[l];
+        let mut m = f32::NEG_INFINITY;
+        for y in (y0 >> l)..=(y1 >> l) {
+            for x in (x0 >> l)..=(x1 >> l) {
+                m = m.max(d[(y * w + x) as usize]);
+            }
+        }
+        m
+    }
+}
+
+/// What one camera sees of a scene: the objects that are the first hit at some pixel
+/// centre, and the depth (clip w, the distance along the view axis) at every pixel.
+#[derive(Clone, Debug)]
+pub struct EyeView {
+    clip_from_world: Mat4,
+    /// The objects seen, ascending.
+    pub objects: Vec<u32>,
+    /// The depth at each pixel (infinite where the ray hits nothing).
+    pub depth: DepthPyramid,
+}
+
+/// Relative margin by which a box must lie behind the pixels' depth to count as
+/// hidden: the GPU's depth buffer and impostor shader round differently from the
+/// engine's ray test.
+const DEPTH_MARGIN: f32 = 1e-4;
+
+impl EyeView {
+    /// Traces one ray per pixel centre of a `size_px` view through `clip_from_world`
+    /// (wgpu's clip space, depth 0..1), from the near plane to the far plane, as the
+    /// rasteriser clips. `Ok(None)` once `cancel` is set, and when the near plane cuts
+    /// a sphere that a ray sees first: the rasteriser clips that sphere away and shows
+    /// what lies inside and behind it, which the engine's first hit does not tell.
+    pub fn trace(
+        scene: &Scene,
+        accel: &Accel,
+        clip_from_world: Mat4,
+        size_px: [u32; 2],
+        cancel: &AtomicBool,
+    ) -> Result<Option<Self>, TraceError> {
+        let [w, h] = [size_px[0].max(1), size_px[1].max(1)];
+        let world_from_clip = clip_from_world.inverse();
+        let seen: Vec<AtomicU64> = (0..scene.objects.len().div_ceil(64))
+            .map(|_| AtomicU64::new(0))
+            .collect();
+        let mut depth = vec![f32::INFINITY; (w * h) as usize];
+        let clipped = AtomicBool::new(false);
+        depth.par_chunks_mut(w as usize).enumerate().try_for_each(
+            |(y, row)| -> Result<(), TraceError> {
+                if cancel.load(Ordering::Relaxed) || clipped.load(Ordering::Relaxed) {
+                    return Ok(());
+                }
+                let ny = 1.0 - 2.0 * (y as f32 + 0.5) / h as f32;
+                for (x, d) in row.iter_mut().enumerate() {
+                    let nx = 2.0 * (x as f32 + 0.5) / w as f32 - 1.0;
+                    let near = world_from_clip.project_point3(Vec3::new(nx, ny, 0.0));
+                    let far = world_from_clip.project_point3(Vec3::new(nx, ny, 1.0));
+                    let len = (far - near).length();
+                    let Ok(ray) = Ray::with_range(near, far - near, 0.0, len) else {
+                        continue;
+                    };
+                    if let Some(hit) = accel.trace(&scene.objects, &ray, None)?.hit {
+                        if let Some(Object::Sphere { center, radius }) =
+                            scene.objects.get(hit.object as usize)
+                        {
+                            if (ray.origin - *center).length_squared() <= radius * radius {
+                                clipped.store(true, Ordering::Relaxed);
+                            }
+                        }
+                        let p = ray.origin + ray.dir * hit.t;
+                        *d = (clip_from_world * p.extend(1.0)).w;
+                        let o = hit.object as usize;
+                        seen[o / 64].fetch_or(1 << (o % 64), Ordering::Relaxed);
+                    }
+                }
+                Ok(())
+            },
+        )?;
+        if cancel.load(Ordering::Relaxed) || clipped.load(Ordering::Relaxed) {
+            return Ok(None);
+        }
+        let objects = seen
+            .iter()
+            .enumerate()
+            .flat_map(|(i, word)| {
+                let bits = word.load(Ordering::Relaxed);
+                (0..64)
+                    .filter(move |b| bits & (1 << b) != 0)
+                    .map(move |b| (i * 64 + b) as u32)
+            })
+            .collect();
+        Ok(Some(Self {
+            clip_from_world,
+            objects,
+            depth: DepthPyramid::new(w, h, depth),
+        }))
+    }
+
+    /// Whether every point of the box `lo..hi` (a leaf, a split rectangle or a segment,
+    /// when flat) lies behind what the pixels it could touch show, or off the view: the
+    /// rasteriser's depth test would then discard all of it. Conservative: the box's
+    /// nearest corner is compared with the farthest pixel within a pixel of its
+    /// projection, and a box that the near plane cuts is never hidden.
+    pub fn hides(&self, lo: Vec3, hi: Vec3) -> bool {
+        let [w, h] = self.depth.size();
+        let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+        let mut nearest = f32::INFINITY;
+        let mut clipped = 0;
+        for c in 0..8 {
+            let p = Vec3::new(
+                if c & 1 == 0 { lo.x } else { hi.x },
+                if c & 2 == 0 { lo.y } else { hi.y },
+                if c & 4 == 0 { lo.z } else { hi.z },
+            );
+            let q = self.clip_from_world * p.extend(1.0);
+            // Before the near plane, or behind the eye (NaN keeps the box).
+            if q.z < 0.0 {
+                clipped += 1;
+                continue;
+            }
+            if q.w <= 0.0 || !q.is_finite() {
+                return false;
+            }
+            let ndc = q.xy() / q.w;
+            let (sx, sy) = (
+                (ndc.x + 1.0) * 0.5 * w as f32,
+                (1.0 - ndc.y) * 0.5 * h as f32,
+            );
+            x0 = x0.min(sx);
+            y0 = y0.min(sy);
+            x1 = x1.max(sx);
+            y1 = y1.max(sy);
+            nearest = nearest.min(q.w);
+        }
+        match clipped {
+            0 => {}
+            // Wholly clipped away by the near plane.
+            8 => return true,
+            _ => return false,
+        }
+        // A line is a pixel wide: one pixel of slack on every side.
+        let (x0, y0, x1, y1) = (x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0);
+        if x1 < 0.0 || y1 < 0.0 || x0 >= w as f32 || y0 >= h as f32 {
+            return true;
+        }
+        let clamp = |v: f32, n: u32| (v.max(0.0) as u32).min(n - 1);
+        let far = self
+            .depth
+            .max_over(clamp(x0, w), clamp(y0, h), clamp(x1, w), clamp(y1, h));
+        nearest > far * (1.0 + DEPTH_MARGIN)
+    }
+}
+
+/// Which frames a visible set is right for: the structure, its wireframe, the camera
+/// and the viewport.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VisibleKey {
+    /// The structure's generation.
+    pub scene: u64,
+    /// The wireframe's generation, when one was drawn from.
+    pub wires: Option<u64>,
+    /// World to clip space.
+    pub clip_from_world: Mat4,
+    /// Viewport in pixels.
+    pub size_px: [u32; 2],
+}
+
+/// The draw data of the visible set: the same instances as [`SceneDraw`] and
+/// [`WireDraw`], less the hidden ones. Triangle meshes are drawn whole.
+#[derive(Clone, Debug, Default)]
+pub struct VisibleDraw {
+    /// Spheres seen at some pixel.
+    pub spheres: Vec<SphereInstance>,
+    /// Leaves not wholly hidden.
+    pub leaves_all: Vec<BoxInstance>,
+    /// Non-empty leaves not wholly hidden.
+    pub leaves_nonempty: Vec<BoxInstance>,
+    /// Split rectangles not wholly hidden.
+    pub rects: Vec<BoxInstance>,
+    /// Wireframe segments not wholly hidden.
+    pub lines: Vec<BoxInstance>,
+}
+
+impl VisibleDraw {
+    /// Keeps what `view` does not hide of `draw` and `wires`.
+    pub fn new(view: &EyeView, draw: &SceneDraw, wires: Option<&WireDraw>) -> Self {
+        let mut seen = vec![false; draw.n_objects];
+        for &o in &view.objects {
+            if let Some(s) = seen.get_mut(o as usize) {
+                *s = true;
+            }
+        }
+        let keep = |boxes: &[BoxInstance]| -> Vec<BoxInstance> {
+            boxes
+                .par_iter()
+                .filter(|b| !view.hides(Vec3::from_slice(&b.min), Vec3::from_slice(&b.max)))
+                .copied()
+                .collect()
+        };
+        Self {
+            spheres: draw
+                .spheres
+                .iter()
+                .filter(|s| seen.get(s.object as usize).copied().unwrap_or(true))
+                .copied()
+                .collect(),
+            leaves_all: keep(&draw.leaves_all),
+            leaves_nonempty: keep(&draw.leaves_nonempty),
+            rects: wires.map(|w| keep(&w.rects)).unwrap_or_default(),
+            lines: wires.map(|w| keep(&w.lines)).unwrap_or_default(),
+        }
+    }
+
+    /// Instances kept, over all kinds.
+    pub fn len(&self) -> usize {
+        self.spheres.len()
+            + self.leaves_all.len()
+            + self.leaves_nonempty.len()
+            + self.rects.len()
+            + self.lines.len()
+    }
+
+    /// Whether nothing is kept.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pyramid_gives_the_largest_depth_of_any_rectangle() {
+        let (w, h) = (13u32, 7u32);
+        let depth: Vec<f32> = (0..w * h).map(|i| ((i * 37) % 101) as f32).collect();
+        let p = DepthPyramid::new(w, h, depth.clone());
+        for (x0, y0, x1, y1) in [(0, 0, 12, 6), (3, 2, 3, 2), (1, 1, 9, 4), (11, 0, 12, 6)] {
+            let brute = (y0..=y1)
+                .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
+                .map(|(x, y)| depth[(y * w + x) as usize])
+                .fold(f32::NEG_INFINITY, f32::max);
+            let m = p.max_over(x0, y0, x1, y1);
+            // Conservative: at least the rectangle's largest, at most the image's.
+            assert!(m >= brute, "{m} < {brute} at {x0},{y0}..{x1},{y1}");
+            assert!(m <= 100.0);
+        }
+        assert_eq!(p.max_over(3, 2, 3, 2), depth[(2 * w + 3) as usize]);
+    }
+}
