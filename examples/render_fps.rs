@@ -1,6 +1,7 @@
 //! Frame rate of the renderer offscreen (no UI): `cargo run --release --example render_fps
 //! [n_spheres] [WxH] [frames]`. Prints frames per second for a few layer settings, with
-//! the exports' 4× MSAA and with the single sample of the view on a CPU adapter.
+//! the exports' 4× MSAA and with the single sample of the view on a CPU adapter, then
+//! with the view's visible set (`app::visible`, its own time reported apart).
 //! A measurement, not a test.
 
 use accelscope::app::camera::OrbitCamera;
