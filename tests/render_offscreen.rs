@@ -393,72 +393,29 @@ fn split_wireframes_cover_the_leaf_boxes() {
     }
 }
 
-/// The view's visible set draws the picture of the full scene at one sample per pixel:
-/// at most 0.1% of the pixels may differ by more than 8 in a channel (the GPU's sphere
-/// test and the engine's round differently on a silhouette), from outside the cloud and
-/// from inside it, with every leaf by depth (the split rectangles) and the non-empty
-/// leaves' boxes. It must also leave most of the spheres and pieces out.
-#[test]
-fn the_visible_set_draws_the_full_picture() {
+/// Draws `cams` views of `s` (a kd-tree over it, every leaf by depth and the non-empty
+/// leaves' boxes) in full and from the visible set at one sample per pixel; checks that
+/// at most 0.1% of the pixels differ by more than 8 in a channel, that the set leaves
+/// most objects out, and that it keeps at most `cells_kept` of the wireframe pieces
+/// and non-empty leaves. Skips without an adapter.
+fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
     use accelscope::app::render::draw_data::{SceneDraw, WireDraw};
     use accelscope::app::render::{FrameParams, Renderer};
     use accelscope::app::visible::{EyeView, VisibleDraw};
-    use accelscope::engine::object::Object;
     use std::sync::atomic::AtomicBool;
     let Some(gpu) = gpu() else { return };
-    let s = generate(&PoissonParams {
-        n: 20_000,
-        rho: 0.05,
-        radius: 1.0,
-        seed: 3,
-    })
-    .expect("scene");
     let accel = Accel::build(
-        &s,
+        s,
         &SchemeConfig::KdTree(KdConfig::default()),
         &BuildOptions::default(),
     )
     .expect("kd-tree");
-    let draw = SceneDraw::new(&s, &accel.leaves());
+    let draw = SceneDraw::new(s, &accel.leaves());
     let wires = accel.wireframe().map(|w| WireDraw::new(&w));
     let pieces = wires.as_ref().map_or(0, |w| w.rects.len() + w.lines.len());
     let renderer = Renderer::new(&gpu.device, 1);
     let size = [480u32, 320];
-    let mut outside = OrbitCamera::default();
-    outside.fit(&s.bounds);
-    // An eye inside the cloud, in a gap near the centre: the near plane cuts no sphere
-    // there, and the nearest is far enough for the view to show many.
-    let clear_of_spheres = |eye: Vec3| {
-        s.objects.iter().all(|o| match o {
-            Object::Sphere { center, radius } => (eye - *center).length() > radius + 1.5,
-            _ => true,
-        })
-    };
-    let in_sphere = OrbitCamera {
-        target: s.bounds.center(),
-        distance: 6.0,
-        ..outside
-    };
-    let inside = (0..2000)
-        .map(|k| OrbitCamera {
-            target: in_sphere.target + Vec3::new(0.37, 0.21, 0.13) * k as f32 * 0.05,
-            ..in_sphere
-        })
-        .find(|c| clear_of_spheres(c.eye_in_world()))
-        .expect("a gap");
-    // Inside a sphere the rasteriser clips it away and shows what it hides: no set.
-    let eye_in_a_sphere = s.objects.iter().any(|o| match o {
-        Object::Sphere { center, radius } => {
-            (in_sphere.eye_in_world() - *center).length() < *radius
-        }
-        _ => false,
-    });
-    if eye_in_a_sphere {
-        let m = in_sphere.clip_from_world(1.5, &s.bounds);
-        let eye = EyeView::trace(&s, &accel, m, size, &AtomicBool::new(false)).expect("trace");
-        assert!(eye.is_none(), "a set from inside a sphere");
-    }
-    for (cam, where_) in [(outside, "outside"), (inside, "inside")] {
+    for (cam, where_) in cams {
         for (cells, colour) in [
             (CellFilter::All, CellColour::Depth),
             (CellFilter::NonEmpty, CellColour::Occupancy),
@@ -471,10 +428,10 @@ fn the_visible_set_draws_the_full_picture() {
                 },
                 cell_colour: colour,
                 cell_alpha: 0.4,
-                ..FrameParams::new(&cam, &s.bounds, 1.5, size)
+                ..FrameParams::new(cam, &s.bounds, 1.5, size)
             };
             let eye = EyeView::trace(
-                &s,
+                s,
                 &accel,
                 frame.clip_from_world,
                 size,
@@ -510,23 +467,89 @@ fn the_visible_set_draws_the_full_picture() {
                 bad * 1000 <= n,
                 "{where_}, {cells:?}: {bad} of {n} pixels differ"
             );
+            let kept_objects = set.spheres.len() + set.mesh.len() / 3;
+            let objects = draw.spheres.len() + draw.mesh.len() / 3;
             let kept_pieces = set.rects.len() + set.lines.len();
             let kept_leaves = set.leaves_nonempty.len();
             eprintln!(
-                "{where_}, {cells:?}: {bad} pixels differ; kept {} of {} spheres, {kept_pieces} of {pieces} pieces, {kept_leaves} of {} non-empty leaves",
-                set.spheres.len(),
-                draw.spheres.len(),
+                "{where_}, {cells:?}: {bad} pixels differ; kept {kept_objects} of {objects} objects, {kept_pieces} of {pieces} pieces, {kept_leaves} of {} non-empty leaves",
                 draw.leaves_nonempty.len()
             );
+            assert!(kept_objects * 2 < objects, "{where_}: objects not culled");
             assert!(
-                set.spheres.len() * 2 < draw.spheres.len(),
-                "{where_}: spheres not culled"
+                kept_pieces as f64 <= cells_kept * pieces as f64,
+                "{where_}: pieces not culled"
             );
-            assert!(kept_pieces * 2 < pieces, "{where_}: pieces not culled");
             assert!(
-                kept_leaves * 2 < draw.leaves_nonempty.len(),
+                kept_leaves as f64 <= cells_kept * draw.leaves_nonempty.len() as f64,
                 "{where_}: leaves not culled"
             );
         }
     }
+}
+
+/// The view's visible set draws the picture of the full scene at one sample per pixel
+/// (the GPU's sphere test and the engine's round differently on a silhouette), from
+/// outside a 20 000-sphere cloud and from inside it; and gives none with the eye
+/// inside a sphere, which the rasteriser clips away.
+#[test]
+fn the_visible_set_draws_the_full_picture_of_spheres() {
+    use accelscope::app::visible::EyeView;
+    use accelscope::engine::object::Object;
+    use std::sync::atomic::AtomicBool;
+    let s = generate(&PoissonParams {
+        n: 20_000,
+        rho: 0.05,
+        radius: 1.0,
+        seed: 3,
+    })
+    .expect("scene");
+    let mut outside = OrbitCamera::default();
+    outside.fit(&s.bounds);
+    // An eye inside the cloud, in a gap near the centre: the near plane cuts no sphere
+    // there, and the nearest is far enough for the view to show many.
+    let clear_of_spheres = |eye: Vec3, margin: f32| {
+        s.objects.iter().all(|o| match o {
+            Object::Sphere { center, radius } => (eye - *center).length() > radius + margin,
+            _ => true,
+        })
+    };
+    let in_sphere = OrbitCamera {
+        target: s.bounds.center(),
+        distance: 6.0,
+        ..outside
+    };
+    let inside = (0..2000)
+        .map(|k| OrbitCamera {
+            target: in_sphere.target + Vec3::new(0.37, 0.21, 0.13) * k as f32 * 0.05,
+            ..in_sphere
+        })
+        .find(|c| clear_of_spheres(c.eye_in_world(), 1.5))
+        .expect("a gap");
+    check_visible_set(&s, &[(outside, "outside"), (inside, "inside")], 0.5);
+    let Some(_) = gpu() else { return };
+    if !clear_of_spheres(in_sphere.eye_in_world(), 0.0) {
+        let accel = Accel::build(
+            &s,
+            &SchemeConfig::KdTree(KdConfig::default()),
+            &BuildOptions::default(),
+        )
+        .expect("kd-tree");
+        let m = in_sphere.clip_from_world(1.5, &s.bounds);
+        let eye = EyeView::trace(&s, &accel, m, [480, 320], &AtomicBool::new(false));
+        assert!(eye.expect("trace").is_none(), "a set from inside a sphere");
+    }
+}
+
+/// The same for 20 000 random triangles: the set keeps the triangles seen.
+#[test]
+fn the_visible_set_draws_the_full_picture_of_triangles() {
+    let spec = "triangles:n=20000,rho=0.3,size=2..3,seed=2"
+        .parse()
+        .expect("spec");
+    let s = load_scene(&spec).expect("scene");
+    let mut outside = OrbitCamera::default();
+    outside.fit(&s.bounds);
+    // Thin triangles hide less of the cells behind them than spheres do.
+    check_visible_set(&s, &[(outside, "triangles")], 0.85);
 }

@@ -3,8 +3,8 @@
 //! With 10⁵ spheres and every leaf, a CPU rasteriser (lavapipe) spends its frame on
 //! primitives that end up hidden. One ray per pixel centre through the structure finds
 //! every object that is the first hit at some pixel, and the depth there. At one sample
-//! per pixel those objects are exactly the ones the depth test keeps, so drawing only
-//! them gives the same picture; an object that covers no pixel centre is left out, as
+//! per pixel those objects (spheres, and the triangles of meshes and polygons) are
+//! exactly the ones the depth test keeps, so drawing only them gives the same picture; an object that covers no pixel centre is left out, as
 //! the rasteriser leaves it out. A max-depth pyramid over the pixels' depths then tells,
 //! for each leaf box and wireframe piece, whether all of it lies behind what every pixel
 //! it could touch already shows; those are left out too.
@@ -17,7 +17,7 @@
 //! would be missed, so the view uses it only when it draws one sample.
 
 use super::render::draw_data::{SceneDraw, WireDraw};
-use super::render::gpu_types::{BoxInstance, SphereInstance};
+use super::render::gpu_types::{BoxInstance, MeshVertex, SphereInstance};
 use crate::engine::geom::Ray;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
@@ -250,12 +250,14 @@ pub struct VisibleKey {
     pub size_px: [u32; 2],
 }
 
-/// The draw data of the visible set: the same instances as [`SceneDraw`] and
-/// [`WireDraw`], less the hidden ones. Triangle meshes are drawn whole.
+/// The draw data of the visible set: the same instances and triangles as [`SceneDraw`]
+/// and [`WireDraw`], less the hidden ones.
 #[derive(Clone, Debug, Default)]
 pub struct VisibleDraw {
     /// Spheres seen at some pixel.
     pub spheres: Vec<SphereInstance>,
+    /// The triangles of the triangle and polygon objects seen at some pixel.
+    pub mesh: Vec<MeshVertex>,
     /// Leaves not wholly hidden.
     pub leaves_all: Vec<BoxInstance>,
     /// Non-empty leaves not wholly hidden.
@@ -282,11 +284,20 @@ impl VisibleDraw {
                 .copied()
                 .collect()
         };
+        let seen_object = |o: u32| seen.get(o as usize).copied().unwrap_or(true);
         Self {
             spheres: draw
                 .spheres
                 .iter()
-                .filter(|s| seen.get(s.object as usize).copied().unwrap_or(true))
+                .filter(|s| seen_object(s.object))
+                .copied()
+                .collect(),
+            // Three vertices a triangle, each with its object.
+            mesh: draw
+                .mesh
+                .chunks_exact(3)
+                .filter(|t| seen_object(t[0].object))
+                .flatten()
                 .copied()
                 .collect(),
             leaves_all: keep(&draw.leaves_all),
@@ -299,6 +310,7 @@ impl VisibleDraw {
     /// Instances kept, over all kinds.
     pub fn len(&self) -> usize {
         self.spheres.len()
+            + self.mesh.len() / 3
             + self.leaves_all.len()
             + self.leaves_nonempty.len()
             + self.rects.len()

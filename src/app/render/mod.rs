@@ -180,6 +180,7 @@ impl Instances {
 #[derive(Default)]
 struct DrawSet {
     spheres: Instances,
+    mesh: Instances,
     leaves_all: Instances,
     leaves_nonempty: Instances,
     rects: Instances,
@@ -191,7 +192,6 @@ pub struct SceneGpu {
     all: DrawSet,
     /// The visible set in use, with its generation.
     visible: Option<(u64, DrawSet)>,
-    mesh: Instances,
     max_depth: u32,
     max_occupancy: u32,
 }
@@ -380,6 +380,7 @@ impl Renderer {
         SceneGpu {
             all: DrawSet {
                 spheres: Instances::new::<SphereInstance>(device, "spheres", &d.spheres),
+                mesh: Instances::new::<MeshVertex>(device, "mesh", &d.mesh),
                 leaves_all: Instances::new::<BoxInstance>(device, "leaves", &d.leaves_all),
                 leaves_nonempty: Instances::new::<BoxInstance>(
                     device,
@@ -389,7 +390,6 @@ impl Renderer {
                 ..Default::default()
             },
             visible: None,
-            mesh: Instances::new::<MeshVertex>(device, "mesh", &d.mesh),
             max_depth: d.max_depth,
             max_occupancy: d.max_occupancy,
         }
@@ -416,6 +416,7 @@ impl Renderer {
     ) {
         let set = DrawSet {
             spheres: Instances::new::<SphereInstance>(device, "visible spheres", &v.spheres),
+            mesh: Instances::new::<MeshVertex>(device, "visible mesh", &v.mesh),
             leaves_all: Instances::new::<BoxInstance>(device, "visible leaves", &v.leaves_all),
             leaves_nonempty: Instances::new::<BoxInstance>(
                 device,
@@ -607,7 +608,7 @@ impl Renderer {
                     if let Some((buf, n)) = s.drawn().spheres.get() {
                         self.draw_indexed(&mut pass, &self.pipelines.spheres, buf, IMPOSTOR, 0..n);
                     }
-                    if let Some((buf, n)) = s.mesh.get() {
+                    if let Some((buf, n)) = s.drawn().mesh.get() {
                         draw_buffer(&mut pass, &self.pipelines.mesh, buf, 0..n, 0..1);
                     }
                 }
