@@ -1101,3 +1101,44 @@ fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
         "{bad} pixels differ with the visible set"
     );
 }
+
+/// With the eye inside a sphere of a big scene there is no visible set (the rasteriser
+/// clips that sphere away): the job ends without one, the view draws everything, and
+/// the app goes idle rather than waiting for a set.
+#[test]
+fn a_view_from_inside_a_sphere_gets_no_visible_set_and_goes_idle() {
+    use accelscope::app::camera::OrbitCamera;
+    use accelscope::engine::object::Object;
+    use accelscope::engine::scene::poisson::{generate, PoissonParams};
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut s = small_settings();
+    s.scene.n = 25_000;
+    s.view.layers.tested_only = false;
+    let scene = generate(&PoissonParams {
+        n: s.scene.n,
+        rho: s.scene.rho,
+        radius: s.scene.radius,
+        seed: s.scene.seed,
+    })
+    .expect("scene");
+    let Some(&Object::Sphere { center, radius }) = scene.objects.first() else {
+        panic!("a sphere");
+    };
+    s.camera = Some(OrbitCamera {
+        target: center,
+        distance: 0.3 * radius,
+        ..OrbitCamera::default()
+    });
+    let mut h = harness(s);
+    settle(&mut h);
+    // Two still frames ask for the set; its job ends without one.
+    for _ in 0..4 {
+        std::thread::sleep(Duration::from_millis(120));
+        h.step();
+    }
+    step_until(&mut h, 30, "the visible-set job did not end", |a| a.idle());
+    assert!(h.state().visible_in_use().is_none());
+    assert_eq!(h.state().camera().target, center, "the camera was kept");
+}

@@ -491,7 +491,7 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
 /// The view's visible set draws the picture of the full scene at one sample per pixel
 /// (the GPU's sphere test and the engine's round differently on a silhouette), from
 /// outside a 20 000-sphere cloud and from inside it; and gives none with the eye
-/// inside a sphere, which the rasteriser clips away.
+/// inside a sphere, which the rasteriser clips away (that needs no adapter).
 #[test]
 fn the_visible_set_draws_the_full_picture_of_spheres() {
     use accelscope::app::visible::EyeView;
@@ -514,31 +514,37 @@ fn the_visible_set_draws_the_full_picture_of_spheres() {
             _ => true,
         })
     };
-    let in_sphere = OrbitCamera {
+    let in_gap = OrbitCamera {
         target: s.bounds.center(),
         distance: 6.0,
         ..outside
     };
     let inside = (0..2000)
         .map(|k| OrbitCamera {
-            target: in_sphere.target + Vec3::new(0.37, 0.21, 0.13) * k as f32 * 0.05,
-            ..in_sphere
+            target: in_gap.target + Vec3::new(0.37, 0.21, 0.13) * k as f32 * 0.05,
+            ..in_gap
         })
         .find(|c| clear_of_spheres(c.eye_in_world(), 1.5))
         .expect("a gap");
     check_visible_set(&s, &[(outside, "outside"), (inside, "inside")], 0.5);
-    let Some(_) = gpu() else { return };
-    if !clear_of_spheres(in_sphere.eye_in_world(), 0.0) {
-        let accel = Accel::build(
-            &s,
-            &SchemeConfig::KdTree(KdConfig::default()),
-            &BuildOptions::default(),
-        )
-        .expect("kd-tree");
-        let m = in_sphere.clip_from_world(1.5, &s.bounds);
-        let eye = EyeView::trace(&s, &accel, m, [480, 320], &AtomicBool::new(false));
-        assert!(eye.expect("trace").is_none(), "a set from inside a sphere");
-    }
+    // The eye inside a sphere, and one with the near plane just reaching into one.
+    let Some(&Object::Sphere { center, radius }) = s.objects.first() else {
+        panic!("a sphere");
+    };
+    let inside_sphere = OrbitCamera {
+        target: center,
+        distance: 0.3 * radius,
+        ..outside
+    };
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::KdTree(KdConfig::default()),
+        &BuildOptions::default(),
+    )
+    .expect("kd-tree");
+    let m = inside_sphere.clip_from_world(1.5, &s.bounds);
+    let eye = EyeView::trace(&s, &accel, m, [480, 320], &AtomicBool::new(false));
+    assert!(eye.expect("trace").is_none(), "a set from inside a sphere");
 }
 
 /// The same for 20 000 random triangles: the set keeps the triangles seen.

@@ -627,6 +627,12 @@ impl AccelApp {
                         self.structure.pinned = None;
                         // The last structure's wireframe; this one's is asked for when shown.
                         self.structure.wires = None;
+                        // And its visible set, made or being made.
+                        self.worker.cancel(JobKind::Visible);
+                        self.visible = VisibleState {
+                            generation: self.visible.generation,
+                            ..Default::default()
+                        };
                         // A new scene keeps the ray only if it still meets the
                         // scene's box; a ray of the old scene is replaced by the
                         // default one.
@@ -686,7 +692,7 @@ impl AccelApp {
                     self.structure.wires = Some((g, w));
                 }
                 JobResult::Visible(g, key, set) if Some(key) == self.visible.requested => {
-                    self.visible.current = Some((g, key, set));
+                    self.visible.current = set.map(|s| (g, key, s));
                 }
                 JobResult::Cost(g, c) if g == self.structure.generation => self.batch.cost = c,
                 JobResult::Heat(g, h) if g == self.heat.generation => {

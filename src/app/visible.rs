@@ -4,8 +4,9 @@
 //! primitives that end up hidden. One ray per pixel centre through the structure finds
 //! every object that is the first hit at some pixel, and the depth there. At one sample
 //! per pixel those objects (spheres, and the triangles of meshes and polygons) are
-//! exactly the ones the depth test keeps, so drawing only them gives the same picture; an object that covers no pixel centre is left out, as
-//! the rasteriser leaves it out. A max-depth pyramid over the pixels' depths then tells,
+//! exactly the ones the depth test keeps, so drawing only them gives the same picture;
+//! an object that covers no pixel centre is left out, as the rasteriser leaves it out.
+//! A max-depth pyramid over the pixels' depths then tells,
 //! for each leaf box and wireframe piece, whether all of it lies behind what every pixel
 //! it could touch already shows; those are left out too.
 //!
@@ -27,8 +28,9 @@ use glam::{Mat4, Vec3, Vec4Swizzles};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-/// Scenes with more objects than this get a visible set in the view (and draw at a
-/// lower resolution while the camera moves): below it a full frame is cheap.
+/// Scenes with more objects than this (spheres and triangles, a polygon counting its
+/// triangles) get a visible set in the view, and draw at a lower resolution while the
+/// camera moves: below it a full frame is cheap.
 pub const MIN_OBJECTS: usize = 20_000;
 
 /// The largest depth over rectangles of pixels: level 0 holds each pixel's depth, each
@@ -99,6 +101,8 @@ impl DepthPyramid {
 #[derive(Clone, Debug)]
 pub struct EyeView {
     clip_from_world: Mat4,
+    /// Clip w on the near plane.
+    near: f32,
     /// The objects seen, ascending.
     pub objects: Vec<u32>,
     /// The depth at each pixel (infinite where the ray hits nothing).
@@ -106,16 +110,21 @@ pub struct EyeView {
 }
 
 /// Relative margin by which a box must lie behind the pixels' depth to count as
-/// hidden: the GPU's depth buffer and impostor shader round differently from the
-/// engine's ray test.
+/// hidden: the GPU's impostor shader rounds differently from the engine's ray test.
+/// Far from a near plane close to the eye, the depth buffer's own steps are coarser:
+/// [`EyeView::hides`] then widens it to 8 of them.
 const DEPTH_MARGIN: f32 = 1e-4;
+
+/// A step of a Depth32Float value just below 1, where the far part of a view lies.
+const DEPTH_ULP: f32 = f32::EPSILON / 2.0;
 
 impl EyeView {
     /// Traces one ray per pixel centre of a `size_px` view through `clip_from_world`
     /// (wgpu's clip space, depth 0..1), from the near plane to the far plane, as the
-    /// rasteriser clips. `Ok(None)` once `cancel` is set, and when the near plane cuts
-    /// a sphere that a ray sees first: the rasteriser clips that sphere away and shows
-    /// what lies inside and behind it, which the engine's first hit does not tell.
+    /// rasteriser clips. `Ok(None)` once `cancel` is set, and when a sphere reaches the
+    /// near plane's rectangle (the eye inside it, or nearly): the rasteriser clips such
+    /// a sphere (or writes it at a depth out of range) and shows what lies inside and
+    /// behind it, which the engine's first hit does not tell.
     pub fn trace(
         scene: &Scene,
         accel: &Accel,
@@ -125,14 +134,26 @@ impl EyeView {
     ) -> Result<Option<Self>, TraceError> {
         let [w, h] = [size_px[0].max(1), size_px[1].max(1)];
         let world_from_clip = clip_from_world.inverse();
+        let corners = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0)]
+            .map(|(x, y)| world_from_clip.project_point3(Vec3::new(x, y, 0.0)));
+        if scene.objects.iter().any(|o| {
+            meets_rectangle(
+                o,
+                corners[0],
+                corners[1] - corners[0],
+                corners[2] - corners[0],
+            )
+        }) {
+            return Ok(None);
+        }
+        let near = (clip_from_world * corners[0].extend(1.0)).w;
         let seen: Vec<AtomicU64> = (0..scene.objects.len().div_ceil(64))
             .map(|_| AtomicU64::new(0))
             .collect();
         let mut depth = vec![f32::INFINITY; (w * h) as usize];
-        let clipped = AtomicBool::new(false);
         depth.par_chunks_mut(w as usize).enumerate().try_for_each(
             |(y, row)| -> Result<(), TraceError> {
-                if cancel.load(Ordering::Relaxed) || clipped.load(Ordering::Relaxed) {
+                if cancel.load(Ordering::Relaxed) {
                     return Ok(());
                 }
                 let ny = 1.0 - 2.0 * (y as f32 + 0.5) / h as f32;
@@ -145,13 +166,6 @@ impl EyeView {
                         continue;
                     };
                     if let Some(hit) = accel.trace(&scene.objects, &ray, None)?.hit {
-                        if let Some(Object::Sphere { center, radius }) =
-                            scene.objects.get(hit.object as usize)
-                        {
-                            if (ray.origin - *center).length_squared() <= radius * radius {
-                                clipped.store(true, Ordering::Relaxed);
-                            }
-                        }
                         let p = ray.origin + ray.dir * hit.t;
                         *d = (clip_from_world * p.extend(1.0)).w;
                         let o = hit.object as usize;
@@ -161,7 +175,7 @@ impl EyeView {
                 Ok(())
             },
         )?;
-        if cancel.load(Ordering::Relaxed) || clipped.load(Ordering::Relaxed) {
+        if cancel.load(Ordering::Relaxed) {
             return Ok(None);
         }
         let objects = seen
@@ -176,6 +190,7 @@ impl EyeView {
             .collect();
         Ok(Some(Self {
             clip_from_world,
+            near,
             objects,
             depth: DepthPyramid::new(w, h, depth),
         }))
@@ -232,13 +247,28 @@ impl EyeView {
         let far = self
             .depth
             .max_over(clamp(x0, w), clamp(y0, h), clamp(x1, w), clamp(y1, h));
-        nearest > far * (1.0 + DEPTH_MARGIN)
+        let margin = DEPTH_MARGIN.max(8.0 * DEPTH_ULP * far / self.near);
+        nearest > far * (1.0 + margin)
     }
 }
 
+/// Whether a sphere among `o` reaches the rectangle `a + s·u + t·v` (0 ≤ s, t ≤ 1), or
+/// is not finite.
+fn meets_rectangle(o: &Object, a: Vec3, u: Vec3, v: Vec3) -> bool {
+    let Object::Sphere { center, radius } = o else {
+        return false;
+    };
+    let d = *center - a;
+    let s = (d.dot(u) / u.length_squared()).clamp(0.0, 1.0);
+    let t = (d.dot(v) / v.length_squared()).clamp(0.0, 1.0);
+    let gap = (a + u * s + v * t - *center).length_squared();
+    gap <= radius * radius || gap.is_nan()
+}
+
 /// Which frames a visible set is right for: the structure, its wireframe, the camera
-/// and the viewport.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// and the viewport. Keys are equal when their matrices are equal bit for bit (a NaN
+/// equals itself).
+#[derive(Clone, Copy, Debug)]
 pub struct VisibleKey {
     /// The structure's generation.
     pub scene: u64,
@@ -248,6 +278,16 @@ pub struct VisibleKey {
     pub clip_from_world: Mat4,
     /// Viewport in pixels.
     pub size_px: [u32; 2],
+}
+
+impl PartialEq for VisibleKey {
+    fn eq(&self, o: &Self) -> bool {
+        let bits = |m: &Mat4| m.to_cols_array().map(f32::to_bits);
+        self.scene == o.scene
+            && self.wires == o.wires
+            && self.size_px == o.size_px
+            && bits(&self.clip_from_world) == bits(&o.clip_from_world)
+    }
 }
 
 /// The draw data of the visible set: the same instances and triangles as [`SceneDraw`]
@@ -285,6 +325,8 @@ impl VisibleDraw {
                 .collect()
         };
         let seen_object = |o: u32| seen.get(o as usize).copied().unwrap_or(true);
+        // The non-empty leaves are those of every leaf that hold objects (`ids[2]`).
+        let leaves_all = keep(&draw.leaves_all);
         Self {
             spheres: draw
                 .spheres
@@ -300,8 +342,12 @@ impl VisibleDraw {
                 .flatten()
                 .copied()
                 .collect(),
-            leaves_all: keep(&draw.leaves_all),
-            leaves_nonempty: keep(&draw.leaves_nonempty),
+            leaves_nonempty: leaves_all
+                .iter()
+                .copied()
+                .filter(|b| b.ids[2] > 0)
+                .collect(),
+            leaves_all,
             rects: wires.map(|w| keep(&w.rects)).unwrap_or_default(),
             lines: wires.map(|w| keep(&w.lines)).unwrap_or_default(),
         }

@@ -100,8 +100,9 @@ pub enum JobResult {
     /// Compare mode's second structure and its batch, for the generation of the
     /// request (`None` when cancelled).
     Compared(u64, Result<Box<Compared>, JobError>),
-    /// The view's visible set for the frames of its key.
-    Visible(u64, VisibleKey, Arc<VisibleDraw>),
+    /// The view's visible set for the frames of its key: `None` when there is none for
+    /// them (a sphere at the near plane, or a ray that could not be traced).
+    Visible(u64, VisibleKey, Option<Arc<VisibleDraw>>),
 }
 
 /// Compare mode's second structure over the scene on screen, with the batch of the
@@ -236,7 +237,8 @@ impl Worker {
     }
 
     /// Results that arrived since the last call. A job is done when its final result
-    /// (`Cost`, `Heat`, `Sweep`, or a failed `Built` or `Batch`) arrives.
+    /// (`Cost`, `Heat`, `Sweep`, `Wires`, `Compared`, `Visible`, or a failed `Built`
+    /// or `Batch`) arrives.
     pub fn poll(&mut self) -> Vec<JobResult> {
         let out: Vec<JobResult> = self.rx.try_iter().collect();
         for r in &out {
@@ -419,9 +421,9 @@ impl Worker {
     }
 
     /// Finds what the eye sees of `built` in the frames of `key`
-    /// ([`crate::app::visible`]): one ray per pixel, then the spheres and cells not
-    /// hidden. A ray that cannot be traced ends the job without a result (the view
-    /// then draws everything, as it does until a set arrives).
+    /// ([`crate::app::visible`]): one ray per pixel, then the objects and cells not
+    /// hidden. Ends with [`JobResult::Visible`], without a set when there is none for
+    /// those frames (the view then draws everything, as it does until a set arrives).
     pub fn visible(
         &mut self,
         generation: u64,
@@ -437,14 +439,16 @@ impl Worker {
             "finding what the eye sees".into(),
             move |progress, send| {
                 let cancel = &progress.cancel;
-                let Ok(Some(eye)) =
-                    EyeView::trace(&scene, &accel, key.clip_from_world, key.size_px, cancel)
-                else {
-                    return;
+                let eye = EyeView::trace(&scene, &accel, key.clip_from_world, key.size_px, cancel);
+                let set = match eye {
+                    Ok(Some(eye)) => {
+                        Some(Arc::new(VisibleDraw::new(&eye, &draw, wires.as_deref())))
+                    }
+                    Ok(None) | Err(_) => None,
                 };
-                let set = VisibleDraw::new(&eye, &draw, wires.as_deref());
+                // A cancelled job is off the running list already and sends nothing.
                 if !cancel.load(Ordering::Relaxed) {
-                    send(JobResult::Visible(generation, key, Arc::new(set)));
+                    send(JobResult::Visible(generation, key, set));
                 }
             },
         );

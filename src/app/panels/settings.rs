@@ -324,7 +324,7 @@ pub(super) fn view_settings_ui(
     ui.checkbox(&mut v.cells_while_moving, "cells while moving")
         .on_hover_text("Scenes of more than 20 000 objects hide the leaf wireframes while the camera moves unless this is on: on a CPU renderer they cost most of a frame");
     ui.checkbox(&mut v.visible_set, "draw only what the eye sees")
-        .on_hover_text("Scenes of more than 20 000 objects, drawn at one sample per pixel (a CPU renderer): once the camera stops, one ray per pixel finds the spheres and cells the eye can see, and the view draws only those. The same picture, several times faster");
+        .on_hover_text("Scenes of more than 20 000 objects, drawn at one sample per pixel (a CPU renderer): once the camera stops, one ray per pixel finds the objects and cells the eye can see, and the view draws only those. The same picture, several times faster");
     ui.checkbox(
         &mut v.layers.visited_cells,
         "visited cells (traversal order)",

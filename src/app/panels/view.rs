@@ -203,8 +203,9 @@ pub(super) fn view_ui(
 /// The visible set for `frame` of the main view, asked for when the view has none for
 /// it: only for a big scene drawn at one sample per pixel with every object shown (the
 /// set is exact there, and a full frame is slow), never for the heatmap, and only once
-/// two frames in a row (a tenth of a second apart) have the same camera, so that a
-/// camera that keeps changing does not start a set per frame.
+/// two frames in a row (the second at most a tenth of a second after the first) have
+/// the same camera, so that a camera that keeps changing does not start a set per
+/// frame. A job making a set for other frames is cancelled.
 fn visible_set(
     app: &mut AccelApp,
     ctx: &egui::Context,
@@ -230,12 +231,17 @@ fn visible_set(
     let v = &mut app.visible;
     let still = key.is_some() && v.last_frame == key;
     v.last_frame = key;
-    let (key, (_, b)) = (key?, built?);
-    if let Some((vg, k, set)) = &v.current {
-        if *k == key {
+    if let (Some(k), Some((vg, ck, set))) = (key, &v.current) {
+        if k == *ck {
             return Some((*vg, set.clone()));
         }
     }
+    // A set being made for other frames is of no use now.
+    if v.requested.is_some() && v.requested != key {
+        v.requested = None;
+        app.worker.cancel(JobKind::Visible);
+    }
+    let (key, (_, b)) = (key?, built?);
     if !still {
         ctx.request_repaint_after(std::time::Duration::from_millis(100));
     } else if v.requested != Some(key) {

@@ -396,8 +396,8 @@ impl Renderer {
     }
 
     /// Uploads a subdivision's wireframe into `scene`, replacing any before: drawn
-    /// instead of the leaf boxes when every leaf is shown coloured by depth. A visible
-    /// set made without it is dropped.
+    /// instead of the leaf boxes when every leaf is shown coloured by depth. Drops the
+    /// visible set, which was made for the frames of another wireframe.
     pub fn upload_wires(&self, device: &wgpu::Device, scene: &mut SceneGpu, w: &WireDraw) {
         scene.all.rects = Instances::new::<BoxInstance>(device, "split rectangles", &w.rects);
         scene.all.lines = Instances::new::<BoxInstance>(device, "wireframe lines", &w.lines);
