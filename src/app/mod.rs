@@ -185,6 +185,11 @@ struct ScreenshotExit {
     path: PathBuf,
     /// `ACCELSCOPE_FPS_FRAMES=N`: draw N more frames and report their rate first.
     fps_frames: u32,
+    /// `ACCELSCOPE_FPS_STILL=1`: those frames keep the camera and step the selected
+    /// ray instead of turning the camera.
+    fps_still: bool,
+    /// Frames timed so far.
+    fps_done: u32,
     fps_start: Option<std::time::Instant>,
     outcome: Arc<Mutex<Option<Result<PathBuf, String>>>>,
     requested: bool,
@@ -421,6 +426,8 @@ impl AccelApp {
         self.screenshot_exit = Some(ScreenshotExit {
             path,
             fps_frames,
+            fps_still: std::env::var("ACCELSCOPE_FPS_STILL").as_deref() == Ok("1"),
+            fps_done: 0,
             fps_start: None,
             outcome,
             requested: false,
@@ -1247,6 +1254,7 @@ impl AccelApp {
     fn handle_screenshot_exit(&mut self, ctx: &egui::Context) {
         let ready =
             self.structure.built.is_some() && self.batch.results.is_some() && self.worker.idle();
+        let with_set = self.visible_in_use().is_some();
         let Some(s) = &mut self.screenshot_exit else {
             return;
         };
@@ -1260,17 +1268,36 @@ impl AccelApp {
             return;
         }
         if s.fps_frames > 0 {
-            // Orbit a little every frame so that every frame really redraws the view.
-            self.camera.orbit(Vec2::new(2.0, 0.0));
+            if s.fps_still {
+                // The camera stays: wait (up to 40 frames) for the visible set the view
+                // makes for a still camera, then step the selected ray every frame, so
+                // that every frame redraws the view from that set.
+                let waiting = s.fps_start.is_none() && s.ready_frames < 43;
+                if waiting && !with_set {
+                    ctx.request_repaint_after(std::time::Duration::from_millis(100));
+                    return;
+                }
+                let events = self.selected.draw.as_ref().map_or(0, |d| d.1.n_events);
+                self.selected.cursor = (self.selected.cursor + 1) % (events as usize + 1);
+            } else {
+                // Orbit a little every frame so that every frame really redraws the view.
+                self.camera.orbit(Vec2::new(2.0, 0.0));
+            }
             let start = *s.fps_start.get_or_insert_with(std::time::Instant::now);
-            let n = s.ready_frames - 3;
-            if n < s.fps_frames {
+            if s.fps_done < s.fps_frames {
+                s.fps_done += 1;
                 ctx.request_repaint();
                 return;
             }
             let secs = start.elapsed().as_secs_f64();
+            let n = s.fps_done;
+            let how = match (s.fps_still, with_set) {
+                (false, _) => "the camera turning",
+                (true, true) => "a still camera, from the visible set",
+                (true, false) => "a still camera, drawing everything",
+            };
             eprintln!(
-                "{n} frames at {}×{} px in {secs:.2} s: {:.1} fps",
+                "{n} frames at {}×{} px in {secs:.2} s: {:.1} fps ({how})",
                 self.view_size_px[0],
                 self.view_size_px[1],
                 n as f64 / secs.max(1e-9)
