@@ -52,106 +52,83 @@ fn main() -> anyhow::Result<()> {
 
     let mut cam = OrbitCamera::default();
     cam.fit(&scene.bounds);
-    // The exports' multisampling, then the single sample the view uses on a CPU adapter.
-    for samples in [SAMPLE_COUNT, 1] {
+    let layers = [
+        ("empty frame", CellFilter::Off),
+        ("spheres only", CellFilter::Off),
+        ("spheres + non-empty leaves", CellFilter::NonEmpty),
+        ("spheres + all leaves", CellFilter::All),
+    ];
+    // The frame of the `i`th step of a turn, with `name`'s layers.
+    let frame_at = |cam: &mut OrbitCamera, i: u32, name: &str, cells| {
+        cam.orbit(glam::Vec2::new(3.0 * i as f32, 0.0));
+        FrameParams {
+            layers: Layers {
+                cells,
+                objects: name != "empty frame",
+                tested_only: false,
+                ..Default::default()
+            },
+            cell_colour: CellColour::Depth,
+            cell_alpha: 0.15,
+            ..FrameParams::new(cam, &scene.bounds, size[0] as f32 / size[1] as f32, size)
+        }
+    };
+    // The exports' multisampling, then the single sample the view uses on a CPU adapter,
+    // then that single sample drawing from the view's visible set, made once per pose as
+    // the view makes it when the camera stops (its time reported apart).
+    for (samples, visible) in [(SAMPLE_COUNT, false), (1, false), (1, true)] {
         let r = Renderer::new(&gpu.device, samples);
         let mut scene_gpu = r.upload_scene(&gpu.device, &draw);
         if let Some(w) = &wires {
             r.upload_wires(&gpu.device, &mut scene_gpu, w);
         }
         let target = ViewTarget::new(&gpu.device, &r, size);
-        for (name, cells) in [
-            ("empty frame", CellFilter::Off),
-            ("spheres only", CellFilter::Off),
-            ("spheres + non-empty leaves", CellFilter::NonEmpty),
-            ("spheres + all leaves", CellFilter::All),
-        ] {
-            let start = Instant::now();
+        for (name, cells) in layers.iter().skip(usize::from(visible)) {
+            let (mut draw_secs, mut set_secs, mut kept) = (0.0, 0.0, [0usize; 2]);
             for i in 0..frames {
-                cam.orbit(glam::Vec2::new(3.0 * i as f32, 0.0));
-                let frame = FrameParams {
-                    layers: Layers {
-                        cells,
-                        objects: name != "empty frame",
-                        tested_only: false,
-                        ..Default::default()
-                    },
-                    cell_colour: CellColour::Depth,
-                    cell_alpha: 0.15,
-                    ..FrameParams::new(&cam, &scene.bounds, size[0] as f32 / size[1] as f32, size)
-                };
+                let frame = frame_at(&mut cam, i, name, *cells);
+                if visible {
+                    let start = Instant::now();
+                    let eye = EyeView::trace(
+                        &scene,
+                        &accel,
+                        frame.clip_from_world,
+                        size,
+                        &AtomicBool::new(false),
+                    )?
+                    .expect("not cancelled, no sphere at the near plane");
+                    let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
+                    set_secs += start.elapsed().as_secs_f64();
+                    kept[0] += set.spheres.len();
+                    kept[1] += set.rects.len() + set.lines.len();
+                    r.upload_visible(&gpu.device, &mut scene_gpu, i as u64, &set);
+                }
+                let start = Instant::now();
                 r.prepare(&gpu.queue, &frame, Some(&scene_gpu), None, None);
                 let mut enc = gpu.device.create_command_encoder(&Default::default());
                 r.draw(&mut enc, &target, &frame, Some(&scene_gpu), None, None);
                 gpu.queue.submit([enc.finish()]);
                 gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+                draw_secs += start.elapsed().as_secs_f64();
             }
-            let secs = start.elapsed().as_secs_f64();
+            let f = frames as f64;
+            let set = if visible {
+                format!(
+                    "; the set {:.0} ms; {:.0} spheres, {:.0} wireframe pieces kept",
+                    1e3 * set_secs / f,
+                    kept[0] as f64 / f,
+                    kept[1] as f64 / f
+                )
+            } else {
+                String::new()
+            };
+            let how = if visible { ", visible set" } else { "" };
             println!(
-                "{samples}× MSAA, {name}: {:.1} fps ({:.0} ms/frame)",
-                frames as f64 / secs,
-                1e3 * secs / frames as f64
+                "{samples}× MSAA{how}, {name}: {:.1} fps ({:.0} ms/frame{set})",
+                f / draw_secs,
+                1e3 * draw_secs / f,
             );
         }
-    }
-    // The view's visible set (one sample per pixel, where the view uses it): made once
-    // per pose, as the view makes it when the camera stops; its draws timed apart.
-    let r = Renderer::new(&gpu.device, 1);
-    let mut scene_gpu = r.upload_scene(&gpu.device, &draw);
-    if let Some(w) = &wires {
-        r.upload_wires(&gpu.device, &mut scene_gpu, w);
-    }
-    let target = ViewTarget::new(&gpu.device, &r, size);
-    for (name, cells) in [
-        ("spheres only", CellFilter::Off),
-        ("spheres + non-empty leaves", CellFilter::NonEmpty),
-        ("spheres + all leaves", CellFilter::All),
-    ] {
-        let (mut draw_secs, mut set_secs, mut kept) = (0.0, 0.0, [0usize; 2]);
-        for i in 0..frames {
-            cam.orbit(glam::Vec2::new(3.0 * i as f32, 0.0));
-            let frame = FrameParams {
-                layers: Layers {
-                    cells,
-                    tested_only: false,
-                    ..Default::default()
-                },
-                cell_colour: CellColour::Depth,
-                cell_alpha: 0.15,
-                ..FrameParams::new(&cam, &scene.bounds, size[0] as f32 / size[1] as f32, size)
-            };
-            let start = Instant::now();
-            let eye = EyeView::trace(
-                &scene,
-                &accel,
-                frame.clip_from_world,
-                size,
-                &AtomicBool::new(false),
-            )?
-            .expect("not cancelled");
-            let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
-            set_secs += start.elapsed().as_secs_f64();
-            kept[0] += set.spheres.len();
-            kept[1] += set.rects.len() + set.lines.len();
-            r.upload_visible(&gpu.device, &mut scene_gpu, i as u64, &set);
-            let start = Instant::now();
-            r.prepare(&gpu.queue, &frame, Some(&scene_gpu), None, None);
-            let mut enc = gpu.device.create_command_encoder(&Default::default());
-            r.draw(&mut enc, &target, &frame, Some(&scene_gpu), None, None);
-            gpu.queue.submit([enc.finish()]);
-            gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
-            draw_secs += start.elapsed().as_secs_f64();
-        }
-        let f = frames as f64;
-        println!(
-            "1× MSAA, visible set, {name}: {:.1} fps ({:.0} ms/frame; the set {:.0} ms; \
-             {:.0} spheres, {:.0} wireframe pieces kept)",
-            f / draw_secs,
-            1e3 * draw_secs / f,
-            1e3 * set_secs / f,
-            kept[0] as f64 / f,
-            kept[1] as f64 / f,
-        );
     }
     Ok(())
 }

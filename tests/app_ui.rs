@@ -1062,6 +1062,15 @@ fn compare_mode_traces_the_same_rays_through_a_second_scheme() {
     assert!(w < 400, "each view is half the central area, {w} px wide");
 }
 
+/// More than [`accelscope::app::visible::MIN_OBJECTS`] spheres with every object drawn:
+/// a scene that gets a visible set on a CPU adapter.
+fn big_scene_settings() -> Settings {
+    let mut s = small_settings();
+    s.scene.n = 25_000;
+    s.view.layers.tested_only = false;
+    s
+}
+
 /// A scene of more than 20 000 spheres on a CPU adapter (one sample per pixel): once
 /// the camera stops, the view draws only what one ray per pixel sees, and the picture
 /// is the full one (at most 0.1% of the view's pixels differ by more than 8).
@@ -1070,10 +1079,7 @@ fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
     if !adapter_or_skip() {
         return;
     }
-    let mut s = small_settings();
-    s.scene.n = 25_000;
-    s.view.layers.tested_only = false;
-    let mut h = harness(s);
+    let mut h = harness(big_scene_settings());
     settle(&mut h);
     step_until(&mut h, 60, "no visible set arrived", |a| {
         a.visible_in_use().is_some()
@@ -1113,9 +1119,7 @@ fn a_view_from_inside_a_sphere_gets_no_visible_set_and_goes_idle() {
     if !adapter_or_skip() {
         return;
     }
-    let mut s = small_settings();
-    s.scene.n = 25_000;
-    s.view.layers.tested_only = false;
+    let mut s = big_scene_settings();
     let scene = generate(&PoissonParams {
         n: s.scene.n,
         rho: s.scene.rho,

@@ -187,6 +187,31 @@ struct DrawSet {
     lines: Instances,
 }
 
+/// The instance data of a [`DrawSet`], before upload.
+struct DrawParts<'a> {
+    spheres: &'a [SphereInstance],
+    mesh: &'a [MeshVertex],
+    leaves_all: &'a [BoxInstance],
+    leaves_nonempty: &'a [BoxInstance],
+    rects: &'a [BoxInstance],
+    lines: &'a [BoxInstance],
+}
+
+impl DrawSet {
+    /// Uploads `d`, its buffers labelled with `prefix`.
+    fn upload(device: &wgpu::Device, prefix: &str, d: DrawParts<'_>) -> Self {
+        let label = |what: &str| format!("{prefix}{what}");
+        Self {
+            spheres: Instances::new(device, &label("spheres"), d.spheres),
+            mesh: Instances::new(device, &label("mesh"), d.mesh),
+            leaves_all: Instances::new(device, &label("leaves"), d.leaves_all),
+            leaves_nonempty: Instances::new(device, &label("non-empty leaves"), d.leaves_nonempty),
+            rects: Instances::new(device, &label("split rectangles"), d.rects),
+            lines: Instances::new(device, &label("wireframe lines"), d.lines),
+        }
+    }
+}
+
 /// A scene's static buffers.
 pub struct SceneGpu {
     all: DrawSet,
@@ -377,18 +402,16 @@ impl Renderer {
 
     /// Uploads a scene's static draw data.
     pub fn upload_scene(&self, device: &wgpu::Device, d: &SceneDraw) -> SceneGpu {
+        let parts = DrawParts {
+            spheres: &d.spheres,
+            mesh: &d.mesh,
+            leaves_all: &d.leaves_all,
+            leaves_nonempty: &d.leaves_nonempty,
+            rects: &[],
+            lines: &[],
+        };
         SceneGpu {
-            all: DrawSet {
-                spheres: Instances::new::<SphereInstance>(device, "spheres", &d.spheres),
-                mesh: Instances::new::<MeshVertex>(device, "mesh", &d.mesh),
-                leaves_all: Instances::new::<BoxInstance>(device, "leaves", &d.leaves_all),
-                leaves_nonempty: Instances::new::<BoxInstance>(
-                    device,
-                    "non-empty leaves",
-                    &d.leaves_nonempty,
-                ),
-                ..Default::default()
-            },
+            all: DrawSet::upload(device, "", parts),
             visible: None,
             max_depth: d.max_depth,
             max_occupancy: d.max_occupancy,
@@ -414,18 +437,15 @@ impl Renderer {
         generation: u64,
         v: &crate::app::visible::VisibleDraw,
     ) {
-        let set = DrawSet {
-            spheres: Instances::new::<SphereInstance>(device, "visible spheres", &v.spheres),
-            mesh: Instances::new::<MeshVertex>(device, "visible mesh", &v.mesh),
-            leaves_all: Instances::new::<BoxInstance>(device, "visible leaves", &v.leaves_all),
-            leaves_nonempty: Instances::new::<BoxInstance>(
-                device,
-                "visible non-empty leaves",
-                &v.leaves_nonempty,
-            ),
-            rects: Instances::new::<BoxInstance>(device, "visible split rectangles", &v.rects),
-            lines: Instances::new::<BoxInstance>(device, "visible wireframe lines", &v.lines),
+        let parts = DrawParts {
+            spheres: &v.spheres,
+            mesh: &v.mesh,
+            leaves_all: &v.leaves_all,
+            leaves_nonempty: &v.leaves_nonempty,
+            rects: &v.rects,
+            lines: &v.lines,
         };
+        let set = DrawSet::upload(device, "visible ", parts);
         scene.visible = Some((generation, set));
     }
 
