@@ -536,9 +536,61 @@ impl Drop for NewScene {
     }
 }
 
+/// Flush-to-zero and denormals-are-zero on this thread while it lives, the previous
+/// MXCSR restored when it drops: Embree's guide asks for both on every thread that
+/// calls it, for its speed (denormal operands take a slow path on x86). A no-op off
+/// x86-64.
+pub struct FlushDenormals {
+    #[cfg(target_arch = "x86_64")]
+    saved: u32,
+}
+
+impl FlushDenormals {
+    /// MXCSR's flush-to-zero (bit 15) and denormals-are-zero (bit 6).
+    #[cfg(target_arch = "x86_64")]
+    const BITS: u32 = (1 << 15) | (1 << 6);
+
+    /// Sets both modes on this thread.
+    #[inline]
+    pub fn new() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let mut saved = 0u32;
+            // SAFETY: stmxcsr stores the 32-bit MXCSR at the address, a live local;
+            // ldmxcsr loads a value with only the two mode bits changed, which every
+            // x86-64 CPU defines (DAZ since the Pentium 4).
+            unsafe {
+                std::arch::asm!("stmxcsr [{}]", in(reg) &mut saved, options(nostack, preserves_flags));
+                let flushed = saved | Self::BITS;
+                std::arch::asm!("ldmxcsr [{}]", in(reg) &flushed, options(nostack, readonly, preserves_flags));
+            }
+            Self { saved }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        Self {}
+    }
+}
+
+impl Default for FlushDenormals {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Drop for FlushDenormals {
+    fn drop(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: restores the MXCSR value stmxcsr read on this thread.
+        unsafe {
+            std::arch::asm!("ldmxcsr [{}]", in(reg) &self.saved, options(nostack, readonly, preserves_flags));
+        }
+    }
+}
+
 impl EmbreeScene {
     /// Builds Embree's structure over `objects` on `device` (default build quality and
-    /// scene flags): spheres as one sphere-point geometry, triangles as one mesh.
+    /// scene flags, flush-to-zero and denormals-are-zero set while it builds): spheres
+    /// as one sphere-point geometry, triangles as one mesh.
     /// Polygons are refused ([`EmbreeError::Unsupported`]).
     pub fn new(device: &Device, objects: &[Object]) -> Result<Self, EmbreeError> {
         check_objects(objects)?;
@@ -594,8 +646,10 @@ impl EmbreeScene {
             )?;
             objects_of.push((g.attach(scene.0.as_ptr())?, triangles));
         }
+        let ftz = FlushDenormals::new();
         // SAFETY: the scene is live and its geometries committed.
         unsafe { ffi::rtcCommitScene(scene.0.as_ptr()) };
+        drop(ftz);
         device.check("rtcCommitScene")?;
         let raw = scene.0;
         std::mem::forget(scene);
@@ -656,15 +710,17 @@ impl EmbreeScene {
         })
     }
 
-    /// Traces every ray of `rays` on this thread, keeping nothing: the timed loop of
-    /// the one-thread measurements.
+    /// Traces every ray of `rays` on this thread, keeping nothing, with flush-to-zero
+    /// and denormals-are-zero set: the timed loop of the measurements.
     pub fn trace_each(&self, rays: &[Ray]) {
+        let _ftz = FlushDenormals::new();
         for r in rays {
             std::hint::black_box(self.intersect(std::hint::black_box(r)));
         }
     }
 
-    /// Compares Embree's first hit with `reference`'s on every ray of `rays`.
+    /// Compares Embree's first hit (with flush-to-zero and denormals-are-zero, as it is
+    /// timed) with `reference`'s on every ray of `rays`.
     /// [`HitAgreement`] says what counts as the same hit.
     pub fn check_hits(
         &self,
@@ -679,7 +735,12 @@ impl EmbreeScene {
         let mut first = None;
         let mut mismatches = 0;
         for (k, r) in rays.iter().enumerate() {
-            let (ours, theirs) = (reference(r), self.intersect(r));
+            // Embree's hit as the timed loops get it, with its denormal modes.
+            let theirs = {
+                let _ftz = FlushDenormals::new();
+                self.intersect(r)
+            };
+            let ours = reference(r);
             match a.judge(objects, r, ours, theirs) {
                 Some(()) => {}
                 None => {
@@ -766,6 +827,25 @@ mod tests {
     use crate::rays::random_rays;
     use crate::scene::poisson::{generate, PoissonParams};
     use glam::Vec3;
+
+    /// The guard flushes a denormal result to zero while it lives, and the thread
+    /// computes denormals again once it drops.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn embree_threads_flush_denormals_only_while_the_guard_lives() {
+        let mul = |x: f32, y: f32| std::hint::black_box(x) * std::hint::black_box(y);
+        let tiny = f32::MIN_POSITIVE;
+        let denormal = mul(tiny, 0.5);
+        assert!(denormal > 0.0, "denormals before");
+        {
+            let _g = FlushDenormals::new();
+            assert_eq!(mul(tiny, 0.5), 0.0, "a denormal result is flushed to zero");
+            // A denormal operand reads as zero, even where the result would be normal.
+            assert_eq!(mul(denormal, 16_777_216.0), 0.0, "denormals are zero");
+        }
+        assert!(mul(tiny, 0.5) > 0.0, "restored");
+        assert!(mul(denormal, 16_777_216.0) > 0.0, "restored");
+    }
 
     /// Embree's first hits are brute force's on every ray of a small Poisson scene.
     #[test]

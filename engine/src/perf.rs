@@ -695,10 +695,9 @@ pub fn embree_row(
         es.trace_each(rays);
         Ok(())
     })?;
+    // In chunks, so that each sets flush-to-zero once (as `trace_each` does).
     let mt = best_of(3, || {
-        rays.par_iter().for_each(|r| {
-            black_box(es.intersect(black_box(r)));
-        });
+        rays.par_chunks(1024).for_each(|c| es.trace_each(c));
         Ok(())
     })?;
     let all_spheres = PackedSpheres::all_spheres(&scene.objects);

@@ -184,6 +184,9 @@ mod embree_peer {
         pub native_packet_width: u32,
         /// Its instruction set, inferred ([`Device::inferred_isa`]).
         pub inferred_isa: &'static str,
+        /// Whether flush-to-zero and denormals-are-zero are set while it builds and
+        /// traces (as Embree's guide asks; `FlushDenormals`).
+        pub ftz_daz: bool,
     }
 
     /// The one-thread device.
@@ -194,8 +197,12 @@ mod embree_peer {
     /// The device, for the table's machine line.
     pub fn describe(e: &Info) -> String {
         format!(
-            "; Embree {} ({}), {} by inference (native packets of {}; Embree 3 does not report its ISA)",
-            e.version, e.config, e.inferred_isa, e.native_packet_width
+            "; Embree {} ({}{}), {} by inference (native packets of {}; Embree 3 does not report its ISA)",
+            e.version,
+            e.config,
+            if e.ftz_daz { ", flush-to-zero and denormals-are-zero" } else { "" },
+            e.inferred_isa,
+            e.native_packet_width
         )
     }
 
@@ -205,6 +212,7 @@ mod embree_peer {
             config: d.config().to_string(),
             native_packet_width: d.native_packet_width(),
             inferred_isa: d.inferred_isa(),
+            ftz_daz: cfg!(target_arch = "x86_64"),
         }
     }
 
