@@ -1,6 +1,7 @@
 //! Build and traversal benchmarks for every scheme, with obvhs's own BVH traversals
 //! as the peer on the same rays and with the same intersection closure, and Intel
-//! Embree 3 (`rtcIntersect1` on a `threads=1` device) with `--features embree`.
+//! Embree 3 (`rtcIntersect1` and `rtcIntersect8` on a `threads=1` device) with
+//! `--features embree`.
 //!
 //! `cargo bench --bench schemes` (all), or e.g. `cargo bench --bench schemes -- traverse`;
 //! `cargo bench --features embree --bench schemes -- embree` for Embree alone.
@@ -213,7 +214,7 @@ mod traverse {
 }
 
 /// Embree over the same Poisson spheres: its build on a `threads=1` device, and 100k
-/// random rays through `rtcIntersect1` on one thread.
+/// random rays through `rtcIntersect1` and `rtcIntersect8` on one thread.
 #[cfg(feature = "embree")]
 mod embree {
     use super::*;
@@ -230,14 +231,27 @@ mod embree {
         bencher.bench(|| EmbreeScene::new(device(), black_box(&scene.objects)).expect("build"));
     }
 
-    #[divan::bench(consts = [1_000, 10_000, 100_000, 1_000_000], sample_count = 5)]
-    fn traverse_poisson_spheres<const N: usize>(bencher: Bencher) {
+    /// One ray at a time (`rtcIntersect1`), then in packets of eight
+    /// (`rtcIntersect8`).
+    #[divan::bench(
+        consts = [1_000, 10_000, 100_000, 1_000_000],
+        args = ["single", "packet8"],
+        sample_count = 5
+    )]
+    fn traverse_poisson_spheres<const N: usize>(bencher: Bencher, how: &str) {
         let scene = poisson(N);
         let es = EmbreeScene::new(device(), &scene.objects).expect("build");
         let rays: Vec<Ray> = random_rays(&scene, 100_000, 2);
+        let packets = how == "packet8";
         bencher
             .counter(divan::counter::ItemsCount::new(rays.len()))
-            .bench(|| es.trace_each(&rays));
+            .bench(|| {
+                if packets {
+                    es.trace_each_packet8(&rays)
+                } else {
+                    es.trace_each(&rays)
+                }
+            });
     }
 }
 

@@ -177,8 +177,10 @@ enum Command {
             default_value = "1.5,0.5,0.3,0.2,0.15,0.1"
         )]
         kd_ci: Vec<f32>,
-        /// Only these schemes, comma-separated. `embree` is Intel Embree 3 as a peer
-        /// (a build with `--features embree`; such a build includes it by default).
+        /// Only these schemes, comma-separated. `embree` is Intel Embree 3 as a peer,
+        /// one ray at a time (row `embree`, the ratios' reference) and in packets of 8
+        /// (row `embree-packet8`), in a build with `--features embree` (such a build
+        /// includes it by default).
         #[arg(long, value_enum, value_delimiter = ',')]
         schemes: Vec<cli::args::BenchSchemeArg>,
         /// Scene seeds, comma-separated: the interleaved ratios are measured on the

@@ -241,16 +241,23 @@ fn bench_json_has_embree_beside_obvhs() {
             .unwrap_or_else(|| panic!("no {name} row"))
     };
     let em = row("embree");
-    assert!(em["n_i"].is_null() && em["n_s"].is_null(), "{em}");
-    for key in [
-        "build_secs",
-        "rays_per_sec_1t",
-        "rays_per_sec_mt",
-        "bytes_per_object",
-    ] {
-        let v = em[key].as_f64().unwrap_or_else(|| panic!("embree {key}"));
-        assert!(v.is_finite() && v > 0.0, "embree {key} = {v}");
+    // Its packets of eight: the same fields, over the same build.
+    let packets = row("embree-packet8");
+    for r in [em, packets] {
+        assert!(r["n_i"].is_null() && r["n_s"].is_null(), "{r}");
+        for key in [
+            "build_secs",
+            "rays_per_sec_1t",
+            "rays_per_sec_mt",
+            "bytes_per_object",
+        ] {
+            let v = r[key]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{} {key}", r["scheme"]));
+            assert!(v.is_finite() && v > 0.0, "{} {key} = {v}", r["scheme"]);
+        }
     }
+    assert_eq!(packets["build_secs"], em["build_secs"]);
     // Embree's structure holds at least its 16-byte spheres.
     assert!(em["bytes_per_object"].as_f64() >= Some(16.0));
     assert_eq!(em["ratio_vs_embree"].as_f64(), Some(1.0));
@@ -262,11 +269,11 @@ fn bench_json_has_embree_beside_obvhs() {
     for (key, names) in [
         (
             "ratio_vs_embree_interleaved",
-            ["grid", "bvh", "obvhs-cwbvh"],
+            ["grid", "bvh", "obvhs-cwbvh", "embree-packet8"],
         ),
         (
             "ratio_vs_obvhs_cwbvh_interleaved",
-            ["grid", "bvh", "embree"],
+            ["grid", "bvh", "embree", "embree-packet8"],
         ),
     ] {
         let m = j[key].as_object().unwrap_or_else(|| panic!("no {key}"));
@@ -281,6 +288,7 @@ fn bench_json_has_embree_beside_obvhs() {
     let e = &j["machine"]["embree"];
     assert_eq!(e["config"], "threads=1");
     assert!(e["inferred_isa"].is_string(), "{e}");
+    assert_eq!(e["ftz_daz"], cfg!(target_arch = "x86_64"), "{e}");
 }
 
 /// Without the feature, asking for Embree fails and says how to get it.

@@ -93,6 +93,52 @@ mod ffi {
         pub inst_id: [u32; 1],
     }
 
+    /// `struct RTCRay8`: eight rays, one array per field, 32-byte aligned.
+    #[repr(C, align(32))]
+    #[derive(Clone, Copy, Debug, Default)]
+    pub struct RtcRay8 {
+        pub org_x: [f32; 8],
+        pub org_y: [f32; 8],
+        pub org_z: [f32; 8],
+        pub tnear: [f32; 8],
+        pub dir_x: [f32; 8],
+        pub dir_y: [f32; 8],
+        pub dir_z: [f32; 8],
+        pub time: [f32; 8],
+        pub tfar: [f32; 8],
+        pub mask: [u32; 8],
+        pub id: [u32; 8],
+        pub flags: [u32; 8],
+    }
+
+    /// `struct RTCHit8` with one instance level.
+    #[repr(C, align(32))]
+    #[derive(Clone, Copy, Debug, Default)]
+    pub struct RtcHit8 {
+        pub ng_x: [f32; 8],
+        pub ng_y: [f32; 8],
+        pub ng_z: [f32; 8],
+        pub u: [f32; 8],
+        pub v: [f32; 8],
+        pub prim_id: [u32; 8],
+        pub geom_id: [u32; 8],
+        pub inst_id: [[u32; 8]; 1],
+    }
+
+    /// `struct RTCRayHit8`.
+    #[repr(C, align(32))]
+    #[derive(Clone, Copy, Debug, Default)]
+    pub struct RtcRayHit8 {
+        pub ray: RtcRay8,
+        pub hit: RtcHit8,
+    }
+
+    /// The `valid` mask of `rtcIntersect8`: -1 for an active lane, 0 for an inactive
+    /// one; 32-byte aligned.
+    #[repr(C, align(32))]
+    #[derive(Clone, Copy, Debug, Default)]
+    pub struct Valid8(pub [i32; 8]);
+
     /// `RTCErrorFunction`.
     pub type ErrorFunction = unsafe extern "C" fn(*mut c_void, u32, *const c_char);
     /// `RTCMemoryMonitorFunction`.
@@ -104,6 +150,10 @@ mod ffi {
         assert!(std::mem::size_of::<RtcRayHit>() == 80);
         assert!(std::mem::align_of::<RtcRayHit>() == 16);
         assert!(std::mem::size_of::<RtcIntersectContext>() == 24);
+        assert!(std::mem::size_of::<RtcRay8>() == 384);
+        assert!(std::mem::size_of::<RtcHit8>() == 256);
+        assert!(std::mem::size_of::<RtcRayHit8>() == 640);
+        assert!(std::mem::align_of::<RtcRayHit8>() == 32);
     };
 
     #[link(name = "embree3")]
@@ -141,6 +191,12 @@ mod ffi {
             scene: Handle,
             context: *mut RtcIntersectContext,
             rayhit: *mut RtcRayHit,
+        );
+        pub fn rtcIntersect8(
+            valid: *const Valid8,
+            scene: Handle,
+            context: *mut RtcIntersectContext,
+            rayhit: *mut RtcRayHit8,
         );
     }
 }
@@ -710,6 +766,53 @@ impl EmbreeScene {
         })
     }
 
+    /// The first hits of up to eight rays (`rays[..8]`) traced as one packet by
+    /// `rtcIntersect8` (lanes past `rays.len()` inactive), as `intersect` gives them.
+    #[inline]
+    pub fn intersect8(&self, rays: &[Ray]) -> [Option<Hit>; 8] {
+        let mut ctx = ffi::RtcIntersectContext {
+            flags: ffi::INTERSECT_CONTEXT_FLAG_INCOHERENT,
+            filter: None,
+            inst_id: [ffi::INVALID_GEOMETRY_ID],
+        };
+        let mut valid = ffi::Valid8::default();
+        let mut rh = ffi::RtcRayHit8::default();
+        rh.hit.geom_id = [ffi::INVALID_GEOMETRY_ID; 8];
+        rh.hit.prim_id = [ffi::INVALID_GEOMETRY_ID; 8];
+        rh.hit.inst_id = [[ffi::INVALID_GEOMETRY_ID; 8]];
+        for (k, r) in rays.iter().take(8).enumerate() {
+            valid.0[k] = -1;
+            let q = &mut rh.ray;
+            (q.org_x[k], q.org_y[k], q.org_z[k]) = (r.origin.x, r.origin.y, r.origin.z);
+            (q.dir_x[k], q.dir_y[k], q.dir_z[k]) = (r.dir.x, r.dir.y, r.dir.z);
+            (q.tnear[k], q.tfar[k], q.mask[k]) = (r.t_min, r.t_max, u32::MAX);
+        }
+        // SAFETY: the scene is live and committed; `valid` and `rh` are 32-byte-aligned
+        // `int[8]` and `RTCRayHit8`, and `ctx` is initialised as
+        // `rtcInitIntersectContext` does, all valid for the call.
+        unsafe { ffi::rtcIntersect8(&valid, self.raw.as_ptr(), &mut ctx, &mut rh) };
+        std::array::from_fn(|k| {
+            let geom = rh.hit.geom_id[k];
+            if valid.0[k] == 0 || geom == ffi::INVALID_GEOMETRY_ID {
+                return None;
+            }
+            let (_, ids) = self.objects_of.iter().find(|(g, _)| *g == geom)?;
+            Some(Hit {
+                object: *ids.get(rh.hit.prim_id[k] as usize)?,
+                t: rh.ray.tfar[k],
+            })
+        })
+    }
+
+    /// Traces `rays` in packets of eight on this thread, keeping nothing, with
+    /// flush-to-zero and denormals-are-zero set.
+    pub fn trace_each_packet8(&self, rays: &[Ray]) {
+        let _ftz = FlushDenormals::new();
+        for c in rays.chunks(8) {
+            std::hint::black_box(self.intersect8(std::hint::black_box(c)));
+        }
+    }
+
     /// Traces every ray of `rays` on this thread, keeping nothing, with flush-to-zero
     /// and denormals-are-zero set: the timed loop of the measurements.
     pub fn trace_each(&self, rays: &[Ray]) {
@@ -726,20 +829,46 @@ impl EmbreeScene {
         &self,
         objects: &[Object],
         rays: &[Ray],
+        reference: impl FnMut(&Ray) -> Option<Hit>,
+    ) -> Result<HitAgreement, EmbreeError> {
+        self.check(objects, rays, false, reference)
+    }
+
+    /// [`Self::check_hits`] for the packets of eight of [`Self::intersect8`].
+    pub fn check_packet_hits(
+        &self,
+        objects: &[Object],
+        rays: &[Ray],
+        reference: impl FnMut(&Ray) -> Option<Hit>,
+    ) -> Result<HitAgreement, EmbreeError> {
+        self.check(objects, rays, true, reference)
+    }
+
+    fn check(
+        &self,
+        objects: &[Object],
+        rays: &[Ray],
+        packets: bool,
         mut reference: impl FnMut(&Ray) -> Option<Hit>,
     ) -> Result<HitAgreement, EmbreeError> {
+        // Embree's hits as the timed loops get them, with its denormal modes.
+        let all: Vec<Option<Hit>> = {
+            let _ftz = FlushDenormals::new();
+            if packets {
+                rays.chunks(8)
+                    .flat_map(|c| self.intersect8(c).into_iter().take(c.len()))
+                    .collect()
+            } else {
+                rays.iter().map(|r| self.intersect(r)).collect()
+            }
+        };
         let mut a = HitAgreement {
             rays: rays.len(),
             ..HitAgreement::default()
         };
         let mut first = None;
         let mut mismatches = 0;
-        for (k, r) in rays.iter().enumerate() {
-            // Embree's hit as the timed loops get it, with its denormal modes.
-            let theirs = {
-                let _ftz = FlushDenormals::new();
-                self.intersect(r)
-            };
+        for (k, (r, &theirs)) in rays.iter().zip(&all).enumerate() {
             let ours = reference(r);
             match a.judge(objects, r, ours, theirs) {
                 Some(()) => {}
@@ -847,7 +976,8 @@ mod tests {
         assert!(mul(denormal, 16_777_216.0) > 0.0, "restored");
     }
 
-    /// Embree's first hits are brute force's on every ray of a small Poisson scene.
+    /// Embree's first hits, one ray at a time and in packets of eight, are brute
+    /// force's on every ray of a small Poisson scene.
     #[test]
     fn embree_agrees_with_brute_force_on_poisson_spheres() {
         let scene = generate(&PoissonParams {
@@ -860,13 +990,19 @@ mod tests {
         let device = Device::new(ONE_THREAD).expect("device");
         let es = EmbreeScene::new(&device, &scene.objects).expect("embree scene");
         assert!(es.bytes() >= 16 * scene.objects.len(), "{}", es.bytes());
-        let rays = random_rays(&scene, 5000, 4);
+        // 4999 rays: the last packet of eight has three inactive lanes.
+        let rays = random_rays(&scene, 4999, 4);
+        let brute = |r: &Ray| crate::schemes::brute::closest_hit(&scene.objects, r);
         let a = es
-            .check_hits(&scene.objects, &rays, |r| {
-                crate::schemes::brute::closest_hit(&scene.objects, r)
-            })
+            .check_hits(&scene.objects, &rays, brute)
             .expect("agreement");
         assert!(a.hits > 1000, "{a:?}");
+        let p = es
+            .check_packet_hits(&scene.objects, &rays, brute)
+            .expect("packets agree");
+        assert_eq!((p.rays, p.hits), (a.rays, a.hits), "{p:?}");
+        // Inactive lanes report nothing.
+        assert!(es.intersect8(&rays[..3])[3..].iter().all(Option::is_none));
     }
 
     /// Triangles go into a mesh of their own, mapped back to their object indices.
@@ -893,6 +1029,13 @@ mod tests {
         assert_eq!(hit.object, 0);
         assert!((hit.t - 5.0).abs() < 1e-5, "{hit:?}");
         assert_eq!(es.intersect(&ray(3.0, 0.0)), None);
+        // The same three in one packet, in other lanes.
+        let rays = [ray(3.0, 0.0), ray(0.3, -0.7), ray(0.0, 0.0)];
+        let p = es.intersect8(&rays);
+        assert_eq!(p[0], None);
+        assert_eq!(p[1].map(|h| h.object), Some(0));
+        assert_eq!(p[2].map(|h| h.object), Some(1));
+        assert_eq!(p[1..3], [es.intersect(&rays[1]), es.intersect(&rays[2])]);
         assert!(!device.version().is_empty());
         assert!(matches!(device.native_packet_width(), 1 | 4 | 8 | 16));
     }

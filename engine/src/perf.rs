@@ -674,54 +674,66 @@ fn peer_row(
     })
 }
 
-/// Embree's row: its build over `scene` on `device` (fastest of three, or of one when
-/// it takes half a second or more, as for the schemes) and `rtcIntersect1` timed on one
-/// and on all threads. `n_i` and `n_s` are NaN (null in JSON): Embree counts nothing.
-/// Returns the scene built, for the interleaved ratios. The hits are checked against
-/// the engine's by [`crate::embree::EmbreeScene::check_hits`], which the caller runs.
+/// Embree's rows: its build over `scene` on `device` (fastest of three, or of one when
+/// it takes half a second or more, as for the schemes), then `rtcIntersect1` (row
+/// `embree`) and `rtcIntersect8` on packets of eight consecutive rays (row
+/// `embree-packet8`, the same build) timed on one and on all threads. `n_i` and `n_s`
+/// are NaN (null in JSON): Embree counts nothing. Returns the scene built, for the
+/// interleaved ratios. The hits are checked against the engine's by
+/// [`crate::embree::EmbreeScene::check_hits`] and
+/// [`crate::embree::EmbreeScene::check_packet_hits`], which the caller runs.
 #[cfg(feature = "embree")]
-pub fn embree_row(
+pub fn embree_rows(
     scene: &Scene,
     device: &crate::embree::Device,
     rays: &[Ray],
-) -> Result<(BenchRow, crate::embree::EmbreeScene), BenchError> {
+) -> Result<(Vec<BenchRow>, crate::embree::EmbreeScene), BenchError> {
     use crate::embree::EmbreeScene;
     let (es, build_secs) = fastest_build(|| {
         let t = Instant::now();
         let es = EmbreeScene::new(device, &scene.objects)?;
         Ok::<_, BenchError>((es, t.elapsed().as_secs_f64()))
     })?;
-    let secs = best_of(3, || {
-        es.trace_each(rays);
-        Ok(())
-    })?;
-    // In chunks, so that each sets flush-to-zero once (as `trace_each` does).
-    let mt = best_of(3, || {
-        rays.par_chunks(1024).for_each(|c| es.trace_each(c));
-        Ok(())
-    })?;
-    let all_spheres = PackedSpheres::all_spheres(&scene.objects);
-    let row = BenchRow {
-        scheme: "embree".to_string(),
-        // The geometry types; the device configuration is in [`crate::embree::Device`].
-        setting: if all_spheres {
-            "sphere points"
-        } else {
-            "triangles"
-        }
-        .to_string(),
-        build_secs,
-        rays_per_sec_1t: rays.len() as f64 / secs,
-        rays_per_sec_mt: rays.len() as f64 / mt,
-        n_i: f64::NAN,
-        n_s: None,
-        bytes_per_object: es.bytes() as f64 / scene.objects.len().max(1) as f64,
-        ratio_vs_obvhs_cwbvh: f64::NAN,
-        ratio_vs_embree: f64::NAN,
-        cost_model: None,
-        config: None,
+    // The geometry types; the device configuration is in [`crate::embree::Device`].
+    let geometry = if PackedSpheres::all_spheres(&scene.objects) {
+        "sphere points"
+    } else {
+        "triangles"
     };
-    Ok((row, es))
+    let mut rows = Vec::new();
+    for (name, packets) in [("embree", false), ("embree-packet8", true)] {
+        let each = |rs: &[Ray]| {
+            if packets {
+                es.trace_each_packet8(rs);
+            } else {
+                es.trace_each(rs);
+            }
+        };
+        let secs = best_of(3, || {
+            each(rays);
+            Ok(())
+        })?;
+        // In chunks, so that each sets flush-to-zero once (as the loops do).
+        let mt = best_of(3, || {
+            rays.par_chunks(1024).for_each(each);
+            Ok(())
+        })?;
+        rows.push(BenchRow {
+            scheme: name.to_string(),
+            setting: if packets { "packets of 8" } else { geometry }.to_string(),
+            build_secs,
+            rays_per_sec_1t: rays.len() as f64 / secs,
+            rays_per_sec_mt: rays.len() as f64 / mt,
+            n_i: f64::NAN,
+            n_s: None,
+            bytes_per_object: es.bytes() as f64 / scene.objects.len().max(1) as f64,
+            ratio_vs_obvhs_cwbvh: f64::NAN,
+            ratio_vs_embree: f64::NAN,
+            cost_model: None,
+            config: None,
+        });
+    }
+    Ok((rows, es))
 }
 
 #[cfg(test)]

@@ -45,7 +45,8 @@ pub enum BenchSchemeArg {
     Kdtree,
     /// BVH built with obvhs, and obvhs's own traversals of it.
     Bvh,
-    /// Intel Embree 3 (needs a build with `--features embree`).
+    /// Intel Embree 3, one ray at a time and in packets of 8 (needs a build with
+    /// `--features embree`).
     Embree,
 }
 

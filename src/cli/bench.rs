@@ -166,7 +166,7 @@ mod embree_peer {
     use accelscope::engine::embree::{check_objects, EmbreeScene, ONE_THREAD};
     pub use accelscope::engine::embree::{Device, HitAgreement};
     use accelscope::engine::geom::Ray;
-    use accelscope::engine::perf::{embree_row, BenchRow};
+    use accelscope::engine::perf::{embree_rows, BenchRow};
     use accelscope::engine::scene::Scene;
     use serde::Serialize;
 
@@ -231,8 +231,8 @@ mod embree_peer {
         Ok(EmbreeScene::new(d, &scene.objects)?)
     }
 
-    pub fn row(d: &Device, scene: &Scene, rays: &[Ray]) -> anyhow::Result<BenchRow> {
-        Ok(embree_row(scene, d, rays)?.0)
+    pub fn rows(d: &Device, scene: &Scene, rays: &[Ray]) -> anyhow::Result<Vec<BenchRow>> {
+        Ok(embree_rows(scene, d, rays)?.0)
     }
 
     /// One line on the hit checks of every scene seed.
@@ -240,7 +240,7 @@ mod embree_peer {
         let sum = |f: fn(&HitAgreement) -> usize| checks.iter().map(|c| f(c)).sum::<usize>();
         let max = checks.iter().map(|c| c.max_rel_dt).fold(0.0, f64::max);
         format!(
-            "embree hits: the engine's on every one of {} rays over {} scene(s) ({} hits, {} of them ties, another object at the same distance; largest relative difference in t {max:.1e}, tolerance {:.0e})",
+            "embree hits: the engine's on every one of {} rays over {} scene(s), one ray at a time and in packets of 8 ({} hits, {} of them ties, another object at the same distance; largest relative difference in t {max:.1e}, tolerance {:.0e})",
             sum(|c| c.rays),
             checks.len(),
             sum(|c| c.hits),
@@ -292,6 +292,19 @@ mod embree_peer {
             match *self {}
         }
 
+        pub fn trace_each_packet8(&self, _: &[Ray]) {
+            match *self {}
+        }
+
+        pub fn check_packet_hits(
+            &self,
+            _: &[Object],
+            _: &[Ray],
+            _: impl FnMut(&Ray) -> Option<Hit>,
+        ) -> anyhow::Result<HitAgreement> {
+            match *self {}
+        }
+
         pub fn check_hits(
             &self,
             _: &[Object],
@@ -302,7 +315,7 @@ mod embree_peer {
         }
     }
 
-    pub fn row(d: &Device, _: &Scene, _: &[Ray]) -> anyhow::Result<super::BenchRow> {
+    pub fn rows(d: &Device, _: &Scene, _: &[Ray]) -> anyhow::Result<Vec<super::BenchRow>> {
         match *d {}
     }
 
@@ -422,9 +435,21 @@ fn interleaved(
             })
         })
         .transpose()?;
+    // Embree's packets must find the same hits too.
+    if let Some(e) = &em {
+        e.check_packet_hits(&scene.objects, rays, |r| {
+            cw.trace(&scene.objects, r, None).ok().and_then(|o| o.hit)
+        })?;
+    }
     let em_loop = |rs: &[Ray]| -> Result<(), TraceError> {
         if let Some(e) = &em {
             e.trace_each(rs);
+        }
+        Ok(())
+    };
+    let em_packet_loop = |rs: &[Ray]| -> Result<(), TraceError> {
+        if let Some(e) = &em {
+            e.trace_each_packet8(rs);
         }
         Ok(())
     };
@@ -442,6 +467,10 @@ fn interleaved(
     let references = loops.len();
     loops.extend(scheme_loops.iter().map(|l| &**l as TimedLoop));
     names.extend(accels.iter().map(Accel::name));
+    if em.is_some() {
+        loops.push(&em_packet_loop);
+        names.push("embree-packet8");
+    }
     let m = interleaved_matrix(rays, &loops, references, ROUNDS)?;
     let against = |p: usize| -> BTreeMap<&'static str, f64> {
         names
@@ -573,7 +602,7 @@ pub fn bench(req: &BenchRequest) -> Result<()> {
         rows.extend(peer);
     }
     if let Some(d) = embree {
-        rows.push(embree_peer::row(d, &scene, &rays)?);
+        rows.extend(embree_peer::rows(d, &scene, &rays)?);
     }
     let rate = |name: &str| {
         rows.iter()
