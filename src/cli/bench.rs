@@ -166,8 +166,10 @@ mod embree_peer {
     use accelscope::engine::embree::{check_objects, EmbreeScene, ONE_THREAD};
     pub use accelscope::engine::embree::{Device, HitAgreement};
     use accelscope::engine::geom::Ray;
+    use accelscope::engine::object::Object;
     use accelscope::engine::perf::{embree_rows, BenchRow};
     use accelscope::engine::scene::Scene;
+    use accelscope::engine::trace::Hit;
     use serde::Serialize;
 
     /// The peer built over one scene.
@@ -229,6 +231,18 @@ mod embree_peer {
 
     pub fn build(d: &Device, scene: &Scene) -> anyhow::Result<Peer> {
         Ok(EmbreeScene::new(d, &scene.objects)?)
+    }
+
+    /// Checks Embree's hits on every ray against `reference`'s, one ray at a time and
+    /// in packets of eight; returns the single rays' agreement.
+    pub fn check(
+        e: &Peer,
+        objects: &[Object],
+        rays: &[Ray],
+        reference: impl Fn(&Ray) -> Option<Hit>,
+    ) -> anyhow::Result<HitAgreement> {
+        e.check_packet_hits(objects, rays, &reference)?;
+        Ok(e.check_hits(objects, rays, &reference)?)
     }
 
     pub fn rows(d: &Device, scene: &Scene, rays: &[Ray]) -> anyhow::Result<Vec<BenchRow>> {
@@ -295,24 +309,15 @@ mod embree_peer {
         pub fn trace_each_packet8(&self, _: &[Ray]) {
             match *self {}
         }
+    }
 
-        pub fn check_packet_hits(
-            &self,
-            _: &[Object],
-            _: &[Ray],
-            _: impl FnMut(&Ray) -> Option<Hit>,
-        ) -> anyhow::Result<HitAgreement> {
-            match *self {}
-        }
-
-        pub fn check_hits(
-            &self,
-            _: &[Object],
-            _: &[Ray],
-            _: impl FnMut(&Ray) -> Option<Hit>,
-        ) -> anyhow::Result<HitAgreement> {
-            match *self {}
-        }
+    pub fn check(
+        e: &Peer,
+        _: &[Object],
+        _: &[Ray],
+        _: impl Fn(&Ray) -> Option<Hit>,
+    ) -> anyhow::Result<HitAgreement> {
+        match *e {}
     }
 
     pub fn rows(d: &Device, _: &Scene, _: &[Ray]) -> anyhow::Result<Vec<super::BenchRow>> {
@@ -430,17 +435,11 @@ fn interleaved(
     let embree_hits = em
         .as_ref()
         .map(|e| {
-            e.check_hits(&scene.objects, rays, |r| {
+            embree_peer::check(e, &scene.objects, rays, |r| {
                 cw.trace(&scene.objects, r, None).ok().and_then(|o| o.hit)
             })
         })
         .transpose()?;
-    // Embree's packets must find the same hits too.
-    if let Some(e) = &em {
-        e.check_packet_hits(&scene.objects, rays, |r| {
-            cw.trace(&scene.objects, r, None).ok().and_then(|o| o.hit)
-        })?;
-    }
     let em_loop = |rs: &[Ray]| -> Result<(), TraceError> {
         if let Some(e) = &em {
             e.trace_each(rs);
