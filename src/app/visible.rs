@@ -103,8 +103,8 @@ pub struct EyeView {
     clip_from_world: Mat4,
     /// Clip w on the near plane.
     near: f32,
-    /// The objects seen, ascending.
-    pub objects: Vec<u32>,
+    /// One bit per object: seen at some pixel.
+    seen: Vec<u64>,
     /// The depth at each pixel (infinite where the ray hits nothing).
     pub depth: DepthPyramid,
 }
@@ -178,22 +178,20 @@ impl EyeView {
         if cancel.load(Ordering::Relaxed) {
             return Ok(None);
         }
-        let objects = seen
-            .iter()
-            .enumerate()
-            .flat_map(|(i, word)| {
-                let bits = word.load(Ordering::Relaxed);
-                (0..64)
-                    .filter(move |b| bits & (1 << b) != 0)
-                    .map(move |b| (i * 64 + b) as u32)
-            })
-            .collect();
         Ok(Some(Self {
             clip_from_world,
             near,
-            objects,
+            seen: seen.into_iter().map(AtomicU64::into_inner).collect(),
             depth: DepthPyramid::new(w, h, depth),
         }))
+    }
+
+    /// Whether `object` is the first hit at some pixel.
+    pub fn sees(&self, object: u32) -> bool {
+        let o = object as usize;
+        self.seen
+            .get(o / 64)
+            .is_some_and(|w| w & (1 << (o % 64)) != 0)
     }
 
     /// Whether every point of the box `lo..hi` (a leaf, a split rectangle or a segment,
@@ -207,6 +205,12 @@ impl EyeView {
         let mut nearest = f32::INFINITY;
         let mut clipped = 0;
         for c in 0..8 {
+            // A flat box (a split rectangle or a segment) has each corner twice or four
+            // times: each is projected once.
+            let flat = |bit: u32, a: usize| c & bit != 0 && lo[a] == hi[a];
+            if flat(1, 0) || flat(2, 1) || flat(4, 2) {
+                continue;
+            }
             let p = Vec3::new(
                 if c & 1 == 0 { lo.x } else { hi.x },
                 if c & 2 == 0 { lo.y } else { hi.y },
@@ -235,7 +239,7 @@ impl EyeView {
         match clipped {
             0 => {}
             // Wholly clipped away by the near plane.
-            8 => return true,
+            _ if nearest == f32::INFINITY => return true,
             _ => return false,
         }
         // A line is a pixel wide: one pixel of slack on every side.
@@ -311,12 +315,6 @@ pub struct VisibleDraw {
 impl VisibleDraw {
     /// Keeps what `view` does not hide of `draw` and `wires`.
     pub fn new(view: &EyeView, draw: &SceneDraw, wires: Option<&WireDraw>) -> Self {
-        let mut seen = vec![false; draw.n_objects];
-        for &o in &view.objects {
-            if let Some(s) = seen.get_mut(o as usize) {
-                *s = true;
-            }
-        }
         let keep = |boxes: &[BoxInstance]| -> Vec<BoxInstance> {
             boxes
                 .par_iter()
@@ -324,21 +322,20 @@ impl VisibleDraw {
                 .copied()
                 .collect()
         };
-        let seen_object = |o: u32| seen.get(o as usize).copied().unwrap_or(true);
         // The non-empty leaves are those of every leaf that hold objects (`ids[2]`).
         let leaves_all = keep(&draw.leaves_all);
         Self {
             spheres: draw
                 .spheres
                 .iter()
-                .filter(|s| seen_object(s.object))
+                .filter(|s| view.sees(s.object))
                 .copied()
                 .collect(),
             // Three vertices a triangle, each with its object.
             mesh: draw
                 .mesh
                 .chunks_exact(3)
-                .filter(|t| seen_object(t[0].object))
+                .filter(|t| view.sees(t[0].object))
                 .flatten()
                 .copied()
                 .collect(),
@@ -352,26 +349,44 @@ impl VisibleDraw {
             lines: wires.map(|w| keep(&w.lines)).unwrap_or_default(),
         }
     }
-
-    /// Instances kept, over all kinds.
-    pub fn len(&self) -> usize {
-        self.spheres.len()
-            + self.mesh.len() / 3
-            + self.leaves_all.len()
-            + self.leaves_nonempty.len()
-            + self.rects.len()
-            + self.lines.len()
-    }
-
-    /// Whether nothing is kept.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A wall at view depth 10 across the whole image: boxes behind it are hidden, in
+    /// front of it or cut by the near plane they are not, wholly behind the eye or off
+    /// the view they are; flat boxes (split rectangles, segments) likewise.
+    #[test]
+    fn boxes_behind_the_depth_or_off_the_view_are_hidden() {
+        // The eye at the origin looking down −z; near 1, far 100.
+        let m = glam::camera::rh::proj::directx::perspective(1.0, 1.0, 1.0, 100.0);
+        let (w, h) = (64, 64);
+        let eye = EyeView {
+            clip_from_world: m,
+            near: 1.0,
+            seen: vec![0b101],
+            depth: DepthPyramid::new(w, h, vec![10.0; (w * h) as usize]),
+        };
+        let cube = |z: f32| (Vec3::new(-0.5, -0.5, z - 0.5), Vec3::new(0.5, 0.5, z + 0.5));
+        let hidden = |(lo, hi): (Vec3, Vec3)| eye.hides(lo, hi);
+        assert!(hidden(cube(-20.0)), "behind the wall");
+        assert!(!hidden(cube(-5.0)), "in front of it");
+        assert!(!hidden(cube(-10.2)), "reaching in front of it");
+        assert!(!hidden(cube(-1.0)), "cut by the near plane");
+        assert!(hidden(cube(5.0)), "behind the eye");
+        assert!(
+            hidden((Vec3::new(50.0, -0.5, -20.5), Vec3::new(51.0, 0.5, -19.5))),
+            "off the view"
+        );
+        // A split rectangle and a segment behind the wall, and the same in front.
+        let rect = |z: f32| (Vec3::new(-1.0, -1.0, z), Vec3::new(1.0, 1.0, z));
+        let segment = |z: f32| (Vec3::new(-1.0, 0.0, z), Vec3::new(1.0, 0.0, z));
+        assert!(hidden(rect(-30.0)) && hidden(segment(-30.0)));
+        assert!(!hidden(rect(-3.0)) && !hidden(segment(-3.0)));
+        assert!(eye.sees(0) && !eye.sees(1) && eye.sees(2) && !eye.sees(64));
+    }
 
     #[test]
     fn the_pyramid_gives_the_largest_depth_of_any_rectangle() {
