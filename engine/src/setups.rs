@@ -11,8 +11,8 @@
 use crate::batch::median;
 use crate::schemes::KdSplit;
 use crate::tables::{
-    measure_cell, paper_value, table_meta, Quantity, TableOptions, TableRays, TableScheme,
-    TablesError, RHOS,
+    measure_cell, table_meta, Quantity, TableOptions, TableRays, TableScheme, TablesError,
+    PRINTED_NS, RHOS,
 };
 use serde::Serialize;
 
@@ -193,7 +193,6 @@ impl Setup {
             },
             mailbox: self.mailbox,
             kd_split: self.kd_split,
-            all_steps: self.all_steps,
             regime: self.rays == SetupRays::Regime,
             octree_refined: self.octree_refined,
             predict: true,
@@ -271,8 +270,11 @@ pub fn default_setup(t: u32) -> Setup {
     };
     DEFAULT_SETUPS
         .get((t as usize).wrapping_sub(1))
-        .and_then(|n| PartialSetup::parse(n).ok())
-        .map_or(base, |p| p.over(base))
+        .map_or(base, |n| {
+            PartialSetup::parse(n)
+                .expect("DEFAULT_SETUPS names parse")
+                .over(base)
+        })
 }
 
 /// One candidate's agreement with a table's printed rows.
@@ -290,7 +292,8 @@ pub struct FitRow {
 
 /// Measures every candidate set-up of table `t` on the printed rows among `ns` with
 /// `rays` rays per cell; best first (lowest median |relative deviation|, then highest
-/// Spearman correlation).
+/// Spearman correlation). Candidates that differ only in counting leaves or steps
+/// share their scenes and traces; `progress` is called once per candidate.
 pub fn fit(
     t: u32,
     rays: usize,
@@ -298,36 +301,50 @@ pub fn fit(
     ns: &[usize],
     mut progress: impl FnMut(),
 ) -> Result<Vec<FitRow>, TablesError> {
-    let mut rows = Vec::new();
-    for setup in Setup::candidates(t) {
-        let opts = TableOptions {
+    let candidates = Setup::candidates(t);
+    let mut groups: Vec<(TableOptions, Vec<usize>)> = Vec::new();
+    for (i, c) in candidates.iter().enumerate() {
+        let o = TableOptions {
             predict: false,
-            ..setup.options(rays, seed)
+            ..c.options(rays, seed)
         };
-        let mut cells = Vec::new();
-        for &n in ns {
-            if paper_value(t, n, RHOS[0]).is_none() {
-                continue;
-            }
+        match groups.iter_mut().find(|g| g.0 == o) {
+            Some(g) => g.1.push(i),
+            None => groups.push((o, vec![i])),
+        }
+    }
+    let mut cells = vec![Vec::new(); candidates.len()];
+    for (o, members) in &groups {
+        let wanted: Vec<(u32, bool)> = members
+            .iter()
+            .map(|&i| (t, candidates[i].all_steps))
+            .collect();
+        for &n in ns.iter().filter(|n| PRINTED_NS.contains(n)) {
             for &rho in &RHOS {
-                for (_, c) in measure_cell(n, rho, &[t], &opts)? {
+                for (&i, (_, c)) in members.iter().zip(measure_cell(n, rho, &wanted, o)?) {
                     if let Some(p) = c.paper {
-                        cells.push((n, rho, c.measured, p));
+                        cells[i].push((n, rho, c.measured, p));
                     }
                 }
             }
         }
-        progress();
-        let mut devs: Vec<f64> = cells.iter().map(|c| (c.2 / c.3 - 1.0).abs()).collect();
-        let measured: Vec<f64> = cells.iter().map(|c| c.2).collect();
-        let paper: Vec<f64> = cells.iter().map(|c| c.3).collect();
-        rows.push(FitRow {
-            setup: setup.name(t),
-            median_abs_dev: median(&mut devs),
-            spearman: spearman(&measured, &paper),
-            cells,
-        });
+        members.iter().for_each(|_| progress());
     }
+    let mut rows: Vec<FitRow> = candidates
+        .iter()
+        .zip(cells)
+        .map(|(setup, cells)| {
+            let mut devs: Vec<f64> = cells.iter().map(|c| (c.2 / c.3 - 1.0).abs()).collect();
+            let measured: Vec<f64> = cells.iter().map(|c| c.2).collect();
+            let paper: Vec<f64> = cells.iter().map(|c| c.3).collect();
+            FitRow {
+                setup: setup.name(t),
+                median_abs_dev: median(&mut devs),
+                spearman: spearman(&measured, &paper),
+                cells,
+            }
+        })
+        .collect();
     rows.sort_by(|a, b| {
         a.median_abs_dev
             .total_cmp(&b.median_abs_dev)
@@ -387,8 +404,11 @@ mod tests {
             }
             let names: std::collections::HashSet<String> = c.iter().map(|s| s.name(t)).collect();
             assert_eq!(names.len(), c.len(), "table {t}: names are distinct");
+            // The default is the named one, not the fallback, and one of the candidates.
+            let default = default_setup(t).name(t);
+            assert_eq!(default, DEFAULT_SETUPS[t as usize - 1], "table {t}");
             assert!(
-                names.contains(&default_setup(t).name(t)),
+                names.contains(&default),
                 "table {t}'s default is a candidate"
             );
         }

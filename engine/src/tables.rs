@@ -45,6 +45,9 @@ pub enum TablesError {
 pub const NS: [usize; 7] = [1000, 2000, 5000, 10000, 20000, 50000, 100000];
 /// The densities of the tables.
 pub const RHOS: [f64; 6] = [0.002, 0.004, 0.01, 0.02, 0.05, 0.12];
+
+/// The n of the rows the shared paper prints (the others are withheld).
+pub const PRINTED_NS: [usize; 3] = [1000, 10000, 100000];
 /// The octree's maximum level, which also fixes the grid's cell edge.
 pub const LEVELS: u32 = 6;
 
@@ -165,7 +168,7 @@ pub struct TableCell {
     pub theory_upper: f64,
     /// The prediction of `docs/THEORY.md` (eq. P1–P5, [`crate::predict::Model`]) for
     /// this cell's structure, inclusion, mailbox and rays; `None` for traversal steps
-    /// (`all_steps`: the model counts leaves, not interior nodes) and where
+    /// (the model counts leaves, not interior nodes) and where
     /// [`TableOptions::predict`] is off.
     #[serde(default)]
     pub predicted: Option<f64>,
@@ -238,9 +241,6 @@ pub struct TableOptions {
     pub mailbox: bool,
     /// The kd-tree's split strategy.
     pub kd_split: crate::schemes::KdSplit,
-    /// Count interior nodes too in Tables 4–5 (traversal steps, Havran's N_TS)
-    /// instead of leaves only (N_S).
-    pub all_steps: bool,
     /// Measure in the paper's regime ([`crate::regime`]): exact inclusion,
     /// mailbox on, the octree refined to the minimum cell, the kd-tree by extrema
     /// planes, and the regime's own rays (isotropic for N_I, axis-parallel for N_S).
@@ -254,33 +254,20 @@ pub struct TableOptions {
     pub predict: bool,
 }
 
-impl Default for TableOptions {
-    fn default() -> Self {
-        Self {
-            rays: 50_000,
-            seed: 1,
-            kind: TableRays::Random,
-            mailbox: false,
-            kd_split: crate::schemes::KdSplit::Sah,
-            all_steps: false,
-            regime: false,
-            octree_refined: false,
-            predict: true,
-        }
-    }
-}
-
 /// Which structure and ray set a cell was traced with.
 type TraceKey = (TableScheme, Quantity);
 /// One trace's summary, its traversal steps and the model's prediction for it (`None`
 /// where no table of the call needs one).
 type Traced = (RaySummary, MeanCi, Option<Counts>);
 
-/// Measures one (n, ρ) scene for the requested tables; returns (table, cell) pairs.
+/// Measures one (n, ρ) scene for the requested tables, each with whether its N_S
+/// counts interior nodes too (traversal steps, Havran's N_TS) rather than leaves only;
+/// returns a (table, cell) pair for each request, in order. Requests that differ only
+/// in that share one trace, which gives both counts.
 pub fn measure_cell(
     n: usize,
     rho: f64,
-    tables: &[u32],
+    tables: &[(u32, bool)],
     o: &TableOptions,
 ) -> Result<Vec<(u32, TableCell)>, TablesError> {
     let (rays_per_cell, seed, kind) = (o.rays, o.seed, o.kind);
@@ -293,12 +280,14 @@ pub fn measure_cell(
     })?;
     let a = leaf_edge(&scene);
     let d = a / r;
-    let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1))?;
-    let (iso, axis) = if o.regime {
-        crate::regime::regime_sets(&scene, rays_per_cell, seed.wrapping_add(1))
-            .ok_or(TablesError::TooDense(n, rho))?
+    // The regime traces its own sets instead.
+    let (rays, iso, axis) = if o.regime {
+        let (iso, axis) = crate::regime::regime_sets(&scene, rays_per_cell, seed.wrapping_add(1))
+            .ok_or(TablesError::TooDense(n, rho))?;
+        (Vec::new(), iso, axis)
     } else {
-        (Vec::new(), Vec::new())
+        let rays = table_rays(&scene, kind, rays_per_cell, seed.wrapping_add(1))?;
+        (rays, Vec::new(), Vec::new())
     };
     let opts = BuildOptions {
         inclusion: if o.regime {
@@ -325,11 +314,11 @@ pub fn measure_cell(
         o.predict
             && tables
                 .iter()
-                .filter_map(|&t| table_meta(t))
-                .any(|(q, sch)| key_of(sch, q) == key && (q == Quantity::NI || !o.all_steps))
+                .filter_map(|&(t, steps)| Some((table_meta(t)?, steps)))
+                .any(|((q, sch), steps)| key_of(sch, q) == key && (q == Quantity::NI || !steps))
     };
     let mut done: Vec<(TraceKey, Traced)> = Vec::new();
-    for &t in tables {
+    for &(t, all_steps) in tables {
         let Some((q, sch)) = table_meta(t) else {
             return Err(TablesError::NoSuchTable(t));
         };
@@ -383,7 +372,7 @@ pub fn measure_cell(
         };
         let (m, predicted): (MeanCi, Option<f64>) = match q {
             Quantity::NI => (summary.0.n_i, summary.2.map(|c| c.with(mailbox).0)),
-            Quantity::NS if o.all_steps => (summary.1, None),
+            Quantity::NS if all_steps => (summary.1, None),
             Quantity::NS => (summary.0.n_s, summary.2.map(|c| c.n_s)),
         };
         let (lo, hi) = match (q, sch) {

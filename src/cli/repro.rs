@@ -9,7 +9,7 @@ use accelscope::engine::schemes::{
 use accelscope::engine::setups::{default_setup, fit, FitRow, PartialSetup, Setup, SetupRays};
 use accelscope::engine::spd::{spd_rays, Invariants};
 use accelscope::engine::tables::{
-    measure_cell, table_meta, Table, TableCell, TableOptions, NS, RHOS,
+    measure_cell, table_meta, Table, TableCell, TableOptions, NS, PRINTED_NS, RHOS,
 };
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
@@ -67,11 +67,16 @@ pub fn parse_tables(s: &str) -> Result<Vec<u32>> {
     Ok(out)
 }
 
-/// Measures the tables (every n and ρ of §6.1).
-pub fn measure_tables(tables: &[u32], opts: &TableOptions, ns: &[usize]) -> Result<Vec<Table>> {
+/// Measures the tables (every n and ρ of §6.1), each with whether its N_S counts
+/// traversal steps ([`measure_cell`]).
+pub fn measure_tables(
+    tables: &[(u32, bool)],
+    opts: &TableOptions,
+    ns: &[usize],
+) -> Result<Vec<Table>> {
     let mut out: Vec<Table> = tables
         .iter()
-        .map(|&t| {
+        .map(|&(t, _)| {
             let (quantity, scheme) = table_meta(t).unwrap_or((
                 accelscope::engine::tables::Quantity::NI,
                 accelscope::engine::tables::TableScheme::Grid,
@@ -172,22 +177,27 @@ pub fn tables(
     } else {
         NS.to_vec()
     };
-    // Tables whose set-ups come to the same options share their scenes and traces.
-    let mut groups: Vec<(TableOptions, Vec<u32>)> = Vec::new();
+    // Tables whose set-ups come to the same options (leaves or steps aside, which one
+    // trace gives both of) share their scenes and traces.
+    let mut groups: Vec<(TableOptions, Vec<(u32, bool)>)> = Vec::new();
+    let mut names = Vec::new();
     for &t in &tables {
-        let o = choices.setup_for(t)?.options(rays, seed);
+        let setup = choices.setup_for(t)?;
+        names.push(setup.name(t));
+        let o = setup.options(rays, seed);
         match groups.iter_mut().find(|g| g.0 == o) {
-            Some(g) => g.1.push(t),
-            None => groups.push((o, vec![t])),
+            Some(g) => g.1.push((t, setup.all_steps)),
+            None => groups.push((o, vec![(t, setup.all_steps)])),
         }
     }
     let mut res = Vec::new();
     for (o, ts) in &groups {
         res.extend(measure_tables(ts, o, &ns)?);
     }
+    // In the order asked for, which `names` has too.
     res.sort_by_key(|x| tables.iter().position(|&t| t == x.table));
-    for x in &mut res {
-        x.setup = choices.setup_for(x.table)?.name(x.table);
+    for (x, name) in res.iter_mut().zip(names) {
+        x.setup = name;
     }
     match format {
         ReproFormat::Json => {
@@ -239,9 +249,9 @@ pub fn tables_fit(
 ) -> Result<()> {
     let tables = parse_tables(spec)?;
     let ns: Vec<usize> = if quick {
-        vec![1000]
+        PRINTED_NS[..1].to_vec()
     } else {
-        vec![1000, 10000, 100000]
+        PRINTED_NS.to_vec()
     };
     let total: usize = tables.iter().map(|&t| Setup::candidates(t).len()).sum();
     let pb = progress(total as u64, "fitting set-ups");
