@@ -9,7 +9,7 @@
 //! `../shared` is present, the Stanford bunny and the kitchen.
 
 use accelscope::engine::geom::Ray;
-use accelscope::engine::perf::build_one_thread;
+use accelscope::engine::perf::{build_one_thread, trace_each};
 use accelscope::engine::rays::random_rays;
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
 use accelscope::engine::scene::{load_scene, spec::shared_dir, Scene, SceneSpec};
@@ -129,15 +129,7 @@ fn traverse_ours(bencher: Bencher, scene: &Scene, scheme: &str) {
     let rays = random_rays(scene, 100_000, 2);
     bencher
         .counter(divan::counter::ItemsCount::new(rays.len()))
-        .bench(|| {
-            for r in &rays {
-                black_box(
-                    accel
-                        .trace(&scene.objects, black_box(r), None)
-                        .expect("trace"),
-                );
-            }
-        });
+        .bench(|| trace_each(scene, &accel, &rays).expect("trace"));
 }
 
 /// obvhs's own `ray_traverse` on the tree our `bvh` scheme built (medium_build preset),

@@ -585,9 +585,6 @@ impl<'a> PeerTracer<'a> {
 /// thread, keeping nothing.
 pub type TimedLoop<'a> = &'a dyn Fn(&[Ray]) -> Result<(), TraceError>;
 
-/// An owned [`TimedLoop`].
-pub type BoxedLoop<'a> = Box<dyn Fn(&[Ray]) -> Result<(), TraceError> + 'a>;
-
 /// The interleaved ratios of every loop of `loops` to each of the first `references`
 /// of them: `rounds` rounds each time every loop once over `rays` (each after an untimed
 /// warm-up on a tenth of the rays, so that it starts with its own data in cache rather
@@ -678,16 +675,15 @@ fn peer_row(
 /// it takes half a second or more, as for the schemes), then `rtcIntersect1` (row
 /// `embree`) and `rtcIntersect8` on packets of eight consecutive rays (row
 /// `embree-packet8`, the same build) timed on one and on all threads. `n_i` and `n_s`
-/// are NaN (null in JSON): Embree counts nothing. Returns the scene built, for the
-/// interleaved ratios. The hits are checked against the engine's by
-/// [`crate::embree::EmbreeScene::check_hits`] and
+/// are NaN (null in JSON): Embree counts nothing. The hits are checked against the
+/// engine's by [`crate::embree::EmbreeScene::check_hits`] and
 /// [`crate::embree::EmbreeScene::check_packet_hits`], which the caller runs.
 #[cfg(feature = "embree")]
 pub fn embree_rows(
     scene: &Scene,
     device: &crate::embree::Device,
     rays: &[Ray],
-) -> Result<(Vec<BenchRow>, crate::embree::EmbreeScene), BenchError> {
+) -> Result<Vec<BenchRow>, BenchError> {
     use crate::embree::EmbreeScene;
     let (es, build_secs) = fastest_build(|| {
         let t = Instant::now();
@@ -733,7 +729,7 @@ pub fn embree_rows(
             config: None,
         });
     }
-    Ok((rows, es))
+    Ok(rows)
 }
 
 #[cfg(test)]

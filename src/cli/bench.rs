@@ -9,7 +9,7 @@ use accelscope::engine::batch::median;
 use accelscope::engine::geom::Ray;
 use accelscope::engine::perf::{
     bench_scheme, interleaved_matrix, mailbox_cost, optimal_grid_d, trace_each, BenchRow,
-    BoxedLoop, MailboxCost, PeerTracer, TimedLoop,
+    MailboxCost, PeerTracer, TimedLoop,
 };
 use accelscope::engine::rays::{check_ray_count, random_rays, BYTES_PER_RAY};
 use accelscope::engine::scene::{Scene, SceneSpec};
@@ -246,7 +246,7 @@ mod embree_peer {
     }
 
     pub fn rows(d: &Device, scene: &Scene, rays: &[Ray]) -> anyhow::Result<Vec<BenchRow>> {
-        Ok(embree_rows(scene, d, rays)?.0)
+        Ok(embree_rows(scene, d, rays)?)
     }
 
     /// One line on the hit checks of every scene seed.
@@ -452,9 +452,9 @@ fn interleaved(
         }
         Ok(())
     };
-    let scheme_loops: Vec<BoxedLoop> = accels
+    let scheme_loops: Vec<_> = accels
         .iter()
-        .map(|a| Box::new(move |rs: &[Ray]| trace_each(scene, a, rs)) as Box<_>)
+        .map(|a| move |rs: &[Ray]| trace_each(scene, a, rs))
         .collect();
     // The references first: obvhs CWBVH, then Embree if it runs.
     let mut loops: Vec<TimedLoop> = vec![&cw_loop];
@@ -464,7 +464,7 @@ fn interleaved(
         names.push("embree");
     }
     let references = loops.len();
-    loops.extend(scheme_loops.iter().map(|l| &**l as TimedLoop));
+    loops.extend(scheme_loops.iter().map(|l| l as TimedLoop));
     names.extend(accels.iter().map(Accel::name));
     if em.is_some() {
         loops.push(&em_packet_loop);
