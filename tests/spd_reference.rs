@@ -95,9 +95,7 @@ fn per_ray_figures_match_havrans_tables() {
         }
     }
     // REPRODUCTION.md's summary of these deviations states the measured ones.
-    let doc =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"))
-            .expect("docs/REPRODUCTION.md");
+    let doc = common::reproduction_md();
     let it = |scene: &str, scheme: &str| format!("{:.1}%", worst[&(scene.into(), scheme.into())].0);
     let ets = |scheme: &str| {
         let w = worst
@@ -125,7 +123,6 @@ fn per_ray_figures_match_havrans_tables() {
             it("balls", "octree")
         ),
     ] {
-        let flat = doc.split_whitespace().collect::<Vec<_>>().join(" ");
-        assert!(flat.contains(&claim), "REPRODUCTION.md should say: {claim}");
+        common::assert_doc_says(&doc, &claim);
     }
 }

@@ -165,14 +165,6 @@ fn each_cell_carries_the_prediction_for_its_set_up() {
     }
 }
 
-/// docs/REPRODUCTION.md.
-fn reproduction_md() -> String {
-    std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"),
-    )
-    .expect("docs/REPRODUCTION.md")
-}
-
 /// The recorded output of the `<!-- snapshot: cmd -->` block of `doc`, and the text
 /// from that block on.
 fn snapshot<'a>(doc: &'a str, cmd: &str) -> (&'a str, &'a str) {
@@ -188,7 +180,7 @@ fn snapshot<'a>(doc: &'a str, cmd: &str) -> (&'a str, &'a str) {
 /// it, and each default there is the engine's.
 #[test]
 fn the_fit_prose_quotes_the_recorded_fit() {
-    let doc = reproduction_md();
+    let doc = common::reproduction_md();
     let (snap, after) = snapshot(&doc, "accelscope tables --fit --rays 10000");
     for t in 1..=5u32 {
         let section = snap
@@ -222,7 +214,7 @@ fn the_fit_prose_quotes_the_recorded_fit() {
 /// as REPRODUCTION.md states it, is the count in its recorded full run.
 #[test]
 fn the_prediction_prose_counts_the_recorded_cells() {
-    let doc = reproduction_md();
+    let doc = common::reproduction_md();
     let (snap, _) = snapshot(&doc, "accelscope tables --rays 50000 --seed 1");
     let mut counts = Vec::new();
     for t in 1..=3u32 {
@@ -259,6 +251,5 @@ fn the_prediction_prose_counts_the_recorded_cells() {
         "within 10% of the measurement in {} of 42 cells of Table 1, {} of 42 of Table 2 and {} of 42 of Table 3",
         counts[0], counts[1], counts[2]
     );
-    let flat = doc.split_whitespace().collect::<Vec<_>>().join(" ");
-    assert!(flat.contains(&claim), "REPRODUCTION.md should say: {claim}");
+    common::assert_doc_says(&doc, &claim);
 }

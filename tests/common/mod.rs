@@ -1,4 +1,5 @@
-//! Shared helpers for the integration tests: deterministic scenes and hard rays.
+//! Shared helpers for the integration tests: deterministic scenes and hard rays, and
+//! the reproduction document whose prose they hold to its data.
 #![allow(dead_code)]
 
 use accelscope::engine::geom::{Aabb, Ray};
@@ -202,4 +203,18 @@ pub fn stdout_of(cmd: &mut std::process::Command, what: &str) -> Vec<u8> {
         String::from_utf8_lossy(&out.stderr)
     );
     out.stdout
+}
+
+/// docs/REPRODUCTION.md.
+pub fn reproduction_md() -> String {
+    std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/REPRODUCTION.md"),
+    )
+    .expect("docs/REPRODUCTION.md")
+}
+
+/// Fails unless `doc` says `claim`, line breaks and runs of spaces counting as one space.
+pub fn assert_doc_says(doc: &str, claim: &str) {
+    let flat = doc.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(flat.contains(claim), "REPRODUCTION.md should say: {claim}");
 }
