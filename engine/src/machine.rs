@@ -12,57 +12,63 @@ pub fn cpu_model() -> Option<String> {
         .map(|(_, v)| v.trim().to_string())
 }
 
-/// The SIMD flags that matter to ray tracers, in order of width.
-const SIMD_FLAGS: [&str; 10] = [
-    "sse2", "sse4_1", "sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl",
-];
+/// One table of the SIMD flags that matter to ray tracers, in order of width: each as
+/// `/proc/cpuinfo` names it (`sse4_2`) and as Rust's target features do (`sse4.2`),
+/// for both the run-time detection and the compile-time list.
+macro_rules! simd_flags {
+    ($($name:literal => $feature:tt),* $(,)?) => {
+        const SIMD_FLAGS: &[&str] = &[$($name),*];
 
-/// Whether the CPU has `flag`, as `/proc/cpuinfo` names it (`avx2`, `sse4_2`), by
-/// run-time detection.
-pub fn cpu_has(flag: &str) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        match flag {
-            "sse2" => std::arch::is_x86_feature_detected!("sse2"),
-            "sse4_1" => std::arch::is_x86_feature_detected!("sse4.1"),
-            "sse4_2" => std::arch::is_x86_feature_detected!("sse4.2"),
-            "avx" => std::arch::is_x86_feature_detected!("avx"),
-            "avx2" => std::arch::is_x86_feature_detected!("avx2"),
-            "fma" => std::arch::is_x86_feature_detected!("fma"),
-            "avx512f" => std::arch::is_x86_feature_detected!("avx512f"),
-            "avx512dq" => std::arch::is_x86_feature_detected!("avx512dq"),
-            "avx512bw" => std::arch::is_x86_feature_detected!("avx512bw"),
-            "avx512vl" => std::arch::is_x86_feature_detected!("avx512vl"),
-            _ => false,
+        /// Whether the CPU has `flag`, as `/proc/cpuinfo` names it (`avx2`, `sse4_2`),
+        /// by run-time detection.
+        pub fn cpu_has(flag: &str) -> bool {
+            #[cfg(target_arch = "x86_64")]
+            {
+                match flag {
+                    $($name => std::arch::is_x86_feature_detected!($feature),)*
+                    _ => false,
+                }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                let _ = flag;
+                false
+            }
         }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let _ = flag;
-        false
-    }
+
+        /// The SIMD target features this build was compiled with (`-C target-cpu` or
+        /// `-C target-feature`; the default x86-64 target has SSE2 only), and NEON on
+        /// ARM. The engine and obvhs (through glam) use exactly these.
+        pub fn build_simd_features() -> Vec<&'static str> {
+            let mut out: Vec<&'static str> = [$(($name, cfg!(target_feature = $feature))),*]
+                .into_iter()
+                .filter(|f| f.1)
+                .map(|f| f.0)
+                .collect();
+            if cfg!(target_feature = "neon") {
+                out.push("neon");
+            }
+            out
+        }
+    };
+}
+
+simd_flags! {
+    "sse2" => "sse2",
+    "sse4_1" => "sse4.1",
+    "sse4_2" => "sse4.2",
+    "avx" => "avx",
+    "avx2" => "avx2",
+    "fma" => "fma",
+    "avx512f" => "avx512f",
+    "avx512dq" => "avx512dq",
+    "avx512bw" => "avx512bw",
+    "avx512vl" => "avx512vl",
 }
 
 /// The CPU's SIMD flags among SSE2 … AVX-512.
 pub fn cpu_simd_flags() -> Vec<&'static str> {
-    SIMD_FLAGS.into_iter().filter(|f| cpu_has(f)).collect()
-}
-
-/// The SIMD target features this build was compiled with (`-C target-cpu` or
-/// `-C target-feature`; the default x86-64 target has SSE2 only). The engine and
-/// obvhs (through glam) use exactly these.
-pub fn build_simd_features() -> Vec<&'static str> {
-    let all = [
-        ("sse2", cfg!(target_feature = "sse2")),
-        ("sse4_1", cfg!(target_feature = "sse4.1")),
-        ("sse4_2", cfg!(target_feature = "sse4.2")),
-        ("avx", cfg!(target_feature = "avx")),
-        ("avx2", cfg!(target_feature = "avx2")),
-        ("fma", cfg!(target_feature = "fma")),
-        ("avx512f", cfg!(target_feature = "avx512f")),
-        ("neon", cfg!(target_feature = "neon")),
-    ];
-    all.into_iter().filter(|f| f.1).map(|f| f.0).collect()
+    SIMD_FLAGS.iter().copied().filter(|f| cpu_has(f)).collect()
 }
 
 #[cfg(test)]
