@@ -162,21 +162,21 @@ impl Setup {
     /// In the regime, which fixes the mailbox, the leaf rule and the construction, only
     /// `regime` (and for Tables 4–5 `leaves` or `steps`).
     pub fn name(&self, t: u32) -> String {
-        let Some((q, scheme)) = table_meta(t) else {
+        let Some(m) = Matters::of(t, self.rays) else {
             return String::new();
         };
         let mut words = vec![self.rays.word()];
-        let regime = self.rays == SetupRays::Regime;
-        if q == Quantity::NI && !regime {
+        if m.mailbox {
             words.push(flag_word(MAILBOX, self.mailbox));
         }
-        if q == Quantity::NS {
+        if m.steps {
             words.push(flag_word(STEPS, self.all_steps));
         }
-        match scheme {
-            TableScheme::Octree if !regime => words.push(flag_word(LEAF_RULE, self.octree_refined)),
-            TableScheme::Kdtree if !regime => words.push(split_word(self.kd_split)),
-            _ => {}
+        if m.leaf_rule {
+            words.push(flag_word(LEAF_RULE, self.octree_refined));
+        }
+        if m.split {
+            words.push(split_word(self.kd_split));
         }
         words.join("+")
     }
@@ -202,32 +202,21 @@ impl Setup {
     /// The candidates for table `t`: every combination of the choices that matter
     /// for it, and the regime.
     pub fn candidates(t: u32) -> Vec<Setup> {
-        let Some((q, scheme)) = table_meta(t) else {
-            return Vec::new();
-        };
         let mut out = Vec::new();
         for rays in SetupRays::ALL {
-            let regime = rays == SetupRays::Regime;
-            let mailboxes: &[bool] = if q == Quantity::NI && !regime {
-                &[false, true]
-            } else {
-                &[false]
+            let Some(m) = Matters::of(t, rays) else {
+                return Vec::new();
             };
-            let steps: &[bool] = if q == Quantity::NS {
-                &[false, true]
-            } else {
-                &[false]
+            let both = |on: bool| -> &[bool] {
+                if on {
+                    &[false, true]
+                } else {
+                    &[false]
+                }
             };
-            let leaf_rules: &[bool] = if scheme == TableScheme::Octree && !regime {
-                &[false, true]
-            } else {
-                &[false]
-            };
-            let splits: &[(KdSplit, &str)] = if scheme == TableScheme::Kdtree && !regime {
-                &SPLITS
-            } else {
-                &SPLITS[..1]
-            };
+            let (mailboxes, steps, leaf_rules) =
+                (both(m.mailbox), both(m.steps), both(m.leaf_rule));
+            let splits: &[(KdSplit, &str)] = if m.split { &SPLITS } else { &SPLITS[..1] };
             for &mailbox in mailboxes {
                 for &all_steps in steps {
                     for &octree_refined in leaf_rules {
@@ -245,6 +234,29 @@ impl Setup {
             }
         }
         out
+    }
+}
+
+/// Which choices matter for a table with a set-up's rays: the mailbox for N_I, leaves
+/// or steps for N_S, the octree's leaf rule and the kd-tree's construction, the regime
+/// fixing all but leaves or steps.
+struct Matters {
+    mailbox: bool,
+    steps: bool,
+    leaf_rule: bool,
+    split: bool,
+}
+
+impl Matters {
+    fn of(t: u32, rays: SetupRays) -> Option<Self> {
+        let (q, scheme) = table_meta(t)?;
+        let free = rays != SetupRays::Regime;
+        Some(Self {
+            mailbox: q == Quantity::NI && free,
+            steps: q == Quantity::NS,
+            leaf_rule: scheme == TableScheme::Octree && free,
+            split: scheme == TableScheme::Kdtree && free,
+        })
     }
 }
 
