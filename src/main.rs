@@ -300,12 +300,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 eprintln!("note: --regime paper overrides --setup, --ray-kind, --mailbox, --octree-leaf and --kd-split");
             }
             let choices = cli::repro::TableChoices {
-                setup,
-                ray_kind,
-                mailbox: mailbox.map(Into::into),
-                kd_split: kd_split.map(Into::into),
-                octree_refined: octree_leaf.map(|l| l == cli::repro::OctreeLeafArg::Refined),
-                all_steps: all_steps.then_some(true),
+                setup: setup
+                    .map(|s| accelscope::engine::setups::PartialSetup::parse(&s))
+                    .transpose()
+                    .map_err(anyhow::Error::msg)?,
+                single: accelscope::engine::setups::PartialSetup {
+                    rays: ray_kind.map(Into::into),
+                    mailbox: mailbox.map(Into::into),
+                    kd_split: kd_split.map(Into::into),
+                    octree_refined: octree_leaf.map(|l| l == cli::repro::OctreeLeafArg::Refined),
+                    all_steps: all_steps.then_some(true),
+                },
                 regime,
             };
             if fit {

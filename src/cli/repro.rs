@@ -39,6 +39,16 @@ pub enum TableRaysArg {
     Surface,
 }
 
+impl From<TableRaysArg> for SetupRays {
+    fn from(k: TableRaysArg) -> Self {
+        match k {
+            TableRaysArg::Random => SetupRays::Random,
+            TableRaysArg::Camera => SetupRays::Camera,
+            TableRaysArg::Surface => SetupRays::Surface,
+        }
+    }
+}
+
 fn progress(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
     if let Ok(style) =
@@ -114,21 +124,14 @@ pub enum OctreeLeafArg {
     Refined,
 }
 
-/// What `tables` was told about the set-up, each `None` where not given.
+/// What `tables` was told about the set-up.
 #[derive(Clone, Debug, Default)]
 pub struct TableChoices {
-    /// `--setup`.
-    pub setup: Option<String>,
-    /// `--ray-kind`.
-    pub ray_kind: Option<TableRaysArg>,
-    /// `--mailbox`.
-    pub mailbox: Option<bool>,
-    /// `--kd-split`.
-    pub kd_split: Option<accelscope::engine::schemes::KdSplit>,
-    /// `--octree-leaf`.
-    pub octree_refined: Option<bool>,
-    /// `--all-steps`.
-    pub all_steps: Option<bool>,
+    /// `--setup`, parsed.
+    pub setup: Option<PartialSetup>,
+    /// The single options (`--ray-kind`, `--mailbox`, `--kd-split`, `--octree-leaf`,
+    /// `--all-steps`), each `None` where not given.
+    pub single: PartialSetup,
     /// `--regime paper`.
     pub regime: bool,
 }
@@ -136,29 +139,16 @@ pub struct TableChoices {
 impl TableChoices {
     /// Table `t`'s set-up: the regime over everything, then the single options, then
     /// `--setup`, then the table's default.
-    pub fn setup_for(&self, t: u32) -> Result<Setup> {
+    pub fn setup_for(&self, t: u32) -> Setup {
         let mut s = default_setup(t);
-        if let Some(name) = &self.setup {
-            s = PartialSetup::parse(name)
-                .map_err(anyhow::Error::msg)?
-                .over(s);
+        if let Some(p) = self.setup {
+            s = p.over(s);
         }
-        let single = PartialSetup {
-            rays: self.ray_kind.map(|k| match k {
-                TableRaysArg::Random => SetupRays::Random,
-                TableRaysArg::Camera => SetupRays::Camera,
-                TableRaysArg::Surface => SetupRays::Surface,
-            }),
-            mailbox: self.mailbox,
-            all_steps: self.all_steps,
-            octree_refined: self.octree_refined,
-            kd_split: self.kd_split,
-        };
-        s = single.over(s);
+        s = self.single.over(s);
         if self.regime {
             s.rays = SetupRays::Regime;
         }
-        Ok(s)
+        s
     }
 }
 
@@ -182,7 +172,7 @@ pub fn tables(
     let mut groups: Vec<(TableOptions, Vec<(u32, bool)>)> = Vec::new();
     let mut names = Vec::new();
     for &t in &tables {
-        let setup = choices.setup_for(t)?;
+        let setup = choices.setup_for(t);
         names.push(setup.name(t));
         let o = setup.options(rays, seed);
         match groups.iter_mut().find(|g| g.0 == o) {
