@@ -240,4 +240,11 @@ mod tests {
         assert_eq!(m.mean, 2.5);
         assert!((m.ci95 - 1.96 * (5.0f64 / 12.0).sqrt()).abs() < 1e-12);
     }
+
+    #[test]
+    fn median_of_odd_even_and_no_values() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(&mut []).is_nan());
+    }
 }

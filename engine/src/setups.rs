@@ -357,10 +357,18 @@ pub fn fit(
             }
         })
         .collect();
+    // A constant series has no rank correlation (NaN): it ranks last among equals.
+    let rho = |r: &FitRow| {
+        if r.spearman.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            r.spearman
+        }
+    };
     rows.sort_by(|a, b| {
         a.median_abs_dev
             .total_cmp(&b.median_abs_dev)
-            .then(b.spearman.total_cmp(&a.spearman))
+            .then(rho(b).total_cmp(&rho(a)))
     });
     Ok(rows)
 }
@@ -434,11 +442,9 @@ mod tests {
     }
 
     #[test]
-    fn spearman_and_median() {
+    fn spearman_ranks_with_ties() {
         assert_eq!(spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 30.0]), 1.0);
         assert_eq!(spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]), -1.0);
         assert!((spearman(&[1.0, 2.0, 2.0, 4.0], &[1.0, 3.0, 2.0, 4.0]) - 0.9486833).abs() < 1e-6);
-        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
     }
 }
