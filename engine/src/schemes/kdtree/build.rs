@@ -1,11 +1,11 @@
 //! The kd-tree builder: the recursion over nodes, their items and the memory limit,
 //! with the two children of large nodes built in parallel.
 
-use super::split::{Side, Split};
+use super::split::{Events, Side, Split};
 use super::*;
 
 /// An object's bounding box clipped to the node being split, as the builder carries it.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Item {
     pub(super) lo: Vec3,
     pub(super) hi: Vec3,
@@ -15,7 +15,8 @@ pub(super) struct Item {
 /// Nodes with more objects than this choose a SAH split from [`BINS`] binned counts
 /// on their longest axis (one pass over the objects, as in Wald 2007's binned BVH
 /// builds); smaller nodes sweep their exact sorted event lists on all three axes
-/// (Wald & Havran 2006), so the leaves get the exact SAH planes. Measured on 10^6
+/// (Wald & Havran 2006), sorted once at the first such node and carried down, so
+/// the leaves get the exact SAH planes. Measured on 10^6
 /// Poisson spheres: 1.3 s against 9.4 s for exact events at every node, with n_i
 /// and n_s within 1% (docs/PERFORMANCE.md).
 pub(super) const EXACT_MAX: usize = 16;
@@ -59,27 +60,39 @@ impl<'a> Builder<'a> {
         Ok(i)
     }
 
+    /// Makes `node` a leaf of the items `buf[s..]`, which it takes off `buf`.
     pub(super) fn make_leaf(
         &mut self,
         node: usize,
         s: usize,
         depth: u32,
     ) -> Result<(), BuildError> {
-        let start = self.tree.refs.len();
         let count = self.buf.len() - s;
+        let start = self.reserve_refs(count)?;
+        self.tree.refs.extend(self.buf[s..].iter().map(|it| it.id));
+        self.buf.truncate(s);
+        self.close_leaf(node, start, count, depth);
+        Ok(())
+    }
+
+    /// Checks and charges a leaf of `count` references; returns where they start.
+    fn reserve_refs(&mut self, count: usize) -> Result<usize, BuildError> {
+        let start = self.tree.refs.len();
         if count >= 1 << 30 || start + count > u32::MAX as usize {
             return Err(self.too_large());
         }
         self.meter.charge(structure_bytes(0, 1, count, self.pack))?;
-        self.tree.refs.extend(self.buf[s..].iter().map(|it| it.id));
-        self.buf.truncate(s);
+        Ok(start)
+    }
+
+    /// Makes `node` the leaf of the `count` references from `start`.
+    fn close_leaf(&mut self, node: usize, start: usize, count: usize, depth: u32) {
         self.tree.nodes[node] = KdNode {
             a: start as u32,
             b: ((count as u32) << 2) | 3,
         };
         self.tree.leaf_nodes.push(node as u32);
         self.tree.max_depth = self.tree.max_depth.max(depth);
-        Ok(())
     }
 
     /// Splits the items of `buf[s..e]`: the left child's are pushed onto `buf`, the
@@ -182,30 +195,28 @@ impl<'a> Builder<'a> {
         if n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth {
             return self.make_leaf(node, s, depth);
         }
+        if self.cfg.split == KdSplit::Sah && n <= EXACT_MAX {
+            return self.build_small(node, nb, s, depth);
+        }
         let split = match self.cfg.split {
             KdSplit::Sah => {
                 let leaf_cost = self.cfg.intersection_cost * n as f32;
-                let found = if n > EXACT_MAX {
-                    // The longest axis first: large nodes are split across it almost
-                    // always, at a third of the cost of binning all three. When it has
-                    // no split worth making (objects that all span it, such as long
-                    // thin triangles or walls), the other two axes are binned too.
-                    let long = nb.extent().max_position();
-                    let mut best = self.sah_binned(&nb, s, long);
-                    if best.as_ref().is_none_or(|b| b.1 >= leaf_cost) {
-                        for axis in (0..3).filter(|&a| a != long) {
-                            let other = self.sah_binned(&nb, s, axis);
-                            if let Some(o) = other {
-                                if best.as_ref().is_none_or(|b| o.1 < b.1) {
-                                    best = Some(o);
-                                }
+                // The longest axis first: large nodes are split across it almost
+                // always, at a third of the cost of binning all three. When it has no
+                // split worth making (objects that all span it, such as long thin
+                // triangles or walls), the other two axes are binned too.
+                let long = nb.extent().max_position();
+                let mut found = self.sah_binned(&nb, s, long);
+                if found.as_ref().is_none_or(|b| b.1 >= leaf_cost) {
+                    for axis in (0..3).filter(|&a| a != long) {
+                        let other = self.sah_binned(&nb, s, axis);
+                        if let Some(o) = other {
+                            if found.as_ref().is_none_or(|b| o.1 < b.1) {
+                                found = Some(o);
                             }
                         }
                     }
-                    best
-                } else {
-                    self.sah_exact(&nb, s)
-                };
+                }
                 match found {
                     Some((sp, c)) if c < leaf_cost => Some(sp),
                     _ => None,
@@ -217,10 +228,7 @@ impl<'a> Builder<'a> {
             return self.make_leaf(node, s, depth);
         };
         let (axis, pos) = (split.axis, split.pos);
-        let mut lb = nb;
-        lb.max[axis] = pos;
-        let mut rb = nb;
-        rb.min[axis] = pos;
+        let (lb, rb) = split.children(&nb);
         self.right.clear();
         self.partition(s, e, split, &lb, &rb);
         let nl = self.buf.len() - e;
@@ -261,5 +269,124 @@ impl<'a> Builder<'a> {
             b: ((above as u32) << 2) | axis as u32,
         };
         self.build(above, rb, s, depth + 1)
+    }
+
+    /// Builds node `node` over box `nb` from the items `buf[s..]`, at most
+    /// [`EXACT_MAX`] of them, with the SAH: their events are sorted once, and each
+    /// node below keeps its parent's events of the objects it holds, in order, so
+    /// that the sweeps need no sort (Wald & Havran 2006's O(N log N) scheme). The
+    /// tree is the one that sorting each node's own clipped boxes would give: a
+    /// clipped box differs from its object's only on the node's faces, where the sweep
+    /// counts an event the same on either side of the face.
+    fn build_small(
+        &mut self,
+        node: usize,
+        nb: Aabb,
+        s: usize,
+        depth: u32,
+    ) -> Result<(), BuildError> {
+        let n = self.buf.len() - s;
+        debug_assert!(n <= EXACT_MAX);
+        let mut items = [Item::default(); EXACT_MAX];
+        items[..n].copy_from_slice(&self.buf[s..]);
+        self.buf.truncate(s);
+        let events = Events::of(&items[..n], &nb);
+        self.small(node, nb, &items, ((1u32 << n) - 1) as u16, &events, depth)
+    }
+
+    /// Builds node `node` over box `nb` from the items of `set` (bit `i` for
+    /// `items[i]`), whose events are `ev`: [`Self::build`]'s rules for a node of the
+    /// SAH.
+    fn small(
+        &mut self,
+        node: usize,
+        nb: Aabb,
+        items: &[Item; EXACT_MAX],
+        set: u16,
+        ev: &Events,
+        depth: u32,
+    ) -> Result<(), BuildError> {
+        let n = set.count_ones() as usize;
+        let leaf = n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth;
+        let split = if leaf {
+            None
+        } else {
+            let leaf_cost = self.cfg.intersection_cost * n as f32;
+            self.sweep(&nb, ev, n)
+                .filter(|&(_, c)| c < leaf_cost)
+                .map(|(sp, _)| sp)
+        };
+        let Some(split) = split else {
+            return self.small_leaf(node, items, set, depth);
+        };
+        let (lb, rb) = split.children(&nb);
+        let exact = self.inclusion == Inclusion::Exact;
+        let (mut left, mut right) = (0u16, 0u16);
+        let mut rest = set;
+        while rest != 0 {
+            let bit = rest & rest.wrapping_neg();
+            rest ^= bit;
+            let it = &items[bit.trailing_zeros() as usize];
+            match split.side(it) {
+                Side::Left => left |= bit,
+                Side::Right => right |= bit,
+                Side::Both => {
+                    let o = &self.objects[it.id as usize];
+                    if !exact || o.overlaps_box_exact(&lb) {
+                        left |= bit;
+                    }
+                    if !exact || o.overlaps_box_exact(&rb) {
+                        right |= bit;
+                    }
+                }
+            }
+        }
+        if left == set && right == set {
+            // No object separated: splitting further cannot help.
+            return self.small_leaf(node, items, set, depth);
+        }
+        let below = self.push_node()?;
+        self.small(
+            below,
+            lb,
+            items,
+            left,
+            &ev.child(left, split, false),
+            depth + 1,
+        )?;
+        let above = self.push_node()?;
+        self.tree.nodes[node] = KdNode {
+            a: split.pos.to_bits(),
+            b: ((above as u32) << 2) | split.axis as u32,
+        };
+        self.small(
+            above,
+            rb,
+            items,
+            right,
+            &ev.child(right, split, true),
+            depth + 1,
+        )
+    }
+
+    /// Makes `node` the leaf of the items of `set`, in their order in `items`.
+    fn small_leaf(
+        &mut self,
+        node: usize,
+        items: &[Item; EXACT_MAX],
+        set: u16,
+        depth: u32,
+    ) -> Result<(), BuildError> {
+        let n = set.count_ones() as usize;
+        let start = self.reserve_refs(n)?;
+        let mut rest = set;
+        while rest != 0 {
+            self.tree
+                .refs
+                .push(items[rest.trailing_zeros() as usize].id);
+            rest &= rest - 1;
+        }
+        self.close_leaf(node, start, n, depth);
+        Ok(())
     }
 }

@@ -637,4 +637,103 @@ mod tests {
         }
         assert!(planar > 1000, "planar objects: {planar}");
     }
+
+    /// A child's events made from its parent's ([`Events::child`]) give the sweep of
+    /// events made afresh from the objects clipped to the child, down chains of
+    /// splits of random nodes with shared positions, objects lying in planes and
+    /// objects on the faces.
+    #[test]
+    fn childrens_events_sweep_as_their_own() {
+        use super::split::Events;
+        let budget = super::super::Budget::new("kdtree", u64::MAX, 0);
+        let mut b = Builder {
+            objects: &[],
+            cfg: KdConfig::default(),
+            max_depth: 30,
+            inclusion: Inclusion::BBox,
+            meter: Meter::new(&budget),
+            buf: Vec::new(),
+            right: Vec::new(),
+            pack: false,
+            tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
+        };
+        let mut rng = crate::rng::Pcg32::new(12, 5);
+        let root = Aabb::new(Vec3::new(-1.0, 0.0, -2.0), Vec3::new(1.0, 3.0, 2.0));
+        let (mut levels, mut shared_planes) = (0, 0);
+        for case in 0..3000 {
+            let n = 1 + rng.below(EXACT_MAX as u32) as usize;
+            b.cfg.intersection_cost = [0.1, 0.5, 1.5, 4.0][case % 4];
+            let items: Vec<Item> = (0..n)
+                .map(|id| {
+                    let (mut lo, mut hi) = (Vec3::ZERO, Vec3::ZERO);
+                    for a in 0..3 {
+                        // Eight positions per axis, so that they repeat; every fifth
+                        // object lies in a plane.
+                        let at = |rng: &mut crate::rng::Pcg32| {
+                            root.min[a] + root.extent()[a] * rng.below(9) as f32 / 8.0
+                        };
+                        let x = at(&mut rng);
+                        let y = if rng.below(5) == 0 { x } else { at(&mut rng) };
+                        lo[a] = x.min(y);
+                        hi[a] = x.max(y);
+                    }
+                    Item {
+                        lo,
+                        hi,
+                        id: id as u32,
+                    }
+                })
+                .collect();
+            let (mut nb, mut set, mut ev) =
+                (root, ((1u32 << n) - 1) as u16, Events::of(&items, &root));
+            loop {
+                let count = set.count_ones() as usize;
+                let Some((split, _)) = b.sweep(&nb, &ev, count) else {
+                    break;
+                };
+                let (lb, rb) = split.children(&nb);
+                let above = rng.below(2) == 1;
+                let cb = if above { rb } else { lb };
+                let child: u16 = (0..n)
+                    .filter(|&i| set >> i & 1 != 0)
+                    .filter(|&i| match split.side(&items[i]) {
+                        Side::Both => true,
+                        Side::Left => !above,
+                        Side::Right => above,
+                    })
+                    .map(|i| 1 << i)
+                    .sum();
+                shared_planes +=
+                    usize::from(items.iter().any(|it| {
+                        it.lo[split.axis] == split.pos || it.hi[split.axis] == split.pos
+                    }));
+                let got = ev.child(child, split, above);
+                // As the builder's partition clips them: to the child's box.
+                let clipped: Vec<Item> = (0..n)
+                    .filter(|&i| child >> i & 1 != 0)
+                    .map(|i| Item {
+                        lo: items[i].lo.max(cb.min),
+                        hi: items[i].hi.min(cb.max),
+                        id: i as u32,
+                    })
+                    .collect();
+                let count = clipped.len();
+                let want = b.sweep(&cb, &Events::of(&clipped, &cb), count);
+                let key = |s: Option<(Split, f32)>| {
+                    s.map(|(sp, c)| (sp.axis, sp.pos.to_bits(), sp.planar_left, c.to_bits()))
+                };
+                assert_eq!(
+                    key(b.sweep(&cb, &got, count)),
+                    key(want),
+                    "case {case}: {items:?}"
+                );
+                levels += 1;
+                (nb, set, ev) = (cb, child, got);
+            }
+        }
+        assert!(
+            levels > 5000 && shared_planes > 1000,
+            "{levels} levels, {shared_planes} on shared planes"
+        );
+    }
 }

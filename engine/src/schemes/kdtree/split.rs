@@ -3,6 +3,15 @@
 
 use super::build::{Builder, Item, EXACT_MAX};
 use super::*;
+use crate::geom::coord;
+
+/// An object count as f32, as `n as f32` rounds it, through u32: x86-64 converts a
+/// u32 (zero-extended) in one instruction and a usize in several.
+#[inline]
+fn count_f32(n: usize) -> f32 {
+    debug_assert!(n <= u32::MAX as usize);
+    n as u32 as f32
+}
 
 /// Bins on the longest axis for the binned SAH.
 pub(super) const BINS: usize = 32;
@@ -35,6 +44,118 @@ pub(super) fn ev_pos(k: u64) -> f32 {
     })
 }
 
+/// Bits of an [`Events`] key below its event key: the object's place among the
+/// items of the subtree the events were made for.
+const EV_KIND: u32 = 4;
+/// Bits of an [`Events`] key below its position.
+const EV_POS: u32 = EV_KIND + 2;
+const _: () = assert!(EXACT_MAX <= 1 << EV_KIND && EXACT_MAX <= 16);
+
+/// The events of a small node's objects (at most [`EXACT_MAX`]) on each axis: those
+/// strictly inside the node, sorted, as `ev_key(pos, kind) << 4 | item`, where
+/// `item` is the object's place among the items they were made from; and, as bit
+/// sets of items, the starts and the ends on or below the node's lower face, which
+/// the sweep counts before its first candidate. Events on or above the upper face
+/// change nothing before the sweep's last candidate and are dropped. A child's
+/// events are its parent's of the objects it keeps, in the same order, so only a
+/// small subtree's root sorts.
+#[derive(Clone)]
+pub(super) struct Events {
+    keys: [[u64; 2 * EXACT_MAX]; 3],
+    len: [u8; 3],
+    /// Items whose box starts (or lies) on or below the lower face, per axis.
+    below_start: [u16; 3],
+    /// Items whose box ends (or lies) on or below the lower face, per axis.
+    below_end: [u16; 3],
+}
+
+impl Events {
+    const EMPTY: Self = Events {
+        keys: [[0; 2 * EXACT_MAX]; 3],
+        len: [0; 3],
+        below_start: [0; 3],
+        below_end: [0; 3],
+    };
+
+    /// The events of `items` (their positions with -0 as +0) in node box `nb`.
+    pub(super) fn of(items: &[Item], nb: &Aabb) -> Self {
+        debug_assert!(items.len() <= EXACT_MAX);
+        let mut ev = Self::EMPTY;
+        for axis in 0..3 {
+            let (lo, hi) = (coord(nb.min, axis), coord(nb.max, axis));
+            let mut m = 0;
+            for (i, it) in items.iter().enumerate() {
+                // -0 and +0 are one position (`+ 0.0` turns -0 into +0).
+                let (a, z) = (coord(it.lo, axis) + 0.0, coord(it.hi, axis) + 0.0);
+                let kinds: &[(f32, u64)] = if a == z {
+                    &[(a, PLANAR)]
+                } else {
+                    &[(a, START), (z, END)]
+                };
+                for &(p, kind) in kinds {
+                    if p <= lo {
+                        ev.below_start[axis] |= u16::from(kind != END) << i;
+                        ev.below_end[axis] |= u16::from(kind != START) << i;
+                    } else if p < hi || p.is_nan() {
+                        ev.keys[axis][m] = ev_key(p, kind) << EV_KIND | i as u64;
+                        m += 1;
+                    }
+                }
+            }
+            ev.keys[axis][..m].sort_unstable();
+            ev.len[axis] = m as u8;
+        }
+        ev
+    }
+
+    /// The events of the child that `split` makes below it (`above` false) or above
+    /// it, holding the items of `set` (bit `i` for item `i`).
+    pub(super) fn child(&self, set: u16, split: Split, above: bool) -> Self {
+        let mut ev = Self::EMPTY;
+        // The plane's position as a key's upper bits (positions compare as these do:
+        // both are in the sweep's total order, with -0 as +0).
+        let at = ev_key(split.pos + 0.0, 0) >> 2;
+        for axis in 0..3 {
+            let keys = self.axis(axis);
+            let (mut below_start, mut below_end) =
+                (self.below_start[axis] & set, self.below_end[axis] & set);
+            // Across the plane's axis the events are cut where the plane lies: above
+            // it those on or below it join the lower face's, below it those on or
+            // above it are dropped.
+            let inside = if axis != split.axis {
+                keys
+            } else if above {
+                let cut = keys.partition_point(|&k| k >> EV_POS <= at);
+                for &k in &keys[..cut] {
+                    let item = (k & 15) as u32;
+                    let counted = (set >> item & 1) << item;
+                    let kind = (k >> EV_KIND) & 3;
+                    below_start |= counted * u16::from(kind != END);
+                    below_end |= counted * u16::from(kind != START);
+                }
+                &keys[cut..]
+            } else {
+                &keys[..keys.partition_point(|&k| k >> EV_POS < at)]
+            };
+            let mut m = 0;
+            for &k in inside {
+                ev.keys[axis][m] = k;
+                m += usize::from(set >> (k & 15) & 1 != 0);
+            }
+            ev.len[axis] = m as u8;
+            ev.below_start[axis] = below_start;
+            ev.below_end[axis] = below_end;
+        }
+        ev
+    }
+
+    /// One axis's events strictly inside the node, sorted.
+    #[inline]
+    pub(super) fn axis(&self, axis: usize) -> &[u64] {
+        &self.keys[axis][..usize::from(self.len[axis])]
+    }
+}
+
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub(super) enum Side {
     Left,
@@ -50,12 +171,20 @@ pub(super) struct Split {
 }
 
 impl Split {
+    /// The boxes of the two children of a node with box `nb`, below and above.
+    pub(super) fn children(self, nb: &Aabb) -> (Aabb, Aabb) {
+        let (mut lb, mut rb) = (*nb, *nb);
+        AsMut::<[f32; 3]>::as_mut(&mut lb.max)[self.axis] = self.pos;
+        AsMut::<[f32; 3]>::as_mut(&mut rb.min)[self.axis] = self.pos;
+        (lb, rb)
+    }
+
     /// Which side of the plane an object clipped to `it` goes to: an object that
     /// ends on the plane goes left, one that starts on it goes right, and one lying
     /// in it goes to the side the SAH chose.
     #[inline]
     pub(super) fn side(self, it: &Item) -> Side {
-        let (lo, hi) = (it.lo[self.axis], it.hi[self.axis]);
+        let (lo, hi) = (coord(it.lo, self.axis), coord(it.hi, self.axis));
         if lo == hi {
             if lo < self.pos || (lo == self.pos && self.planar_left) {
                 Side::Left
@@ -85,10 +214,10 @@ pub(super) struct AxisArea {
 impl AxisArea {
     pub(super) fn new(nb: &Aabb, axis: usize, sa: f32) -> Self {
         let e = nb.extent();
-        let (e1, e2) = (e[(axis + 1) % 3], e[(axis + 2) % 3]);
+        let (e1, e2) = (coord(e, (axis + 1) % 3), coord(e, (axis + 2) % 3));
         Self {
-            lo: nb.min[axis],
-            hi: nb.max[axis],
+            lo: coord(nb.min, axis),
+            hi: coord(nb.max, axis),
             cap: 2.0 * e1 * e2,
             side: 2.0 * (e1 + e2),
             inv_sa: 1.0 / sa,
@@ -116,7 +245,7 @@ pub(super) struct Bins {
 
 impl Bins {
     pub(super) fn count(nb: &Aabb, axis: usize, items: &[Item]) -> Self {
-        let (lo, ext) = (nb.min[axis], nb.extent()[axis]);
+        let (lo, ext) = (coord(nb.min, axis), coord(nb.extent(), axis));
         let k = BINS as f32 / ext;
         // Computed once; `sah_binned` splits at exactly these values.
         let planes: [f32; BINS] = std::array::from_fn(|j| lo + ext * (j as f32 / BINS as f32));
@@ -125,8 +254,9 @@ impl Bins {
         // candidate agree with how `Split::side` will send the objects: a box that
         // starts on a plane goes right, one that ends on it or lies in it goes left.
         let bin = |x: f32, upper: bool| -> usize {
-            // `as` saturates: below the box is bin 0.
-            let mut b = (((x - lo) * k) as usize).min(BINS - 1);
+            // `as` saturates: below the box is bin 0 (through i32, which converts in
+            // one instruction, where usize takes several).
+            let mut b = (((x - lo) * k) as i32).clamp(0, BINS as i32 - 1) as usize;
             let below = |b: usize| if upper { x <= planes[b] } else { x < planes[b] };
             while b > 0 && below(b) {
                 b -= 1;
@@ -139,7 +269,7 @@ impl Bins {
         let mut starts = [0u32; BINS];
         let mut ends = [0u32; BINS];
         for it in items {
-            let (a, z) = (it.lo[axis], it.hi[axis]);
+            let (a, z) = (coord(it.lo, axis), coord(it.hi, axis));
             // A planar object at a plane goes left (`planar_left`), like an end.
             starts[bin(a, a == z)] += 1;
             ends[bin(z, true)] += 1;
@@ -165,71 +295,37 @@ impl Builder<'_> {
             1.0
         };
         self.cfg.traversal_cost
-            + lambda * self.cfg.intersection_cost * (pl * l as f32 + pr * r as f32)
+            + lambda * self.cfg.intersection_cost * (pl * count_f32(l) + pr * count_f32(r))
     }
 
-    /// The exact SAH: a sweep over each axis's sorted events (Wald & Havran 2006, §4.2),
-    /// for nodes of at most [`EXACT_MAX`] objects, whose events fit on the stack.
+    /// The exact SAH over the objects `buf[s..]`: their events sorted, then swept (the
+    /// builder sweeps events carried down from a small subtree's root instead).
+    #[cfg(test)]
     pub(super) fn sah_exact(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
+        let items = &self.buf[s..];
+        self.sweep(nb, &Events::of(items, nb), items.len())
+    }
+
+    /// The exact SAH of a node of `n` objects from their events: a sweep over each
+    /// axis's sorted events (Wald & Havran 2006, §4.2).
+    pub(super) fn sweep(&self, nb: &Aabb, ev: &Events, n: usize) -> Option<(Split, f32)> {
         let sa = nb.surface_area();
         if sa.is_nan() || sa <= 0.0 {
             return None;
         }
-        let items = &self.buf[s..];
-        let n = items.len();
-        debug_assert!(n <= EXACT_MAX);
-        let mut buf = [0u64; 2 * EXACT_MAX];
         let mut best: Option<(Split, f32)> = None;
         for axis in 0..3 {
-            if nb.max[axis] <= nb.min[axis] {
+            let (lo, hi) = (coord(nb.min, axis), coord(nb.max, axis));
+            if hi <= lo {
                 continue;
             }
-            let (lo, hi) = (nb.min[axis], nb.max[axis]);
-            // Events on the node's faces are no candidates, and objects clipped to the
-            // node have many: those on the lower face are counted as the sweep would
-            // count them before its first candidate, those on the upper face would be
-            // counted after its last, so neither is sorted.
-            let (mut nl, mut nr) = (0usize, n);
-            let mut m = 0;
-            let mut event = |p: f32, kind: u64| {
-                if p <= lo {
-                    nl += usize::from(kind != END);
-                    nr -= usize::from(kind != START);
-                } else if p < hi || p.is_nan() {
-                    buf[m] = ev_key(p, kind);
-                    m += 1;
-                }
-            };
-            // -0 and +0 are one position (`+ 0.0` turns -0 into +0).
-            for it in items {
-                let (a, z) = (it.lo[axis] + 0.0, it.hi[axis] + 0.0);
-                if a == z {
-                    event(a, PLANAR);
-                } else {
-                    event(a, START);
-                    event(z, END);
-                }
-            }
-            let keys = &mut buf[..m];
-            keys.sort_unstable();
             let area = AxisArea::new(nb, axis, sa);
-            let mut i = 0;
-            while i < m {
-                let at = keys[i] >> 2;
-                // The events at this position, counted by kind without a store.
-                let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
-                loop {
-                    let kind = keys[i] & 3;
-                    pe += usize::from(kind == END);
-                    pp += usize::from(kind == PLANAR);
-                    ps += usize::from(kind == START);
-                    i += 1;
-                    if i == m || keys[i] >> 2 != at {
-                        break;
-                    }
-                }
-                let p = ev_pos(at << 2);
-                nr -= pp + pe;
+            let mut nl = ev.below_start[axis].count_ones() as usize;
+            let mut nr = n - ev.below_end[axis].count_ones() as usize;
+            // The plane at `p`, with `nl` objects below it and `nr` above it besides
+            // the `pp` that lie in it: the best so far if cheaper than it (the first
+            // of equal costs wins).
+            let mut candidate = |p: f32, pp: usize, nl: usize, nr: usize| {
                 if p > lo && p < hi {
                     let (pl, pr) = area.ratios(p);
                     let cl = self.cost(pl, pr, nl + pp, nr);
@@ -251,6 +347,26 @@ impl Builder<'_> {
                         ));
                     }
                 }
+            };
+            let keys = ev.axis(axis);
+            let m = keys.len();
+            let mut i = 0;
+            while i < m {
+                let at = keys[i] >> EV_POS;
+                // The events at this position, counted by kind without a store.
+                let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
+                loop {
+                    let kind = (keys[i] >> EV_KIND) & 3;
+                    pe += usize::from(kind == END);
+                    pp += usize::from(kind == PLANAR);
+                    ps += usize::from(kind == START);
+                    i += 1;
+                    if i == m || keys[i] >> EV_POS != at {
+                        break;
+                    }
+                }
+                nr -= pp + pe;
+                candidate(ev_pos(at << 2), pp, nl, nr);
                 nl += ps + pp;
             }
         }
