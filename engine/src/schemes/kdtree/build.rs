@@ -4,7 +4,8 @@
 use super::split::{Events, Side, Split};
 use super::*;
 
-/// An object's bounding box clipped to the node being split, as the builder carries it.
+/// An object's bounding box as the builder carries it: clipped to the node being split
+/// or, within a subtree of at most [`EXACT_MAX`] objects, to that subtree's root.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Item {
     pub(super) lo: Vec3,
@@ -16,9 +17,9 @@ pub(super) struct Item {
 /// on their longest axis (one pass over the objects, as in Wald 2007's binned BVH
 /// builds); smaller nodes sweep their exact sorted event lists on all three axes
 /// (Wald & Havran 2006), sorted once at the first such node and carried down, so
-/// the leaves get the exact SAH planes. Measured on 10^6
-/// Poisson spheres: 1.3 s against 9.4 s for exact events at every node, with n_i
-/// and n_s within 1% (docs/PERFORMANCE.md).
+/// the leaves get the exact SAH planes. On 10^6 Poisson spheres, exact events at
+/// every node took seven times as long, for n_i and n_s within 1%
+/// (docs/PERFORMANCE.md).
 pub(super) const EXACT_MAX: usize = 16;
 /// Nodes with at least this many objects build their two children in parallel (on
 /// rayon's pool, when it has more than one thread).
@@ -39,6 +40,10 @@ pub(super) struct Builder<'a> {
     /// Whether the leaves' spheres will be packed (counted in the memory limit).
     pub(super) pack: bool,
     pub(super) tree: KdTree,
+    /// Small nodes sort their own clipped boxes' events instead of carrying their
+    /// parent's: the reference the tests compare the builder's tree with.
+    #[cfg(test)]
+    pub(super) sort_each_node: bool,
 }
 
 impl<'a> Builder<'a> {
@@ -138,6 +143,8 @@ impl<'a> Builder<'a> {
             right: Vec::new(),
             pack: self.pack,
             tree: KdTree::empty(self.tree.root),
+            #[cfg(test)]
+            sort_each_node: self.sort_each_node,
         }
     }
 
@@ -195,10 +202,19 @@ impl<'a> Builder<'a> {
         if n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth {
             return self.make_leaf(node, s, depth);
         }
-        if self.cfg.split == KdSplit::Sah && n <= EXACT_MAX {
+        #[cfg(test)]
+        let carry = !self.sort_each_node;
+        #[cfg(not(test))]
+        let carry = true;
+        if self.cfg.split == KdSplit::Sah && n <= EXACT_MAX && carry {
             return self.build_small(node, nb, s, depth);
         }
         let split = match self.cfg.split {
+            // Only the tests' reference build gets here with a small node.
+            KdSplit::Sah if n <= EXACT_MAX => self
+                .sah_exact(&nb, s)
+                .filter(|&(_, c)| c < self.cfg.intersection_cost * n as f32)
+                .map(|(sp, _)| sp),
             KdSplit::Sah => {
                 let leaf_cost = self.cfg.intersection_cost * n as f32;
                 // The longest axis first: large nodes are split across it almost
@@ -275,9 +291,13 @@ impl<'a> Builder<'a> {
     /// [`EXACT_MAX`] of them, with the SAH: their events are sorted once, and each
     /// node below keeps its parent's events of the objects it holds, in order, so
     /// that the sweeps need no sort (Wald & Havran 2006's O(N log N) scheme). The
-    /// tree is the one that sorting each node's own clipped boxes would give: a
-    /// clipped box differs from its object's only on the node's faces, where the sweep
-    /// counts an event the same on either side of the face.
+    /// items keep their boxes as clipped to this node. The tree is the one that
+    /// sorting each node's own clipped boxes would give (a test compares them): a box
+    /// clipped to a node below differs from this one only where it is cut at one of
+    /// that node's faces, where the sweep counts an event the same on either side,
+    /// and the cut never makes it flat (an object that only touches a split plane
+    /// goes to the one side that holds it), so the side of a plane it lies on is the
+    /// same too.
     fn build_small(
         &mut self,
         node: usize,

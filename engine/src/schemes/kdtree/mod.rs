@@ -210,6 +210,8 @@ impl KdTree {
                 refs: Vec::with_capacity(4 * n),
                 ..KdTree::empty(root)
             },
+            #[cfg(test)]
+            sort_each_node: tests::SORT_EACH_NODE.with(|f| f.get()),
         };
         let mut t = b.run(root, 0)?;
         t.nodes.shrink_to_fit();
@@ -384,6 +386,107 @@ mod tests {
     use super::build::{EXACT_MAX, PARALLEL_MIN};
     use super::split::{AxisArea, Bins, Side, Split, BINS};
     use super::*;
+
+    thread_local! {
+        /// Makes [`KdTree::build`] on this thread build the tests' reference tree
+        /// (`Builder::sort_each_node`).
+        pub(super) static SORT_EACH_NODE: std::cell::Cell<bool> =
+            const { std::cell::Cell::new(false) };
+    }
+
+    /// The builder's tree (small subtrees carrying their events down) is the tree of
+    /// small nodes that sort their own clipped boxes' events, bit for bit: nodes,
+    /// references, leaf order and depth, over Poisson spheres and over a scene whose
+    /// positions repeat on a coarse grid (touching spheres, spheres of radius 0,
+    /// triangles lying in axis planes, -0), for both inclusion rules, three costs, three
+    /// leaf sizes and a tight depth limit.
+    #[test]
+    fn carried_events_build_the_tree_of_per_node_sorts() {
+        use crate::scene::poisson::{generate, PoissonParams};
+        let poisson = generate(&PoissonParams {
+            n: 4000,
+            rho: 0.05,
+            radius: 1.0,
+            seed: 5,
+        })
+        .unwrap();
+        let mut rng = crate::rng::Pcg32::new(21, 7);
+        // Coordinates on a grid of quarters (-0 among them), so that boxes share
+        // positions, touch and lie in the planes the SAH picks.
+        let mut at = |rng: &mut crate::rng::Pcg32| {
+            let v = rng.below(33) as f32 * 0.25 - 4.0;
+            if v == 0.0 && rng.below(2) == 0 {
+                -0.0
+            } else {
+                v
+            }
+        };
+        let mut objects = Vec::new();
+        for i in 0..3000 {
+            let c = Vec3::new(at(&mut rng), at(&mut rng), at(&mut rng));
+            objects.push(match i % 3 {
+                0 => Object::Sphere {
+                    center: c,
+                    radius: [0.0, 0.25, 0.5][rng.below(3) as usize],
+                },
+                1 => {
+                    // A triangle lying in a plane across a random axis.
+                    let flat = rng.below(3) as usize;
+                    let mut v = [c; 3];
+                    for (k, p) in v.iter_mut().enumerate().skip(1) {
+                        for a in (0..3).filter(|&a| a != flat) {
+                            p[a] = c[a] + if (k + a) % 2 == 0 { 0.5 } else { 0.25 };
+                        }
+                    }
+                    Object::Triangle(v)
+                }
+                _ => Object::Triangle([
+                    c,
+                    c + Vec3::new(0.75, 0.25, 0.5),
+                    c + Vec3::new(0.25, 1.0, -0.5),
+                ]),
+            });
+        }
+        let grid = Scene::from_objects("quarter grid", objects);
+        for scene in [&poisson, &grid] {
+            for inclusion in [Inclusion::BBox, Inclusion::Exact] {
+                for ci in [1.5, 0.3, 4.0] {
+                    for (leaf_size, max_depth) in [(0, None), (1, None), (2, None), (0, Some(12))] {
+                        let cfg = KdConfig {
+                            intersection_cost: ci,
+                            leaf_size,
+                            max_depth,
+                            ..KdConfig::default()
+                        };
+                        let opts = BuildOptions {
+                            inclusion,
+                            ..BuildOptions::default()
+                        };
+                        let build = |reference: bool| {
+                            SORT_EACH_NODE.with(|f| f.set(reference));
+                            let t = KdTree::build(scene, &cfg, &opts);
+                            SORT_EACH_NODE.with(|f| f.set(false));
+                            t.unwrap()
+                        };
+                        let (got, want) = (build(false), build(true));
+                        let case = format!(
+                            "{} {inclusion:?} ci {ci} leaf {leaf_size} depth {max_depth:?}",
+                            scene.name
+                        );
+                        assert!(
+                            want.nodes.len() > 1000,
+                            "{case}: {} nodes",
+                            want.nodes.len()
+                        );
+                        assert!(got.nodes == want.nodes, "{case}: nodes differ");
+                        assert_eq!(got.refs, want.refs, "{case}");
+                        assert_eq!(got.leaf_nodes, want.leaf_nodes, "{case}");
+                        assert_eq!(got.max_depth, want.max_depth, "{case}");
+                    }
+                }
+            }
+        }
+    }
 
     /// Built on several threads, the tree is the one-thread tree bit for bit: nodes,
     /// references, leaf order, depth and packed spheres, for both inclusion rules and
@@ -581,6 +684,7 @@ mod tests {
             right: Vec::new(),
             pack: false,
             tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
+            sort_each_node: false,
         };
         let mut rng = crate::rng::Pcg32::new(11, 3);
         // Two nodes: one with -0 inside it on x and z and on its lower face on y, and
@@ -639,9 +743,11 @@ mod tests {
     }
 
     /// A child's events made from its parent's ([`Events::child`]) give the sweep of
-    /// events made afresh from the objects clipped to the child, down chains of
-    /// splits of random nodes with shared positions, objects lying in planes and
-    /// objects on the faces.
+    /// events made afresh from the objects clipped to the child, down chains of each
+    /// node's best split into a random child, over objects with shared positions, -0,
+    /// objects lying in the planes (sent either way), touching them or on the faces,
+    /// and straddling objects left out of a child as exact inclusion may; the side of
+    /// a plane the builder reads from the subtree root's boxes is that of the node's.
     #[test]
     fn childrens_events_sweep_as_their_own() {
         use super::split::Events;
@@ -656,10 +762,11 @@ mod tests {
             right: Vec::new(),
             pack: false,
             tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
+            sort_each_node: false,
         };
         let mut rng = crate::rng::Pcg32::new(12, 5);
         let root = Aabb::new(Vec3::new(-1.0, 0.0, -2.0), Vec3::new(1.0, 3.0, 2.0));
-        let (mut levels, mut shared_planes) = (0, 0);
+        let (mut levels, mut touching, mut in_plane) = (0, 0, [0usize; 4]);
         for case in 0..3000 {
             let n = 1 + rng.below(EXACT_MAX as u32) as usize;
             b.cfg.intersection_cost = [0.1, 0.5, 1.5, 4.0][case % 4];
@@ -669,8 +776,14 @@ mod tests {
                     for a in 0..3 {
                         // Eight positions per axis, so that they repeat; every fifth
                         // object lies in a plane.
+                        // Zero comes as -0 or +0.
                         let at = |rng: &mut crate::rng::Pcg32| {
-                            root.min[a] + root.extent()[a] * rng.below(9) as f32 / 8.0
+                            let v = root.min[a] + root.extent()[a] * rng.below(9) as f32 / 8.0;
+                            if v == 0.0 && rng.below(2) == 0 {
+                                -0.0
+                            } else {
+                                v
+                            }
                         };
                         let x = at(&mut rng);
                         let y = if rng.below(5) == 0 { x } else { at(&mut rng) };
@@ -694,21 +807,37 @@ mod tests {
                 let (lb, rb) = split.children(&nb);
                 let above = rng.below(2) == 1;
                 let cb = if above { rb } else { lb };
+                // The boxes as the builder's partition clips them: to the node's box.
+                let in_node = |i: usize| Item {
+                    lo: items[i].lo.max(nb.min),
+                    hi: items[i].hi.min(nb.max),
+                    id: i as u32,
+                };
                 let child: u16 = (0..n)
                     .filter(|&i| set >> i & 1 != 0)
-                    .filter(|&i| match split.side(&items[i]) {
-                        Side::Both => true,
-                        Side::Left => !above,
-                        Side::Right => above,
+                    .filter(|&i| {
+                        // The side of the boxes clipped to the subtree's root, as the
+                        // builder reads it, is the side of those clipped to the node.
+                        let side = split.side(&items[i]);
+                        assert!(side == split.side(&in_node(i)), "case {case}, item {i}");
+                        match side {
+                            // Exact inclusion may drop a straddling object from a child.
+                            Side::Both => rng.below(4) != 0,
+                            Side::Left => !above,
+                            Side::Right => above,
+                        }
                     })
                     .map(|i| 1 << i)
                     .sum();
-                shared_planes +=
-                    usize::from(items.iter().any(|it| {
-                        it.lo[split.axis] == split.pos || it.hi[split.axis] == split.pos
-                    }));
+                for i in (0..n).filter(|&i| child >> i & 1 != 0) {
+                    let it = in_node(i);
+                    let (lo, hi) = (it.lo[split.axis], it.hi[split.axis]);
+                    let flat_in_plane = lo == hi && lo == split.pos;
+                    in_plane[usize::from(above) * 2 + usize::from(split.planar_left)] +=
+                        usize::from(flat_in_plane);
+                    touching += usize::from(!flat_in_plane && (lo == split.pos || hi == split.pos));
+                }
                 let got = ev.child(child, split, above);
-                // As the builder's partition clips them: to the child's box.
                 let clipped: Vec<Item> = (0..n)
                     .filter(|&i| child >> i & 1 != 0)
                     .map(|i| Item {
@@ -731,9 +860,12 @@ mod tests {
                 (nb, set, ev) = (cb, child, got);
             }
         }
+        // Objects touching the plane, and lying in it sent below (planar_left) and above
+        // (not): never the other way.
+        assert_eq!([in_plane[0], in_plane[3]], [0, 0]);
         assert!(
-            levels > 5000 && shared_planes > 1000,
-            "{levels} levels, {shared_planes} on shared planes"
+            levels > 5000 && touching > 1000 && in_plane[1] > 50 && in_plane[2] > 50,
+            "{levels} levels, {touching} touching the plane, {in_plane:?} lying in it"
         );
     }
 }

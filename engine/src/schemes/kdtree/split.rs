@@ -299,8 +299,8 @@ impl Builder<'_> {
     }
 
     /// The exact SAH over the objects `buf[s..]`: their events sorted, then swept (the
-    /// builder sweeps events carried down from a small subtree's root instead).
-    #[cfg(test)]
+    /// builder sweeps events carried down from a small subtree's root instead; this is
+    /// the tests' reference).
     pub(super) fn sah_exact(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
         let items = &self.buf[s..];
         self.sweep(nb, &Events::of(items, nb), items.len())
