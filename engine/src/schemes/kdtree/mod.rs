@@ -413,7 +413,7 @@ mod tests {
         let mut rng = crate::rng::Pcg32::new(21, 7);
         // Coordinates on a grid of quarters (-0 among them), so that boxes share
         // positions, touch and lie in the planes the SAH picks.
-        let mut at = |rng: &mut crate::rng::Pcg32| {
+        let at = |rng: &mut crate::rng::Pcg32| {
             let v = rng.below(33) as f32 * 0.25 - 4.0;
             if v == 0.0 && rng.below(2) == 0 {
                 -0.0
