@@ -387,6 +387,22 @@ mod tests {
     use super::split::{AxisArea, Bins, Side, Split, BINS};
     use super::*;
 
+    /// A builder over no objects, for tests of a node's split on items of their own.
+    fn bare_builder(budget: &super::super::Budget) -> Builder<'_> {
+        Builder {
+            objects: &[],
+            cfg: KdConfig::default(),
+            max_depth: 30,
+            inclusion: Inclusion::BBox,
+            meter: Meter::new(budget),
+            buf: Vec::new(),
+            right: Vec::new(),
+            pack: false,
+            tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
+            sort_each_node: false,
+        }
+    }
+
     thread_local! {
         /// Makes [`KdTree::build`] on this thread build the tests' reference tree
         /// (`Builder::sort_each_node`).
@@ -674,18 +690,7 @@ mod tests {
     #[test]
     fn exact_sah_equals_the_brute_force_sah() {
         let budget = super::super::Budget::new("kdtree", u64::MAX, 0);
-        let mut b = Builder {
-            objects: &[],
-            cfg: KdConfig::default(),
-            max_depth: 30,
-            inclusion: Inclusion::BBox,
-            meter: Meter::new(&budget),
-            buf: Vec::new(),
-            right: Vec::new(),
-            pack: false,
-            tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
-            sort_each_node: false,
-        };
+        let mut b = bare_builder(&budget);
         let mut rng = crate::rng::Pcg32::new(11, 3);
         // Two nodes: one with -0 inside it on x and z and on its lower face on y, and
         // one whose lower face on x is -0 itself.
@@ -752,18 +757,7 @@ mod tests {
     fn childrens_events_sweep_as_their_own() {
         use super::split::Events;
         let budget = super::super::Budget::new("kdtree", u64::MAX, 0);
-        let mut b = Builder {
-            objects: &[],
-            cfg: KdConfig::default(),
-            max_depth: 30,
-            inclusion: Inclusion::BBox,
-            meter: Meter::new(&budget),
-            buf: Vec::new(),
-            right: Vec::new(),
-            pack: false,
-            tree: KdTree::empty(Aabb::new(Vec3::ZERO, Vec3::ONE)),
-            sort_each_node: false,
-        };
+        let mut b = bare_builder(&budget);
         let mut rng = crate::rng::Pcg32::new(12, 5);
         let root = Aabb::new(Vec3::new(-1.0, 0.0, -2.0), Vec3::new(1.0, 3.0, 2.0));
         let (mut levels, mut touching, mut in_plane) = (0, 0, [0usize; 4]);
