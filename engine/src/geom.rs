@@ -3,13 +3,6 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-/// One coordinate of `v`, read as an array element. `Vec3`'s indexing matches on the
-/// index: a branch, which mispredicts in loops whose axis changes from step to step.
-#[inline]
-pub fn coord(v: Vec3, axis: usize) -> f32 {
-    AsRef::<[f32; 3]>::as_ref(&v)[axis]
-}
-
 /// The far slab distance is scaled by 1 + 2γ₃ (pbrt-v4's `Bounds3::IntersectP`), so
 /// that rounding in the slab products never loses a box the ray meets, even a
 /// degenerate one (a point, a flat polygon's box) or one far from the ray's origin.

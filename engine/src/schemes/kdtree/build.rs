@@ -90,6 +90,27 @@ impl<'a> Builder<'a> {
         Ok(start)
     }
 
+    /// Whether a node of `n` objects at `depth` is a leaf without a split search: empty,
+    /// within the leaf size, or at the depth limit.
+    fn leaf_by_rule(&self, n: usize, depth: u32) -> bool {
+        n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth
+    }
+
+    /// Whether a child with box `b` keeps object `id` that straddles its plane: always
+    /// with bounding-box inclusion, only if the object meets the box with exact.
+    fn keeps(&self, id: u32, b: &Aabb) -> bool {
+        self.inclusion != Inclusion::Exact || self.objects[id as usize].overlaps_box_exact(b)
+    }
+
+    /// Makes `node` the interior node of `split`, its upper child at node `above` (the
+    /// lower one follows it).
+    fn make_interior(&mut self, node: usize, split: Split, above: usize) {
+        self.tree.nodes[node] = KdNode {
+            a: split.pos.to_bits(),
+            b: ((above as u32) << 2) | split.axis as u32,
+        };
+    }
+
     /// Makes `node` the leaf of the `count` references from `start`.
     fn close_leaf(&mut self, node: usize, start: usize, count: usize, depth: u32) {
         self.tree.nodes[node] = KdNode {
@@ -104,22 +125,20 @@ impl<'a> Builder<'a> {
     /// right child's onto `right`. Straddling objects are clipped to each child; with
     /// exact inclusion an object that misses a child's box is dropped from it.
     pub(super) fn partition(&mut self, s: usize, e: usize, split: Split, lb: &Aabb, rb: &Aabb) {
-        let exact = self.inclusion == Inclusion::Exact;
         for i in s..e {
             let it = self.buf[i];
             match split.side(&it) {
                 Side::Left => self.buf.push(it),
                 Side::Right => self.right.push(it),
                 Side::Both => {
-                    let o = &self.objects[it.id as usize];
-                    if !exact || o.overlaps_box_exact(lb) {
+                    if self.keeps(it.id, lb) {
                         self.buf.push(Item {
                             lo: it.lo,
                             hi: it.hi.min(lb.max),
                             id: it.id,
                         });
                     }
-                    if !exact || o.overlaps_box_exact(rb) {
+                    if self.keeps(it.id, rb) {
                         self.right.push(Item {
                             lo: it.lo.max(rb.min),
                             hi: it.hi,
@@ -199,7 +218,7 @@ impl<'a> Builder<'a> {
     ) -> Result<(), BuildError> {
         let e = self.buf.len();
         let n = e - s;
-        if n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth {
+        if self.leaf_by_rule(n, depth) {
             return self.make_leaf(node, s, depth);
         }
         #[cfg(test)]
@@ -243,7 +262,6 @@ impl<'a> Builder<'a> {
         let Some(split) = split else {
             return self.make_leaf(node, s, depth);
         };
-        let (axis, pos) = (split.axis, split.pos);
         let (lb, rb) = split.children(&nb);
         self.right.clear();
         self.partition(s, e, split, &lb, &rb);
@@ -266,10 +284,7 @@ impl<'a> Builder<'a> {
             let below = self.append(lt?)?;
             let above = self.append(rt?)?;
             debug_assert_eq!(below, node + 1);
-            self.tree.nodes[node] = KdNode {
-                a: pos.to_bits(),
-                b: ((above as u32) << 2) | axis as u32,
-            };
+            self.make_interior(node, split, above);
             return Ok(());
         }
         // The right items go over the node's own (there are at most as many), and the
@@ -280,10 +295,7 @@ impl<'a> Builder<'a> {
         let below = self.push_node()?;
         self.build(below, lb, s + nr, depth + 1)?;
         let above = self.push_node()?;
-        self.tree.nodes[node] = KdNode {
-            a: pos.to_bits(),
-            b: ((above as u32) << 2) | axis as u32,
-        };
+        self.make_interior(node, split, above);
         self.build(above, rb, s, depth + 1)
     }
 
@@ -327,8 +339,7 @@ impl<'a> Builder<'a> {
         depth: u32,
     ) -> Result<(), BuildError> {
         let n = set.count_ones() as usize;
-        let leaf = n == 0 || n <= self.cfg.leaf_size as usize || depth >= self.max_depth;
-        let split = if leaf {
+        let split = if self.leaf_by_rule(n, depth) {
             None
         } else {
             let leaf_cost = self.cfg.intersection_cost * n as f32;
@@ -340,7 +351,6 @@ impl<'a> Builder<'a> {
             return self.small_leaf(node, items, set, depth);
         };
         let (lb, rb) = split.children(&nb);
-        let exact = self.inclusion == Inclusion::Exact;
         let (mut left, mut right) = (0u16, 0u16);
         let mut rest = set;
         while rest != 0 {
@@ -351,11 +361,10 @@ impl<'a> Builder<'a> {
                 Side::Left => left |= bit,
                 Side::Right => right |= bit,
                 Side::Both => {
-                    let o = &self.objects[it.id as usize];
-                    if !exact || o.overlaps_box_exact(&lb) {
+                    if self.keeps(it.id, &lb) {
                         left |= bit;
                     }
-                    if !exact || o.overlaps_box_exact(&rb) {
+                    if self.keeps(it.id, &rb) {
                         right |= bit;
                     }
                 }
@@ -375,10 +384,7 @@ impl<'a> Builder<'a> {
             depth + 1,
         )?;
         let above = self.push_node()?;
-        self.tree.nodes[node] = KdNode {
-            a: split.pos.to_bits(),
-            b: ((above as u32) << 2) | split.axis as u32,
-        };
+        self.make_interior(node, split, above);
         self.small(
             above,
             rb,

@@ -3,7 +3,6 @@
 
 use super::build::{Builder, Item, EXACT_MAX};
 use super::*;
-use crate::geom::coord;
 
 /// An object count as f32, as `n as f32` rounds it, through u32: x86-64 converts a
 /// u32 (zero-extended) in one instruction and a usize in several.
@@ -11,6 +10,13 @@ use crate::geom::coord;
 fn count_f32(n: usize) -> f32 {
     debug_assert!(n <= u32::MAX as usize);
     n as u32 as f32
+}
+
+/// One coordinate of `v`, read as an array element: `Vec3`'s indexing matches on the
+/// index, a branch that the builder's loops over the axes would take at every item.
+#[inline]
+pub(super) fn coord(v: Vec3, axis: usize) -> f32 {
+    AsRef::<[f32; 3]>::as_ref(&v)[axis]
 }
 
 /// Bins on the longest axis for the binned SAH.
