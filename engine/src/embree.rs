@@ -276,14 +276,16 @@ pub enum EmbreeError {
     #[error("{0} objects are more than Embree's 32-bit primitive ids can name")]
     TooMany(usize),
     /// Embree's first hits differ from the engine's.
-    #[error("Embree and the engine disagree on {mismatches} of {rays} rays; the first is ray {ray}: Embree {embree:?}, the engine {engine:?}")]
+    #[error("Embree and the engine disagree {mismatches} times over {rays} rays traced one at a time and in packets of 8; the first is ray {ray} (in a packet: {in_packets}): Embree {embree:?}, the engine {engine:?}")]
     Mismatch {
         /// Rays compared.
         rays: usize,
-        /// Rays whose hits differ.
+        /// Hits that differ, one ray at a time and in packets counted apart.
         mismatches: usize,
         /// The index of the first ray that differs.
         ray: usize,
+        /// Whether that was in a packet of eight.
+        in_packets: bool,
         /// Embree's hit on it.
         embree: Option<Hit>,
         /// The engine's.
@@ -595,19 +597,26 @@ impl Drop for NewScene {
 /// Flush-to-zero and denormals-are-zero on this thread while it lives, the previous
 /// MXCSR restored when it drops: Embree's guide asks for both on every thread that
 /// calls it, for its speed (denormal operands take a slow path on x86). A no-op off
-/// x86-64.
+/// x86-64 ([`FlushDenormals::ACTIVE`]). The modes are the thread's own, so the guard
+/// stays on the thread that made it.
+#[must_use = "the modes are restored when the guard drops"]
 pub struct FlushDenormals {
     #[cfg(target_arch = "x86_64")]
     saved: u32,
+    _this_thread: std::marker::PhantomData<*const ()>,
 }
 
 impl FlushDenormals {
+    /// Whether the guard sets the modes on this target (x86-64).
+    pub const ACTIVE: bool = cfg!(target_arch = "x86_64");
+
     /// MXCSR's flush-to-zero (bit 15) and denormals-are-zero (bit 6).
     #[cfg(target_arch = "x86_64")]
     const BITS: u32 = (1 << 15) | (1 << 6);
 
     /// Sets both modes on this thread.
     #[inline]
+    #[allow(clippy::new_without_default)] // A guard with an effect: made on purpose.
     pub fn new() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
@@ -620,16 +629,15 @@ impl FlushDenormals {
                 let flushed = saved | Self::BITS;
                 std::arch::asm!("ldmxcsr [{}]", in(reg) &flushed, options(nostack, readonly, preserves_flags));
             }
-            Self { saved }
+            Self {
+                saved,
+                _this_thread: std::marker::PhantomData,
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        Self {}
-    }
-}
-
-impl Default for FlushDenormals {
-    fn default() -> Self {
-        Self::new()
+        Self {
+            _this_thread: std::marker::PhantomData,
+        }
     }
 }
 
@@ -702,10 +710,11 @@ impl EmbreeScene {
             )?;
             objects_of.push((g.attach(scene.0.as_ptr())?, triangles));
         }
-        let ftz = FlushDenormals::new();
-        // SAFETY: the scene is live and its geometries committed.
-        unsafe { ffi::rtcCommitScene(scene.0.as_ptr()) };
-        drop(ftz);
+        {
+            let _ftz = FlushDenormals::new();
+            // SAFETY: the scene is live and its geometries committed.
+            unsafe { ffi::rtcCommitScene(scene.0.as_ptr()) };
+        }
         device.check("rtcCommitScene")?;
         let raw = scene.0;
         std::mem::forget(scene);
@@ -726,11 +735,7 @@ impl EmbreeScene {
     /// index and distance.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let mut ctx = ffi::RtcIntersectContext {
-            flags: ffi::INTERSECT_CONTEXT_FLAG_INCOHERENT,
-            filter: None,
-            inst_id: [ffi::INVALID_GEOMETRY_ID],
-        };
+        let mut ctx = Self::context();
         let mut rh = ffi::RtcRayHit {
             ray: ffi::RtcRay {
                 org: ray.origin.to_array(),
@@ -755,14 +760,30 @@ impl EmbreeScene {
         // `rtcInitIntersectContext` does and `rh` is a 16-byte-aligned `RTCRayHit`, both
         // valid for the call.
         unsafe { ffi::rtcIntersect1(self.raw.as_ptr(), &mut ctx, &mut rh) };
-        let geom = rh.hit.geom_id;
+        self.hit(rh.hit.geom_id, rh.hit.prim_id, rh.ray.tfar)
+    }
+
+    /// A context as `rtcInitIntersectContext` makes it, for incoherent rays.
+    #[inline]
+    fn context() -> ffi::RtcIntersectContext {
+        ffi::RtcIntersectContext {
+            flags: ffi::INTERSECT_CONTEXT_FLAG_INCOHERENT,
+            filter: None,
+            inst_id: [ffi::INVALID_GEOMETRY_ID],
+        }
+    }
+
+    /// The hit Embree reports as geometry `geom`, primitive `prim` at `t`, as an
+    /// object index (none for an invalid geometry: a miss).
+    #[inline]
+    fn hit(&self, geom: u32, prim: u32, t: f32) -> Option<Hit> {
         if geom == ffi::INVALID_GEOMETRY_ID {
             return None;
         }
         let (_, ids) = self.objects_of.iter().find(|(g, _)| *g == geom)?;
         Some(Hit {
-            object: *ids.get(rh.hit.prim_id as usize)?,
-            t: rh.ray.tfar,
+            object: *ids.get(prim as usize)?,
+            t,
         })
     }
 
@@ -770,15 +791,12 @@ impl EmbreeScene {
     /// `rtcIntersect8` (lanes past `rays.len()` inactive), as `intersect` gives them.
     #[inline]
     pub fn intersect8(&self, rays: &[Ray]) -> [Option<Hit>; 8] {
-        let mut ctx = ffi::RtcIntersectContext {
-            flags: ffi::INTERSECT_CONTEXT_FLAG_INCOHERENT,
-            filter: None,
-            inst_id: [ffi::INVALID_GEOMETRY_ID],
-        };
+        debug_assert!(rays.len() <= 8, "{} rays for a packet of 8", rays.len());
+        let mut ctx = Self::context();
         let mut valid = ffi::Valid8::default();
         let mut rh = ffi::RtcRayHit8::default();
+        // Inactive lanes keep these: no hit.
         rh.hit.geom_id = [ffi::INVALID_GEOMETRY_ID; 8];
-        rh.hit.prim_id = [ffi::INVALID_GEOMETRY_ID; 8];
         rh.hit.inst_id = [[ffi::INVALID_GEOMETRY_ID; 8]];
         for (k, r) in rays.iter().take(8).enumerate() {
             valid.0[k] = -1;
@@ -791,17 +809,7 @@ impl EmbreeScene {
         // `int[8]` and `RTCRayHit8`, and `ctx` is initialised as
         // `rtcInitIntersectContext` does, all valid for the call.
         unsafe { ffi::rtcIntersect8(&valid, self.raw.as_ptr(), &mut ctx, &mut rh) };
-        std::array::from_fn(|k| {
-            let geom = rh.hit.geom_id[k];
-            if valid.0[k] == 0 || geom == ffi::INVALID_GEOMETRY_ID {
-                return None;
-            }
-            let (_, ids) = self.objects_of.iter().find(|(g, _)| *g == geom)?;
-            Some(Hit {
-                object: *ids.get(rh.hit.prim_id[k] as usize)?,
-                t: rh.ray.tfar[k],
-            })
-        })
+        std::array::from_fn(|k| self.hit(rh.hit.geom_id[k], rh.hit.prim_id[k], rh.ray.tfar[k]))
     }
 
     /// Traces `rays` in packets of eight on this thread, keeping nothing, with
@@ -822,68 +830,55 @@ impl EmbreeScene {
         }
     }
 
-    /// Compares Embree's first hit (with flush-to-zero and denormals-are-zero, as it is
-    /// timed) with `reference`'s on every ray of `rays`.
-    /// [`HitAgreement`] says what counts as the same hit.
+    /// Compares Embree's first hits (with flush-to-zero and denormals-are-zero, as they
+    /// are timed), one ray at a time ([`Self::intersect`]) and in packets of eight
+    /// ([`Self::intersect8`]), with `reference`'s on every ray of `rays`, which is
+    /// traced once. [`HitAgreement`] says what counts as the same hit; the agreement
+    /// returned covers both ways (the ties and the largest difference of either).
     pub fn check_hits(
         &self,
         objects: &[Object],
         rays: &[Ray],
-        reference: impl FnMut(&Ray) -> Option<Hit>,
-    ) -> Result<HitAgreement, EmbreeError> {
-        self.check(objects, rays, false, reference)
-    }
-
-    /// [`Self::check_hits`] for the packets of eight of [`Self::intersect8`].
-    pub fn check_packet_hits(
-        &self,
-        objects: &[Object],
-        rays: &[Ray],
-        reference: impl FnMut(&Ray) -> Option<Hit>,
-    ) -> Result<HitAgreement, EmbreeError> {
-        self.check(objects, rays, true, reference)
-    }
-
-    fn check(
-        &self,
-        objects: &[Object],
-        rays: &[Ray],
-        packets: bool,
         mut reference: impl FnMut(&Ray) -> Option<Hit>,
     ) -> Result<HitAgreement, EmbreeError> {
-        // Embree's hits as the timed loops get them, with its denormal modes.
-        let all: Vec<Option<Hit>> = {
+        let (single, packed): (Vec<Option<Hit>>, Vec<Option<Hit>>) = {
             let _ftz = FlushDenormals::new();
-            if packets {
+            (
+                rays.iter().map(|r| self.intersect(r)).collect(),
                 rays.chunks(8)
                     .flat_map(|c| self.intersect8(c).into_iter().take(c.len()))
-                    .collect()
-            } else {
-                rays.iter().map(|r| self.intersect(r)).collect()
-            }
+                    .collect(),
+            )
         };
-        let mut a = HitAgreement {
+        let fresh = HitAgreement {
             rays: rays.len(),
             ..HitAgreement::default()
         };
+        let (mut a, mut p) = (fresh, fresh);
         let mut first = None;
         let mut mismatches = 0;
-        for (k, (r, &theirs)) in rays.iter().zip(&all).enumerate() {
+        for (k, r) in rays.iter().enumerate() {
             let ours = reference(r);
-            match a.judge(objects, r, ours, theirs) {
-                Some(()) => {}
-                None => {
+            for (agreement, theirs, in_packets) in
+                [(&mut a, single[k], false), (&mut p, packed[k], true)]
+            {
+                if agreement.judge(objects, r, ours, theirs).is_none() {
                     mismatches += 1;
-                    first.get_or_insert((k, theirs, ours));
+                    first.get_or_insert((k, in_packets, theirs, ours));
                 }
             }
         }
         match first {
-            None => Ok(a),
-            Some((ray, embree, engine)) => Err(EmbreeError::Mismatch {
+            None => Ok(HitAgreement {
+                ties: a.ties.max(p.ties),
+                max_rel_dt: a.max_rel_dt.max(p.max_rel_dt),
+                ..a
+            }),
+            Some((ray, in_packets, embree, engine)) => Err(EmbreeError::Mismatch {
                 rays: rays.len(),
                 mismatches,
                 ray,
+                in_packets,
                 embree,
                 engine,
             }),
@@ -997,10 +992,7 @@ mod tests {
             .check_hits(&scene.objects, &rays, brute)
             .expect("agreement");
         assert!(a.hits > 1000, "{a:?}");
-        let p = es
-            .check_packet_hits(&scene.objects, &rays, brute)
-            .expect("packets agree");
-        assert_eq!((p.rays, p.hits), (a.rays, a.hits), "{p:?}");
+        assert_eq!(a.rays, rays.len(), "{a:?}");
         // Inactive lanes report nothing.
         assert!(es.intersect8(&rays[..3])[3..].iter().all(Option::is_none));
     }

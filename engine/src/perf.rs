@@ -676,8 +676,8 @@ fn peer_row(
 /// `embree`) and `rtcIntersect8` on packets of eight consecutive rays (row
 /// `embree-packet8`, the same build) timed on one and on all threads. `n_i` and `n_s`
 /// are NaN (null in JSON): Embree counts nothing. The hits are checked against the
-/// engine's by [`crate::embree::EmbreeScene::check_hits`] and
-/// [`crate::embree::EmbreeScene::check_packet_hits`], which the caller runs.
+/// engine's, both ways, by [`crate::embree::EmbreeScene::check_hits`], which the
+/// caller runs.
 #[cfg(feature = "embree")]
 pub fn embree_rows(
     scene: &Scene,
@@ -697,14 +697,18 @@ pub fn embree_rows(
         "triangles"
     };
     let mut rows = Vec::new();
-    for (name, packets) in [("embree", false), ("embree-packet8", true)] {
-        let each = |rs: &[Ray]| {
-            if packets {
-                es.trace_each_packet8(rs);
-            } else {
-                es.trace_each(rs);
-            }
-        };
+    // Each row's timed loop: one ray at a time or packets of eight.
+    type Loop = fn(&EmbreeScene, &[Ray]);
+    let ways: [(&str, Loop, String); 2] = [
+        ("embree", EmbreeScene::trace_each, geometry.to_string()),
+        (
+            "embree-packet8",
+            EmbreeScene::trace_each_packet8,
+            format!("{geometry}, packets of 8"),
+        ),
+    ];
+    for (name, trace, setting) in ways {
+        let each = |rs: &[Ray]| trace(&es, rs);
         let secs = best_of(3, || {
             each(rays);
             Ok(())
@@ -716,7 +720,7 @@ pub fn embree_rows(
         })?;
         rows.push(BenchRow {
             scheme: name.to_string(),
-            setting: if packets { "packets of 8" } else { geometry }.to_string(),
+            setting,
             build_secs,
             rays_per_sec_1t: rays.len() as f64 / secs,
             rays_per_sec_mt: rays.len() as f64 / mt,
