@@ -11,8 +11,8 @@
 use crate::batch::median;
 use crate::schemes::KdSplit;
 use crate::tables::{
-    measure_cell, table_meta, Quantity, TableOptions, TableRays, TableScheme, TablesError,
-    PRINTED_NS, RHOS,
+    group_by_options, measure_cell, table_meta, Quantity, TableOptions, TableRays, TableScheme,
+    TablesError, PRINTED_NS, RHOS,
 };
 use serde::Serialize;
 
@@ -314,17 +314,13 @@ pub fn fit(
     mut progress: impl FnMut(),
 ) -> Result<Vec<FitRow>, TablesError> {
     let candidates = Setup::candidates(t);
-    let mut groups: Vec<(TableOptions, Vec<usize>)> = Vec::new();
-    for (i, c) in candidates.iter().enumerate() {
+    let groups = group_by_options(candidates.iter().enumerate().map(|(i, c)| {
         let o = TableOptions {
             predict: false,
             ..c.options(rays, seed)
         };
-        match groups.iter_mut().find(|g| g.0 == o) {
-            Some(g) => g.1.push(i),
-            None => groups.push((o, vec![i])),
-        }
-    }
+        (o, i)
+    }));
     let mut cells = vec![Vec::new(); candidates.len()];
     for (o, members) in &groups {
         let wanted: Vec<(u32, bool)> = members

@@ -48,6 +48,21 @@ pub const RHOS: [f64; 6] = [0.002, 0.004, 0.01, 0.02, 0.05, 0.12];
 
 /// The n of the rows the shared paper prints (the others are withheld).
 pub const PRINTED_NS: [usize; 3] = [1000, 10000, 100000];
+/// Groups `items` by their options, in order of first appearance: the members of a
+/// group share their scenes and traces.
+pub fn group_by_options<K>(
+    items: impl IntoIterator<Item = (TableOptions, K)>,
+) -> Vec<(TableOptions, Vec<K>)> {
+    let mut groups: Vec<(TableOptions, Vec<K>)> = Vec::new();
+    for (o, k) in items {
+        match groups.iter_mut().find(|g| g.0 == o) {
+            Some(g) => g.1.push(k),
+            None => groups.push((o, vec![k])),
+        }
+    }
+    groups
+}
+
 /// The octree's maximum level, which also fixes the grid's cell edge.
 pub const LEVELS: u32 = 6;
 
@@ -89,12 +104,7 @@ const PAPER: [[[f64; 6]; 3]; 5] = [
 /// The paper's value for table `t` (1..=5) at (n, ρ), or `None` where the shared
 /// paper withholds it.
 pub fn paper_value(table: u32, n: usize, rho: f64) -> Option<f64> {
-    let row = match n {
-        1000 => 0,
-        10000 => 1,
-        100000 => 2,
-        _ => return None,
-    };
+    let row = PRINTED_NS.iter().position(|&p| p == n)?;
     let col = RHOS.iter().position(|&r| r == rho)?;
     PAPER
         .get(table.checked_sub(1)? as usize)

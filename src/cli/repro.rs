@@ -9,7 +9,8 @@ use accelscope::engine::schemes::{
 use accelscope::engine::setups::{default_setup, fit, FitRow, PartialSetup, Setup, SetupRays};
 use accelscope::engine::spd::{spd_rays, Invariants};
 use accelscope::engine::tables::{
-    measure_cell, table_meta, Table, TableCell, TableOptions, NS, PRINTED_NS, RHOS,
+    group_by_options, measure_cell, table_meta, Table, TableCell, TableOptions, NS, PRINTED_NS,
+    RHOS,
 };
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
@@ -163,23 +164,18 @@ pub fn tables(
 ) -> Result<()> {
     let tables = parse_tables(spec)?;
     let ns: Vec<usize> = if quick {
-        vec![1000, 10000]
+        PRINTED_NS[..2].to_vec()
     } else {
         NS.to_vec()
     };
     // Tables whose set-ups come to the same options (leaves or steps aside, which one
     // trace gives both of) share their scenes and traces.
-    let mut groups: Vec<(TableOptions, Vec<(u32, bool)>)> = Vec::new();
     let mut names = Vec::new();
-    for &t in &tables {
+    let groups = group_by_options(tables.iter().map(|&t| {
         let setup = choices.setup_for(t);
         names.push(setup.name(t));
-        let o = setup.options(rays, seed);
-        match groups.iter_mut().find(|g| g.0 == o) {
-            Some(g) => g.1.push((t, setup.all_steps)),
-            None => groups.push((o, vec![(t, setup.all_steps)])),
-        }
-    }
+        (setup.options(rays, seed), (t, setup.all_steps))
+    }));
     let mut res = Vec::new();
     for (o, ts) in &groups {
         res.extend(measure_tables(ts, o, &ns)?);
