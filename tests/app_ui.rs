@@ -1071,6 +1071,19 @@ fn big_scene_settings() -> Settings {
     s
 }
 
+/// Whether the view draws one sample per pixel (a CPU adapter), where it uses visible
+/// sets; says so when it does not.
+fn one_sample_or_skip(h: &Harness<'_, AccelApp>) -> bool {
+    let one = h.state().view_samples() == Some(1);
+    if !one {
+        eprintln!(
+            "skipping: the view draws {:?} samples per pixel, and visible sets need 1",
+            h.state().view_samples()
+        );
+    }
+    one
+}
+
 /// A scene of more than 20 000 spheres on a CPU adapter (one sample per pixel): once
 /// the camera stops, the view draws only what one ray per pixel sees, and the picture
 /// is the full one (at most 0.1% of the view's pixels differ by more than 8).
@@ -1080,6 +1093,9 @@ fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
         return;
     }
     let mut h = harness(big_scene_settings());
+    if !one_sample_or_skip(&h) {
+        return;
+    }
     settle(&mut h);
     step_until(&mut h, 60, "no visible set arrived", |a| {
         a.visible_in_use().is_some()
@@ -1136,12 +1152,19 @@ fn a_view_from_inside_a_sphere_gets_no_visible_set_and_goes_idle() {
         ..OrbitCamera::default()
     });
     let mut h = harness(s);
+    if !one_sample_or_skip(&h) {
+        return;
+    }
     settle(&mut h);
     // Two still frames ask for the set; its job ends without one.
     for _ in 0..4 {
         std::thread::sleep(Duration::from_millis(120));
         h.step();
     }
+    assert!(
+        h.state().visible_requests() > 0,
+        "no visible set was asked for"
+    );
     step_until(&mut h, 30, "the visible-set job did not end", |a| a.idle());
     assert!(h.state().visible_in_use().is_none());
     assert_eq!(h.state().camera().target, center, "the camera was kept");

@@ -416,6 +416,12 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
     let renderer = Renderer::new(&gpu.device, 1);
     let size = [480u32, 320];
     for (cam, where_) in cams {
+        // One set per camera, for every layer setting (as the view keeps it).
+        let clip = FrameParams::new(cam, &s.bounds, 1.5, size).clip_from_world;
+        let eye = EyeView::trace(s, &accel, clip, size, &AtomicBool::new(false))
+            .expect("trace")
+            .expect("not cancelled");
+        let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
         for (cells, colour) in [
             (CellFilter::All, CellColour::Depth),
             (CellFilter::NonEmpty, CellColour::Occupancy),
@@ -430,16 +436,6 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
                 cell_alpha: 0.4,
                 ..FrameParams::new(cam, &s.bounds, 1.5, size)
             };
-            let eye = EyeView::trace(
-                s,
-                &accel,
-                frame.clip_from_world,
-                size,
-                &AtomicBool::new(false),
-            )
-            .expect("trace")
-            .expect("not cancelled");
-            let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
             let full = gpu
                 .render_view_rgba(&renderer, &frame, &draw, wires.as_ref(), None)
                 .expect("full");
@@ -527,7 +523,7 @@ fn the_visible_set_draws_the_full_picture_of_spheres() {
         .find(|c| clear_of_spheres(c.eye_in_world(), 1.5))
         .expect("a gap");
     check_visible_set(&s, &[(outside, "outside"), (inside, "inside")], 0.5);
-    // The eye inside a sphere, and one with the near plane just reaching into one.
+    // The eye inside a sphere.
     let Some(&Object::Sphere { center, radius }) = s.objects.first() else {
         panic!("a sphere");
     };

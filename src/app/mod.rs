@@ -218,9 +218,8 @@ pub struct AccelApp {
     file_dialog: Option<file_dialog::FileDialog>,
     /// A new scene arrived: frame it (or its selected ray) after this frame's layout.
     reframe: bool,
-    gpu: bool,
-    /// Samples per pixel of the 3D view (1 on a CPU adapter).
-    view_samples: u32,
+    /// Samples per pixel of the 3D view (1 on a CPU adapter); none without a GPU.
+    view_samples: Option<u32>,
     /// The view's visible set ([`visible`]).
     visible: VisibleState,
     messages: Vec<Message>,
@@ -360,13 +359,7 @@ impl AccelApp {
         settings: Option<Settings>,
         persist: bool,
     ) -> Self {
-        let (gpu, view_samples) = match cc.wgpu_render_state.as_ref() {
-            Some(rs) => {
-                view3d::install(rs);
-                (true, render::view_samples(&rs.adapter.get_info()))
-            }
-            None => (false, render::SAMPLE_COUNT),
-        };
+        let view_samples = cc.wgpu_render_state.as_ref().map(view3d::install);
         let stored = if persist {
             cc.storage
                 .and_then(|s| eframe::get_value::<Settings>(s, SETTINGS_KEY))
@@ -394,7 +387,6 @@ impl AccelApp {
             file_dialog: None,
             reframe: false,
             hovered_leaf: None,
-            gpu,
             view_samples,
             visible: VisibleState::default(),
             messages: Vec::new(),
@@ -406,7 +398,7 @@ impl AccelApp {
             persist,
             ctx,
         };
-        if !gpu {
+        if app.view_samples.is_none() {
             app.error(NO_ADAPTER.to_string());
         }
         app.request_rebuild_if_changed();
@@ -473,6 +465,16 @@ impl AccelApp {
     /// The 3D view's camera.
     pub fn camera(&self) -> OrbitCamera {
         self.camera
+    }
+
+    /// Samples per pixel of the 3D view: 1 on a CPU adapter, none without a GPU.
+    pub fn view_samples(&self) -> Option<u32> {
+        self.view_samples
+    }
+
+    /// How many visible sets the view has asked for so far ([`visible`]).
+    pub fn visible_requests(&self) -> u64 {
+        self.visible.generation
     }
 
     /// The visible set the main view drew its last frame from, if any

@@ -87,8 +87,9 @@ pub struct ViewSlots {
     samples: u32,
 }
 
-/// Installs the view's resources into an eframe render state.
-pub fn install(rs: &egui_wgpu::RenderState) {
+/// Installs the view's resources into an eframe render state; returns the samples per
+/// pixel the view draws with.
+pub fn install(rs: &egui_wgpu::RenderState) -> u32 {
     let samples = view_samples(&rs.adapter.get_info());
     let main = ViewResources::new(&rs.device, rs.target_format, samples);
     rs.renderer.write().callback_resources.insert(ViewSlots {
@@ -96,6 +97,7 @@ pub fn install(rs: &egui_wgpu::RenderState) {
         target_format: rs.target_format,
         samples,
     });
+    samples
 }
 
 /// Heatmap values for upload.

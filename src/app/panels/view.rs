@@ -140,7 +140,7 @@ pub(super) fn view_ui(
     } else {
         visible_set(app, ui.ctx(), &frame, big && !moving)
     };
-    if app.gpu {
+    if app.view_samples.is_some() {
         let cb = crate::app::view3d::ViewCallback {
             slot,
             frame,
@@ -213,13 +213,11 @@ fn visible_set(
     big: bool,
 ) -> Option<(u64, std::sync::Arc<crate::app::visible::VisibleDraw>)> {
     let l = frame.layers;
-    let tested_only = l.tested_only && app.selected.draw.is_some();
     let eligible = big
-        && app.gpu
-        && app.view_samples == 1
+        && app.view_samples == Some(1)
         && app.settings.view.visible_set
         && l.objects
-        && !tested_only
+        && !l.only_tested(app.selected.draw.is_some())
         && frame.heat.is_none();
     let built = app.structure.built.as_ref().filter(|_| eligible);
     let key = built.map(|(g, _)| crate::app::visible::VisibleKey {

@@ -548,7 +548,7 @@ impl Renderer {
             flags: [
                 ray.selected as u32,
                 scene.map(|s| s.max_depth).unwrap_or(0),
-                (frame.layers.tested_only && ray.selected) as u32,
+                frame.layers.only_tested(ray.selected) as u32,
                 0,
             ],
         };

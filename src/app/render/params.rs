@@ -66,6 +66,14 @@ pub struct Layers {
     pub intersection_space: bool,
 }
 
+impl Layers {
+    /// Whether only the tested objects are drawn: with [`Layers::tested_only`] and a
+    /// ray selected. The renderer and the visible set decide by this.
+    pub fn only_tested(&self, ray_selected: bool) -> bool {
+        self.tested_only && ray_selected
+    }
+}
+
 impl Default for Layers {
     fn default() -> Self {
         Self {
