@@ -99,8 +99,8 @@ fn main() -> anyhow::Result<()> {
                     .expect("not cancelled, no sphere at the near plane");
                     let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
                     set_secs += start.elapsed().as_secs_f64();
-                    kept[0] += set.spheres.len();
-                    kept[1] += set.rects.len() + set.lines.len();
+                    kept[0] += set.scene.spheres.len();
+                    kept[1] += set.wires.rects.len() + set.wires.lines.len();
                     r.upload_visible(&gpu.device, &mut scene_gpu, i as u64, &set);
                 }
                 let start = Instant::now();

@@ -1101,7 +1101,9 @@ fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
         a.visible_in_use().is_some()
     });
     let (kept, all) = (
-        h.state().visible_in_use().map_or(0, |v| v.spheres.len()),
+        h.state()
+            .visible_in_use()
+            .map_or(0, |v| v.scene.spheres.len()),
         h.state().built().map_or(0, |b| b.draw.spheres.len()),
     );
     assert!(kept > 0 && kept * 2 < all, "{kept} of {all} spheres kept");

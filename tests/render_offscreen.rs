@@ -463,10 +463,10 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
                 bad * 1000 <= n,
                 "{where_}, {cells:?}: {bad} of {n} pixels differ"
             );
-            let kept_objects = set.spheres.len() + set.mesh.len() / 3;
+            let kept_objects = set.scene.spheres.len() + set.scene.mesh.len() / 3;
             let objects = draw.spheres.len() + draw.mesh.len() / 3;
-            let kept_pieces = set.rects.len() + set.lines.len();
-            let kept_leaves = set.leaves_nonempty.len();
+            let kept_pieces = set.wires.rects.len() + set.wires.lines.len();
+            let kept_leaves = set.scene.leaves_nonempty.len();
             eprintln!(
                 "{where_}, {cells:?}: {bad} pixels differ; kept {kept_objects} of {objects} objects, {kept_pieces} of {pieces} pieces, {kept_leaves} of {} non-empty leaves",
                 draw.leaves_nonempty.len()

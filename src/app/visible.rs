@@ -18,7 +18,7 @@
 //! would be missed, so the view uses it only when it draws one sample.
 
 use super::render::draw_data::{SceneDraw, WireDraw};
-use super::render::gpu_types::{BoxInstance, MeshVertex, SphereInstance};
+use super::render::gpu_types::BoxInstance;
 use crate::engine::geom::Ray;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
@@ -294,22 +294,15 @@ impl PartialEq for VisibleKey {
     }
 }
 
-/// The draw data of the visible set: the same instances and triangles as [`SceneDraw`]
-/// and [`WireDraw`], less the hidden ones.
+/// The draw data of the visible set: a [`SceneDraw`] and a [`WireDraw`] less the
+/// hidden pieces (every list is kept, so that a change of layers needs no new set).
 #[derive(Clone, Debug, Default)]
 pub struct VisibleDraw {
-    /// Spheres seen at some pixel.
-    pub spheres: Vec<SphereInstance>,
-    /// The triangles of the triangle and polygon objects seen at some pixel.
-    pub mesh: Vec<MeshVertex>,
-    /// Leaves not wholly hidden.
-    pub leaves_all: Vec<BoxInstance>,
-    /// Non-empty leaves not wholly hidden.
-    pub leaves_nonempty: Vec<BoxInstance>,
-    /// Split rectangles not wholly hidden.
-    pub rects: Vec<BoxInstance>,
-    /// Wireframe segments not wholly hidden.
-    pub lines: Vec<BoxInstance>,
+    /// The spheres and the triangles of the triangle and polygon objects seen at some
+    /// pixel, and the leaves not wholly hidden.
+    pub scene: SceneDraw,
+    /// The wireframe pieces not wholly hidden (none without a wireframe).
+    pub wires: WireDraw,
 }
 
 impl VisibleDraw {
@@ -324,7 +317,7 @@ impl VisibleDraw {
         };
         // The non-empty leaves are those of every leaf that hold objects (`ids[2]`).
         let leaves_all = keep(&draw.leaves_all);
-        Self {
+        let scene = SceneDraw {
             spheres: draw
                 .spheres
                 .iter()
@@ -345,9 +338,17 @@ impl VisibleDraw {
                 .filter(|b| b.ids[2] > 0)
                 .collect(),
             leaves_all,
+            // Of the whole scene: the colours scale by them.
+            max_depth: draw.max_depth,
+            max_occupancy: draw.max_occupancy,
+            n_objects: draw.n_objects,
+            bounds: draw.bounds,
+        };
+        let wires = WireDraw {
             rects: wires.map(|w| keep(&w.rects)).unwrap_or_default(),
             lines: wires.map(|w| keep(&w.lines)).unwrap_or_default(),
-        }
+        };
+        Self { scene, wires }
     }
 }
 

@@ -187,28 +187,25 @@ struct DrawSet {
     lines: Instances,
 }
 
-/// The instance data of a [`DrawSet`], before upload.
-struct DrawParts<'a> {
-    spheres: &'a [SphereInstance],
-    mesh: &'a [MeshVertex],
-    leaves_all: &'a [BoxInstance],
-    leaves_nonempty: &'a [BoxInstance],
-    rects: &'a [BoxInstance],
-    lines: &'a [BoxInstance],
-}
-
 impl DrawSet {
-    /// Uploads `d`, its buffers labelled with `prefix`.
-    fn upload(device: &wgpu::Device, prefix: &str, d: DrawParts<'_>) -> Self {
+    /// Uploads `d` and the wireframe `w`, the buffers labelled with `prefix`.
+    fn upload(device: &wgpu::Device, prefix: &str, d: &SceneDraw, w: &WireDraw) -> Self {
         let label = |what: &str| format!("{prefix}{what}");
-        Self {
-            spheres: Instances::new(device, &label("spheres"), d.spheres),
-            mesh: Instances::new(device, &label("mesh"), d.mesh),
-            leaves_all: Instances::new(device, &label("leaves"), d.leaves_all),
-            leaves_nonempty: Instances::new(device, &label("non-empty leaves"), d.leaves_nonempty),
-            rects: Instances::new(device, &label("split rectangles"), d.rects),
-            lines: Instances::new(device, &label("wireframe lines"), d.lines),
-        }
+        let mut set = Self {
+            spheres: Instances::new(device, &label("spheres"), &d.spheres),
+            mesh: Instances::new(device, &label("mesh"), &d.mesh),
+            leaves_all: Instances::new(device, &label("leaves"), &d.leaves_all),
+            leaves_nonempty: Instances::new(device, &label("non-empty leaves"), &d.leaves_nonempty),
+            ..Self::default()
+        };
+        set.upload_wires(device, prefix, w);
+        set
+    }
+
+    /// Uploads the wireframe `w` in place of any before.
+    fn upload_wires(&mut self, device: &wgpu::Device, prefix: &str, w: &WireDraw) {
+        self.rects = Instances::new(device, &format!("{prefix}split rectangles"), &w.rects);
+        self.lines = Instances::new(device, &format!("{prefix}wireframe lines"), &w.lines);
     }
 }
 
@@ -402,16 +399,8 @@ impl Renderer {
 
     /// Uploads a scene's static draw data.
     pub fn upload_scene(&self, device: &wgpu::Device, d: &SceneDraw) -> SceneGpu {
-        let parts = DrawParts {
-            spheres: &d.spheres,
-            mesh: &d.mesh,
-            leaves_all: &d.leaves_all,
-            leaves_nonempty: &d.leaves_nonempty,
-            rects: &[],
-            lines: &[],
-        };
         SceneGpu {
-            all: DrawSet::upload(device, "", parts),
+            all: DrawSet::upload(device, "", d, &WireDraw::default()),
             visible: None,
             max_depth: d.max_depth,
             max_occupancy: d.max_occupancy,
@@ -422,8 +411,7 @@ impl Renderer {
     /// instead of the leaf boxes when every leaf is shown coloured by depth. Drops the
     /// visible set, which was made for the frames of another wireframe.
     pub fn upload_wires(&self, device: &wgpu::Device, scene: &mut SceneGpu, w: &WireDraw) {
-        scene.all.rects = Instances::new::<BoxInstance>(device, "split rectangles", &w.rects);
-        scene.all.lines = Instances::new::<BoxInstance>(device, "wireframe lines", &w.lines);
+        scene.all.upload_wires(device, "", w);
         scene.visible = None;
     }
 
@@ -437,15 +425,7 @@ impl Renderer {
         generation: u64,
         v: &crate::app::visible::VisibleDraw,
     ) {
-        let parts = DrawParts {
-            spheres: &v.spheres,
-            mesh: &v.mesh,
-            leaves_all: &v.leaves_all,
-            leaves_nonempty: &v.leaves_nonempty,
-            rects: &v.rects,
-            lines: &v.lines,
-        };
-        let set = DrawSet::upload(device, "visible ", parts);
+        let set = DrawSet::upload(device, "visible ", &v.scene, &v.wires);
         scene.visible = Some((generation, set));
     }
 
