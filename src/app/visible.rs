@@ -98,7 +98,7 @@ impl DepthPyramid {
 
 /// What one camera sees of a scene: the objects that are the first hit at some pixel
 /// centre, and the depth (clip w, the distance along the view axis) at every pixel.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct EyeView {
     clip_from_world: Mat4,
     /// Clip w on the near plane.
@@ -106,7 +106,7 @@ pub struct EyeView {
     /// One bit per object: seen at some pixel.
     seen: Vec<u64>,
     /// The depth at each pixel (infinite where the ray hits nothing).
-    pub depth: DepthPyramid,
+    depth: DepthPyramid,
 }
 
 /// Relative margin by which a box must lie behind the pixels' depth to count as
@@ -203,7 +203,7 @@ impl EyeView {
         let [w, h] = self.depth.size();
         let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
         let mut nearest = f32::INFINITY;
-        let mut clipped = 0;
+        let mut clipped = false;
         for c in 0..8 {
             // A flat box (a split rectangle or a segment) has each corner twice or four
             // times: each is projected once.
@@ -219,7 +219,7 @@ impl EyeView {
             let q = self.clip_from_world * p.extend(1.0);
             // Before the near plane, or behind the eye (NaN keeps the box).
             if q.z < 0.0 {
-                clipped += 1;
+                clipped = true;
                 continue;
             }
             if q.w <= 0.0 || !q.is_finite() {
@@ -236,11 +236,9 @@ impl EyeView {
             y1 = y1.max(sy);
             nearest = nearest.min(q.w);
         }
-        match clipped {
-            0 => {}
-            // Wholly clipped away by the near plane.
-            _ if nearest == f32::INFINITY => return true,
-            _ => return false,
+        if clipped {
+            // Wholly clipped away by the near plane, or cut by it.
+            return nearest == f32::INFINITY;
         }
         // A line is a pixel wide: one pixel of slack on every side.
         let (x0, y0, x1, y1) = (x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0);
