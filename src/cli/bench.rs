@@ -730,7 +730,7 @@ pub fn bench(req: &BenchRequest) -> Result<()> {
                         .unwrap_or_else(|| "-".into())
                 };
                 println!(
-                    "{:<16} {:<14} {:>9.2} {:>11.0} {:>11.0} {:>7} {:>7} {:>8.1} {:>7.2}{}  {cm}",
+                    "{:<16} {:<14} {:>9.2} {:>11.0} {:>11.0} {:>7} {:>7} {:>8.1} {:>7}{}  {cm}",
                     r.scheme,
                     r.setting,
                     r.build_secs * 1e3,
@@ -739,9 +739,10 @@ pub fn bench(req: &BenchRequest) -> Result<()> {
                     dash(Some(r.n_i)),
                     dash(r.n_s),
                     r.bytes_per_object,
-                    r.ratio_vs_obvhs_cwbvh,
+                    // Without the peer in `--schemes`, there is no ratio to it.
+                    dash(Some(r.ratio_vs_obvhs_cwbvh)),
                     if with_embree {
-                        format!(" {:>7.2}", r.ratio_vs_embree)
+                        format!(" {:>7}", dash(Some(r.ratio_vs_embree)))
                     } else {
                         String::new()
                     },
