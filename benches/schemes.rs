@@ -21,6 +21,8 @@ use divan::{black_box, Bencher};
 use std::sync::OnceLock;
 
 fn main() {
+    // As the binary does, so that the live-update path is timed as the app runs it.
+    accelscope::engine::mem::retain_freed_memory();
     divan::main();
 }
 

@@ -376,6 +376,8 @@ fn ensure_runtime_dir() {
 }
 
 fn main() -> ExitCode {
+    // Before any thread allocates: rebuilds reuse the memory the last one freed.
+    accelscope::engine::mem::retain_freed_memory();
     #[cfg(all(feature = "app", unix))]
     ensure_runtime_dir();
     exit_quietly_on_broken_pipe();

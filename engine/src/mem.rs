@@ -1,9 +1,10 @@
 //! Memory: how much this process may still allocate, the guard every count from the
-//! user or a file passes before it sizes an allocation, and the prefetch hint of the
-//! hot loops. The hint changes how fast memory is reached, never what a structure holds
-//! or a trace returns; it is the only `unsafe` code besides the optional Embree
-//! binding (`embree`, behind the cargo feature of that name); the crate denies it
-//! everywhere else.
+//! user or a file passes before it sizes an allocation, the prefetch hint of the hot
+//! loops, and the allocator setting that keeps freed memory for the next rebuild. The
+//! hint and the setting change how fast memory is reached, never what a structure
+//! holds or a trace returns; they are the only `unsafe` code besides the optional
+//! Embree binding (`embree`, behind the cargo feature of that name); the crate denies
+//! it everywhere else.
 
 /// Asks the CPU to start loading the cache line holding `x`, without waiting for it:
 /// the traversals call it for the node or cell they visit next, so that its cache miss
@@ -22,6 +23,41 @@ pub fn prefetch<T>(x: &T) {
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse")))]
     let _ = x;
+}
+
+/// Freed blocks up to this size stay in the allocator's heap instead of going back to
+/// the kernel, and reach the next allocation without a page fault.
+pub const RETAINED_BLOCK_MAX: usize = 32 << 20;
+/// Free memory at the top of a heap is kept up to this much.
+pub const RETAINED_TOP_MAX: usize = 256 << 20;
+
+/// Has glibc's allocator keep freed memory for reuse: blocks up to
+/// [`RETAINED_BLOCK_MAX`] come from its heaps rather than from fresh `mmap`s, and up to
+/// [`RETAINED_TOP_MAX`] of free memory at a heap's top stays mapped. A rebuild frees a
+/// structure's megabytes and allocates as many again; on the project's VM each fresh
+/// page costs a fault, and this halves the grid's live update at 10⁵ spheres
+/// (docs/PERFORMANCE.md). The binaries call it first thing. The process may then hold
+/// that much more memory than it uses, which [`available_bytes`] counts as taken.
+/// Returns whether both settings were accepted; it does nothing (and returns false)
+/// where the C library is not glibc.
+#[allow(unsafe_code)]
+pub fn retain_freed_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        let (block, top) = (
+            RETAINED_BLOCK_MAX as libc::c_int,
+            RETAINED_TOP_MAX as libc::c_int,
+        );
+        // SAFETY: mallopt only changes two of the allocator's thresholds; both values
+        // are within glibc's accepted range (the mmap threshold at most 32 MiB on
+        // 64-bit), and it is called before other threads allocate.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, block) == 1
+                && libc::mallopt(libc::M_TRIM_THRESHOLD, top) == 1
+        }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    false
 }
 
 /// Used when nothing about the machine's memory can be read (not Linux, or a sandbox
@@ -163,6 +199,21 @@ pub fn check_alloc_within(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// glibc accepts both thresholds (the block size is its 64-bit maximum); other C
+    /// libraries are left alone.
+    #[test]
+    fn glibc_keeps_freed_memory_when_asked() {
+        assert_eq!(
+            retain_freed_memory(),
+            cfg!(all(target_os = "linux", target_env = "gnu"))
+        );
+        // Asking again changes nothing and is accepted again.
+        assert_eq!(
+            retain_freed_memory(),
+            cfg!(all(target_os = "linux", target_env = "gnu"))
+        );
+    }
 
     #[test]
     fn proc_files_parse() {
