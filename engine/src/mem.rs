@@ -48,9 +48,10 @@ pub fn retain_freed_memory() -> bool {
             RETAINED_BLOCK_MAX as libc::c_int,
             RETAINED_TOP_MAX as libc::c_int,
         );
-        // SAFETY: mallopt only changes two of the allocator's thresholds; both values
-        // are within glibc's accepted range (the mmap threshold at most 32 MiB on
-        // 64-bit), and it is called before other threads allocate.
+        // SAFETY: mallopt takes no pointer and only changes two of the allocator's
+        // thresholds, under the allocator's own lock (so from any thread); both
+        // values are within glibc's accepted range (the mmap threshold at most 32 MiB
+        // on 64-bit).
         unsafe {
             libc::mallopt(libc::M_MMAP_THRESHOLD, block) == 1
                 && libc::mallopt(libc::M_TRIM_THRESHOLD, top) == 1
