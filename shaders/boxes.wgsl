@@ -69,9 +69,9 @@ fn wire_vertex(inst: BoxIn, vi: u32) -> BoxOut {
     var out: BoxOut;
     out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
     out.colour = leaf_colour(leaf, inst.ids.y, inst.ids.z);
-    // With a ray selected, the other cells recede so that its visited cells, candidate
-    // space and capsule read first.
-    if inst.ids.w == 0u && frame.flags.x == 1u {
+    // With a ray selected and shown, the other cells recede so that its visited cells,
+    // candidate space and capsule read first (`Layers::cells_recede`).
+    if inst.ids.w == 0u && frame.flags.w == 1u {
         out.colour.a = out.colour.a * RECEDING_CELL_ALPHA;
     }
     // Skip boxes under about a pixel and a half on screen: with 10⁵ leaves, line setup in a

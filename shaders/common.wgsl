@@ -18,7 +18,8 @@ struct Frame {
     step: vec4<u32>,
     // x: heatmap max; y: colour map (COLOUR_MAP_*, as a float); z: cell line alpha; w: largest leaf occupancy.
     heat: vec4<f32>,
-    // x: 1 when a ray is selected; y: max leaf depth; z: 1 = draw only tested objects; w: unused.
+    // x: 1 when a ray is selected; y: max leaf depth; z: 1 = draw only tested objects;
+    // w: 1 = the other cells recede (a ray selected and one of its layers shown).
     flags: vec4<u32>,
 };
 

@@ -127,6 +127,95 @@ fn octree_ray_with_candidate_and_intersection_space() {
     check("octree_ray", req.size_px, &img);
 }
 
+/// Each of the ray's layers is drawn on its own, as the View panel offers them. With a
+/// ray selected and all four off, nothing of it is drawn, the other cells keep their
+/// opacity, and the picture (objects hidden) is the one without a ray; the ray's line
+/// shown makes them recede; its visited cells are drawn without its line.
+#[test]
+fn the_rays_layers_are_drawn_each_on_its_own() {
+    let Some(gpu) = gpu() else { return };
+    let s = scene();
+    let accel = Accel::build(
+        &s,
+        &SchemeConfig::KdTree(KdConfig::default()),
+        &BuildOptions::default(),
+    )
+    .expect("kd-tree");
+    let cells_only = Layers {
+        objects: false,
+        tested_only: false,
+        cells: CellFilter::All,
+        visited_cells: false,
+        ray: false,
+        candidate_space: false,
+        intersection_space: false,
+    };
+    let render = |ray: Option<(Vec3, Vec3)>, layers: Layers| {
+        let req = RenderRequest {
+            camera: Some(camera()),
+            ray,
+            layers,
+            size_px: [480, 320],
+            legend: false,
+            ..Default::default()
+        };
+        render_rgba(&gpu, &s, &accel, &req).expect("render")
+    };
+    let differing = |a: &[u8], b: &[u8]| {
+        a.chunks_exact(4)
+            .zip(b.chunks_exact(4))
+            .filter(|(p, q)| p != q)
+            .count()
+    };
+    let no_ray = render(None, cells_only);
+    assert!(not_uniform(&no_ray));
+    let all_off = render(Some(RAY), cells_only);
+    assert_eq!(
+        differing(&no_ray, &all_off),
+        0,
+        "a ray with no layer shown changed the picture"
+    );
+    let line = render(
+        Some(RAY),
+        Layers {
+            ray: true,
+            ..cells_only
+        },
+    );
+    // On lavapipe: 64 k of the 153.6 k pixels recede, the visited cells change 64 k
+    // and the line about 95.
+    let receded = differing(&no_ray, &line);
+    assert!(
+        receded > 5_000,
+        "the cells did not recede behind the ray's line: {receded} pixels differ"
+    );
+    let visited = render(
+        Some(RAY),
+        Layers {
+            visited_cells: true,
+            ..cells_only
+        },
+    );
+    let both = render(
+        Some(RAY),
+        Layers {
+            visited_cells: true,
+            ray: true,
+            ..cells_only
+        },
+    );
+    let cells = differing(&all_off, &visited);
+    let line_px = differing(&visited, &both);
+    assert!(
+        cells > 1_000,
+        "the visited cells were not drawn on their own: {cells} pixels"
+    );
+    assert!(
+        line_px > 30,
+        "the line was drawn with only the visited cells on: {line_px} pixels differ once it is on"
+    );
+}
+
 #[test]
 fn grid_all_cells_by_visit_order() {
     let Some(gpu) = gpu() else { return };

@@ -170,7 +170,7 @@ pub fn contents(ui: &mut egui::Ui, spec: &LegendSpec) {
         CellFilter::Visited if spec.ray => "visited cells",
         CellFilter::Visited => return,
     };
-    let receding = if spec.ray && l.cells != CellFilter::Visited {
+    let receding = if l.cells_recede(spec.ray) && l.cells != CellFilter::Visited {
         " (faint: not visited)"
     } else {
         ""

@@ -25,7 +25,8 @@ pub struct FrameUniform {
     pub step: [u32; 4],
     /// x: heatmap max; y: colour map; z: cell line alpha; w: largest leaf occupancy.
     pub heat: [f32; 4],
-    /// x: a ray is selected; y: max leaf depth; z, w: padding.
+    /// x: a ray is selected; y: max leaf depth; z: only the tested objects are drawn;
+    /// w: the other cells recede ([`Layers::cells_recede`](super::Layers::cells_recede)).
     pub flags: [u32; 4],
 }
 

@@ -529,7 +529,7 @@ impl Renderer {
                 ray.selected as u32,
                 scene.map(|s| s.max_depth).unwrap_or(0),
                 frame.layers.only_tested(ray.selected) as u32,
-                0,
+                frame.layers.cells_recede(ray.selected) as u32,
             ],
         };
         queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&u));
@@ -595,7 +595,7 @@ impl Renderer {
         });
         pass.set_bind_group(0, &ray.bind_group, &[]);
         let layers = frame.layers;
-        let selected = ray.selected && layers.ray;
+        let selected = ray.selected;
         match (frame.heat, heat) {
             (Some(_), Some(h)) => {
                 pass.set_pipeline(&self.pipelines.heatmap);
@@ -636,8 +636,9 @@ impl Renderer {
                 self.draw_indexed(&mut pass, &self.pipelines.wire, buf, EDGES, 0..n);
             }
         }
+        // Each of the ray's layers on its own, as the View panel offers them.
         if selected {
-            if let Some(m) = &ray.markers {
+            if let (Some(m), true) = (&ray.markers, layers.ray) {
                 self.draw_indexed(
                     &mut pass,
                     &self.pipelines.spheres,
@@ -654,7 +655,7 @@ impl Renderer {
                     self.draw_indexed(&mut pass, &self.pipelines.fill, v, FACES, 0..ray.n_visited);
                 }
             }
-            if let Some(l) = &ray.lines {
+            if let (Some(l), true) = (&ray.lines, layers.ray) {
                 draw_buffer(&mut pass, &self.pipelines.lines, l, 0..ray.n_lines, 0..1);
             }
             if let Some(v) = &ray.volumes {

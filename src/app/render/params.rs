@@ -58,7 +58,7 @@ pub struct Layers {
     pub cells: CellFilter,
     /// Visited cells, filled and outlined in traversal order.
     pub visited_cells: bool,
-    /// The selected ray with its markers.
+    /// The selected ray's line with its origin and hit markers.
     pub ray: bool,
     /// Candidate space of the visited non-empty cells.
     pub candidate_space: bool,
@@ -71,6 +71,16 @@ impl Layers {
     /// ray selected. The renderer and the visible set decide by this.
     pub fn only_tested(&self, ray_selected: bool) -> bool {
         self.tested_only && ray_selected
+    }
+
+    /// Whether the other cells recede (drawn at a fraction of their opacity): with a
+    /// ray selected and one of its layers shown (its line, its visited cells, its
+    /// candidate or intersection space), so that those read first. With none of them
+    /// shown, nothing of the ray is drawn to read first, and the cells keep their
+    /// opacity. The renderer and the legend decide by this.
+    pub fn cells_recede(&self, ray_selected: bool) -> bool {
+        ray_selected
+            && (self.ray || self.visited_cells || self.candidate_space || self.intersection_space)
     }
 }
 
