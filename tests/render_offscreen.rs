@@ -54,6 +54,13 @@ fn camera() -> OrbitCamera {
     }
 }
 
+/// The test scene and `cfg`'s structure over it.
+fn built(cfg: SchemeConfig) -> (Scene, Accel) {
+    let s = scene();
+    let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("build");
+    (s, accel)
+}
+
 const RAY: (Vec3, Vec3) = (Vec3::new(-8.0, -1.0, 2.0), Vec3::new(0.9, 0.1, -0.2));
 
 /// Compares with the reference: at most `max_bad` fraction of pixels may differ by
@@ -108,13 +115,7 @@ fn not_uniform(rgba: &[u8]) -> bool {
 #[test]
 fn octree_ray_with_candidate_and_intersection_space() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let accel = Accel::build(
-        &s,
-        &SchemeConfig::Octree(OctreeConfig::default()),
-        &BuildOptions::default(),
-    )
-    .expect("octree");
+    let (s, accel) = built(SchemeConfig::Octree(OctreeConfig::default()));
     // With the legend and caption that exports carry.
     let req = RenderRequest {
         camera: Some(camera()),
@@ -134,13 +135,7 @@ fn octree_ray_with_candidate_and_intersection_space() {
 #[test]
 fn the_rays_layers_are_drawn_each_on_its_own() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let accel = Accel::build(
-        &s,
-        &SchemeConfig::KdTree(KdConfig::default()),
-        &BuildOptions::default(),
-    )
-    .expect("kd-tree");
+    let (s, accel) = built(SchemeConfig::KdTree(KdConfig::default()));
     let cells_only = Layers {
         objects: false,
         tested_only: false,
@@ -219,11 +214,9 @@ fn the_rays_layers_are_drawn_each_on_its_own() {
 #[test]
 fn grid_all_cells_by_visit_order() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let cfg = SchemeConfig::Grid(GridConfig {
+    let (s, accel) = built(SchemeConfig::Grid(GridConfig {
         resolution: GridResolution::Refinement(3.0),
-    });
-    let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("grid");
+    }));
     let req = RenderRequest {
         camera: Some(camera()),
         ray: Some(RAY),
@@ -245,11 +238,9 @@ fn grid_all_cells_by_visit_order() {
 #[test]
 fn heatmap_of_n_i() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let cfg = SchemeConfig::Grid(GridConfig {
+    let (s, accel) = built(SchemeConfig::Grid(GridConfig {
         resolution: GridResolution::Refinement(2.0),
-    });
-    let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("grid");
+    }));
     let req = RenderRequest {
         camera: Some(camera()),
         heatmap: Some(HeatMetric::NI),
@@ -271,13 +262,7 @@ fn heatmap_of_n_i() {
 #[test]
 fn the_legend_is_drawn_in_its_corner_only() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let accel = Accel::build(
-        &s,
-        &SchemeConfig::Octree(OctreeConfig::default()),
-        &BuildOptions::default(),
-    )
-    .expect("octree");
+    let (s, accel) = built(SchemeConfig::Octree(OctreeConfig::default()));
     let render = |legend| {
         let req = RenderRequest {
             camera: Some(camera()),
@@ -315,11 +300,9 @@ fn the_legend_is_drawn_in_its_corner_only() {
 #[test]
 fn a_pinned_cell_is_outlined() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let cfg = SchemeConfig::Grid(GridConfig {
+    let (s, accel) = built(SchemeConfig::Grid(GridConfig {
         resolution: GridResolution::Refinement(3.0),
-    });
-    let accel = Accel::build(&s, &cfg, &BuildOptions::default()).expect("grid");
+    }));
     // An empty cell, so that the non-empty filter does not draw it anyway.
     let leaf = accel
         .leaves()
@@ -385,15 +368,9 @@ fn the_default_view_and_the_octree_preset_frame_their_ray() {
 #[test]
 fn a_clicked_ray_is_framed_from_the_side() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let accel = Accel::build(
-        &s,
-        &SchemeConfig::Grid(GridConfig {
-            resolution: GridResolution::Refinement(2.0),
-        }),
-        &BuildOptions::default(),
-    )
-    .expect("grid");
+    let (s, accel) = built(SchemeConfig::Grid(GridConfig {
+        resolution: GridResolution::Refinement(2.0),
+    }));
     let size = [640, 400];
     let eye = OrbitCamera::for_scene(&s);
     let (o, d) = eye.ray_through_pixel(glam::Vec2::new(300.0, 180.0), size);
@@ -409,13 +386,7 @@ fn a_clicked_ray_is_framed_from_the_side() {
 #[test]
 fn uhd_export_size_renders() {
     let Some(gpu) = gpu() else { return };
-    let s = scene();
-    let accel = Accel::build(
-        &s,
-        &SchemeConfig::KdTree(KdConfig::default()),
-        &BuildOptions::default(),
-    )
-    .expect("kd-tree");
+    let (s, accel) = built(SchemeConfig::KdTree(KdConfig::default()));
     let req = RenderRequest {
         camera: Some(camera()),
         ray: Some(RAY),
