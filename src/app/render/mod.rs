@@ -595,7 +595,6 @@ impl Renderer {
         });
         pass.set_bind_group(0, &ray.bind_group, &[]);
         let layers = frame.layers;
-        let selected = ray.selected;
         match (frame.heat, heat) {
             (Some(_), Some(h)) => {
                 pass.set_pipeline(&self.pipelines.heatmap);
@@ -637,8 +636,8 @@ impl Renderer {
             }
         }
         // Each of the ray's layers on its own, as the View panel offers them.
-        if selected {
-            if let (Some(m), true) = (&ray.markers, layers.ray) {
+        if ray.selected {
+            if let Some(m) = ray.markers.as_ref().filter(|_| layers.ray) {
                 self.draw_indexed(
                     &mut pass,
                     &self.pipelines.spheres,
@@ -655,7 +654,7 @@ impl Renderer {
                     self.draw_indexed(&mut pass, &self.pipelines.fill, v, FACES, 0..ray.n_visited);
                 }
             }
-            if let (Some(l), true) = (&ray.lines, layers.ray) {
+            if let Some(l) = ray.lines.as_ref().filter(|_| layers.ray) {
                 draw_buffer(&mut pass, &self.pipelines.lines, l, 0..ray.n_lines, 0..1);
             }
             if let Some(v) = &ray.volumes {
