@@ -1,7 +1,7 @@
 //! The kd-tree builder: the recursion over nodes, their items and the memory limit,
 //! with the two children of large nodes built in parallel.
 
-use super::split::{Events, Side, Split};
+use super::split::{EventTable, Events, Side, Split};
 use super::*;
 
 /// An object's bounding box as the builder carries it: clipped to the node being split
@@ -322,20 +322,30 @@ impl<'a> Builder<'a> {
         let mut items = [Item::default(); EXACT_MAX];
         items[..n].copy_from_slice(&self.buf[s..]);
         self.buf.truncate(s);
-        let events = Events::of(&items[..n], &nb);
-        self.small(node, nb, &items, ((1u32 << n) - 1) as u16, &events, depth)
+        let (table, events) = Events::of(&items[..n], &nb);
+        self.small(
+            node,
+            nb,
+            &items,
+            &table,
+            ((1u32 << n) - 1) as u16,
+            events,
+            depth,
+        )
     }
 
     /// Builds node `node` over box `nb` from the items of `set` (bit `i` for
-    /// `items[i]`), whose events are `ev`: [`Self::build`]'s rules for a node of the
-    /// SAH.
+    /// `items[i]`), whose events are `ev` in table `t`: [`Self::build`]'s rules for a
+    /// node of the SAH.
+    #[allow(clippy::too_many_arguments)]
     fn small(
         &mut self,
         node: usize,
         nb: Aabb,
         items: &[Item; EXACT_MAX],
+        t: &EventTable,
         set: u16,
-        ev: &Events,
+        ev: Events,
         depth: u32,
     ) -> Result<(), BuildError> {
         let n = set.count_ones() as usize;
@@ -343,11 +353,11 @@ impl<'a> Builder<'a> {
             None
         } else {
             let leaf_cost = self.cfg.intersection_cost * n as f32;
-            self.sweep(&nb, ev, n)
-                .filter(|&(_, c)| c < leaf_cost)
-                .map(|(sp, _)| sp)
+            self.sweep_cut(&nb, t, &ev, n)
+                .filter(|&(_, c, _)| c < leaf_cost)
+                .map(|(sp, _, cut)| (sp, cut))
         };
-        let Some(split) = split else {
+        let Some((split, cut)) = split else {
             return self.small_leaf(node, items, set, depth);
         };
         let (lb, rb) = split.children(&nb);
@@ -379,8 +389,9 @@ impl<'a> Builder<'a> {
             below,
             lb,
             items,
+            t,
             left,
-            &ev.child(left, split, false),
+            ev.child(t, set & !left, split, cut, false),
             depth + 1,
         )?;
         let above = self.push_node()?;
@@ -389,8 +400,9 @@ impl<'a> Builder<'a> {
             above,
             rb,
             items,
+            t,
             right,
-            &ev.child(right, split, true),
+            ev.child(t, set & !right, split, cut, true),
             depth + 1,
         )
     }

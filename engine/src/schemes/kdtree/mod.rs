@@ -791,11 +791,11 @@ mod tests {
                     }
                 })
                 .collect();
-            let (mut nb, mut set, mut ev) =
-                (root, ((1u32 << n) - 1) as u16, Events::of(&items, &root));
+            let (table, ev) = Events::of(&items, &root);
+            let (mut nb, mut set, mut ev) = (root, ((1u32 << n) - 1) as u16, ev);
             loop {
                 let count = set.count_ones() as usize;
-                let Some((split, _)) = b.sweep(&nb, &ev, count) else {
+                let Some((split, _, cut)) = b.sweep_cut(&nb, &table, &ev, count) else {
                     break;
                 };
                 let (lb, rb) = split.children(&nb);
@@ -831,7 +831,7 @@ mod tests {
                         usize::from(flat_in_plane);
                     touching += usize::from(!flat_in_plane && (lo == split.pos || hi == split.pos));
                 }
-                let got = ev.child(child, split, above);
+                let got = ev.child(&table, set & !child, split, cut, above);
                 let clipped: Vec<Item> = (0..n)
                     .filter(|&i| child >> i & 1 != 0)
                     .map(|i| Item {
@@ -841,12 +841,13 @@ mod tests {
                     })
                     .collect();
                 let count = clipped.len();
-                let want = b.sweep(&cb, &Events::of(&clipped, &cb), count);
+                let (fresh_table, fresh) = Events::of(&clipped, &cb);
+                let want = b.sweep(&cb, &fresh_table, &fresh, count);
                 let key = |s: Option<(Split, f32)>| {
                     s.map(|(sp, c)| (sp.axis, sp.pos.to_bits(), sp.planar_left, c.to_bits()))
                 };
                 assert_eq!(
-                    key(b.sweep(&cb, &got, count)),
+                    key(b.sweep(&cb, &table, &got, count)),
                     key(want),
                     "case {case}: {items:?}"
                 );

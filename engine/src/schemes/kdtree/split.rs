@@ -50,25 +50,38 @@ pub(super) fn ev_pos(k: u64) -> f32 {
     })
 }
 
-/// Bits of an [`Events`] key below its event key: the object's place among the
-/// items of the subtree the events were made for.
+/// Bits of a sort key below its event key: the object's place among the items of the
+/// subtree the events were made for.
 const EV_KIND: u32 = 4;
-/// Bits of an [`Events`] key below its position.
+/// Bits of a sort key below its position.
 const EV_POS: u32 = EV_KIND + 2;
 const _: () = assert!(EXACT_MAX <= 1 << EV_KIND && EXACT_MAX <= 16);
 
-/// The events of a small node's objects (at most [`EXACT_MAX`]) on each axis: those
-/// strictly inside the node, sorted, as `ev_key(pos, kind) << 4 | item`, where
-/// `item` is the object's place among the items they were made from; and, as bit
-/// sets of items, the starts and the ends on or below the node's lower face, which
-/// the sweep counts before its first candidate. Events on or above the upper face
-/// change nothing before the sweep's last candidate and are dropped. A child's
-/// events are its parent's of the objects it keeps, in the same order, so only a
-/// small subtree's root sorts.
-#[derive(Clone)]
+/// The events of a small subtree's objects (at most [`EXACT_MAX`]) strictly inside
+/// its root, per axis, sorted once there by position, then kind, then item: each
+/// node below names the ones it keeps by their bits ([`Events`]), so no node below
+/// sorts or copies events (Wald & Havran 2006's O(N log N) scheme).
+pub(super) struct EventTable {
+    /// Each event's position as the upper bits of [`ev_key`], ascending: positions
+    /// compare as these do, in the sweep's total order with -0 as +0.
+    at: [[u32; 2 * EXACT_MAX]; 3],
+    /// Each event's kind ([`END`], [`PLANAR`] or [`START`]).
+    kind: [[u8; 2 * EXACT_MAX]; 3],
+    /// Each event's object, as its place among the items the table was made from.
+    item: [[u8; 2 * EXACT_MAX]; 3],
+    /// Each item's events, as bits per axis.
+    of_item: [[u32; 3]; EXACT_MAX],
+}
+
+/// A small node's events on each axis: the bits of those of its subtree's
+/// [`EventTable`] that lie strictly inside it and belong to the objects it holds;
+/// and, as bit sets of items, the starts and the ends on or below the node's lower
+/// face, which the sweep counts before its first candidate. Events on or above the
+/// upper face change nothing before the sweep's last candidate and are dropped. A
+/// child's events are its parent's of the objects it keeps, cut at the plane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) struct Events {
-    keys: [[u64; 2 * EXACT_MAX]; 3],
-    len: [u8; 3],
+    live: [u32; 3],
     /// Items whose box starts (or lies) on or below the lower face, per axis.
     below_start: [u16; 3],
     /// Items whose box ends (or lies) on or below the lower face, per axis.
@@ -76,19 +89,24 @@ pub(super) struct Events {
 }
 
 impl Events {
-    const EMPTY: Self = Events {
-        keys: [[0; 2 * EXACT_MAX]; 3],
-        len: [0; 3],
-        below_start: [0; 3],
-        below_end: [0; 3],
-    };
-
-    /// The events of `items` (their positions with -0 as +0) in node box `nb`.
-    pub(super) fn of(items: &[Item], nb: &Aabb) -> Self {
+    /// The events of `items` (their positions with -0 as +0) in node box `nb`, and
+    /// the table that the events of the nodes below refer to.
+    pub(super) fn of(items: &[Item], nb: &Aabb) -> (EventTable, Self) {
         debug_assert!(items.len() <= EXACT_MAX);
-        let mut ev = Self::EMPTY;
+        let mut t = EventTable {
+            at: [[0; 2 * EXACT_MAX]; 3],
+            kind: [[0; 2 * EXACT_MAX]; 3],
+            item: [[0; 2 * EXACT_MAX]; 3],
+            of_item: [[0; 3]; EXACT_MAX],
+        };
+        let mut ev = Events {
+            live: [0; 3],
+            below_start: [0; 3],
+            below_end: [0; 3],
+        };
         for axis in 0..3 {
             let (lo, hi) = (coord(nb.min, axis), coord(nb.max, axis));
+            let mut keys = [0u64; 2 * EXACT_MAX];
             let mut m = 0;
             for (i, it) in items.iter().enumerate() {
                 // -0 and +0 are one position (`+ 0.0` turns -0 into +0).
@@ -103,63 +121,75 @@ impl Events {
                         ev.below_start[axis] |= u16::from(kind != END) << i;
                         ev.below_end[axis] |= u16::from(kind != START) << i;
                     } else if p < hi || p.is_nan() {
-                        ev.keys[axis][m] = ev_key(p, kind) << EV_KIND | i as u64;
+                        keys[m] = ev_key(p, kind) << EV_KIND | i as u64;
                         m += 1;
                     }
                 }
             }
-            ev.keys[axis][..m].sort_unstable();
-            ev.len[axis] = m as u8;
+            keys[..m].sort_unstable();
+            for (j, &k) in keys[..m].iter().enumerate() {
+                let item = (k & 15) as usize;
+                t.at[axis][j] = (k >> EV_POS) as u32;
+                t.kind[axis][j] = ((k >> EV_KIND) & 3) as u8;
+                t.item[axis][j] = item as u8;
+                t.of_item[item][axis] |= 1 << j;
+            }
+            ev.live[axis] = ((1u64 << m) - 1) as u32;
         }
-        ev
+        (t, ev)
     }
 
     /// The events of the child that `split` makes below it (`above` false) or above
-    /// it, holding the items of `set` (bit `i` for item `i`).
-    pub(super) fn child(&self, set: u16, split: Split, above: bool) -> Self {
-        let mut ev = Self::EMPTY;
-        // The plane's position as a key's upper bits (positions compare as these do:
-        // both are in the sweep's total order, with -0 as +0).
-        let at = ev_key(split.pos + 0.0, 0) >> 2;
-        for axis in 0..3 {
-            let keys = self.axis(axis);
-            let (mut below_start, mut below_end) =
-                (self.below_start[axis] & set, self.below_end[axis] & set);
-            // Across the plane's axis the events are cut where the plane lies: above
-            // it those on or below it join the lower face's, below it those on or
-            // above it are dropped.
-            let inside = if axis != split.axis {
-                keys
-            } else if above {
-                let cut = keys.partition_point(|&k| k >> EV_POS <= at);
-                for &k in &keys[..cut] {
-                    let item = (k & 15) as u32;
-                    let counted = (set >> item & 1) << item;
-                    let kind = (k >> EV_KIND) & 3;
-                    below_start |= counted * u16::from(kind != END);
-                    below_end |= counted * u16::from(kind != START);
-                }
-                &keys[cut..]
-            } else {
-                &keys[..keys.partition_point(|&k| k >> EV_POS < at)]
-            };
-            let mut m = 0;
-            for &k in inside {
-                ev.keys[axis][m] = k;
-                m += usize::from(set >> (k & 15) & 1 != 0);
+    /// it, which leaves out the objects of `gone` (bit `i` for item `i` of `t`);
+    /// `cut` is where the sweep found the plane among this node's events.
+    pub(super) fn child(
+        &self,
+        t: &EventTable,
+        gone: u16,
+        split: Split,
+        cut: Cut,
+        above: bool,
+    ) -> Self {
+        // Across the plane's axis the events are cut where the plane lies: above it
+        // those on or below it join the lower face's, below it those on or above it
+        // are dropped.
+        let a = split.axis;
+        let mut ev = *self;
+        if above {
+            let mut rest = ev.live[a] & !cut.after;
+            while rest != 0 {
+                let j = rest.trailing_zeros() as usize;
+                let bit = 1u16 << t.item[a][j];
+                let kind = u64::from(t.kind[a][j]);
+                ev.below_start[a] |= bit * u16::from(kind != END);
+                ev.below_end[a] |= bit * u16::from(kind != START);
+                rest &= rest - 1;
             }
-            ev.len[axis] = m as u8;
-            ev.below_start[axis] = below_start;
-            ev.below_end[axis] = below_end;
+            ev.live[a] = cut.after;
+        } else {
+            ev.live[a] &= !cut.from;
+        }
+        let mut rest = gone;
+        while rest != 0 {
+            let of = &t.of_item[rest.trailing_zeros() as usize];
+            for (live, of) in ev.live.iter_mut().zip(of) {
+                *live &= !of;
+            }
+            rest &= rest - 1;
+        }
+        for b in ev.below_start.iter_mut().chain(&mut ev.below_end) {
+            *b &= !gone;
         }
         ev
     }
+}
 
-    /// One axis's events strictly inside the node, sorted.
-    #[inline]
-    pub(super) fn axis(&self, axis: usize) -> &[u64] {
-        &self.keys[axis][..usize::from(self.len[axis])]
-    }
+/// Where a plane found by [`Builder::sweep_cut`] cuts a node's events on its axis:
+/// the bits of the events at or after its position, and of those after it.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Cut {
+    from: u32,
+    after: u32,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -309,17 +339,37 @@ impl Builder<'_> {
     /// the tests' reference).
     pub(super) fn sah_exact(&self, nb: &Aabb, s: usize) -> Option<(Split, f32)> {
         let items = &self.buf[s..];
-        self.sweep(nb, &Events::of(items, nb), items.len())
+        let (t, ev) = Events::of(items, nb);
+        self.sweep(nb, &t, &ev, items.len())
     }
 
-    /// The exact SAH of a node of `n` objects from their events: a sweep over each
-    /// axis's sorted events (Wald & Havran 2006, §4.2).
-    pub(super) fn sweep(&self, nb: &Aabb, ev: &Events, n: usize) -> Option<(Split, f32)> {
+    /// The exact SAH of a node of `n` objects from their events `ev` in table `t`: a
+    /// sweep over each axis's sorted events (Wald & Havran 2006, §4.2).
+    pub(super) fn sweep(
+        &self,
+        nb: &Aabb,
+        t: &EventTable,
+        ev: &Events,
+        n: usize,
+    ) -> Option<(Split, f32)> {
+        self.sweep_cut(nb, t, ev, n).map(|(sp, c, _)| (sp, c))
+    }
+
+    /// [`Self::sweep`], with where the chosen plane cuts the node's events on its
+    /// axis, for [`Events::child`]: the bits of those at or after the plane's
+    /// position, and of those after it.
+    pub(super) fn sweep_cut(
+        &self,
+        nb: &Aabb,
+        t: &EventTable,
+        ev: &Events,
+        n: usize,
+    ) -> Option<(Split, f32, Cut)> {
         let sa = nb.surface_area();
         if sa.is_nan() || sa <= 0.0 {
             return None;
         }
-        let mut best: Option<(Split, f32)> = None;
+        let mut best: Option<(Split, f32, Cut)> = None;
         for axis in 0..3 {
             let (lo, hi) = (coord(nb.min, axis), coord(nb.max, axis));
             if hi <= lo {
@@ -331,7 +381,7 @@ impl Builder<'_> {
             // The plane at `p`, with `nl` objects below it and `nr` above it besides
             // the `pp` that lie in it: the best so far if cheaper than it (the first
             // of equal costs wins).
-            let mut candidate = |p: f32, pp: usize, nl: usize, nr: usize| {
+            let mut candidate = |p: f32, pp: usize, nl: usize, nr: usize, cut: Cut| {
                 if p > lo && p < hi {
                     let (pl, pr) = area.ratios(p);
                     let cl = self.cost(pl, pr, nl + pp, nr);
@@ -343,36 +393,40 @@ impl Builder<'_> {
                     };
                     let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
                     if best.as_ref().is_none_or(|b| c < b.1) {
-                        best = Some((
-                            Split {
-                                axis,
-                                pos: p,
-                                planar_left,
-                            },
-                            c,
-                        ));
+                        let split = Split {
+                            axis,
+                            pos: p,
+                            planar_left,
+                        };
+                        best = Some((split, c, cut));
                     }
                 }
             };
-            let keys = ev.axis(axis);
-            let m = keys.len();
-            let mut i = 0;
-            while i < m {
-                let at = keys[i] >> EV_POS;
+            let (ats, kinds) = (&t.at[axis], &t.kind[axis]);
+            let mut live = ev.live[axis];
+            while live != 0 {
+                let from = live;
+                let mut j = live.trailing_zeros() as usize;
+                let at = ats[j];
                 // The events at this position, counted by kind without a store.
                 let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
                 loop {
-                    let kind = (keys[i] >> EV_KIND) & 3;
+                    let kind = u64::from(kinds[j]);
                     pe += usize::from(kind == END);
                     pp += usize::from(kind == PLANAR);
                     ps += usize::from(kind == START);
-                    i += 1;
-                    if i == m || keys[i] >> EV_POS != at {
+                    live &= live - 1;
+                    if live == 0 {
+                        break;
+                    }
+                    j = live.trailing_zeros() as usize;
+                    if ats[j] != at {
                         break;
                     }
                 }
                 nr -= pp + pe;
-                candidate(ev_pos(at << 2), pp, nl, nr);
+                let cut = Cut { from, after: live };
+                candidate(ev_pos(u64::from(at) << 2), pp, nl, nr, cut);
                 nl += ps + pp;
             }
         }
