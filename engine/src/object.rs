@@ -325,6 +325,12 @@ impl SphereScreen {
 /// `k` that [`intersect_sphere`] hits within the current `t_max`, and returns the new
 /// `t_max`. The same tests and the same hits as calling [`intersect_sphere`] on each
 /// sphere in turn; the packed leaves of every scheme, and the cost model's T_I, use it.
+///
+/// The screen does not depend on `t_max`, so each run of up to [`SCREEN_RUN`] spheres is
+/// screened whole (its last one to three spheres as a chunk of four that repeats the
+/// last, with the repeats masked off) into one bit set, and only then are the spheres
+/// that pass tested in full, in order: one unpredictable branch per run rather than one
+/// per chunk and one per left-over sphere.
 #[inline]
 pub fn test_packed_spheres(
     ray: &Ray,
@@ -333,26 +339,35 @@ pub fn test_packed_spheres(
     mut on_hit: impl FnMut(usize, f32) -> f32,
 ) {
     let screen = SphereScreen::new(ray);
-    let mut four = spheres.chunks_exact(4);
-    let mut base = 0;
-    for c in &mut four {
-        let c: &[Vec4; 4] = c.try_into().expect("chunks of four");
-        let mut pass = screen.mask(c);
+    for (run, s) in spheres.chunks(SCREEN_RUN).enumerate() {
+        let mut pass = 0u64;
+        let mut four = s.chunks_exact(4);
+        let mut shift = 0;
+        for c in &mut four {
+            let c: &[Vec4; 4] = c.try_into().expect("chunks of four");
+            pass |= u64::from(screen.mask(c)) << shift;
+            shift += 4;
+        }
+        if let [first, rest @ ..] = four.remainder() {
+            let last = rest.last().unwrap_or(first);
+            let c = [*first, *rest.first().unwrap_or(last), *last, *last];
+            let valid = (1u32 << (rest.len() + 1)) - 1;
+            pass |= u64::from(screen.mask(&c) & valid) << shift;
+        }
+        let base = run * SCREEN_RUN;
         while pass != 0 {
             let k = pass.trailing_zeros() as usize;
             pass &= pass - 1;
-            if let Some(t) = intersect_sphere(c[k].truncate(), c[k].w, ray, t_max) {
+            if let Some(t) = intersect_sphere(s[k].truncate(), s[k].w, ray, t_max) {
                 t_max = on_hit(base + k, t);
             }
         }
-        base += 4;
-    }
-    for (k, s) in four.remainder().iter().enumerate() {
-        if let Some(t) = intersect_sphere(s.truncate(), s.w, ray, t_max) {
-            t_max = on_hit(base + k, t);
-        }
     }
 }
+
+/// The most spheres [`test_packed_spheres`] screens before testing any: one bit each
+/// in a `u64`.
+pub const SCREEN_RUN: usize = 64;
 
 /// Watertight ray–triangle test (Woop, Benthin & Wald, JCGT 2013): rays through a
 /// shared edge or vertex hit at least one of the triangles that meet there.
@@ -513,6 +528,43 @@ mod tests {
             intersect_sphere(tangent.truncate(), 1.0, &r, f32::INFINITY),
             Some(5.0)
         );
+    }
+
+    /// Screened runs offer exactly the hits, in the order and with the distances, of
+    /// the scalar test applied sphere by sphere with the shrinking `t_max`: leaves of
+    /// 0 to 150 spheres cover several runs and every count of left-over spheres.
+    #[test]
+    fn packed_tests_offer_the_scalar_tests_hits_in_order() {
+        let mut rng = crate::rng::Pcg32::new(5, 9);
+        let (lo, hi) = (Vec3::splat(-6.0), Vec3::splat(6.0));
+        let mut offered = 0;
+        for len in 0..150 {
+            for _ in 0..20 {
+                let r = Ray::new(rng.in_box(lo, hi), rng.on_sphere()).expect("ray");
+                let spheres: Vec<Vec4> = (0..len)
+                    .map(|_| rng.in_box(lo, hi).extend(rng.next_f64() as f32 * 2.5))
+                    .collect();
+                // Keep only every other hit as closer, so that t_max moves unevenly.
+                let t0 = 12.0;
+                let keep = |k: usize, t: f32, t_max: f32| if k % 2 == 0 { t } else { t_max };
+                let (mut scalar, mut t_max) = (Vec::new(), t0);
+                for (k, s) in spheres.iter().enumerate() {
+                    if let Some(t) = intersect_sphere(s.truncate(), s.w, &r, t_max) {
+                        scalar.push((k, t));
+                        t_max = keep(k, t, t_max);
+                    }
+                }
+                let (mut packed, mut t_max) = (Vec::new(), t0);
+                test_packed_spheres(&r, &spheres, t_max, |k, t| {
+                    packed.push((k, t));
+                    t_max = keep(k, t, t_max);
+                    t_max
+                });
+                assert_eq!(packed, scalar, "{len} spheres, {r:?}");
+                offered += scalar.len();
+            }
+        }
+        assert!(offered > 3000, "only {offered} hits offered");
     }
 
     #[test]
