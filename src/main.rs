@@ -134,17 +134,25 @@ enum Command {
     /// in the normalisation of Havran's table for each scheme: tests over all rays of the
     /// ray tree for the grid, over the rays that hit something (eye and secondary hits,
     /// blocked shadow rays) for the octree; `n_it_per_ray` (JSON, CSV, and the octree
-    /// table's last column) is the mean over all rays for both.
+    /// table's last column) is the mean over all rays for both. Objects go into cells
+    /// by bounding box, and a polygon of more than three vertices is boxed as a slab
+    /// 0.02 thick on each side of its plane, as Havran's counts are (docs/REPRODUCTION.md).
     Spd {
         /// The NFF file.
         #[arg(long)]
         scene: PathBuf,
-        /// Grid settings: woo1, woo10, customary, or nx,ny,nz (repeatable).
+        /// Grid settings: woo1, woo10, customary, or nx,ny,nz (repeatable). Woo's
+        /// resolutions are the reference's where it lists them, else Woo's formula on
+        /// the box of the objects' vertices.
         #[arg(long)]
         grid: Vec<String>,
         /// Octree maximum depths, MO = 1 (repeatable).
         #[arg(long)]
         octree_depth: Vec<u32>,
+        /// How thick, on each side of its plane, a polygon of more than three vertices
+        /// is boxed: 0.02 fits Havran's balls counts; 0 boxes the vertices alone.
+        #[arg(long, default_value_t = accelscope::engine::spd::POLYGON_SLAB)]
+        polygon_slab: f32,
         /// Output format.
         #[arg(long, value_enum, default_value_t = cli::repro::ReproFormat::Md)]
         format: cli::repro::ReproFormat,
@@ -323,6 +331,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             scene,
             grid,
             octree_depth,
+            polygon_slab,
             format,
         }) => {
             let (grid, depths) = if grid.is_empty() && octree_depth.is_empty() {
@@ -333,7 +342,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             } else {
                 (grid, octree_depth)
             };
-            cli::repro::spd(&scene, &grid, &depths, format)
+            cli::repro::spd(&scene, &grid, &depths, polygon_slab, format)
         }
     }
 }

@@ -721,14 +721,23 @@ fn every_structure_validates() {
     let mut failures = Vec::new();
     for (name, scene) in scenes() {
         for cfg in configs() {
-            for inclusion in [Inclusion::BBox, Inclusion::Exact] {
+            // Polygons boxed as slabs (the SPD convention) too, a sixth of the
+            // scenes' unit-sized cells thick.
+            for (inclusion, polygon_slab) in [
+                (Inclusion::BBox, 0.0),
+                (Inclusion::Exact, 0.0),
+                (Inclusion::BBox, 0.17),
+            ] {
                 let opts = BuildOptions {
                     inclusion,
+                    polygon_slab,
                     ..Default::default()
                 };
                 let accel = Accel::build(&scene, &cfg, &opts).expect("build");
-                if let Err(e) = accel.validate(&scene, inclusion) {
-                    failures.push(format!("[{name}] {cfg:?} {inclusion:?}: {e}"));
+                if let Err(e) = accel.validate(&scene, &opts) {
+                    failures.push(format!(
+                        "[{name}] {cfg:?} {inclusion:?} slab {polygon_slab}: {e}"
+                    ));
                 }
             }
         }

@@ -36,6 +36,59 @@ fn havran(scene: &str) -> [(f64, f64); 7] {
     }
 }
 
+/// Havran's structural counts (N_IN, N_V, N_EV, N_OIV; N_IN is 0 for grids) in the
+/// same row order.
+fn havran_structure(scene: &str) -> [[u64; 4]; 7] {
+    match scene {
+        "tetra" => [
+            [0, 4096, 3104, 12556],
+            [0, 42875, 37311, 35936],
+            [0, 64000, 56696, 44696],
+            [305, 2136, 1072, 13312],
+            [1369, 9584, 4764, 32768],
+            [6189, 43324, 21100, 110592],
+            [28413, 198892, 80444, 512000],
+        ],
+        "balls" => [
+            [0, 6348, 4208, 10240],
+            [0, 74263, 63393, 19966],
+            [0, 207936, 184204, 33909],
+            [57, 400, 300, 9171],
+            [117, 820, 570, 10946],
+            [304, 2129, 1038, 15611],
+            [1108, 7757, 2905, 27288],
+        ],
+        _ => unreachable!(),
+    }
+}
+
+/// The largest |relative deviation| of the structural counts of `rows` from
+/// Havran's, over the rows `which` selects.
+fn structure_deviation(scene: &str, rows: &[Value], which: impl Fn(usize) -> bool) -> f64 {
+    let mut worst = 0.0f64;
+    for (i, (row, want)) in rows.iter().zip(havran_structure(scene)).enumerate() {
+        if !which(i) {
+            continue;
+        }
+        for (key, want) in ["n_in", "n_v", "n_ev", "n_oiv"].into_iter().zip(want) {
+            let got = row[key].as_u64().expect(key);
+            let dev = if want == 0 {
+                f64::from(u8::from(got != 0))
+            } else {
+                (got as f64 / want as f64 - 1.0).abs()
+            };
+            eprintln!(
+                "{scene} {} {}: {key} {got} (Havran {want}, {:.2}%)",
+                row["scheme"],
+                row["setting"],
+                100.0 * dev
+            );
+            worst = worst.max(dev);
+        }
+    }
+    worst
+}
+
 #[test]
 fn per_ray_figures_match_havrans_tables() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/spd");
@@ -45,6 +98,7 @@ fn per_ray_figures_match_havrans_tables() {
     }
     // The largest |deviation| in percent per (scene, scheme): N_IT, N_ETS.
     let mut worst: std::collections::BTreeMap<(String, String), (f64, f64)> = Default::default();
+    let mut balls_structure = f64::NAN;
     for scene in ["tetra", "balls"] {
         let out = common::stdout_of(
             Command::new(env!("CARGO_BIN_EXE_accelscope"))
@@ -56,6 +110,22 @@ fn per_ray_figures_match_havrans_tables() {
         );
         let rows: Vec<Value> = serde_json::from_slice(&out).expect("spd JSON");
         assert_eq!(rows.len(), 7, "{scene}: three grids and four octrees");
+        // The structure first: balls' floor, boxed as a slab (spd::POLYGON_SLAB),
+        // brings every count of balls within 0.35% of Havran's; tetra's octrees and
+        // its Woo D=10 grid are his exactly (its 16³ and 40³ grids are not: see
+        // REPRODUCTION.md).
+        if scene == "balls" {
+            let dev = structure_deviation(scene, &rows, |_| true);
+            assert!(
+                dev < 0.0035,
+                "balls: a structural count {:.2}% off",
+                100.0 * dev
+            );
+            balls_structure = dev;
+        } else {
+            let dev = structure_deviation(scene, &rows, |i| i == 1 || i >= 3);
+            assert_eq!(dev, 0.0, "tetra: octree and Woo D=10 counts are Havran's");
+        }
         for (row, (n_it, n_ets)) in rows.iter().zip(havran(scene)) {
             let what = format!("{scene} {} {}", row["scheme"], row["setting"]);
             let got_it = row["n_it"].as_f64().expect("n_it");
@@ -105,6 +175,10 @@ fn per_ray_figures_match_havrans_tables() {
         format!("{:.1}%", w.fold(0.0, f64::max))
     };
     for claim in [
+        format!(
+            "every structural count of balls within {:.2}% of his",
+            100.0 * balls_structure
+        ),
         format!(
             "grid: N_ETS within {}, N_IT within {} (tetra) and {} (balls)",
             ets("grid"),

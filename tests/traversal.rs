@@ -25,7 +25,7 @@ fn check_scheme(
         Err(e) => panic!("{cfg:?}: build failed: {e}"),
     };
     accel
-        .validate(scene, inclusion)
+        .validate(scene, &opts)
         .unwrap_or_else(|e| panic!("{cfg:?}: validation failed: {e}"));
     let leaves = accel.leaves();
     let boxes: Vec<_> = leaves.iter().map(|l| l.bounds).collect();

@@ -208,6 +208,23 @@ impl Object {
         }
     }
 
+    /// [`Self::bounds`], but a polygon of more than three vertices is boxed as the
+    /// slab it sweeps when thickened by `slab` on each side of its plane: each axis
+    /// grows by `slab · |n_axis|` at both ends, so a polygon in an axis plane grows
+    /// across that plane only. Spheres, triangles and three-vertex polygons keep their
+    /// tight box. This is how Havran's SPD statistics box polygons, with `slab` =
+    /// [`crate::spd::POLYGON_SLAB`] (docs/REPRODUCTION.md); 0 gives [`Self::bounds`].
+    pub fn slab_bounds(&self, slab: f32) -> Aabb {
+        let b = self.bounds();
+        match self {
+            Object::Polygon(p) if p.verts.len() > 3 && slab > 0.0 => {
+                let g = p.normal.abs() * slab;
+                Aabb::new(b.min - g, b.max + g)
+            }
+            _ => b,
+        }
+    }
+
     /// The nearest hit distance in `[ray.t_min, t_max]`, if any.
     #[inline]
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<f32> {
@@ -613,6 +630,34 @@ mod tests {
         let r = ray([0.2, 0.2, 0.0], [0.0, 0.0, 1.0]);
         assert_eq!(Object::Triangle(a).intersect(&r, 10.0), Some(1.0));
         assert_eq!(Object::Triangle(b).intersect(&r, 10.0), None);
+    }
+
+    #[test]
+    fn slab_bounds_thicken_polygons_of_four_or_more_vertices_along_their_normal() {
+        // A vertical quad whose normal is (0.6, 0.8, 0): the slab grows x by 0.6·s and
+        // y by 0.8·s at each end, z not at all.
+        let (u, h) = (Vec3::new(-0.8, 0.6, 0.0), Vec3::Z);
+        let quad =
+            Object::Polygon(Polygon::new(vec![Vec3::ZERO, u, u + h, h]).expect("valid quad"));
+        let b = quad.bounds();
+        let s = quad.slab_bounds(0.5);
+        let grown = s.max - b.max;
+        assert!(
+            (grown - Vec3::new(0.3, 0.4, 0.0)).abs().max_element() < 1e-6,
+            "{grown}"
+        );
+        assert!((b.min - s.min - grown).abs().max_element() < 1e-6);
+        assert_eq!(quad.slab_bounds(0.0), b);
+        // Triangles, three-vertex polygons and spheres keep their box.
+        let t = [Vec3::ZERO, Vec3::X, Vec3::Y];
+        let tri_poly = Object::Polygon(Polygon::new(t.to_vec()).expect("valid triangle"));
+        let sphere = Object::Sphere {
+            center: Vec3::ONE,
+            radius: 0.25,
+        };
+        for o in [Object::Triangle(t), tri_poly, sphere] {
+            assert_eq!(o.slab_bounds(0.5), o.bounds(), "{o:?}");
+        }
     }
 
     #[test]

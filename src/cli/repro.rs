@@ -7,7 +7,7 @@ use accelscope::engine::schemes::{
     Accel, BuildOptions, GridConfig, GridResolution, OctreeConfig, SchemeConfig,
 };
 use accelscope::engine::setups::{default_setup, fit, FitRow, PartialSetup, Setup, SetupRays};
-use accelscope::engine::spd::{spd_rays, Invariants};
+use accelscope::engine::spd::{self, spd_rays, Invariants};
 use accelscope::engine::tables::{
     group_by_options, measure_cell, table_meta, Table, TableCell, TableOptions, NS, PRINTED_NS,
     RHOS,
@@ -428,9 +428,9 @@ fn spd_row(
     scheme: &'static str,
     setting: String,
     cfg: SchemeConfig,
+    opts: &BuildOptions,
 ) -> Result<SpdRow> {
-    let opts = BuildOptions::default();
-    let accel = Accel::build(scene, &cfg, &opts)?;
+    let accel = Accel::build(scene, &cfg, opts)?;
     let r = spd_rays(scene, &accel, false)?;
     let outcomes: Vec<_> = r.rays.iter().map(|x| x.2).collect();
     let s = RaySummary::of(&outcomes);
@@ -456,8 +456,8 @@ fn spd_row(
 /// N_IT in the normalisation of Havran's table for `scheme`, from the mean over all
 /// rays: his grid tables divide the tests by every ray of the ray tree, his octree
 /// tables by the rays that hit something (eye and secondary hits and blocked shadow
-/// rays). With shadow rays traced for occlusion, that fits his octree N_IT within 0.5%
-/// for tetra and 2.1% for balls at every depth (docs/REPRODUCTION.md).
+/// rays). With shadow rays traced for occlusion, that fits his octree N_IT within 0.4%
+/// for tetra and 2.5% for balls at every depth (docs/REPRODUCTION.md).
 pub fn havran_n_it(scheme: &str, per_ray: f64, inv: &Invariants) -> f64 {
     if scheme != "octree" {
         return per_ray;
@@ -470,16 +470,22 @@ pub fn havran_n_it(scheme: &str, per_ray: f64, inv: &Invariants) -> f64 {
     per_ray * rays as f64 / hits as f64
 }
 
-/// Parses a `--grid` value for a scene.
-pub fn grid_setting(name: &str, g: &str) -> Result<(String, GridResolution)> {
-    let listed = |d: u32| {
-        listed_woo(name, d)
-            .map(GridResolution::Explicit)
-            .unwrap_or(GridResolution::Woo(d as f64))
+/// Parses a `--grid` value for scene `scene`, named `name`: Woo's resolutions are the
+/// reference's where it lists them, else [`spd::woo_resolution`]'s.
+pub fn grid_setting(
+    name: &str,
+    scene: &accelscope::engine::scene::Scene,
+    g: &str,
+) -> Result<(String, GridResolution)> {
+    let listed = |d: u32| -> Result<GridResolution> {
+        Ok(GridResolution::Explicit(match listed_woo(name, d) {
+            Some(r) => r,
+            None => spd::woo_resolution(scene, d as f64)?,
+        }))
     };
     Ok(match g {
-        "woo1" => ("Woo D=1".into(), listed(1)),
-        "woo10" => ("Woo D=10".into(), listed(10)),
+        "woo1" => ("Woo D=1".into(), listed(1)?),
+        "woo10" => ("Woo D=10".into(), listed(10)?),
         "customary" => (
             "customary".into(),
             GridResolution::Explicit(customary(name).with_context(|| {
@@ -500,7 +506,20 @@ pub fn grid_setting(name: &str, g: &str) -> Result<(String, GridResolution)> {
 }
 
 /// `accelscope spd`.
-pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFormat) -> Result<()> {
+pub fn spd(
+    scene_path: &Path,
+    grids: &[String],
+    depths: &[u32],
+    polygon_slab: f32,
+    format: ReproFormat,
+) -> Result<()> {
+    if !(polygon_slab.is_finite() && polygon_slab >= 0.0) {
+        bail!("--polygon-slab {polygon_slab}: expected a finite length ≥ 0");
+    }
+    let opts = BuildOptions {
+        polygon_slab,
+        ..spd::build_options()
+    };
     // The SPD procedure needs an NFF scene: its view, lights and surfaces.
     let is_nff = scene_path
         .extension()
@@ -521,13 +540,14 @@ pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFor
     let mut rows = Vec::new();
     let pb = progress((grids.len() + depths.len()) as u64, "spd");
     for g in grids {
-        let (setting, resolution) = grid_setting(&name, g)?;
+        let (setting, resolution) = grid_setting(&name, &scene, g)?;
         rows.push(spd_row(
             &name,
             &scene,
             "grid",
             setting,
             SchemeConfig::Grid(GridConfig { resolution }),
+            &opts,
         )?);
         pb.inc(1);
     }
@@ -538,7 +558,7 @@ pub fn spd(scene_path: &Path, grids: &[String], depths: &[u32], format: ReproFor
             refine_to_min: false,
             cubic_root: false,
         });
-        rows.push(spd_row(&name, &scene, "octree", d.to_string(), cfg)?);
+        rows.push(spd_row(&name, &scene, "octree", d.to_string(), cfg, &opts)?);
         pb.inc(1);
     }
     pb.finish_and_clear();

@@ -61,6 +61,21 @@ pub struct Grid {
     pub build_secs: f64,
 }
 
+/// Woo's resolution for `objects` objects over a box of extent `ext`: about
+/// `density` · `objects` roughly cubic cells, `n_k = ceil(e_k · (D·N / V)^{1/3})`.
+pub fn woo_resolution(ext: Vec3, objects: usize, density: f64) -> Result<UVec3, BuildError> {
+    if !(density.is_finite() && density > 0.0) {
+        return Err(BuildError::InvalidParameter(format!(
+            "Woo voxel density D = {density}: expected a finite number > 0"
+        )));
+    }
+    let e = ext.max(Vec3::splat(1e-6)).as_dvec3();
+    let k = (density * objects.max(1) as f64 / (e.x * e.y * e.z)).cbrt();
+    let n = (e * k).ceil().max(glam::DVec3::ONE);
+    check_axes(n.to_array())?;
+    Ok(n.as_uvec3())
+}
+
 impl Grid {
     /// Builds the grid.
     pub fn build(scene: &Scene, c: &GridConfig, opts: &BuildOptions) -> Result<Self, BuildError> {
@@ -91,16 +106,8 @@ impl Grid {
                 (n, ext / n.as_vec3())
             }
             GridResolution::Woo(dens) => {
-                if !(dens.is_finite() && dens > 0.0) {
-                    return Err(BuildError::InvalidParameter(format!(
-                        "Woo voxel density D = {dens}: expected a finite number > 0"
-                    )));
-                }
-                let e = ext.as_dvec3();
-                let k = (dens * scene.objects.len().max(1) as f64 / (e.x * e.y * e.z)).cbrt();
-                let n = (e * k).ceil().max(glam::DVec3::ONE);
-                check_axes(n.to_array())?;
-                (n.as_uvec3(), ext / n.as_uvec3().as_vec3())
+                let n = woo_resolution(ext, scene.objects.len(), dens)?;
+                (n, ext / n.as_vec3())
             }
         };
         let ncells = res.x as u64 * res.y as u64 * res.z as u64;
@@ -139,7 +146,7 @@ impl Grid {
             .objects
             .iter()
             .map(|o| {
-                let r = axes.cell_range(&o.bounds())?;
+                let r = axes.cell_range(&opts.object_bounds(o))?;
                 slab_start[r[2].0 as usize + 1] += 1;
                 Some([r.map(|a| a.0 as u16), r.map(|a| a.1 as u16)])
             })
@@ -584,7 +591,7 @@ impl Scheme for Grid {
 mod tests {
     use super::*;
     use crate::object::Object;
-    use crate::schemes::{Accel, Inclusion, SchemeConfig};
+    use crate::schemes::{Accel, SchemeConfig};
 
     /// The three-axis cell range equals the exact per-axis search, for boxes with faces
     /// on, an ulp either side of, and between cell boundaries, inside and outside the
@@ -672,7 +679,7 @@ mod tests {
                 resolution: GridResolution::Explicit([n, n + 1, n + 2]),
             });
             let g = Accel::build(&scene, &cfg, &opts).expect("build");
-            g.validate(&scene, Inclusion::BBox)
+            g.validate(&scene, &opts)
                 .unwrap_or_else(|e| panic!("resolution {n}: {e}"));
             let mut seen = vec![false; scene.objects.len()];
             for l in g.leaves() {

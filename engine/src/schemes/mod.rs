@@ -519,15 +519,38 @@ pub struct BuildOptions {
     /// otherwise merely touch cells; with 1e-5 the octree reproduces Havran's
     /// published tetra counts exactly.
     pub root_margin: f32,
+    /// Polygons of more than three vertices are boxed as slabs this thick on each side
+    /// of their plane ([`Object::slab_bounds`]) by the grid, the octree and the
+    /// kd-tree, for bounding-box inclusion and their root box: the convention of
+    /// Havran's SPD statistics, which `spd` builds with
+    /// ([`crate::spd::POLYGON_SLAB`]). 0, the default, keeps the vertices' box. The
+    /// BVH ignores it.
+    #[serde(default)]
+    pub polygon_slab: f32,
 }
 
 impl BuildOptions {
+    /// Object `o`'s box as the grid, the octree and the kd-tree include it
+    /// ([`Self::polygon_slab`]).
+    #[inline]
+    pub fn object_bounds(&self, o: &Object) -> Aabb {
+        o.slab_bounds(self.polygon_slab)
+    }
+
     /// The root box for `scene` (a unit box for an empty scene).
     pub fn root_box(&self, scene: &Scene) -> Aabb {
-        let b = if scene.bounds.is_empty() {
-            Aabb::new(glam::Vec3::ZERO, glam::Vec3::ONE)
+        let b = if self.polygon_slab > 0.0 {
+            scene
+                .objects
+                .iter()
+                .fold(Aabb::EMPTY, |b, o| b.union(self.object_bounds(o)))
         } else {
             scene.bounds
+        };
+        let b = if b.is_empty() {
+            Aabb::new(glam::Vec3::ZERO, glam::Vec3::ONE)
+        } else {
+            b
         };
         // An axis thinner than a thousandth of the scene (a flat or point-like scene)
         // is padded to a ten-thousandth of it on each side: rays are then never
@@ -556,6 +579,7 @@ impl Default for BuildOptions {
             inclusion: Inclusion::BBox,
             memory_limit: default_memory_limit(),
             root_margin: 1e-5,
+            polygon_slab: 0.0,
         }
     }
 }
@@ -693,12 +717,13 @@ impl Accel {
     }
 
     /// The scheme's own invariants, then the leaf–object assignment where the scheme
-    /// partitions space (not for the BVH, whose leaves overlap by design).
-    pub fn validate(&self, scene: &Scene, inclusion: Inclusion) -> Result<(), Invalid> {
+    /// partitions space (not for the BVH, whose leaves overlap by design), under the
+    /// options it was built with.
+    pub fn validate(&self, scene: &Scene, opts: &BuildOptions) -> Result<(), Invalid> {
         dispatch!(self, s => s.validate(scene))?;
         match self {
             Accel::Bvh(_) => Ok(()),
-            _ => validate_leaves(scene, &self.leaves(), self.root_box(), inclusion),
+            _ => validate_leaves(scene, &self.leaves(), self.root_box(), opts),
         }
     }
 
@@ -714,13 +739,15 @@ impl Accel {
 }
 
 /// Checks that leaves tile `root` without overlap (their volumes add up and no two
-/// overlap in volume), and that each leaf references exactly the objects the inclusion
-/// rule gives for its box. Leaves of a partition must hold every object they overlap.
+/// overlap in volume), and that each leaf references exactly the objects that `opts`'
+/// inclusion rule gives for its box, with the objects boxed as `opts` boxes them
+/// ([`BuildOptions::object_bounds`]). Leaves of a partition must hold every object
+/// they overlap.
 pub fn validate_leaves(
     scene: &Scene,
     leaves: &[LeafCell],
     root: Aabb,
-    inclusion: Inclusion,
+    opts: &BuildOptions,
 ) -> Result<(), Invalid> {
     let total: f64 = leaves.iter().map(|l| l.bounds.volume() as f64).sum();
     let root_v = root.volume() as f64;
@@ -742,7 +769,10 @@ pub fn validate_leaves(
             .objects
             .iter()
             .enumerate()
-            .filter(|(_, o)| inclusion.includes(o, &o.bounds(), &l.bounds))
+            .filter(|(_, o)| {
+                opts.inclusion
+                    .includes(o, &opts.object_bounds(o), &l.bounds)
+            })
             .map(|(j, _)| j as u32)
             .collect();
         let mut got = l.objects.to_vec();
@@ -755,7 +785,9 @@ pub fn validate_leaves(
             .copied()
             .filter(|o| got.binary_search(o).is_err())
             .filter(|&o| {
-                let ob = scene.objects[o as usize].bounds().intersection(l.bounds);
+                let ob = opts
+                    .object_bounds(&scene.objects[o as usize])
+                    .intersection(l.bounds);
                 ob.extent().min_element() > 0.0
             })
             .collect();
@@ -834,6 +866,63 @@ mod tests {
         let back: LeafObjects = serde_json::from_str(&json).expect("deserialise");
         assert_eq!(back, b);
         assert_eq!(LeafObjects::default().len(), 0);
+    }
+
+    /// A polygon boxed as a slab reaches the cell across its plane, in the grid, the
+    /// octree and the kd-tree, and a slab on the scene's face grows the root box.
+    #[test]
+    fn polygon_slabs_reach_the_cells_across_their_plane() {
+        use crate::object::Polygon;
+        let square = |z: f32| {
+            let c = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+            Object::Polygon(
+                Polygon::new(c.iter().map(|&[x, y]| Vec3::new(x, y, z)).collect())
+                    .expect("valid square"),
+            )
+        };
+        // A square 0.01 below the plane z = 0.5 between two cells, and a sphere that
+        // fills the unit cube and every cell: the grid's two cells, the octree's
+        // eight.
+        let sphere = Object::Sphere {
+            center: Vec3::splat(0.5),
+            radius: 0.5,
+        };
+        let scene = Scene::from_objects("slab", vec![square(0.49), sphere.clone()]);
+        let grid = SchemeConfig::Grid(grid::GridConfig {
+            resolution: grid::GridResolution::Explicit([1, 1, 2]),
+        });
+        let octree = SchemeConfig::Octree(octree::OctreeConfig {
+            max_depth: 1,
+            leaf_size: 1,
+            refine_to_min: false,
+            cubic_root: false,
+        });
+        for (slab, refs) in [(0.0, [3, 12]), (0.005, [3, 12]), (0.02, [4, 16])] {
+            let opts = BuildOptions {
+                polygon_slab: slab,
+                root_margin: 0.0,
+                ..BuildOptions::default()
+            };
+            for (cfg, want) in [&grid, &octree].into_iter().zip(refs) {
+                let a = Accel::build(&scene, cfg, &opts).expect("build");
+                a.validate(&scene, &opts).expect("valid");
+                assert_eq!(a.stats().references, want, "slab {slab}: {}", a.name());
+            }
+            let kd = Accel::build(&scene, &SchemeConfig::KdTree(KdConfig::default()), &opts)
+                .expect("kd-tree");
+            kd.validate(&scene, &opts).expect("valid kd-tree");
+        }
+        // On the top face, the slab grows the root box above it; the sphere's box
+        // stays the bottom.
+        let top = Scene::from_objects("top", vec![square(1.0), sphere]);
+        let opts = BuildOptions {
+            polygon_slab: 0.02,
+            root_margin: 0.0,
+            ..BuildOptions::default()
+        };
+        let root = opts.root_box(&top);
+        assert_eq!((root.min.z, root.max.x), (0.0, 1.0));
+        assert!((root.max.z - 1.02).abs() < 1e-6, "{root:?}");
     }
 
     /// The axis-aligned segments a wireframe piece draws, keyed by their axis and the

@@ -282,7 +282,7 @@ impl Octree {
             .iter()
             .enumerate()
             .filter_map(|(i, o)| {
-                let b = o.bounds();
+                let b = opts.object_bounds(o);
                 opts.inclusion
                     .includes(o, &b, &root)
                     .then_some(Item { b, id: i as u32 })

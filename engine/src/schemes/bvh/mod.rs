@@ -600,7 +600,7 @@ mod tests {
         for kind in KINDS {
             let accel = build(scene, kind);
             accel
-                .validate(scene, Default::default())
+                .validate(scene, &Default::default())
                 .expect("valid structure");
             let mut rng = Pcg32::new(seed, 7);
             let mut hits = 0;
@@ -751,7 +751,7 @@ mod tests {
         let scene = Scene::from_objects("empty", Vec::new());
         for kind in KINDS {
             let accel = build(&scene, kind);
-            accel.validate(&scene, Default::default()).expect("valid");
+            accel.validate(&scene, &Default::default()).expect("valid");
             assert!(accel.leaves().is_empty());
             let st = accel.stats();
             assert_eq!(
@@ -777,7 +777,7 @@ mod tests {
         );
         for kind in KINDS {
             let accel = build(&scene, kind);
-            accel.validate(&scene, Default::default()).expect("valid");
+            accel.validate(&scene, &Default::default()).expect("valid");
             let leaves = accel.leaves();
             assert_eq!(leaves.len(), 1);
             assert_eq!(*leaves[0].objects, [0]);

@@ -184,7 +184,7 @@ impl KdTree {
         // reallocation copies and faults in fresh pages at every doubling.
         let mut buf = Vec::with_capacity(4 * n);
         for (i, o) in scene.objects.iter().enumerate() {
-            let b = o.bounds();
+            let b = opts.object_bounds(o);
             if opts.inclusion.includes(o, &b, &root) {
                 let b = b.intersection(root);
                 buf.push(Item {
