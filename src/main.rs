@@ -136,21 +136,22 @@ enum Command {
     /// blocked shadow rays) for the octree; `n_it_per_ray` (JSON, CSV, and the octree
     /// table's last column) is the mean over all rays for both. Objects go into cells
     /// by bounding box, and a polygon of more than three vertices is boxed as a slab
-    /// 0.02 thick on each side of its plane, as Havran's counts are (docs/REPRODUCTION.md).
+    /// 0.02 thick on each side of its plane, the rule fitted to Havran's balls counts
+    /// (docs/REPRODUCTION.md).
     Spd {
         /// The NFF file.
         #[arg(long)]
         scene: PathBuf,
         /// Grid settings: woo1, woo10, customary, or nx,ny,nz (repeatable). Woo's
         /// resolutions are the reference's where it lists them, else Woo's formula on
-        /// the box of the objects' vertices.
+        /// the objects' tight boxes.
         #[arg(long)]
         grid: Vec<String>,
         /// Octree maximum depths, MO = 1 (repeatable).
         #[arg(long)]
         octree_depth: Vec<u32>,
         /// How thick, on each side of its plane, a polygon of more than three vertices
-        /// is boxed: 0.02 fits Havran's balls counts; 0 boxes the vertices alone.
+        /// is boxed: 0.02 fits Havran's balls counts; 0 keeps its tight box.
         #[arg(long, default_value_t = accelscope::engine::spd::POLYGON_SLAB)]
         polygon_slab: f32,
         /// Output format.

@@ -727,6 +727,7 @@ fn every_structure_validates() {
                 (Inclusion::BBox, 0.0),
                 (Inclusion::Exact, 0.0),
                 (Inclusion::BBox, 0.17),
+                (Inclusion::Exact, 0.17),
             ] {
                 let opts = BuildOptions {
                     inclusion,

@@ -1,8 +1,9 @@
 //! `accelscope spd` against Havran's published per-ray figures for tetra and balls
 //! (`../shared/reference/havran-spd-statistics.md`): N_IT in each table's normalisation
 //! (grid: over all rays of the ray tree; octree: over the rays that hit something),
-//! with shadow rays traced for occlusion, and the leaves visited. Skipped with a message
-//! when `../shared` is absent.
+//! with shadow rays traced for occlusion, and the leaves visited; and the structural
+//! counts (N_IN, N_V, N_EV, N_OIV), with polygons boxed as slabs (`spd::POLYGON_SLAB`).
+//! Skipped with a message when `../shared` is absent.
 
 mod common;
 
@@ -111,7 +112,7 @@ fn per_ray_figures_match_havrans_tables() {
         let rows: Vec<Value> = serde_json::from_slice(&out).expect("spd JSON");
         assert_eq!(rows.len(), 7, "{scene}: three grids and four octrees");
         // The structure first: balls' floor, boxed as a slab (spd::POLYGON_SLAB),
-        // brings every count of balls within 0.35% of Havran's; tetra's octrees and
+        // brings every count of balls within 0.35% of Havran's (0.345%); tetra's octrees and
         // its Woo D=10 grid are his exactly (its 16³ and 40³ grids are not: see
         // REPRODUCTION.md).
         if scene == "balls" {
@@ -138,8 +139,9 @@ fn per_ray_figures_match_havrans_tables() {
                 100.0 * dev_it,
                 100.0 * dev_ets
             );
-            // The grids and octrees are built over the same boxes as Havran's but for
-            // balls' z extent, whose structural counts differ by up to 3%.
+            // The structures are his within 0.35% (above); the rays are not quite:
+            // balls' ray tree has 2.2% fewer secondary rays than his (REPRODUCTION.md),
+            // and its grid N_IT is up to 5.0% below his.
             let tol_it = if row["scheme"] == "grid" { 0.06 } else { 0.03 };
             assert!(
                 dev_it.abs() < tol_it,
@@ -177,7 +179,7 @@ fn per_ray_figures_match_havrans_tables() {
     for claim in [
         format!(
             "every structural count of balls within {:.2}% of his",
-            100.0 * balls_structure
+            (1e4 * balls_structure).ceil() / 100.0
         ),
         format!(
             "grid: N_ETS within {}, N_IT within {} (tetra) and {} (balls)",

@@ -212,8 +212,8 @@ impl Object {
     /// slab it sweeps when thickened by `slab` on each side of its plane: each axis
     /// grows by `slab · |n_axis|` at both ends, so a polygon in an axis plane grows
     /// across that plane only. Spheres, triangles and three-vertex polygons keep their
-    /// tight box. This is how Havran's SPD statistics box polygons, with `slab` =
-    /// [`crate::spd::POLYGON_SLAB`] (docs/REPRODUCTION.md); 0 gives [`Self::bounds`].
+    /// tight box. With `slab` = [`crate::spd::POLYGON_SLAB`] this is the rule fitted to
+    /// Havran's SPD statistics (docs/REPRODUCTION.md); 0 gives [`Self::bounds`].
     pub fn slab_bounds(&self, slab: f32) -> Aabb {
         let b = self.bounds();
         match self {

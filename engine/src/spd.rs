@@ -56,13 +56,13 @@ pub enum RayRole {
 /// The SPD ray tree's maximum depth (eye rays are depth 1).
 pub const SPD_MAX_DEPTH: u32 = 5;
 
-/// How thick, on each side of its plane, Havran's statistics box a polygon of more
-/// than three vertices ([`Object::slab_bounds`](crate::object::Object::slab_bounds)).
-/// Fitted to his balls figures, whose one such polygon is the floor: from 0.0185 to
-/// 0.021 every structural count of his balls tables (grids and octree depths 4–7)
-/// lies within 1.1% of ours, and at 0.02 within 0.34%, where the vertices' own box
-/// leaves them up to 3.3% apart (docs/REPRODUCTION.md). Tetra's and mount's
-/// triangles are not affected.
+/// How thick, on each side of its plane, `spd` boxes a polygon of more than three
+/// vertices ([`Object::slab_bounds`](crate::object::Object::slab_bounds)): the rule
+/// fitted to Havran's balls figures, whose one such polygon is the floor. At the
+/// slabs tried from 0.019 to 0.021 every structural count of his balls tables (grids
+/// and octree depths 4–7) lies within 0.64% of ours, at 0.02 within 0.35%, where the
+/// objects' tight boxes leave them up to 3.3% apart (docs/REPRODUCTION.md). Tetra's
+/// and mount's triangles are not affected.
 pub const POLYGON_SLAB: f32 = 0.02;
 
 /// The build options of Havran's SPD statistics: bounding-box inclusion, the default
@@ -75,11 +75,15 @@ pub fn build_options() -> BuildOptions {
 }
 
 /// Woo's grid resolution at voxel density `density` for an SPD scene, computed over
-/// the vertices' box (the root box without [`POLYGON_SLAB`]), which gives gears the
-/// cell counts that agree with Havran's; over the slabs' box its D = 10 grid would
+/// the objects' tight boxes (the root box without [`POLYGON_SLAB`]), which gives gears
+/// the cell counts that agree with Havran's; over the slabs' box its D = 10 grid would
 /// lose a cell on its x and y axes. The grid still spans the slabs' box.
 pub fn woo_resolution(scene: &Scene, density: f64) -> Result<[u32; 3], BuildError> {
-    let ext = BuildOptions::default().root_box(scene).extent();
+    let tight = BuildOptions {
+        polygon_slab: 0.0,
+        ..build_options()
+    };
+    let ext = tight.root_box(scene).extent();
     Ok(woo_resolution_of(ext, scene.objects.len(), density)?.to_array())
 }
 

@@ -521,10 +521,11 @@ pub struct BuildOptions {
     pub root_margin: f32,
     /// Polygons of more than three vertices are boxed as slabs this thick on each side
     /// of their plane ([`Object::slab_bounds`]) by the grid, the octree and the
-    /// kd-tree, for bounding-box inclusion and their root box: the convention of
+    /// kd-tree, for bounding-box inclusion and their root box: the rule fitted to
     /// Havran's SPD statistics, which `spd` builds with
-    /// ([`crate::spd::POLYGON_SLAB`]). 0, the default, keeps the vertices' box. The
-    /// BVH ignores it.
+    /// ([`crate::spd::POLYGON_SLAB`]). 0, the default, keeps the objects' tight boxes;
+    /// a negative or non-finite value is refused by [`Accel::build`]. The BVH ignores
+    /// it.
     #[serde(default)]
     pub polygon_slab: f32,
 }
@@ -543,7 +544,7 @@ impl BuildOptions {
             scene
                 .objects
                 .iter()
-                .fold(Aabb::EMPTY, |b, o| b.union(self.object_bounds(o)))
+                .fold(scene.bounds, |b, o| b.union(self.object_bounds(o)))
         } else {
             scene.bounds
         };
@@ -624,6 +625,12 @@ impl Accel {
         scene
             .check_range()
             .map_err(|e| BuildError::InvalidParameter(e.to_string()))?;
+        if !(opts.polygon_slab.is_finite() && opts.polygon_slab >= 0.0) {
+            return Err(BuildError::InvalidParameter(format!(
+                "polygon slab {}: expected a finite length ≥ 0",
+                opts.polygon_slab
+            )));
+        }
         let start = std::time::Instant::now();
         let mut accel = match config {
             SchemeConfig::Grid(c) => Accel::Grid(Grid::build(scene, c, opts)?),
@@ -923,6 +930,15 @@ mod tests {
         let root = opts.root_box(&top);
         assert_eq!((root.min.z, root.max.x), (0.0, 1.0));
         assert!((root.max.z - 1.02).abs() < 1e-6, "{root:?}");
+        // A slab that is no length is refused.
+        for slab in [f32::NAN, f32::INFINITY, -0.01] {
+            let opts = BuildOptions {
+                polygon_slab: slab,
+                ..BuildOptions::default()
+            };
+            let e = Accel::build(&top, &grid, &opts).expect_err("refused");
+            assert!(e.to_string().contains("polygon slab"), "{e}");
+        }
     }
 
     /// The axis-aligned segments a wireframe piece draws, keyed by their axis and the
