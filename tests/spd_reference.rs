@@ -11,53 +11,28 @@ use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
 
-/// Havran's (N_IT, N_ETS) for a scene, in `spd`'s row order: Woo D=1, Woo D=10,
-/// customary, then octree depths 4–7.
-fn havran(scene: &str) -> [(f64, f64); 7] {
+/// Havran's figures for a scene, in `spd`'s row order (Woo D=1, Woo D=10, customary,
+/// then octree depths 4–7): the structural counts (N_IN, N_V, N_EV, N_OIV; N_IN is 0
+/// for grids), N_IT and N_ETS.
+fn havran(scene: &str) -> [([u64; 4], f64, f64); 7] {
     match scene {
         "tetra" => [
-            (20.64, 7.43),
-            (10.01, 15.97),
-            (9.17, 18.24),
-            (120.00, 4.72),
-            (63.58, 6.20),
-            (46.77, 7.67),
-            (47.07, 9.21),
+            ([0, 4096, 3104, 12556], 20.64, 7.43),
+            ([0, 42875, 37311, 35936], 10.01, 15.97),
+            ([0, 64000, 56696, 44696], 9.17, 18.24),
+            ([305, 2136, 1072, 13312], 120.00, 4.72),
+            ([1369, 9584, 4764, 32768], 63.58, 6.20),
+            ([6189, 43324, 21100, 110592], 46.77, 7.67),
+            ([28413, 198892, 80444, 512000], 47.07, 9.21),
         ],
         "balls" => [
-            (358.66, 5.69),
-            (72.54, 12.40),
-            (41.48, 17.32),
-            (1787.00, 9.93),
-            (577.70, 15.39),
-            (209.60, 19.88),
-            (94.75, 24.71),
-        ],
-        _ => unreachable!(),
-    }
-}
-
-/// Havran's structural counts (N_IN, N_V, N_EV, N_OIV; N_IN is 0 for grids) in the
-/// same row order.
-fn havran_structure(scene: &str) -> [[u64; 4]; 7] {
-    match scene {
-        "tetra" => [
-            [0, 4096, 3104, 12556],
-            [0, 42875, 37311, 35936],
-            [0, 64000, 56696, 44696],
-            [305, 2136, 1072, 13312],
-            [1369, 9584, 4764, 32768],
-            [6189, 43324, 21100, 110592],
-            [28413, 198892, 80444, 512000],
-        ],
-        "balls" => [
-            [0, 6348, 4208, 10240],
-            [0, 74263, 63393, 19966],
-            [0, 207936, 184204, 33909],
-            [57, 400, 300, 9171],
-            [117, 820, 570, 10946],
-            [304, 2129, 1038, 15611],
-            [1108, 7757, 2905, 27288],
+            ([0, 6348, 4208, 10240], 358.66, 5.69),
+            ([0, 74263, 63393, 19966], 72.54, 12.40),
+            ([0, 207936, 184204, 33909], 41.48, 17.32),
+            ([57, 400, 300, 9171], 1787.00, 9.93),
+            ([117, 820, 570, 10946], 577.70, 15.39),
+            ([304, 2129, 1038, 15611], 209.60, 19.88),
+            ([1108, 7757, 2905, 27288], 94.75, 24.71),
         ],
         _ => unreachable!(),
     }
@@ -67,7 +42,7 @@ fn havran_structure(scene: &str) -> [[u64; 4]; 7] {
 /// Havran's, over the rows `which` selects.
 fn structure_deviation(scene: &str, rows: &[Value], which: impl Fn(usize) -> bool) -> f64 {
     let mut worst = 0.0f64;
-    for (i, (row, want)) in rows.iter().zip(havran_structure(scene)).enumerate() {
+    for (i, (row, (want, _, _))) in rows.iter().zip(havran(scene)).enumerate() {
         if !which(i) {
             continue;
         }
@@ -127,7 +102,7 @@ fn per_ray_figures_match_havrans_tables() {
             let dev = structure_deviation(scene, &rows, |i| i == 1 || i >= 3);
             assert_eq!(dev, 0.0, "tetra: octree and Woo D=10 counts are Havran's");
         }
-        for (row, (n_it, n_ets)) in rows.iter().zip(havran(scene)) {
+        for (row, (_, n_it, n_ets)) in rows.iter().zip(havran(scene)) {
             let what = format!("{scene} {} {}", row["scheme"], row["setting"]);
             let got_it = row["n_it"].as_f64().expect("n_it");
             let got_ets = row["n_ets"].as_f64().expect("n_ets");
