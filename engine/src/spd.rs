@@ -65,25 +65,12 @@ pub const SPD_MAX_DEPTH: u32 = 5;
 /// and mount's triangles are not affected.
 pub const POLYGON_SLAB: f32 = 0.02;
 
-/// The build options of Havran's SPD statistics: bounding-box inclusion, the default
-/// root margin, and polygons boxed as slabs [`POLYGON_SLAB`] thick.
-pub fn build_options() -> BuildOptions {
-    BuildOptions {
-        polygon_slab: POLYGON_SLAB,
-        ..BuildOptions::default()
-    }
-}
-
 /// Woo's grid resolution at voxel density `density` for an SPD scene, computed over
 /// the objects' tight boxes (the root box without [`POLYGON_SLAB`]), which gives gears
 /// the cell counts that agree with Havran's; over the slabs' box its D = 10 grid would
 /// lose a cell on its x and y axes. The grid still spans the slabs' box.
 pub fn woo_resolution(scene: &Scene, density: f64) -> Result<[u32; 3], BuildError> {
-    let tight = BuildOptions {
-        polygon_slab: 0.0,
-        ..build_options()
-    };
-    let ext = tight.root_box(scene).extent();
+    let ext = BuildOptions::default().root_box(scene).extent();
     Ok(woo_resolution_of(ext, scene.objects.len(), density)?.to_array())
 }
 

@@ -513,12 +513,10 @@ pub fn spd(
     polygon_slab: f32,
     format: ReproFormat,
 ) -> Result<()> {
-    if !(polygon_slab.is_finite() && polygon_slab >= 0.0) {
-        bail!("--polygon-slab {polygon_slab}: expected a finite length ≥ 0");
-    }
+    // Accel::build refuses a slab that is not a finite length ≥ 0.
     let opts = BuildOptions {
         polygon_slab,
-        ..spd::build_options()
+        ..BuildOptions::default()
     };
     // The SPD procedure needs an NFF scene: its view, lights and surfaces.
     let is_nff = scene_path
