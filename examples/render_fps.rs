@@ -7,7 +7,7 @@
 use accelscope::app::camera::OrbitCamera;
 use accelscope::app::render::draw_data::{SceneDraw, WireDraw};
 use accelscope::app::render::{
-    CellColour, CellFilter, FrameParams, Layers, Renderer, ViewTarget, SAMPLE_COUNT,
+    CellColour, CellFilter, CellList, FrameParams, Layers, Renderer, ViewTarget, SAMPLE_COUNT,
 };
 use accelscope::app::visible::{EyeView, VisibleDraw};
 use accelscope::engine::scene::poisson::{generate, PoissonParams};
@@ -97,7 +97,9 @@ fn main() -> anyhow::Result<()> {
                         &AtomicBool::new(false),
                     )?
                     .expect("not cancelled, no sphere at the near plane");
-                    let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
+                    let list = CellList::of(*cells, frame.cell_colour, wires.is_some());
+                    let set =
+                        VisibleDraw::new(&eye, &draw, wires.as_ref(), (list, frame.cell_colour));
                     set_secs += start.elapsed().as_secs_f64();
                     kept[0] += set.scene.spheres.len();
                     kept[1] += set.wires.rects.len() + set.wires.lines.len();

@@ -22,35 +22,6 @@ fn corner(bmin: vec3<f32>, bmax: vec3<f32>, i: u32) -> vec3<f32> {
     );
 }
 
-fn depth_colour(depth: u32) -> vec3<f32> {
-    let max_depth = max(f32(frame.flags.y), 1.0);
-    return turbo(0.1 + 0.8 * f32(depth) / max_depth);
-}
-
-// The colour of a leaf by the chosen mode, and whether it is drawn at all.
-fn leaf_colour(leaf: u32, depth: u32, objects: u32) -> vec4<f32> {
-    let mode = frame.step.z;
-    let alpha = frame.heat.z;
-    if mode == CELL_COLOUR_OCCUPANCY {
-        if objects == 0u {
-            return vec4<f32>(0.45, 0.45, 0.5, alpha * 0.5);
-        }
-        let x = log2(f32(objects) + 1.0) / log2(max(frame.heat.w, 1.0) + 1.0);
-        return vec4<f32>(viridis(0.15 + 0.85 * x), alpha);
-    } else if mode == CELL_COLOUR_VISIT_ORDER {
-        let i = leaf * 2u;
-        if i + 1u < arrayLength(&leaf_visit) {
-            let e = leaf_visit[i];
-            if e != 0u && e <= frame.step.x {
-                let ord = f32(leaf_visit[i + 1u]);
-                return vec4<f32>(turbo(ord / max(f32(frame.step.w), 1.0)), 1.0);
-            }
-        }
-        return vec4<f32>(0.5, 0.5, 0.55, alpha * 0.4);
-    }
-    return vec4<f32>(depth_colour(depth), alpha);
-}
-
 // Screen-space size in pixels of a box's diagonal (0 when it crosses the eye plane it counts as big).
 fn box_px(bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
     let a = frame.clip_from_world * vec4<f32>(bmin, 1.0);
@@ -68,11 +39,12 @@ fn wire_vertex(inst: BoxIn, vi: u32) -> BoxOut {
     let p = corner(inst.min_leaf.xyz, inst.max_depth.xyz, vi);
     var out: BoxOut;
     out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
-    out.colour = leaf_colour(leaf, inst.ids.y, inst.ids.z);
     // With a ray selected and shown, the other cells recede so that its visited cells,
     // candidate space and capsule read first (`Layers::cells_recede`).
-    if inst.ids.w == 0u && frame.flags.w == 1u {
-        out.colour.a = out.colour.a * RECEDING_CELL_ALPHA;
+    if inst.ids.w == 0u {
+        out.colour = cell_line_colour(leaf, inst.ids.y, inst.ids.z);
+    } else {
+        out.colour = leaf_colour(leaf, inst.ids.y, inst.ids.z);
     }
     // Skip boxes under about a pixel and a half on screen: with 10⁵ leaves, line setup in a
     // CPU rasteriser dominates the frame and such boxes only add noise.

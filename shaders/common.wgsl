@@ -110,3 +110,56 @@ fn box_fill_corner(vi: u32) -> u32 {
     );
     return tris[vi];
 }
+
+// The colour of a sphere instance's object, or its own colour for a marker.
+fn sphere_colour(object: u32, colour: u32) -> vec3<f32> {
+    if object == NONE {
+        return unpack_colour(colour).rgb;
+    }
+    return object_colour(object);
+}
+
+// Colour and depth of a fragment that writes its depth.
+struct FragOut {
+    @location(0) colour: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+};
+
+fn depth_colour(depth: u32) -> vec3<f32> {
+    let max_depth = max(f32(frame.flags.y), 1.0);
+    return turbo(0.1 + 0.8 * f32(depth) / max_depth);
+}
+
+// The colour of a leaf by the chosen mode, and whether it is drawn at all.
+fn leaf_colour(leaf: u32, depth: u32, objects: u32) -> vec4<f32> {
+    let mode = frame.step.z;
+    let alpha = frame.heat.z;
+    if mode == CELL_COLOUR_OCCUPANCY {
+        if objects == 0u {
+            return vec4<f32>(0.45, 0.45, 0.5, alpha * 0.5);
+        }
+        let x = log2(f32(objects) + 1.0) / log2(max(frame.heat.w, 1.0) + 1.0);
+        return vec4<f32>(viridis(0.15 + 0.85 * x), alpha);
+    } else if mode == CELL_COLOUR_VISIT_ORDER {
+        let i = leaf * 2u;
+        if i + 1u < arrayLength(&leaf_visit) {
+            let e = leaf_visit[i];
+            if e != 0u && e <= frame.step.x {
+                let ord = f32(leaf_visit[i + 1u]);
+                return vec4<f32>(turbo(ord / max(f32(frame.step.w), 1.0)), 1.0);
+            }
+        }
+        return vec4<f32>(0.5, 0.5, 0.55, alpha * 0.4);
+    }
+    return vec4<f32>(depth_colour(depth), alpha);
+}
+
+// The colour of a scene cell's line (not a visited-cell or pinned outline): by the
+// colour mode, receding while a ray's layers read first (`Layers::cells_recede`).
+fn cell_line_colour(leaf: u32, depth: u32, objects: u32) -> vec4<f32> {
+    var c = leaf_colour(leaf, depth, objects);
+    if frame.flags.w == 1u {
+        c.a = c.a * RECEDING_CELL_ALPHA;
+    }
+    return c;
+}

@@ -27,11 +27,7 @@ fn vs_main(@builtin(vertex_index) vi: u32, inst: SphereIn) -> SphereOut {
     let to_eye = frame.eye_in_world.xyz - c;
     let d = length(to_eye);
     out.center_radius = inst.center_radius;
-    if inst.object == NONE {
-        out.colour = unpack_colour(inst.colour).rgb;
-    } else {
-        out.colour = object_colour(inst.object);
-    }
+    out.colour = sphere_colour(inst.object, inst.colour);
     if d <= r * 1.0001 || r <= 0.0 || !object_visible(inst.object) {
         // The eye is inside the sphere: draw nothing.
         out.clip = vec4<f32>(0.0, 0.0, -2.0, 1.0);
@@ -54,29 +50,37 @@ fn vs_main(@builtin(vertex_index) vi: u32, inst: SphereIn) -> SphereOut {
     return out;
 }
 
-struct FragOut {
-    @location(0) colour: vec4<f32>,
-    @builtin(frag_depth) depth: f32,
+// What a sphere shows along the eye ray in direction `dir`: its shaded colour and the
+// depth of the nearer hit, or no hit.
+struct SphereFragment {
+    hit: bool,
+    colour: vec4<f32>,
+    depth: f32,
 };
 
-@fragment
-fn fs_main(in: SphereOut) -> FragOut {
+fn sphere_fragment(center_radius: vec4<f32>, base: vec3<f32>, dir: vec3<f32>) -> SphereFragment {
     let eye = frame.eye_in_world.xyz;
-    let dir = normalize(in.p_in_world - eye);
-    let c = in.center_radius.xyz;
-    let r = in.center_radius.w;
+    let c = center_radius.xyz;
+    let r = center_radius.w;
     // Solve |eye + t dir - c|² = r² for the nearer root.
     let oc = eye - c;
     let b = dot(oc, dir);
     let disc = b * b - (dot(oc, oc) - r * r);
-    if disc < 0.0 {
-        discard;
-    }
-    let t = -b - sqrt(disc);
+    var out: SphereFragment;
+    out.hit = disc >= 0.0;
+    let t = -b - sqrt(max(disc, 0.0));
     let hit = eye + dir * t;
     let n = normalize(hit - c);
-    var out: FragOut;
-    out.colour = vec4<f32>(shade(in.colour, n), 1.0);
+    out.colour = vec4<f32>(shade(base, n), 1.0);
     out.depth = depth_of(hit);
     return out;
+}
+
+@fragment
+fn fs_main(in: SphereOut) -> FragOut {
+    let f = sphere_fragment(in.center_radius, in.colour, normalize(in.p_in_world - frame.eye_in_world.xyz));
+    if !f.hit {
+        discard;
+    }
+    return FragOut(f.colour, f.depth);
 }

@@ -68,11 +68,6 @@ fn vs_main(@builtin(vertex_index) vi: u32, inst: VolumeIn) -> VolumeOut {
     return out;
 }
 
-struct FragOut {
-    @location(0) colour: vec4<f32>,
-    @builtin(frag_depth) depth: f32,
-};
-
 @fragment
 fn fs_main(in: VolumeOut) -> FragOut {
     let eye = frame.eye_in_world.xyz;

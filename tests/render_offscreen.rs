@@ -453,14 +453,16 @@ fn split_wireframes_cover_the_leaf_boxes() {
     }
 }
 
-/// Draws `cams` views of `s` (a kd-tree over it, every leaf by depth and the non-empty
-/// leaves' boxes) in full and from the visible set at one sample per pixel; checks that
-/// at most 0.1% of the pixels differ by more than 8 in a channel, that the set leaves
-/// most objects out, and that it keeps at most `cells_kept` of the wireframe pieces
-/// and non-empty leaves. Skips without an adapter.
+/// Draws `cams` views of `s` (a kd-tree over it: every leaf by depth, the non-empty
+/// leaves' boxes by occupancy, then by visit order) in full and from the visible set at
+/// one sample per pixel; checks that the first two shade the set's pixel maps and the
+/// third rasterises the set's boxes, that at most 0.5% of the pixels differ by more
+/// than 8 in a channel and the mean difference is under half a level, that the set
+/// leaves most objects out, and that it keeps at most `cells_kept` of the wireframe
+/// pieces and non-empty leaves. Skips without an adapter.
 fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
     use accelscope::app::render::draw_data::{SceneDraw, WireDraw};
-    use accelscope::app::render::{FrameParams, Renderer};
+    use accelscope::app::render::{CellList, FrameParams, Renderer};
     use accelscope::app::visible::{EyeView, VisibleDraw};
     use std::sync::atomic::AtomicBool;
     let Some(gpu) = gpu() else { return };
@@ -481,10 +483,10 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
         let eye = EyeView::trace(s, &accel, clip, size, &AtomicBool::new(false))
             .expect("trace")
             .expect("not cancelled");
-        let set = VisibleDraw::new(&eye, &draw, wires.as_ref());
         for (cells, colour) in [
             (CellFilter::All, CellColour::Depth),
             (CellFilter::NonEmpty, CellColour::Occupancy),
+            (CellFilter::NonEmpty, CellColour::VisitOrder),
         ] {
             let frame = FrameParams {
                 layers: Layers {
@@ -496,6 +498,8 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
                 cell_alpha: 0.4,
                 ..FrameParams::new(cam, &s.bounds, 1.5, size)
             };
+            let list = CellList::of(cells, colour, wires.is_some());
+            let set = VisibleDraw::new(&eye, &draw, wires.as_ref(), (list, frame.cell_colour));
             let full = gpu
                 .render_view_rgba(&renderer, &frame, &draw, wires.as_ref(), None)
                 .expect("full");
@@ -503,13 +507,24 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
                 .render_view_rgba(&renderer, &frame, &draw, wires.as_ref(), Some(&set))
                 .expect("visible set");
             assert!(not_uniform(&full), "{where_}: an empty picture");
+            assert_eq!(
+                set.pixels.lines.is_empty(),
+                colour == CellColour::VisitOrder,
+                "{where_}, {colour:?}: the lines are shaded from a map except by visit order"
+            );
             let bad = full
                 .chunks_exact(4)
                 .zip(culled.chunks_exact(4))
                 .filter(|(a, b)| (0..3).any(|c| a[c].abs_diff(b[c]) > 8))
                 .count();
             let n = (size[0] * size[1]) as usize;
-            if bad * 1000 > n {
+            let mean = full
+                .chunks_exact(4)
+                .zip(culled.chunks_exact(4))
+                .map(|(a, b)| (0..3).map(|c| a[c].abs_diff(b[c]) as f64).sum::<f64>())
+                .sum::<f64>()
+                / (3 * n) as f64;
+            if bad * 200 > n || mean >= 0.5 {
                 let dir = std::env::temp_dir();
                 write_png(&dir.join(format!("visible-{where_}-full.png")), size, &full).ok();
                 write_png(
@@ -520,15 +535,15 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
                 .ok();
             }
             assert!(
-                bad * 1000 <= n,
-                "{where_}, {cells:?}: {bad} of {n} pixels differ"
+                bad * 200 <= n && mean < 0.5,
+                "{where_}, {cells:?}, {colour:?}: {bad} of {n} pixels differ, by {mean:.2} on average"
             );
             let kept_objects = set.scene.spheres.len() + set.scene.mesh.len() / 3;
             let objects = draw.spheres.len() + draw.mesh.len() / 3;
             let kept_pieces = set.wires.rects.len() + set.wires.lines.len();
             let kept_leaves = set.scene.leaves_nonempty.len();
             eprintln!(
-                "{where_}, {cells:?}: {bad} pixels differ; kept {kept_objects} of {objects} objects, {kept_pieces} of {pieces} pieces, {kept_leaves} of {} non-empty leaves",
+                "{where_}, {cells:?}, {colour:?}: {bad} pixels differ (mean {mean:.2}); kept {kept_objects} of {objects} objects, {kept_pieces} of {pieces} pieces, {kept_leaves} of {} non-empty leaves",
                 draw.leaves_nonempty.len()
             );
             assert!(kept_objects * 2 < objects, "{where_}: objects not culled");

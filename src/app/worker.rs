@@ -441,9 +441,12 @@ impl Worker {
                 let cancel = &progress.cancel;
                 let eye = EyeView::trace(&scene, &accel, key.clip_from_world, key.size_px, cancel);
                 let set = match eye {
-                    Ok(Some(eye)) => {
-                        Some(Arc::new(VisibleDraw::new(&eye, &draw, wires.as_deref())))
-                    }
+                    Ok(Some(eye)) => Some(Arc::new(VisibleDraw::new(
+                        &eye,
+                        &draw,
+                        wires.as_deref(),
+                        key.cells,
+                    ))),
                     Ok(None) | Err(_) => None,
                 };
                 // A cancelled job is off the running list already and sends nothing.

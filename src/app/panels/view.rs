@@ -220,11 +220,20 @@ fn visible_set(
         && !l.only_tested(app.selected.draw.is_some())
         && frame.heat.is_none();
     let built = app.structure.built.as_ref().filter(|_| eligible);
-    let key = built.map(|(g, _)| crate::app::visible::VisibleKey {
-        scene: *g,
-        wires: app.structure.wires.as_ref().map(|w| w.0),
-        clip_from_world: frame.clip_from_world,
-        size_px: frame.size_px,
+    let key = built.map(|(g, _)| {
+        // The renderer draws the wireframe once it has the structure's own.
+        let wires = app.structure.wires.as_ref().filter(|w| w.0 == *g);
+        let wireframe = wires.is_some_and(|w| !w.1.rects.is_empty() || !w.1.lines.is_empty());
+        crate::app::visible::VisibleKey {
+            scene: *g,
+            wires: wires.map(|w| w.0),
+            clip_from_world: frame.clip_from_world,
+            size_px: frame.size_px,
+            cells: (
+                crate::app::render::CellList::of(l.cells, frame.cell_colour, wireframe),
+                frame.cell_colour,
+            ),
+        }
     });
     let v = &mut app.visible;
     let still = key.is_some() && v.last_frame == key;
@@ -245,8 +254,13 @@ fn visible_set(
     } else if v.requested != Some(key) {
         v.requested = Some(key);
         v.generation += 1;
-        let wires = app.structure.wires.as_ref().map(|w| w.1.clone());
-        app.worker.visible(v.generation, key, b, wires);
+        let wires = app
+            .structure
+            .wires
+            .as_ref()
+            .filter(|w| Some(w.0) == key.wires);
+        app.worker
+            .visible(v.generation, key, b, wires.map(|w| w.1.clone()));
     }
     None
 }

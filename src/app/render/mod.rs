@@ -55,6 +55,20 @@ pub fn view_samples(adapter: &wgpu::AdapterInfo) -> u32 {
     }
 }
 
+/// The direction towards the light, in world space (shaders: `frame.light_dir`).
+pub fn light_dir() -> Vec3 {
+    Vec3::new(0.4, 0.8, 0.45).normalize()
+}
+
+/// The ambient share of the shading (shaders: `frame.light_dir.w`).
+pub const AMBIENT: f32 = 0.35;
+
+/// The brightness `shade` in `shaders/common.wgsl` gives a surface of unit normal `n`:
+/// its base colour is multiplied by this.
+pub fn shade_factor(n: Vec3) -> f32 {
+    AMBIENT + (1.0 - AMBIENT) * n.dot(light_dir()).abs()
+}
+
 /// Shared WGSL prepended to every shader except the standalone ones.
 pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
 
@@ -75,6 +89,7 @@ pub const SHADERS: &[(&str, &str)] = &[
         "heatmap.wgsl",
         include_str!("../../../shaders/heatmap.wgsl"),
     ),
+    ("traced.wgsl", include_str!("../../../shaders/traced.wgsl")),
 ];
 
 /// The blit shader (standalone).
@@ -176,7 +191,7 @@ impl Instances {
 }
 
 /// The instances a frame draws spheres and cells from: the whole scene's, or those of
-/// a visible set ([`Renderer::upload_visible`]).
+/// a visible set ([`Renderer::upload_visible`]) with its pixel maps.
 #[derive(Default)]
 struct DrawSet {
     spheres: Instances,
@@ -185,6 +200,7 @@ struct DrawSet {
     leaves_nonempty: Instances,
     rects: Instances,
     lines: Instances,
+    traced: Option<TracedGpu>,
 }
 
 impl DrawSet {
@@ -209,6 +225,64 @@ impl DrawSet {
     }
 }
 
+/// A visible set's pixel maps ([`crate::app::visible::PixelMaps`]) on the GPU.
+struct TracedGpu {
+    size_px: [u32; 2],
+    /// The list of cells its line map covers and their colour mode (`None`: no map).
+    cells: Option<(CellList, CellColour)>,
+    group: wgpu::BindGroup,
+}
+
+impl TracedGpu {
+    /// Uploads `v`'s maps, or `None` when a map is larger than a storage binding may be.
+    fn upload(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        v: &crate::app::visible::VisibleDraw,
+    ) -> Option<Self> {
+        let m = &v.pixels;
+        let pixels = m.size_px[0] as u64 * m.size_px[1] as u64;
+        let bytes = pixels * size_of::<[u32; 4]>() as u64;
+        if m.spheres.len() as u64 != pixels
+            || !(m.lines.is_empty() || m.lines.len() as u64 == pixels)
+            || bytes > device.limits().max_storage_buffer_binding_size
+        {
+            return None;
+        }
+        let storage = |label: &str, words: &[[u32; 4]]| {
+            // A binding may not be empty: one record of "none" stands in.
+            let none = [[gpu_types::NONE; 4]];
+            let data = if words.is_empty() { &none[..] } else { words };
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::cast_slice(data),
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+        };
+        let spheres = storage("sphere map", &m.spheres);
+        let pieces = storage("cell line map", &m.lines);
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("traced"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: spheres.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: pieces.as_entire_binding(),
+                },
+            ],
+        });
+        Some(Self {
+            size_px: m.size_px,
+            cells: (!m.lines.is_empty()).then_some(m.cells),
+            group,
+        })
+    }
+}
+
 /// A scene's static buffers.
 pub struct SceneGpu {
     all: DrawSet,
@@ -222,6 +296,14 @@ impl SceneGpu {
     /// The instances frames draw from now.
     fn drawn(&self) -> &DrawSet {
         self.visible.as_ref().map_or(&self.all, |v| &v.1)
+    }
+
+    /// The pixel maps of the visible set in use, when they are `size_px`.
+    fn traced(&self, size_px: [u32; 2]) -> Option<&TracedGpu> {
+        self.drawn()
+            .traced
+            .as_ref()
+            .filter(|t| t.size_px == size_px)
     }
 
     /// The generation of the visible set the scene draws from, if any.
@@ -262,6 +344,7 @@ pub struct Renderer {
     frame_buffer: wgpu::Buffer,
     frame_layout: wgpu::BindGroupLayout,
     heat_layout: wgpu::BindGroupLayout,
+    traced_layout: wgpu::BindGroupLayout,
     no_ray: RayGpu,
     /// The pinned cell's outline: [`PIN_COPIES`] nested boxes, so that it reads thicker
     /// than the one-pixel cell lines.
@@ -351,6 +434,13 @@ impl Renderer {
                 count: None,
             }],
         });
+        let traced_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("traced"),
+            entries: &[0, 1].map(|binding| wgpu::BindGroupLayoutEntry {
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ..buffer(binding, storage)
+            }),
+        });
         let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frame uniform"),
             size: std::mem::size_of::<FrameUniform>() as u64,
@@ -367,7 +457,19 @@ impl Renderer {
             bind_group_layouts: &[Some(&frame_layout), Some(&heat_layout)],
             immediate_size: 0,
         });
-        let pipelines = Pipelines::new(device, samples, &layout, &heat_pipeline_layout);
+        let traced_pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("traced"),
+                bind_group_layouts: &[Some(&frame_layout), Some(&traced_layout)],
+                immediate_size: 0,
+            });
+        let pipelines = Pipelines::new(
+            device,
+            samples,
+            &layout,
+            &heat_pipeline_layout,
+            &traced_pipeline_layout,
+        );
         let no_ray = make_ray_gpu(device, &frame_layout, &frame_buffer, None);
         let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("primitive indices"),
@@ -388,6 +490,7 @@ impl Renderer {
             frame_buffer,
             frame_layout,
             heat_layout,
+            traced_layout,
             pipelines,
         }
     }
@@ -425,7 +528,8 @@ impl Renderer {
         generation: u64,
         v: &crate::app::visible::VisibleDraw,
     ) {
-        let set = DrawSet::upload(device, "visible ", &v.scene, &v.wires);
+        let mut set = DrawSet::upload(device, "visible ", &v.scene, &v.wires);
+        set.traced = TracedGpu::upload(device, &self.traced_layout, v);
         scene.visible = Some((generation, set));
     }
 
@@ -501,12 +605,12 @@ impl Renderer {
     ) {
         let ray = ray.unwrap_or(&self.no_ray);
         let heat_size = heat.map(|h| h.size_px).unwrap_or([1, 1]);
-        let light = Vec3::new(0.4, 0.8, 0.45).normalize();
+        let light = light_dir();
         let u = FrameUniform {
             clip_from_world: frame.clip_from_world.to_cols_array_2d(),
             world_from_clip: frame.clip_from_world.inverse().to_cols_array_2d(),
             eye_in_world: frame.eye_in_world.extend(0.0).to_array(),
-            light_dir: [light.x, light.y, light.z, 0.35],
+            light_dir: [light.x, light.y, light.z, AMBIENT],
             viewport: [
                 frame.size_px[0] as f32,
                 frame.size_px[1] as f32,
@@ -604,7 +708,12 @@ impl Renderer {
             }
             _ => {
                 if let (Some(s), true) = (scene, layers.objects) {
-                    if let Some((buf, n)) = s.drawn().spheres.get() {
+                    if let Some(t) = s.traced(frame.size_px) {
+                        // Shaded where the engine found each sphere, not rasterised.
+                        pass.set_pipeline(&self.pipelines.traced_spheres);
+                        pass.set_bind_group(1, &t.group, &[]);
+                        pass.draw(0..3, 0..1);
+                    } else if let Some((buf, n)) = s.drawn().spheres.get() {
                         self.draw_indexed(&mut pass, &self.pipelines.spheres, buf, IMPOSTOR, 0..n);
                     }
                     if let Some((buf, n)) = s.drawn().mesh.get() {
@@ -615,24 +724,43 @@ impl Renderer {
         }
         // Every leaf coloured by depth: the subdivision's split rectangles and lines
         // instead, the same edges once each rather than once per leaf that has them.
-        let split_wires = scene.filter(|s| {
-            draws_wireframe(layers.cells, frame.cell_colour) && s.all.rects.n + s.all.lines.n > 0
+        let list = scene.map_or(CellList::None, |s| {
+            CellList::of(
+                layers.cells,
+                frame.cell_colour,
+                s.all.rects.n + s.all.lines.n > 0,
+            )
         });
-        if let Some(s) = split_wires {
-            if let Some((buf, n)) = s.drawn().rects.get() {
-                self.draw_indexed(&mut pass, &self.pipelines.rect, buf, OUTLINE, 0..n);
-            }
-            if let Some((buf, n)) = s.drawn().lines.get() {
-                self.draw_indexed(&mut pass, &self.pipelines.wire, buf, SEGMENT, 0..n);
-            }
+        let traced = scene
+            .and_then(|s| s.traced(frame.size_px))
+            .filter(|t| list != CellList::None && t.cells == Some((list, frame.cell_colour)));
+        if let Some(t) = traced {
+            // Shaded from the lines the visible set's job rasterised, not rasterised.
+            pass.set_pipeline(&self.pipelines.traced_lines);
+            pass.set_bind_group(1, &t.group, &[]);
+            pass.draw(0..3, 0..1);
         } else if let Some(s) = scene {
-            let cells = match layers.cells {
-                CellFilter::Off | CellFilter::Visited => None,
-                CellFilter::All => s.drawn().leaves_all.get(),
-                CellFilter::NonEmpty => s.drawn().leaves_nonempty.get(),
-            };
-            if let Some((buf, n)) = cells {
-                self.draw_indexed(&mut pass, &self.pipelines.wire, buf, EDGES, 0..n);
+            let set = s.drawn();
+            match list {
+                CellList::None => {}
+                CellList::Wireframe => {
+                    if let Some((buf, n)) = set.rects.get() {
+                        self.draw_indexed(&mut pass, &self.pipelines.rect, buf, OUTLINE, 0..n);
+                    }
+                    if let Some((buf, n)) = set.lines.get() {
+                        self.draw_indexed(&mut pass, &self.pipelines.wire, buf, SEGMENT, 0..n);
+                    }
+                }
+                CellList::All | CellList::NonEmpty => {
+                    let cells = if list == CellList::All {
+                        &set.leaves_all
+                    } else {
+                        &set.leaves_nonempty
+                    };
+                    if let Some((buf, n)) = cells.get() {
+                        self.draw_indexed(&mut pass, &self.pipelines.wire, buf, EDGES, 0..n);
+                    }
+                }
             }
         }
         // Each of the ray's layers on its own, as the View panel offers them.

@@ -36,6 +36,33 @@ pub fn draws_wireframe(cells: CellFilter, colour: CellColour) -> bool {
     cells == CellFilter::All && colour == CellColour::Depth
 }
 
+/// The list of cells a frame draws as lines, as the renderer picks it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CellList {
+    /// None (or only the selected ray's visited cells, drawn apart).
+    #[default]
+    None,
+    /// The subdivision's wireframe: split rectangles and segments.
+    Wireframe,
+    /// Every leaf's box.
+    All,
+    /// The boxes of the leaves that hold objects.
+    NonEmpty,
+}
+
+impl CellList {
+    /// The list for `cells` coloured by `colour`; `wireframe`: whether the structure's
+    /// wireframe is at hand (every leaf by depth is then drawn from it).
+    pub fn of(cells: CellFilter, colour: CellColour, wireframe: bool) -> Self {
+        match cells {
+            CellFilter::Off | CellFilter::Visited => Self::None,
+            CellFilter::All if wireframe && draws_wireframe(cells, colour) => Self::Wireframe,
+            CellFilter::All => Self::All,
+            CellFilter::NonEmpty => Self::NonEmpty,
+        }
+    }
+}
+
 /// The colour map of the heatmap.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ColourMap {

@@ -29,6 +29,7 @@ pub(super) struct PipelineSpec<'a> {
     pub(super) label: &'a str,
     pub(super) module: &'a wgpu::ShaderModule,
     pub(super) vs: &'a str,
+    pub(super) fs: &'a str,
     pub(super) buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
     pub(super) topology: wgpu::PrimitiveTopology,
     pub(super) cull: Option<wgpu::Face>,
@@ -44,6 +45,7 @@ impl<'a> PipelineSpec<'a> {
             label,
             module,
             vs: "vs_main",
+            fs: "fs_main",
             buffers: &[],
             topology: wgpu::PrimitiveTopology::TriangleList,
             cull: None,
@@ -63,16 +65,22 @@ pub(super) struct Pipelines {
     pub(super) lines: wgpu::RenderPipeline,
     pub(super) volumes: wgpu::RenderPipeline,
     pub(super) heatmap: wgpu::RenderPipeline,
+    /// A visible set's spheres from its pixel map (`traced.wgsl`).
+    pub(super) traced_spheres: wgpu::RenderPipeline,
+    /// A visible set's cell lines from its pixel map.
+    pub(super) traced_lines: wgpu::RenderPipeline,
 }
 
 impl Pipelines {
     /// Compiles the shaders and builds every pipeline for `samples` samples per pixel,
-    /// over `layout` (the frame bind group) and `heat_layout` (frame and heat texture).
+    /// over `layout` (the frame bind group), `heat_pipeline_layout` (frame and heat
+    /// texture) and `traced_layout` (frame and a visible set's pixel maps).
     pub(super) fn new(
         device: &wgpu::Device,
         samples: u32,
         layout: &wgpu::PipelineLayout,
         heat_pipeline_layout: &wgpu::PipelineLayout,
+        traced_layout: &wgpu::PipelineLayout,
     ) -> Self {
         let module = |name: &str| {
             let body = SHADERS
@@ -118,7 +126,7 @@ impl Pipelines {
                 },
                 fragment: Some(wgpu::FragmentState {
                     module: spec.module,
-                    entry_point: Some("fs_main"),
+                    entry_point: Some(spec.fs),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: COLOUR_FORMAT,
@@ -234,7 +242,25 @@ impl Pipelines {
             },
             heat_pipeline_layout,
         );
+        let traced_mod = module("traced.wgsl");
+        let traced_spheres = make(
+            PipelineSpec {
+                depth_write: true,
+                blend: false,
+                ..PipelineSpec::new("traced spheres", &traced_mod)
+            },
+            traced_layout,
+        );
+        let traced_lines = make(
+            PipelineSpec {
+                fs: "fs_lines",
+                ..PipelineSpec::new("traced cell lines", &traced_mod)
+            },
+            traced_layout,
+        );
         Self {
+            traced_spheres,
+            traced_lines,
             spheres,
             mesh,
             wire,

@@ -10,15 +10,24 @@
 //! for each leaf box and wireframe piece, whether all of it lies behind what every pixel
 //! it could touch already shows; those are left out too.
 //!
-//! The set belongs to one camera, viewport and structure ([`VisibleKey`]): the view uses
+//! What the rays found is the picture itself: [`PixelMaps`] keeps, per pixel, the sphere
+//! hit there and the cell lines in front of it ([`piece_map`]), and the view shades those in
+//! full-screen passes instead of rasterising the set's primitives.
+//!
+//! The set belongs to one camera, viewport, structure and list of cells ([`VisibleKey`]): the view uses
 //! it only for that frame, drawing everything while the camera moves and until the set
 //! for the new pose arrives. It is exact at one sample per pixel, up to pixels where the
 //! GPU's and the engine's sphere tests round differently (`tests/render_offscreen.rs`
 //! bounds the difference); with multisampling an object seen only between pixel centres
 //! would be missed, so the view uses it only when it draws one sample.
 
+mod raster;
+
+pub use raster::{piece_map, Outline, PieceMap, LAYERS};
+
 use super::render::draw_data::{SceneDraw, WireDraw};
-use super::render::gpu_types::BoxInstance;
+use super::render::gpu_types::{BoxInstance, NONE};
+use super::render::{shade_factor, CellColour, CellList};
 use crate::engine::geom::Ray;
 use crate::engine::object::Object;
 use crate::engine::scene::Scene;
@@ -76,6 +85,11 @@ impl DepthPyramid {
         [self.levels[0].0, self.levels[0].1]
     }
 
+    /// Level 0: each pixel's depth, row-major from the top row.
+    pub fn level0(&self) -> &[f32] {
+        &self.levels[0].2
+    }
+
     /// The largest depth at the pixels `x0..=x1` × `y0..=y1`, which must lie in the
     /// image, or more (never less): reads at most 4 × 4 texels of the first level at
     /// which the rectangle spans no more.
@@ -105,6 +119,9 @@ pub struct EyeView {
     near: f32,
     /// One bit per object: seen at some pixel.
     seen: Vec<u64>,
+    /// The sphere first hit at each pixel, row-major from the top row, as
+    /// [`PixelMaps::spheres`] has it.
+    spheres: Vec<[u32; 4]>,
     /// The depth at each pixel (infinite where the ray hits nothing).
     depth: DepthPyramid,
 }
@@ -151,13 +168,17 @@ impl EyeView {
             .map(|_| AtomicU64::new(0))
             .collect();
         let mut depth = vec![f32::INFINITY; (w * h) as usize];
-        depth.par_chunks_mut(w as usize).enumerate().try_for_each(
-            |(y, row)| -> Result<(), TraceError> {
+        let mut spheres = vec![[NONE; 4]; (w * h) as usize];
+        depth
+            .par_chunks_mut(w as usize)
+            .zip(spheres.par_chunks_mut(w as usize))
+            .enumerate()
+            .try_for_each(|(y, (row, spheres))| -> Result<(), TraceError> {
                 if cancel.load(Ordering::Relaxed) {
                     return Ok(());
                 }
                 let ny = 1.0 - 2.0 * (y as f32 + 0.5) / h as f32;
-                for (x, d) in row.iter_mut().enumerate() {
+                for (x, (d, sphere)) in row.iter_mut().zip(spheres.iter_mut()).enumerate() {
                     let nx = 2.0 * (x as f32 + 0.5) / w as f32 - 1.0;
                     let near = world_from_clip.project_point3(Vec3::new(nx, ny, 0.0));
                     let far = world_from_clip.project_point3(Vec3::new(nx, ny, 1.0));
@@ -167,14 +188,19 @@ impl EyeView {
                     };
                     if let Some(hit) = accel.trace(&scene.objects, &ray, None)?.hit {
                         let p = ray.origin + ray.dir * hit.t;
-                        *d = (clip_from_world * p.extend(1.0)).w;
+                        let q = clip_from_world * p.extend(1.0);
+                        *d = q.w;
                         let o = hit.object as usize;
                         seen[o / 64].fetch_or(1 << (o % 64), Ordering::Relaxed);
+                        if let Object::Sphere { center, .. } = scene.objects[o] {
+                            let n = (p - center).normalize_or(Vec3::Z);
+                            let bright = shade_factor(n);
+                            *sphere = [hit.object, bright.to_bits(), (q.z / q.w).to_bits(), 0];
+                        }
                     }
                 }
                 Ok(())
-            },
-        )?;
+            })?;
         if cancel.load(Ordering::Relaxed) {
             return Ok(None);
         }
@@ -182,6 +208,7 @@ impl EyeView {
             clip_from_world,
             near,
             seen: seen.into_iter().map(AtomicU64::into_inner).collect(),
+            spheres,
             depth: DepthPyramid::new(w, h, depth),
         }))
     }
@@ -280,6 +307,9 @@ pub struct VisibleKey {
     pub clip_from_world: Mat4,
     /// Viewport in pixels.
     pub size_px: [u32; 2],
+    /// The list of cells the frames draw, whose lines the set rasterises, and their
+    /// colour mode.
+    pub cells: (CellList, CellColour),
 }
 
 impl PartialEq for VisibleKey {
@@ -288,12 +318,14 @@ impl PartialEq for VisibleKey {
         self.scene == o.scene
             && self.wires == o.wires
             && self.size_px == o.size_px
+            && self.cells == o.cells
             && bits(&self.clip_from_world) == bits(&o.clip_from_world)
     }
 }
 
 /// The draw data of the visible set: a [`SceneDraw`] and a [`WireDraw`] less the
-/// hidden pieces (every list is kept, so that a change of layers needs no new set).
+/// hidden pieces (every list is kept, so that a change of layers needs no new set),
+/// and what the engine found at each pixel.
 #[derive(Clone, Debug, Default)]
 pub struct VisibleDraw {
     /// The spheres and the triangles of the triangle and polygon objects seen at some
@@ -301,11 +333,45 @@ pub struct VisibleDraw {
     pub scene: SceneDraw,
     /// The wireframe pieces not wholly hidden (none without a wireframe).
     pub wires: WireDraw,
+    /// The spheres and cell lines at each pixel, which the view shades in full-screen
+    /// passes instead of rasterising the spheres and lines themselves.
+    pub pixels: PixelMaps,
+}
+
+/// What a visible set shows at each pixel (row-major from the top row), for the view to
+/// shade in full-screen passes: the sphere first hit there and, for the one list of
+/// cells the set was made for, the last two cells whose line passes in front of that
+/// hit ([`piece_map`]). At one sample per pixel this gives the picture that rasterising
+/// the spheres and the lines gives, up to the rasterisers' rules at a line's ends, a
+/// third line at one pixel, and rounding on a silhouette (`tests/render_offscreen.rs`
+/// bounds the difference).
+#[derive(Clone, Debug, Default)]
+pub struct PixelMaps {
+    /// The image size.
+    pub size_px: [u32; 2],
+    /// Per pixel: the object, the bits of its brightness ([`shade_factor`]) and of its
+    /// depth (wgpu's 0..1) of the sphere first hit there, or [`NONE`] first (nothing
+    /// hit, or not a sphere).
+    pub spheres: Vec<[u32; 4]>,
+    /// The list of cells [`PixelMaps::lines`] is made for, and their colour mode.
+    pub cells: (CellList, CellColour),
+    /// Per pixel, the cell lines drawn there ([`PieceMap`], two keys a word, the low
+    /// half first): each line keyed by its cell's depth (colour by depth) or number of
+    /// objects (by occupancy). Empty without a list, when the list is empty, for the
+    /// colour by visit order (it changes with the step cursor), and when a leaf holds
+    /// more than 65 535 objects: the view then rasterises the lines.
+    pub lines: Vec<[u32; 4]>,
 }
 
 impl VisibleDraw {
-    /// Keeps what `view` does not hide of `draw` and `wires`.
-    pub fn new(view: &EyeView, draw: &SceneDraw, wires: Option<&WireDraw>) -> Self {
+    /// Keeps what `view` does not hide of `draw` and `wires`; the pixel maps' cell
+    /// lines are those of `cells`.
+    pub fn new(
+        view: &EyeView,
+        draw: &SceneDraw,
+        wires: Option<&WireDraw>,
+        cells: (CellList, CellColour),
+    ) -> Self {
         let keep = |boxes: &[BoxInstance]| -> Vec<BoxInstance> {
             boxes
                 .par_iter()
@@ -346,7 +412,54 @@ impl VisibleDraw {
             rects: wires.map(|w| keep(&w.rects)).unwrap_or_default(),
             lines: wires.map(|w| keep(&w.lines)).unwrap_or_default(),
         };
-        Self { scene, wires }
+        let pixels = PixelMaps::new(view, &scene, &wires, cells);
+        Self {
+            scene,
+            wires,
+            pixels,
+        }
+    }
+}
+
+impl PixelMaps {
+    /// The maps of `view` over the visible set's `scene` and `wires`, with the lines of
+    /// `cells`.
+    fn new(
+        view: &EyeView,
+        scene: &SceneDraw,
+        wires: &WireDraw,
+        cells: (CellList, CellColour),
+    ) -> Self {
+        let outlines: &[(&[BoxInstance], Outline)] = match cells.0 {
+            CellList::None => &[],
+            CellList::Wireframe => &[
+                (&wires.rects, Outline::Rect),
+                (&wires.lines, Outline::Segment),
+            ],
+            CellList::All => &[(&scene.leaves_all, Outline::Box)],
+            CellList::NonEmpty => &[(&scene.leaves_nonempty, Outline::Box)],
+        };
+        let pieces = || outlines.iter().flat_map(|(l, _)| l.iter());
+        let key: Option<fn(&BoxInstance) -> u16> = match cells.1 {
+            CellColour::Depth => Some(|b| b.ids[1].min(0xffff) as u16),
+            CellColour::Occupancy if pieces().all(|b| b.ids[2] <= 0xffff) => {
+                Some(|b| b.ids[2] as u16)
+            }
+            _ => None,
+        };
+        let lines = match key {
+            Some(key) if pieces().next().is_some() => piece_map(view, outlines, key)
+                .par_iter()
+                .map(|k| bytemuck::cast(*k))
+                .collect(),
+            _ => Vec::new(),
+        };
+        Self {
+            size_px: view.depth.size(),
+            spheres: view.spheres.clone(),
+            cells,
+            lines,
+        }
     }
 }
 
@@ -366,6 +479,7 @@ mod tests {
             clip_from_world: m,
             near: 1.0,
             seen: vec![0b101],
+            spheres: Vec::new(),
             depth: DepthPyramid::new(w, h, vec![10.0; (w * h) as usize]),
         };
         let cube = |z: f32| (Vec3::new(-0.5, -0.5, z - 0.5), Vec3::new(0.5, 0.5, z + 0.5));
