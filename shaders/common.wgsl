@@ -163,3 +163,14 @@ fn cell_line_colour(leaf: u32, depth: u32, objects: u32) -> vec4<f32> {
     }
     return c;
 }
+
+// A full-screen pass's vertex `vi` of 3: one triangle that covers the viewport, at the
+// near plane (it passes every depth test).
+struct ScreenOut {
+    @builtin(position) clip: vec4<f32>,
+};
+
+fn screen_vertex(vi: u32) -> ScreenOut {
+    let uv = vec2<f32>(f32((vi << 1u) & 2u), f32(vi & 2u));
+    return ScreenOut(vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0));
+}

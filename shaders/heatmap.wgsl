@@ -2,21 +2,13 @@
 
 @group(1) @binding(0) var heat_values: texture_2d<f32>;
 
-struct HeatOut {
-    @builtin(position) clip: vec4<f32>,
-};
-
 @vertex
-fn vs_main(@builtin(vertex_index) vi: u32) -> HeatOut {
-    // One triangle that covers the viewport.
-    let uv = vec2<f32>(f32((vi << 1u) & 2u), f32(vi & 2u));
-    var out: HeatOut;
-    out.clip = vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
-    return out;
+fn vs_main(@builtin(vertex_index) vi: u32) -> ScreenOut {
+    return screen_vertex(vi);
 }
 
 @fragment
-fn fs_main(in: HeatOut) -> @location(0) vec4<f32> {
+fn fs_main(in: ScreenOut) -> @location(0) vec4<f32> {
     let size = vec2<f32>(textureDimensions(heat_values));
     let px = clamp(vec2<i32>(in.clip.xy / frame.viewport.xy * size), vec2<i32>(0), vec2<i32>(size) - 1);
     let v = textureLoad(heat_values, px, 0).r;

@@ -14,17 +14,9 @@
 // objects) of the last seven (`app::visible::LAYERS`), the most recent first.
 @group(1) @binding(1) var<storage, read> cells_at: array<vec4<u32>>;
 
-struct TracedOut {
-    @builtin(position) clip: vec4<f32>,
-};
-
 @vertex
-fn vs_main(@builtin(vertex_index) vi: u32) -> TracedOut {
-    // One triangle that covers the viewport, at the near plane (it passes every depth test).
-    let uv = vec2<f32>(f32((vi << 1u) & 2u), f32(vi & 2u));
-    var out: TracedOut;
-    out.clip = vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
-    return out;
+fn vs_main(@builtin(vertex_index) vi: u32) -> ScreenOut {
+    return screen_vertex(vi);
 }
 
 // The index of this fragment's pixel in the per-pixel arrays.
@@ -33,7 +25,7 @@ fn pixel_index(clip: vec4<f32>) -> u32 {
 }
 
 @fragment
-fn fs_main(in: TracedOut) -> FragOut {
+fn fs_main(in: ScreenOut) -> FragOut {
     let i = pixel_index(in.clip);
     if i >= arrayLength(&sphere_at) {
         discard;
@@ -57,7 +49,7 @@ fn key_colour(key: u32) -> vec4<f32> {
 }
 
 @fragment
-fn fs_lines(in: TracedOut) -> @location(0) vec4<f32> {
+fn fs_lines(in: ScreenOut) -> @location(0) vec4<f32> {
     let i = pixel_index(in.clip);
     if i >= arrayLength(&cells_at) {
         discard;

@@ -478,7 +478,7 @@ fn check_visible_set(s: &Scene, cams: &[(OrbitCamera, &str)], cells_kept: f64) {
     let renderer = Renderer::new(&gpu.device, 1);
     let size = [480u32, 320];
     for (cam, where_) in cams {
-        // One set per camera, for every layer setting (as the view keeps it).
+        // One trace per camera; a set per layer setting (as the view makes them).
         let clip = FrameParams::new(cam, &s.bounds, 1.5, size).clip_from_world;
         let eye = EyeView::trace(s, &accel, clip, size, &AtomicBool::new(false))
             .expect("trace")

@@ -229,10 +229,16 @@ fn visible_set(
             wires: wires.map(|w| w.0),
             clip_from_world: frame.clip_from_world,
             size_px: frame.size_px,
-            cells: (
-                crate::app::render::CellList::of(l.cells, frame.cell_colour, wireframe),
-                frame.cell_colour,
-            ),
+            cells: {
+                use crate::app::render::{CellColour, CellList};
+                let list = CellList::of(l.cells, frame.cell_colour, wireframe);
+                // Without cells the colour mode changes nothing of the set.
+                let colour = match list {
+                    CellList::None => CellColour::Depth,
+                    _ => frame.cell_colour,
+                };
+                (list, colour)
+            },
         }
     });
     let v = &mut app.visible;

@@ -230,6 +230,8 @@ struct TracedGpu {
     size_px: [u32; 2],
     /// The list of cells its line map covers and their colour mode (`None`: no map).
     cells: Option<(CellList, CellColour)>,
+    /// Whether the set has a sphere (else the spheres' pass is skipped).
+    spheres: bool,
     group: wgpu::BindGroup,
 }
 
@@ -249,9 +251,9 @@ impl TracedGpu {
         {
             return None;
         }
-        let storage = |label: &str, words: &[[u32; 4]]| {
+        let storage = |label: &str, words: &[[u32; 4]], none: [u32; 4]| {
             // A binding may not be empty: one record of "none" stands in.
-            let none = [[gpu_types::NONE; 4]];
+            let none = [none];
             let data = if words.is_empty() { &none[..] } else { words };
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
@@ -259,8 +261,9 @@ impl TracedGpu {
                 usage: wgpu::BufferUsages::STORAGE,
             })
         };
-        let spheres = storage("sphere map", &m.spheres);
-        let pieces = storage("cell line map", &m.lines);
+        let spheres = storage("sphere map", &m.spheres, [gpu_types::NONE; 4]);
+        // No line: a count of 0.
+        let pieces = storage("cell line map", &m.lines, [0; 4]);
         let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("traced"),
             layout,
@@ -278,6 +281,7 @@ impl TracedGpu {
         Some(Self {
             size_px: m.size_px,
             cells: (!m.lines.is_empty()).then_some(m.cells),
+            spheres: !v.scene.spheres.is_empty(),
             group,
         })
     }
@@ -710,9 +714,11 @@ impl Renderer {
                 if let (Some(s), true) = (scene, layers.objects) {
                     if let Some(t) = s.traced(frame.size_px) {
                         // Shaded where the engine found each sphere, not rasterised.
-                        pass.set_pipeline(&self.pipelines.traced_spheres);
-                        pass.set_bind_group(1, &t.group, &[]);
-                        pass.draw(0..3, 0..1);
+                        if t.spheres {
+                            pass.set_pipeline(&self.pipelines.traced_spheres);
+                            pass.set_bind_group(1, &t.group, &[]);
+                            pass.draw(0..3, 0..1);
+                        }
                     } else if let Some((buf, n)) = s.drawn().spheres.get() {
                         self.draw_indexed(&mut pass, &self.pipelines.spheres, buf, IMPOSTOR, 0..n);
                     }

@@ -324,8 +324,8 @@ impl PartialEq for VisibleKey {
 }
 
 /// The draw data of the visible set: a [`SceneDraw`] and a [`WireDraw`] less the
-/// hidden pieces (every list is kept, so that a change of layers needs no new set),
-/// and what the engine found at each pixel.
+/// hidden pieces (every list is kept, so that a frame drawing another list of cells
+/// than the key's still draws from the set), and what the engine found at each pixel.
 #[derive(Clone, Debug, Default)]
 pub struct VisibleDraw {
     /// The spheres and the triangles of the triangle and polygon objects seen at some
@@ -340,11 +340,12 @@ pub struct VisibleDraw {
 
 /// What a visible set shows at each pixel (row-major from the top row), for the view to
 /// shade in full-screen passes: the sphere first hit there and, for the one list of
-/// cells the set was made for, the last two cells whose line passes in front of that
-/// hit ([`piece_map`]). At one sample per pixel this gives the picture that rasterising
-/// the spheres and the lines gives, up to the rasterisers' rules at a line's ends, a
-/// third line at one pixel, and rounding on a silhouette (`tests/render_offscreen.rs`
-/// bounds the difference).
+/// cells the set was made for, the number of its lines drawn in front of that hit and
+/// the colour keys of the last [`LAYERS`] ([`piece_map`]). At one sample per pixel this
+/// gives the picture that rasterising the spheres and the lines gives, up to the
+/// rasterisers' rounding at a line's ends and on a silhouette, and pixels where more
+/// than [`LAYERS`] translucent lines meet (`tests/render_offscreen.rs` bounds the
+/// difference).
 #[derive(Clone, Debug, Default)]
 pub struct PixelMaps {
     /// The image size.
@@ -448,9 +449,10 @@ impl PixelMaps {
             _ => None,
         };
         let lines = match key {
+            // Two slots a word, the low half first, whatever the host's byte order.
             Some(key) if pieces().next().is_some() => piece_map(view, outlines, key)
                 .par_iter()
-                .map(|k| bytemuck::cast(*k))
+                .map(|k| std::array::from_fn(|i| k[2 * i] as u32 | (k[2 * i + 1] as u32) << 16))
                 .collect(),
             _ => Vec::new(),
         };

@@ -3,10 +3,9 @@
 //! On a CPU adapter the view's still frame is bound by the rasteriser's line setup
 //! (lavapipe sets up and bins lines on one thread, about 0.3 µs a line), not by its
 //! pixels. The lines' pixels do not depend on anything but the camera and the viewport,
-//! so the visible set's job walks them once, here, with the pixel rule of a one-pixel
-//! line (one pixel per column of an x-major line, per row of a y-major one, at the line's
-//! position at the pixel centre) and the depth test against the depth the engine's rays
-//! traced. Each line carries the key its colour depends on (a cell's depth, or its
+//! so the visible set's job walks them once, here, with the pixel rule of Vulkan's
+//! rectangular one-pixel lines (the pixel centres within half a pixel of the line and
+//! within its length) and the depth test against the depth the engine's rays traced. Each line carries the key its colour depends on (a cell's depth, or its
 //! number of objects); the view then shades the keys found at each pixel in one
 //! full-screen pass with the very colour function the line shader uses, so that the
 //! opacity, the depth scale and the receding of the other cells still change a frame at
@@ -34,8 +33,8 @@ pub const LAYERS: usize = 7;
 /// Per pixel: how many lines were drawn there (saturating), then the keys of the last
 /// [`LAYERS`] of them, the most recent first. The renderer blends the deepest kept key
 /// for every line not kept as well, then the others in drawing order: exact for up to
-/// [`LAYERS`] lines, and for more exact in opacity, the lines under the kept ones
-/// taking the deepest kept one's colour.
+/// [`LAYERS`] lines; for more, the lines under the kept ones take the deepest kept
+/// one's colour and opacity.
 pub type PieceMap = Vec<[u16; 8]>;
 
 /// A line in screen space: pixel coordinates (y down) and 1/w at both ends.
@@ -131,10 +130,41 @@ fn project(a: Vec4, b: Vec4, size: Vec2, key: u16) -> Option<Edge> {
             (1.0 - p.y / p.w) * 0.5 * size.y,
         )
     };
+    let (mut pa, mut pb) = (px(a), px(b));
+    let (mut ia, mut ib) = (1.0 / a.w, 1.0 / b.w);
+    // Clipped to the image and a guard band of two pixels, in screen space (where 1/w
+    // is affine), so that a far end does not cost the pixel test its precision.
+    let d = pb - pa;
+    let (mut t0, mut t1) = (0.0f32, 1.0f32);
+    for (p, q) in [
+        (-d.x, pa.x + 2.0),
+        (d.x, size.x + 2.0 - pa.x),
+        (-d.y, pa.y + 2.0),
+        (d.y, size.y + 2.0 - pa.y),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    let (a0, di) = (pa, ib - ia);
+    (pa, pb) = (a0 + d * t0, a0 + d * t1);
+    (ia, ib) = (ia + di * t0, ia + di * t1);
     Some(Edge {
-        a: px(a),
-        b: px(b),
-        inv_w: [1.0 / a.w, 1.0 / b.w],
+        a: pa,
+        b: pb,
+        inv_w: [ia, ib],
         key,
     })
 }
@@ -211,11 +241,11 @@ pub fn piece_map(
     let size = Vec2::new(w as f32, h as f32);
     let m = view.clip_from_world;
     // Screen-space edges in draw order (a parallel collect keeps the order).
-    let edges: Vec<Edge> = lists
-        .par_iter()
-        .flat_map_iter(|&(list, outline)| {
-            let key = &key;
-            list.iter().flat_map(move |b| {
+    let mut edges: Vec<Edge> = Vec::new();
+    for &(list, outline) in lists {
+        let of_list: Vec<Edge> = list
+            .par_iter()
+            .flat_map_iter(|b| {
                 let (lo, hi) = (Vec3::from_slice(&b.min), Vec3::from_slice(&b.max));
                 let mut segs = Vec::new();
                 if b.ids[3] == 0 && box_px(&m, lo, hi, size) >= 1.5 {
@@ -226,8 +256,9 @@ pub fn piece_map(
                     project(m * p.extend(1.0), m * q.extend(1.0), size, k)
                 })
             })
-        })
-        .collect();
+            .collect();
+        edges.extend(of_list);
+    }
     let depth = view.depth.level0();
     let mut map = vec![[0u16; 8]; (w * h) as usize];
     // Bands of rows, each walking every edge in order, so that "last drawn" is kept.
@@ -338,6 +369,23 @@ mod tests {
         assert!((e.a.x - (0.5 / 1.5 + 1.0) * 50.0).abs() < 1e-3);
         assert!((e.inv_w[0] - 1.0 / 1.5).abs() < 1e-6);
         assert_eq!(e.key, 7);
+        // Far off the image to the left: cut at the guard band, 1/w interpolated.
+        let far = project(
+            Vec4::new(-100.0, 0.0, 0.5, 1.0),
+            Vec4::new(0.0, 0.0, 0.5, 1.0),
+            size,
+            0,
+        )
+        .expect("reaches the image");
+        assert!((far.a.x + 2.0).abs() < 1e-3 && (far.b.x - 50.0).abs() < 1e-3);
+        assert!((far.inv_w[0] - 1.0).abs() < 1e-6);
+        assert!(project(
+            Vec4::new(-100.0, 0.0, 0.5, 1.0),
+            Vec4::new(-90.0, 0.0, 0.5, 1.0),
+            size,
+            0
+        )
+        .is_none());
         assert!(project(
             Vec4::new(0.0, 0.0, -1.0, 1.0),
             Vec4::new(1.0, 0.0, -0.5, 2.0),
