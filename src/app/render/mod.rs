@@ -55,10 +55,9 @@ pub fn view_samples(adapter: &wgpu::AdapterInfo) -> u32 {
     }
 }
 
-/// The direction towards the light, in world space (shaders: `frame.light_dir`).
-pub fn light_dir() -> Vec3 {
-    Vec3::new(0.4, 0.8, 0.45).normalize()
-}
+/// The unit direction towards the light, in world space (shaders: `frame.light_dir`):
+/// (0.4, 0.8, 0.45) normalised.
+pub const LIGHT_DIR: Vec3 = Vec3::new(0.399_500_94, 0.799_001_9, 0.449_438_55);
 
 /// The ambient share of the shading (shaders: `frame.light_dir.w`).
 pub const AMBIENT: f32 = 0.35;
@@ -66,7 +65,7 @@ pub const AMBIENT: f32 = 0.35;
 /// The brightness `shade` in `shaders/common.wgsl` gives a surface of unit normal `n`:
 /// its base colour is multiplied by this.
 pub fn shade_factor(n: Vec3) -> f32 {
-    AMBIENT + (1.0 - AMBIENT) * n.dot(light_dir()).abs()
+    AMBIENT + (1.0 - AMBIENT) * n.dot(LIGHT_DIR).abs()
 }
 
 /// Shared WGSL prepended to every shader except the standalone ones.
@@ -609,7 +608,7 @@ impl Renderer {
     ) {
         let ray = ray.unwrap_or(&self.no_ray);
         let heat_size = heat.map(|h| h.size_px).unwrap_or([1, 1]);
-        let light = light_dir();
+        let light = LIGHT_DIR;
         let u = FrameUniform {
             clip_from_world: frame.clip_from_world.to_cols_array_2d(),
             world_from_clip: frame.clip_from_world.inverse().to_cols_array_2d(),
@@ -900,5 +899,18 @@ fn make_ray_gpu(
         n_volumes: d_ref.volumes.len() as u32,
         n_s: d_ref.n_s,
         selected: d.is_some(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_light_is_its_direction_normalised() {
+        let want = Vec3::new(0.4, 0.8, 0.45).normalize();
+        assert!((LIGHT_DIR - want).abs().max_element() < 1e-6, "{want}");
+        assert!((shade_factor(LIGHT_DIR) - 1.0).abs() < 1e-6);
+        assert!((shade_factor(Vec3::new(0.0, 0.0, 0.0)) - AMBIENT).abs() < 1e-6);
     }
 }

@@ -36,6 +36,7 @@ use crate::engine::trace::TraceError;
 use glam::{Mat4, Vec3, Vec4Swizzles};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// Scenes with more objects than this (spheres and triangles, a polygon counting its
 /// triangles) get a visible set in the view, and draw at a lower resolution while the
@@ -121,7 +122,7 @@ pub struct EyeView {
     seen: Vec<u64>,
     /// The sphere first hit at each pixel, row-major from the top row, as
     /// [`PixelMaps::spheres`] has it.
-    spheres: Vec<[u32; 4]>,
+    spheres: Arc<[[u32; 4]]>,
     /// The depth at each pixel (infinite where the ray hits nothing).
     depth: DepthPyramid,
 }
@@ -208,7 +209,7 @@ impl EyeView {
             clip_from_world,
             near,
             seen: seen.into_iter().map(AtomicU64::into_inner).collect(),
-            spheres,
+            spheres: spheres.into(),
             depth: DepthPyramid::new(w, h, depth),
         }))
     }
@@ -353,15 +354,14 @@ pub struct PixelMaps {
     /// Per pixel: the object, the bits of its brightness ([`shade_factor`]) and of its
     /// depth (wgpu's 0..1) of the sphere first hit there, or [`NONE`] first (nothing
     /// hit, or not a sphere).
-    pub spheres: Vec<[u32; 4]>,
+    pub spheres: Arc<[[u32; 4]]>,
     /// The list of cells [`PixelMaps::lines`] is made for, and their colour mode.
     pub cells: (CellList, CellColour),
-    /// Per pixel, the cell lines drawn there ([`PieceMap`], two keys a word, the low
-    /// half first): each line keyed by its cell's depth (colour by depth) or number of
+    /// Per pixel, the cell lines drawn there ([`PieceMap`]): each line keyed by its cell's depth (colour by depth) or number of
     /// objects (by occupancy). Empty without a list, when the list is empty, for the
     /// colour by visit order (it changes with the step cursor), and when a leaf holds
     /// more than 65 535 objects: the view then rasterises the lines.
-    pub lines: Vec<[u32; 4]>,
+    pub lines: PieceMap,
 }
 
 impl VisibleDraw {
@@ -449,16 +449,12 @@ impl PixelMaps {
             _ => None,
         };
         let lines = match key {
-            // Two slots a word, the low half first, whatever the host's byte order.
-            Some(key) if pieces().next().is_some() => piece_map(view, outlines, key)
-                .par_iter()
-                .map(|k| std::array::from_fn(|i| k[2 * i] as u32 | (k[2 * i + 1] as u32) << 16))
-                .collect(),
+            Some(key) if pieces().next().is_some() => piece_map(view, outlines, key),
             _ => Vec::new(),
         };
         Self {
             size_px: view.depth.size(),
-            spheres: view.spheres.clone(),
+            spheres: Arc::clone(&view.spheres),
             cells,
             lines,
         }
@@ -481,7 +477,7 @@ mod tests {
             clip_from_world: m,
             near: 1.0,
             seen: vec![0b101],
-            spheres: Vec::new(),
+            spheres: Arc::new([]),
             depth: DepthPyramid::new(w, h, vec![10.0; (w * h) as usize]),
         };
         let cube = |z: f32| (Vec3::new(-0.5, -0.5, z - 0.5), Vec3::new(0.5, 0.5, z + 0.5));

@@ -30,12 +30,24 @@ pub enum Outline {
 /// The lines whose keys a pixel keeps, the most recent first.
 pub const LAYERS: usize = 7;
 
-/// Per pixel: how many lines were drawn there (saturating), then the keys of the last
-/// [`LAYERS`] of them, the most recent first. The renderer blends the deepest kept key
-/// for every line not kept as well, then the others in drawing order: exact for up to
-/// [`LAYERS`] lines; for more, the lines under the kept ones take the deepest kept
-/// one's colour and opacity.
-pub type PieceMap = Vec<[u16; 8]>;
+/// Per pixel, eight 16-bit slots, two a word, the low half first: how many lines were
+/// drawn there (saturating), then the keys of the last [`LAYERS`] of them, the most
+/// recent first. The renderer blends the deepest kept key for every line not kept as
+/// well, then the others in drawing order: exact for up to [`LAYERS`] lines; for more,
+/// the lines under the kept ones take the deepest kept one's colour and opacity.
+pub type PieceMap = Vec<[u32; 4]>;
+
+/// `record` (a [`PieceMap`] entry) with one more line, of key `key`, on top.
+fn push_line(record: [u32; 4], key: u16) -> [u32; 4] {
+    // The eight slots as one number, slot s at bits 16·s.
+    let r = record
+        .iter()
+        .rev()
+        .fold(0u128, |r, &w| (r << 32) | u128::from(w));
+    let count = (r as u16).saturating_add(1);
+    let r = (r & !0xffff) << 16 | u128::from(key) << 16 | u128::from(count);
+    std::array::from_fn(|i| (r >> (32 * i)) as u32)
+}
 
 /// A line in screen space: pixel coordinates (y down) and 1/w at both ends.
 #[derive(Clone, Copy, Debug)]
@@ -58,8 +70,10 @@ fn box_px(m: &Mat4, lo: Vec3, hi: Vec3, size: Vec2) -> f32 {
     ((a.xy() / a.w - b.xy() / b.w) * 0.5 * size).length()
 }
 
-/// The corners of `b` as the renderer's outlines join them.
-fn edges_of(b: &BoxInstance, outline: Outline, out: &mut Vec<(Vec3, Vec3)>) {
+/// The edges of `b` as the renderer's outlines join its corners: the first `n` of the
+/// array returned with `n`.
+fn edges_of(b: &BoxInstance, outline: Outline) -> ([(Vec3, Vec3); 12], usize) {
+    let mut out = [(Vec3::ZERO, Vec3::ZERO); 12];
     let (lo, hi) = (Vec3::from_slice(&b.min), Vec3::from_slice(&b.max));
     let corner = |i: u32| {
         Vec3::new(
@@ -68,8 +82,11 @@ fn edges_of(b: &BoxInstance, outline: Outline, out: &mut Vec<(Vec3, Vec3)>) {
             if i & 4 == 0 { lo.z } else { hi.z },
         )
     };
-    match outline {
-        Outline::Segment => out.push((lo, hi)),
+    let n = match outline {
+        Outline::Segment => {
+            out[0] = (lo, hi);
+            1
+        }
         Outline::Box => {
             const EDGES: [(u32, u32); 12] = [
                 (0, 1),
@@ -85,7 +102,10 @@ fn edges_of(b: &BoxInstance, outline: Outline, out: &mut Vec<(Vec3, Vec3)>) {
                 (2, 6),
                 (3, 7),
             ];
-            out.extend(EDGES.iter().map(|&(i, j)| (corner(i), corner(j))));
+            for (o, &(i, j)) in out.iter_mut().zip(&EDGES) {
+                *o = (corner(i), corner(j));
+            }
+            12
         }
         Outline::Rect => {
             // As `vs_rect`: the flat axis, then corner bits on the next two axes.
@@ -99,11 +119,13 @@ fn edges_of(b: &BoxInstance, outline: Outline, out: &mut Vec<(Vec3, Vec3)>) {
             };
             let (u, v) = ((flat + 1) % 3, (flat + 2) % 3);
             let c = |k: u32| corner(((k & 1) << u) | (((k >> 1) & 1) << v));
-            for (i, j) in [(0, 1), (1, 3), (3, 2), (2, 0)] {
-                out.push((c(i), c(j)));
+            for (o, (i, j)) in out.iter_mut().zip([(0, 1), (1, 3), (3, 2), (2, 0)]) {
+                *o = (c(i), c(j));
             }
+            4
         }
-    }
+    };
+    (out, n)
 }
 
 /// Clips the clip-space segment `a`–`b` to 0 ≤ z ≤ w (wgpu's near and far planes) and
@@ -247,12 +269,12 @@ pub fn piece_map(
             .par_iter()
             .flat_map_iter(|b| {
                 let (lo, hi) = (Vec3::from_slice(&b.min), Vec3::from_slice(&b.max));
-                let mut segs = Vec::new();
-                if b.ids[3] == 0 && box_px(&m, lo, hi, size) >= 1.5 {
-                    edges_of(b, outline, &mut segs);
+                let (segs, mut n) = edges_of(b, outline);
+                if b.ids[3] != 0 || box_px(&m, lo, hi, size) < 1.5 {
+                    n = 0;
                 }
                 let k = key(b);
-                segs.into_iter().filter_map(move |(p, q)| {
+                segs.into_iter().take(n).filter_map(move |(p, q)| {
                     project(m * p.extend(1.0), m * q.extend(1.0), size, k)
                 })
             })
@@ -260,7 +282,7 @@ pub fn piece_map(
         edges.extend(of_list);
     }
     let depth = view.depth.level0();
-    let mut map = vec![[0u16; 8]; (w * h) as usize];
+    let mut map = vec![[0u32; 4]; (w * h) as usize];
     // Bands of rows, each walking every edge in order, so that "last drawn" is kept.
     let band = h.div_ceil(16).max(1);
     map.par_chunks_mut((band * w) as usize)
@@ -278,9 +300,7 @@ pub fn piece_map(
                     // Depth test: not behind what the pixel's ray hit first.
                     if inv_w * depth[i] >= 1.0 {
                         let cell = &mut out[i - (r0 * w) as usize];
-                        cell.copy_within(1..LAYERS, 2);
-                        cell[0] = cell[0].saturating_add(1);
-                        cell[1] = e.key;
+                        *cell = push_line(*cell, e.key);
                     }
                 });
             }
@@ -351,6 +371,26 @@ mod tests {
         let (l, r) = (edge((1.0, 2.5), (5.0, 2.5)), edge((5.0, 2.5), (9.0, 2.5)));
         let (a, b) = (lit(&l, 0..16), lit(&r, 0..16));
         assert!(a.iter().all(|p| !b.contains(p)) && a.len() + b.len() == 8);
+    }
+
+    /// A pixel's record counts its lines and keeps the last seven keys, the newest in
+    /// slot 1 (the high half of the first word).
+    #[test]
+    fn a_record_keeps_the_count_and_the_last_seven_keys() {
+        let slots = |r: [u32; 4]| -> Vec<u32> {
+            (0..8)
+                .map(|s| (r[s / 2] >> (16 * (s % 2))) & 0xffff)
+                .collect()
+        };
+        let mut r = [0; 4];
+        for key in 1..=9u16 {
+            r = push_line(r, key * 10);
+        }
+        assert_eq!(slots(r), [9, 90, 80, 70, 60, 50, 40, 30]);
+        assert_eq!(slots(push_line([0; 4], 5)), [1, 5, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(r[0], 9 | 90 << 16);
+        // The count saturates.
+        assert_eq!(slots(push_line([0xffff, 0, 0, 0], 1))[0], 0xffff);
     }
 
     /// Near-plane clipping keeps the part in front of the eye, and a segment wholly
