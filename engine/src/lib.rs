@@ -28,7 +28,11 @@ pub mod regime;
 pub mod rng;
 pub mod scene;
 pub mod schemes;
+// Vector kernels picked when the program runs: calling one needs the CPU feature it
+// was compiled for, which each call checks first.
 pub mod setups;
+#[allow(unsafe_code)]
+pub mod simd;
 pub mod spd;
 pub mod tables;
 pub mod theory;

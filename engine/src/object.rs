@@ -314,7 +314,12 @@ impl SphereScreen {
     /// The screen for `ray`.
     #[inline]
     pub fn new(ray: &Ray) -> Self {
-        let (o, d) = (ray.origin, ray.dir);
+        Self::from_parts(ray.origin, ray.dir)
+    }
+
+    /// The screen for the ray from `o` along `d`.
+    #[inline]
+    pub fn from_parts(o: Vec3, d: Vec3) -> Self {
         Self {
             o: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             d: [Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z)],
@@ -355,23 +360,8 @@ pub fn test_packed_spheres(
     mut t_max: f32,
     mut on_hit: impl FnMut(usize, f32) -> f32,
 ) {
-    let screen = SphereScreen::new(ray);
     for (run, s) in spheres.chunks(SCREEN_RUN).enumerate() {
-        let mut pass = 0u64;
-        let mut four = s.chunks_exact(4);
-        // A running shift rather than one made from the chunk's index: 2% faster.
-        let mut shift = 0;
-        for c in &mut four {
-            let c: &[Vec4; 4] = c.try_into().expect("chunks of four");
-            pass |= u64::from(screen.mask(c)) << shift;
-            shift += 4;
-        }
-        if let [first, rest @ ..] = four.remainder() {
-            let last = rest.last().unwrap_or(first);
-            let c = [*first, *rest.first().unwrap_or(last), *last, *last];
-            let valid = (1u32 << (rest.len() + 1)) - 1;
-            pass |= u64::from(screen.mask(&c) & valid) << shift;
-        }
+        let mut pass = crate::simd::screen_run(ray.origin, ray.dir, s);
         let base = run * SCREEN_RUN;
         while pass != 0 {
             let k = pass.trailing_zeros() as usize;
@@ -383,9 +373,7 @@ pub fn test_packed_spheres(
     }
 }
 
-/// The most spheres [`test_packed_spheres`] screens before testing any: one bit each
-/// in a `u64`.
-const SCREEN_RUN: usize = 64;
+use crate::simd::SCREEN_RUN;
 
 /// Watertight ray–triangle test (Woop, Benthin & Wald, JCGT 2013): rays through a
 /// shared edge or vertex hit at least one of the triangles that meet there.
@@ -564,7 +552,8 @@ mod tests {
                     .collect();
                 // Keep only every other hit as closer, so that t_max moves unevenly.
                 let t0 = 12.0;
-                let keep = |k: usize, t: f32, t_max: f32| if k % 2 == 0 { t } else { t_max };
+                let keep =
+                    |k: usize, t: f32, t_max: f32| if k.is_multiple_of(2) { t } else { t_max };
                 let (mut scalar, mut t_max) = (Vec::new(), t0);
                 for (k, s) in spheres.iter().enumerate() {
                     if let Some(t) = intersect_sphere(s.truncate(), s.w, &r, t_max) {

@@ -633,7 +633,11 @@ mod tests {
                 let (mut lo, mut hi) = (Vec3::ZERO, Vec3::ZERO);
                 for a in 0..3 {
                     let (x, y) = (coord(a, &mut rng), coord(a, &mut rng));
-                    let y = if rng.next_u32() % 8 == 0 { x } else { y };
+                    let y = if rng.next_u32().is_multiple_of(8) {
+                        x
+                    } else {
+                        y
+                    };
                     (lo[a], hi[a]) = (x.min(y), x.max(y));
                 }
                 let b = Aabb::new(lo, hi);
