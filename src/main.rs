@@ -175,15 +175,16 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Grid refinement levels to try; the fastest is reported as `grid`.
-        #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5")]
+        #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5,6,7,8")]
         grid_d: Vec<f64>,
         /// kd-tree SAH intersection costs to try (traversal cost 1); the fastest is
         /// reported as `kdtree`. 1.5 is the default tree; smaller costs give larger
-        /// leaves and shallower trees, which this machine traces faster.
+        /// leaves and shallower trees, which a CPU that screens 16 spheres at once
+        /// traces faster.
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "1.5,0.5,0.3,0.2,0.15,0.1"
+            default_value = "1.5,0.5,0.3,0.2,0.15,0.1,0.07,0.05"
         )]
         kd_ci: Vec<f32>,
         /// Only these schemes, comma-separated. `embree` is Intel Embree 3 as a peer,

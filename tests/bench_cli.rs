@@ -212,6 +212,16 @@ fn bench_json_rows_match_the_library_and_compare_with_the_peer() {
     for f in machine["engine_simd"].as_array().expect("engine simd") {
         assert!(flags.contains(f) || f == "neon", "{f} not in {flags:?}");
     }
+    // The sphere screen's instruction set is one the CPU has, at its width.
+    let screen = machine["engine_screen_simd"].as_str().expect("screen simd");
+    let width = machine["engine_screen_width"]
+        .as_u64()
+        .expect("screen width");
+    assert!(
+        flags.iter().any(|f| f == screen) || screen == "scalar",
+        "{screen} not in {flags:?}"
+    );
+    assert_eq!(width, if screen == "avx512f" { 16 } else { 4 }, "{screen}");
 }
 
 /// A ratio with several scene seeds: median, min and max.

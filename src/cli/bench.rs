@@ -130,6 +130,11 @@ struct Machine {
     engine_simd: Vec<&'static str>,
     /// The same for obvhs, compiled in the same build.
     obvhs_simd: Vec<&'static str>,
+    /// The instruction set the engine's sphere screen picked when it ran (`avx512f`
+    /// or `sse2`), whatever the build was compiled for.
+    engine_screen_simd: &'static str,
+    /// How many spheres that screen tests at once.
+    engine_screen_width: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
     embree: Option<embree_peer::Info>,
 }
@@ -142,16 +147,21 @@ impl Machine {
             cpu_simd_flags: machine::cpu_simd_flags(),
             engine_simd: machine::build_simd_features(),
             obvhs_simd: machine::build_simd_features(),
+            engine_screen_simd: accelscope::engine::simd::screen_isa(),
+            engine_screen_width: accelscope::engine::simd::screen_width(),
             embree: embree.map(embree_peer::info),
         }
     }
 
     fn describe(&self) -> String {
         let mut s = format!(
-            "machine: {}; CPU SIMD {}; engine and obvhs compiled for {}",
+            "machine: {}; CPU SIMD {}; engine and obvhs compiled for {}, the engine's \
+             sphere screen {} ({} spheres at once, picked at run time)",
             self.cpu_model.as_deref().unwrap_or("unknown CPU"),
             self.cpu_simd_flags.join(" "),
             self.engine_simd.join(" "),
+            self.engine_screen_simd,
+            self.engine_screen_width,
         );
         if let Some(e) = &self.embree {
             s += &embree_peer::describe(e);
