@@ -321,3 +321,48 @@ fn bench_without_the_feature_says_how_to_get_embree() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--features embree"), "{err}");
 }
+
+/// `ACCELSCOPE_SCREEN=baseline` keeps the sphere screen four wide on any CPU, bench says
+/// so, and the counters are the library's (the screen decides no count).
+#[test]
+fn the_baseline_screen_is_reported_and_counts_the_same() {
+    let stdout = common::stdout_of(
+        Command::new(env!("CARGO_BIN_EXE_accelscope"))
+            .env(accelscope::engine::simd::SCREEN_ENV, "baseline")
+            .args(["bench", "--scene", SCENE, "--rays", &RAYS.to_string()])
+            .args([
+                "--schemes",
+                "grid,kdtree",
+                "--grid-d",
+                "4",
+                "--kd-ci",
+                "0.3",
+            ])
+            .args(["--scene-seeds", "2", "--format", "json"]),
+        "ACCELSCOPE_SCREEN=baseline accelscope bench",
+    );
+    let j: Value = serde_json::from_slice(&stdout).expect("json");
+    let machine = &j["machine"];
+    assert_eq!(machine["engine_screen_width"], 4, "{machine}");
+    assert_ne!(machine["engine_screen_simd"], "avx512f", "{machine}");
+    let rows = j["results"].as_array().expect("results");
+    for (name, cfg) in [
+        (
+            "grid",
+            SchemeConfig::Grid(GridConfig {
+                resolution: GridResolution::Refinement(4.0),
+            }),
+        ),
+        (
+            "kdtree",
+            SchemeConfig::KdTree(KdConfig {
+                intersection_cost: 0.3,
+                ..KdConfig::default()
+            }),
+        ),
+    ] {
+        let row = rows.iter().find(|r| r["scheme"] == name).expect(name);
+        let n_i = row["n_i"].as_f64().expect("n_i");
+        assert!((n_i - mean_n_i(&cfg)).abs() < 1e-9, "{name}: {n_i}");
+    }
+}

@@ -2,9 +2,9 @@
 //! user or a file passes before it sizes an allocation, the prefetch hint of the hot
 //! loops, and the allocator setting that keeps freed memory for the next rebuild. The
 //! hint and the setting change how fast memory is reached, never what a structure
-//! holds or a trace returns; they are the only `unsafe` code besides the optional
-//! Embree binding (`embree`, behind the cargo feature of that name); the crate denies
-//! it everywhere else.
+//! holds or a trace returns; they are the only `unsafe` code besides the sphere
+//! screen's AVX-512 kernel (`simd`) and the optional Embree binding (`embree`, behind
+//! the cargo feature of that name); the crate denies it everywhere else.
 
 /// Asks the CPU to start loading the cache line holding `x`, without waiting for it:
 /// the traversals call it for the node or cell they visit next, so that its cache miss

@@ -343,16 +343,15 @@ impl SphereScreen {
 }
 
 /// Tests packed spheres (centre in xyz, radius in w) against `ray` in order, screening
-/// them four at a time with [`SphereScreen`]: `on_hit(k, t)` is called for each sphere
-/// `k` that [`intersect_sphere`] hits within the current `t_max`, and returns the new
-/// `t_max`. The same tests and the same hits as calling [`intersect_sphere`] on each
-/// sphere in turn; the packed leaves of every scheme, and the cost model's T_I, use it.
+/// them with [`crate::simd::screen_run`] (sixteen at a time with AVX-512, else four with
+/// [`SphereScreen`]): `on_hit(k, t)` is called for each sphere `k` that
+/// [`intersect_sphere`] hits within the current `t_max`, and returns the new `t_max`.
+/// The same tests and the same hits as calling [`intersect_sphere`] on each sphere in
+/// turn; the packed leaves of every scheme, and the cost model's T_I, use it.
 ///
 /// The screen does not depend on `t_max`, so each run of up to 64 spheres is
-/// screened whole (its last one to three spheres as a chunk of four that repeats the
-/// last, with the repeats masked off) into one bit set, and only then are the spheres
-/// that pass tested in full, in order: one unpredictable branch per run rather than one
-/// per chunk and one per left-over sphere.
+/// screened whole into one bit set, and only then are the spheres that pass tested in
+/// full, in order: one unpredictable branch per run rather than one per chunk.
 #[inline]
 pub fn test_packed_spheres(
     ray: &Ray,

@@ -1,8 +1,8 @@
 //! The sphere screen of [`crate::object::test_packed_spheres`] on the widest vectors
 //! the CPU has, picked when it runs: sixteen spheres at a time with AVX-512, four with
-//! the x86-64 baseline (SSE2). Every lane performs [`crate::object::intersect_sphere`]'s
-//! operations in its order, with no fused multiply-add, so each width gives the same
-//! bits as the scalar test.
+//! the x86-64 baseline (SSE2; also with `ACCELSCOPE_SCREEN=baseline`). Every lane
+//! performs [`crate::object::intersect_sphere`]'s operations in its order, with no fused
+//! multiply-add, so each width gives the same bits as the scalar test.
 
 use crate::object::SphereScreen;
 use glam::{Vec3, Vec4};
@@ -10,13 +10,31 @@ use glam::{Vec3, Vec4};
 /// The most spheres [`screen_run`] screens at once: one bit each in a `u64`.
 pub const SCREEN_RUN: usize = 64;
 
-/// The vector width [`screen_run`] uses on this CPU, in spheres.
+/// The environment variable that, set to `baseline`, keeps [`screen_run`] on the
+/// four-wide path on any CPU: for comparing the two widths in one build.
+pub const SCREEN_ENV: &str = "ACCELSCOPE_SCREEN";
+
+/// Whether [`screen_run`] runs sixteen wide: the CPU has AVX-512F and [`SCREEN_ENV`]
+/// is not `baseline`. Decided once per process.
+#[inline]
+fn wide() -> bool {
+    static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *WIDE.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        let cpu = std::arch::is_x86_feature_detected!("avx512f");
+        #[cfg(not(target_arch = "x86_64"))]
+        let cpu = false;
+        cpu && std::env::var_os(SCREEN_ENV).is_none_or(|v| v != "baseline")
+    })
+}
+
+/// The vector width [`screen_run`] uses in this process, in spheres.
 pub fn screen_width() -> usize {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        return 16;
+    if wide() {
+        16
+    } else {
+        4
     }
-    4
 }
 
 /// Bit `k` is set when sphere `k` of `s` (centre in xyz, radius in w; at most
@@ -26,14 +44,14 @@ pub fn screen_width() -> usize {
 pub fn screen_run(o: Vec3, d: Vec3, s: &[Vec4]) -> u64 {
     debug_assert!(s.len() <= SCREEN_RUN);
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F, checked just above.
+    if wide() {
+        // SAFETY: `wide` holds only where the CPU has AVX-512F.
         return unsafe { avx512::screen_run(o, d, s) };
     }
     screen_run_baseline(o, d, s)
 }
 
-/// The instruction set [`screen_run`] uses on this CPU: `"avx512f"`, else glam's
+/// The instruction set [`screen_run`] uses in this process: `"avx512f"`, else glam's
 /// four-wide vectors on the target's baseline (`"sse2"`, `"neon"` or `"scalar"`).
 pub fn screen_isa() -> &'static str {
     if screen_width() == 16 {
@@ -169,6 +187,10 @@ mod tests {
         let mut rng = Pcg32::new(17, 4);
         let (lo, hi) = (Vec3::splat(-5.0), Vec3::splat(5.0));
         let mut passed = 0;
+        #[cfg(target_arch = "x86_64")]
+        let avx512 = std::arch::is_x86_feature_detected!("avx512f");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx512 = false;
         for len in 0..=SCREEN_RUN {
             for _ in 0..200 {
                 let o = rng.in_box(lo, hi);
@@ -199,8 +221,8 @@ mod tests {
                     screen_width()
                 );
                 #[cfg(target_arch = "x86_64")]
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU has AVX-512F, checked just above.
+                if avx512 {
+                    // SAFETY: the CPU has AVX-512F, checked above.
                     let wide = unsafe { avx512::screen_run(o, d, &s) };
                     assert_eq!(wide, want, "AVX-512, {len} spheres");
                 }
@@ -208,7 +230,7 @@ mod tests {
             }
         }
         assert!(passed > 30_000, "only {passed} spheres passed");
-        if screen_width() == 4 {
+        if !avx512 {
             eprintln!("this CPU has no AVX-512: only the four-wide screen was compared");
         }
     }
