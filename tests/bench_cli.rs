@@ -323,7 +323,8 @@ fn bench_without_the_feature_says_how_to_get_embree() {
 }
 
 /// `ACCELSCOPE_SCREEN=baseline` keeps the sphere screen four wide on any CPU, bench says
-/// so, and the counters are the library's (the screen decides no count).
+/// so, the counters are the library's (the screen decides no count), and `trace` exports
+/// the same hits, distances and counters, byte for byte, with either width.
 #[test]
 fn the_baseline_screen_is_reported_and_counts_the_same() {
     let stdout = common::stdout_of(
@@ -365,4 +366,38 @@ fn the_baseline_screen_is_reported_and_counts_the_same() {
         let n_i = row["n_i"].as_f64().expect("n_i");
         assert!((n_i - mean_n_i(&cfg)).abs() < 1e-9, "{name}: {n_i}");
     }
+    let dir = std::env::temp_dir().join(format!("accelscope-screen-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for scheme in ["grid", "kdtree", "bvh"] {
+        let export = |screen: Option<&str>| {
+            let out = dir.join(format!("{scheme}-{}.csv", screen.unwrap_or("default")));
+            let mut cmd = Command::new(env!("CARGO_BIN_EXE_accelscope"));
+            if let Some(v) = screen {
+                cmd.env(accelscope::engine::simd::SCREEN_ENV, v);
+            } else {
+                cmd.env_remove(accelscope::engine::simd::SCREEN_ENV);
+            }
+            cmd.args(["trace", "--scene", SCENE, "--scheme", scheme])
+                .args(["--rays", &RAYS.to_string(), "--out"])
+                .arg(&out);
+            common::stdout_of(&mut cmd, "accelscope trace");
+            std::fs::read_to_string(&out).expect("per-ray csv")
+        };
+        let (wide, four) = (export(None), export(Some("baseline")));
+        assert_eq!(
+            wide.lines().count(),
+            RAYS + 1,
+            "{scheme}: header and one row a ray"
+        );
+        let hits = wide
+            .lines()
+            .skip(1)
+            .filter(|l| l.split(',').nth(7) == Some("1"));
+        assert!(hits.count() > RAYS / 2, "{scheme}: too few hits to compare");
+        assert!(
+            wide == four,
+            "{scheme}: the two screen widths trace differently"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -28,9 +28,9 @@ pub mod regime;
 pub mod rng;
 pub mod scene;
 pub mod schemes;
-// Vector kernels picked when the program runs: calling one needs the CPU feature it
-// was compiled for, which each call checks first.
 pub mod setups;
+// Vector kernels picked when the program runs: calling one needs the CPU feature it
+// was compiled for, which the dispatch checks first.
 #[allow(unsafe_code)]
 pub mod simd;
 pub mod spd;
