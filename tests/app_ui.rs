@@ -1126,6 +1126,41 @@ fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
     );
 }
 
+/// A still camera keeps its visible set when only the cells' colour mode changes: the
+/// view goes on drawing the set (its lines rasterised) until the set whose line map
+/// is for the new mode arrives, instead of falling back to the full draw.
+#[test]
+fn a_new_cell_colour_keeps_the_visible_set_until_its_own_arrives() {
+    use accelscope::app::render::CellColour;
+    if !adapter_or_skip() {
+        return;
+    }
+    let mut h = harness(big_scene_settings());
+    if !one_sample_or_skip(&h) {
+        return;
+    }
+    settle(&mut h);
+    let colour = |a: &AccelApp| a.visible_in_use().map(|v| v.pixels.cells.1);
+    step_until(&mut h, 60, "no visible set arrived", |a| {
+        colour(a) == Some(CellColour::Depth)
+    });
+    let before = h.state().visible_requests();
+    h.state_mut().settings.view.cell_colour = CellColour::Occupancy;
+    h.step();
+    assert_eq!(
+        colour(h.state()),
+        Some(CellColour::Depth),
+        "the set of the same view is dropped when the colour mode changes"
+    );
+    step_until(&mut h, 60, "no set for the new colour mode arrived", |a| {
+        colour(a) == Some(CellColour::Occupancy)
+    });
+    assert!(
+        h.state().visible_requests() > before,
+        "no new set was asked for"
+    );
+}
+
 /// With the eye inside a sphere of a big scene there is no visible set (the rasteriser
 /// clips that sphere away): the job ends without one, the view draws everything, and
 /// the app goes idle rather than waiting for a set.

@@ -270,6 +270,8 @@ struct VisibleState {
     last_frame: Option<visible::VisibleKey>,
     requested: Option<visible::VisibleKey>,
     current: Option<(u64, visible::VisibleKey, Arc<visible::VisibleDraw>)>,
+    /// The generation of the set the main view's last frame drew from.
+    drawn: Option<u64>,
 }
 
 /// What the current batch measured, and what is derived from it.
@@ -483,7 +485,7 @@ impl AccelApp {
         let v = &self.visible;
         v.current
             .as_ref()
-            .filter(|c| Some(c.1) == v.last_frame)
+            .filter(|c| v.drawn == Some(c.0))
             .map(|c| &*c.2)
     }
 

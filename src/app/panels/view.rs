@@ -138,7 +138,9 @@ pub(super) fn view_ui(
     let visible = if second {
         None
     } else {
-        visible_set(app, ui.ctx(), &frame, big && !moving)
+        let set = visible_set(app, ui.ctx(), &frame, big && !moving);
+        app.visible.drawn = set.as_ref().map(|s| s.0);
+        set
     };
     if app.view_samples.is_some() {
         let cb = crate::app::view3d::ViewCallback {
@@ -205,7 +207,8 @@ pub(super) fn view_ui(
 /// set is exact there, and a full frame is slow), never for the heatmap, and only once
 /// two frames in a row (the second at most a tenth of a second after the first) have
 /// the same camera, so that a camera that keeps changing does not start a set per
-/// frame. A job making a set for other frames is cancelled.
+/// frame. A job making a set for other frames is cancelled. When only the list of
+/// cells (or its colour mode) changed, the current set draws until the new one comes.
 fn visible_set(
     app: &mut AccelApp,
     ctx: &egui::Context,
@@ -244,9 +247,15 @@ fn visible_set(
     let v = &mut app.visible;
     let still = key.is_some() && v.last_frame == key;
     v.last_frame = key;
+    // A set of the same view made for another list of cells draws these frames (its
+    // lines rasterised) while the set for this list is made.
+    let mut stale = None;
     if let (Some(k), Some((vg, ck, set))) = (key, &v.current) {
         if k == *ck {
             return Some((*vg, set.clone()));
+        }
+        if k.same_view(ck) {
+            stale = Some((*vg, set.clone()));
         }
     }
     // A set being made for other frames is of no use now.
@@ -268,7 +277,7 @@ fn visible_set(
         app.worker
             .visible(v.generation, key, b, wires.map(|w| w.1.clone()));
     }
-    None
+    stale
 }
 
 /// The legend of what the view shows now (`caption` above its keys).

@@ -239,12 +239,7 @@ impl EyeView {
             if flat(1, 0) || flat(2, 1) || flat(4, 2) {
                 continue;
             }
-            let p = Vec3::new(
-                if c & 1 == 0 { lo.x } else { hi.x },
-                if c & 2 == 0 { lo.y } else { hi.y },
-                if c & 4 == 0 { lo.z } else { hi.z },
-            );
-            let q = self.clip_from_world * p.extend(1.0);
+            let q = self.clip_from_world * box_corner(lo, hi, c).extend(1.0);
             // Before the near plane, or behind the eye (NaN keeps the box).
             if q.z < 0.0 {
                 clipped = true;
@@ -313,14 +308,32 @@ pub struct VisibleKey {
     pub cells: (CellList, CellColour),
 }
 
-impl PartialEq for VisibleKey {
-    fn eq(&self, o: &Self) -> bool {
+/// Corner `i` of the box `lo`–`hi` (bit 0: upper x, bit 1: upper y, bit 2: upper z), as
+/// the shaders' `corner` numbers them.
+pub(crate) fn box_corner(lo: Vec3, hi: Vec3, i: u32) -> Vec3 {
+    Vec3::new(
+        if i & 1 == 0 { lo.x } else { hi.x },
+        if i & 2 == 0 { lo.y } else { hi.y },
+        if i & 4 == 0 { lo.z } else { hi.z },
+    )
+}
+
+impl VisibleKey {
+    /// Whether the two keys see the same pieces: all but the cell list whose lines the
+    /// set rasterises. A set for another list still draws these frames, its lines
+    /// rasterised from the lists it keeps.
+    pub fn same_view(&self, o: &Self) -> bool {
         let bits = |m: &Mat4| m.to_cols_array().map(f32::to_bits);
         self.scene == o.scene
             && self.wires == o.wires
             && self.size_px == o.size_px
-            && self.cells == o.cells
             && bits(&self.clip_from_world) == bits(&o.clip_from_world)
+    }
+}
+
+impl PartialEq for VisibleKey {
+    fn eq(&self, o: &Self) -> bool {
+        self.same_view(o) && self.cells == o.cells
     }
 }
 
