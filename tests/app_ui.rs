@@ -1084,22 +1084,31 @@ fn one_sample_or_skip(h: &Harness<'_, AccelApp>) -> bool {
     one
 }
 
-/// A scene of more than 20 000 spheres on a CPU adapter (one sample per pixel): once
-/// the camera stops, the view draws only what one ray per pixel sees, and the picture
-/// is the full one (at most 0.1% of the view's pixels differ by more than 8).
-#[test]
-fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
+/// The big scene's app once the view draws from a visible set; `None`, having said why,
+/// without an adapter or where the view draws more than one sample per pixel.
+fn big_scene_with_a_set() -> Option<Harness<'static, AccelApp>> {
     if !adapter_or_skip() {
-        return;
+        return None;
     }
     let mut h = harness(big_scene_settings());
     if !one_sample_or_skip(&h) {
-        return;
+        return None;
     }
     settle(&mut h);
     step_until(&mut h, 60, "no visible set arrived", |a| {
         a.visible_in_use().is_some()
     });
+    Some(h)
+}
+
+/// A scene of more than 20 000 spheres on a CPU adapter (one sample per pixel): once
+/// the camera stops, the view draws only what one ray per pixel sees, and the picture
+/// is the full one (at most 0.1% of the view's pixels differ by more than 8).
+#[test]
+fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
+    let Some(mut h) = big_scene_with_a_set() else {
+        return;
+    };
     let (kept, all) = (
         h.state()
             .visible_in_use()
@@ -1132,18 +1141,15 @@ fn a_big_scene_draws_only_what_the_eye_sees_and_the_same_picture() {
 #[test]
 fn a_new_cell_colour_keeps_the_visible_set_until_its_own_arrives() {
     use accelscope::app::render::CellColour;
-    if !adapter_or_skip() {
+    let Some(mut h) = big_scene_with_a_set() else {
         return;
-    }
-    let mut h = harness(big_scene_settings());
-    if !one_sample_or_skip(&h) {
-        return;
-    }
-    settle(&mut h);
+    };
     let colour = |a: &AccelApp| a.visible_in_use().map(|v| v.pixels.cells.1);
-    step_until(&mut h, 60, "no visible set arrived", |a| {
-        colour(a) == Some(CellColour::Depth)
-    });
+    assert_eq!(
+        colour(h.state()),
+        Some(CellColour::Depth),
+        "the default mode's set"
+    );
     let before = h.state().visible_requests();
     h.state_mut().settings.view.cell_colour = CellColour::Occupancy;
     h.step();
