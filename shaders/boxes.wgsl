@@ -40,12 +40,9 @@ fn wire_vertex(inst: BoxIn, vi: u32) -> BoxOut {
     var out: BoxOut;
     out.clip = frame.clip_from_world * vec4<f32>(p, 1.0);
     // With a ray selected and shown, the other cells recede so that its visited cells,
-    // candidate space and capsule read first (`Layers::cells_recede`).
-    if inst.ids.w == 0u {
-        out.colour = cell_line_colour(leaf, inst.ids.y, inst.ids.z);
-    } else {
-        out.colour = leaf_colour(leaf, inst.ids.y, inst.ids.z);
-    }
+    // candidate space and capsule read first (`Layers::cells_recede`); the outlines
+    // (ids.w 1 and OUTLINE_PINNED) set their own colours below.
+    out.colour = cell_line_colour(leaf, inst.ids.y, inst.ids.z);
     // Skip boxes under about a pixel and a half on screen: with 10⁵ leaves, line setup in a
     // CPU rasteriser dominates the frame and such boxes only add noise.
     if inst.ids.w == 0u && box_px(inst.min_leaf.xyz, inst.max_depth.xyz) < 1.5 {

@@ -381,10 +381,18 @@ const INDICES: [u16; 73] = [
     0, 1, 1, 3, 3, 2, 2, 0,
 ];
 const IMPOSTOR: std::ops::Range<u32> = 0..3;
-const EDGES: std::ops::Range<u32> = 3..27;
+pub(crate) const EDGES: std::ops::Range<u32> = 3..27;
 const FACES: std::ops::Range<u32> = 27..63;
-const SEGMENT: std::ops::Range<u32> = 63..65;
-const OUTLINE: std::ops::Range<u32> = 65..73;
+pub(crate) const SEGMENT: std::ops::Range<u32> = 63..65;
+pub(crate) const OUTLINE: std::ops::Range<u32> = 65..73;
+
+/// The corner pairs that the line list `range` of [`INDICES`] draws ([`EDGES`],
+/// [`SEGMENT`] or [`OUTLINE`]): what the visible set's line map rasterises on the CPU.
+pub(crate) fn line_pairs(range: std::ops::Range<u32>) -> impl Iterator<Item = (u32, u32)> {
+    INDICES[range.start as usize..range.end as usize]
+        .chunks_exact(2)
+        .map(|p| (u32::from(p[0]), u32::from(p[1])))
+}
 
 fn buffer_init<T: bytemuck::Pod>(
     device: &wgpu::Device,

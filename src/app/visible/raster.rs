@@ -58,73 +58,65 @@ struct Edge {
     key: u16,
 }
 
-/// The screen-space diagonal of a box in pixels, as the line shader's `box_px`
-/// computes it (1e9 when a corner is behind the eye): pieces under 1.5 pixels are not
-/// drawn.
-fn box_px(m: &Mat4, lo: Vec3, hi: Vec3, size: Vec2) -> f32 {
-    let a = *m * lo.extend(1.0);
-    let b = *m * hi.extend(1.0);
+/// The screen-space diagonal in pixels between two clip-space corners, as the line
+/// shader's `box_px` computes it from a box's `min` and `max` (1e9 when a corner is
+/// behind the eye): pieces under 1.5 pixels are not drawn.
+fn box_px(a: Vec4, b: Vec4, size: Vec2) -> f32 {
     if a.w <= 0.0 || b.w <= 0.0 {
         return 1e9;
     }
     ((a.xy() / a.w - b.xy() / b.w) * 0.5 * size).length()
 }
 
-/// The edges of `b` as the renderer's outlines join its corners: the first `n` of the
-/// array returned with `n`.
-fn edges_of(b: &BoxInstance, outline: Outline) -> ([(Vec3, Vec3); 12], usize) {
-    let mut out = [(Vec3::ZERO, Vec3::ZERO); 12];
+/// The lines of `b` as the renderer's outlines join its corners, in clip space: the
+/// first `n` of the array returned with `n`, or none for a piece the line shader skips
+/// (an outline, or under 1.5 pixels). Each corner is projected once.
+fn clip_lines(
+    b: &BoxInstance,
+    outline: Outline,
+    m: &Mat4,
+    size: Vec2,
+) -> ([(Vec4, Vec4); 12], usize) {
+    let mut out = [(Vec4::ZERO, Vec4::ZERO); 12];
     let (lo, hi) = (Vec3::from_slice(&b.min), Vec3::from_slice(&b.max));
-    let corner = |i: u32| {
-        Vec3::new(
-            if i & 1 == 0 { lo.x } else { hi.x },
-            if i & 2 == 0 { lo.y } else { hi.y },
-            if i & 4 == 0 { lo.z } else { hi.z },
-        )
-    };
-    let n = match outline {
+    let corner = |i: u32| *m * super::box_corner(lo, hi, i).extend(1.0);
+    // A segment needs its two ends (corners 0 and 7), the others every corner.
+    let clip: [Vec4; 8] = match outline {
         Outline::Segment => {
-            out[0] = (lo, hi);
-            1
+            let (a, b) = (corner(0), corner(7));
+            std::array::from_fn(|i| if i == 0 { a } else { b })
         }
-        Outline::Box => {
-            const EDGES: [(u32, u32); 12] = [
-                (0, 1),
-                (2, 3),
-                (4, 5),
-                (6, 7),
-                (0, 2),
-                (1, 3),
-                (4, 6),
-                (5, 7),
-                (0, 4),
-                (1, 5),
-                (2, 6),
-                (3, 7),
-            ];
-            for (o, &(i, j)) in out.iter_mut().zip(&EDGES) {
-                *o = (corner(i), corner(j));
-            }
-            12
-        }
-        Outline::Rect => {
-            // As `vs_rect`: the flat axis, then corner bits on the next two axes.
-            let ext = hi - lo;
-            let flat = if ext.x == 0.0 {
-                0
-            } else if ext.y == 0.0 {
-                1
-            } else {
-                2
-            };
-            let (u, v) = ((flat + 1) % 3, (flat + 2) % 3);
-            let c = |k: u32| corner(((k & 1) << u) | (((k >> 1) & 1) << v));
-            for (o, (i, j)) in out.iter_mut().zip([(0, 1), (1, 3), (3, 2), (2, 0)]) {
-                *o = (c(i), c(j));
-            }
-            4
-        }
+        Outline::Box | Outline::Rect => std::array::from_fn(|i| corner(i as u32)),
     };
+    if b.ids[3] != 0 || box_px(clip[0], clip[7], size) < 1.5 {
+        return (out, 0);
+    }
+    let render = crate::app::render::line_pairs;
+    let pairs = match outline {
+        Outline::Segment => render(crate::app::render::SEGMENT),
+        Outline::Box => render(crate::app::render::EDGES),
+        Outline::Rect => render(crate::app::render::OUTLINE),
+    };
+    // As `vs_rect`: a rectangle's corner k sets the bits of the two axes after its flat
+    // one; a box's corner is its own bits.
+    let ext = hi - lo;
+    let flat = if ext.x == 0.0 {
+        0
+    } else if ext.y == 0.0 {
+        1
+    } else {
+        2
+    };
+    let (u, v) = ((flat + 1) % 3, (flat + 2) % 3);
+    let bits = |k: u32| match outline {
+        Outline::Rect => ((k & 1) << u) | (((k >> 1) & 1) << v),
+        Outline::Box | Outline::Segment => k,
+    } as usize;
+    let mut n = 0;
+    for (o, (i, j)) in out.iter_mut().zip(pairs) {
+        *o = (clip[bits(i)], clip[bits(j)]);
+        n += 1;
+    }
     (out, n)
 }
 
@@ -262,24 +254,17 @@ pub fn piece_map(
     let [w, h] = view.depth.size();
     let size = Vec2::new(w as f32, h as f32);
     let m = view.clip_from_world;
-    // Screen-space edges in draw order (a parallel collect keeps the order).
+    // Screen-space edges in draw order (a parallel extend keeps the order).
     let mut edges: Vec<Edge> = Vec::new();
     for &(list, outline) in lists {
-        let of_list: Vec<Edge> = list
-            .par_iter()
-            .flat_map_iter(|b| {
-                let (lo, hi) = (Vec3::from_slice(&b.min), Vec3::from_slice(&b.max));
-                let (segs, mut n) = edges_of(b, outline);
-                if b.ids[3] != 0 || box_px(&m, lo, hi, size) < 1.5 {
-                    n = 0;
-                }
-                let k = key(b);
-                segs.into_iter().take(n).filter_map(move |(p, q)| {
-                    project(m * p.extend(1.0), m * q.extend(1.0), size, k)
-                })
-            })
-            .collect();
-        edges.extend(of_list);
+        edges.par_extend(list.par_iter().flat_map_iter(|b| {
+            let (lines, n) = clip_lines(b, outline, &m, size);
+            let k = key(b);
+            lines
+                .into_iter()
+                .take(n)
+                .filter_map(move |(p, q)| project(p, q, size, k))
+        }));
     }
     let depth = view.depth.level0();
     let mut map = vec![[0u32; 4]; (w * h) as usize];
